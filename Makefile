@@ -1,0 +1,33 @@
+# swarmevo: everything runs inside a local virtual environment made from pyproject.toml.
+PYTHON ?= python3
+VENV   ?= .venv
+BIN     = $(VENV)/bin
+OUT    ?= runs/quick
+
+.PHONY: setup demo test lint bench clean
+
+setup: $(VENV)/.installed
+
+$(VENV)/.installed: pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e '.[test,cluster]'
+	touch $@
+
+# The main job: a short experiment that ends in figures.
+demo: setup
+	$(BIN)/swarmevo run quick --out $(OUT)
+	$(BIN)/swarmevo report $(OUT)
+
+# The whole test suite.
+test: setup
+	$(BIN)/python -m pytest -q -n 2 --dist loadfile
+
+lint: setup
+	$(BIN)/ruff check src tests
+
+bench: setup
+	$(BIN)/swarmevo bench
+
+clean:
+	rm -rf $(VENV) .pytest_cache .hypothesis
