@@ -1,0 +1,156 @@
+"""The ``swarmevo`` command line (typer).
+
+Each command is a thin layer over a library function; the modules are
+imported inside the commands so that ``swarmevo --help`` is instant and no
+Numba kernel compiles before it is needed. Usage errors (bad config keys,
+missing files, impossible arenas) print one clear line and exit with code 2.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from collections.abc import Callable
+from functools import wraps
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+app = typer.Typer(
+    name="swarmevo",
+    help="Online, distributed evolution of neural-network controllers in robot swarms.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+
+USAGE_EXIT = 2
+
+
+def _usage_errors() -> tuple[type[BaseException], ...]:
+    """Exception types that mean 'the user asked for something impossible'.
+
+    All of them subclass ValueError (config errors, genome-file errors,
+    impossible arenas, viz usage errors), plus missing files.
+    """
+    return (ValueError, FileNotFoundError, KeyError)
+
+
+def usage_guard(func: Callable[..., Any]) -> Callable[..., Any]:
+    """Turn usage errors into one line on stderr and exit code 2."""
+
+    @wraps(func)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        try:
+            return func(*args, **kwargs)
+        except typer.Exit:
+            raise
+        except KeyboardInterrupt:
+            typer.echo("interrupted; checkpoints are kept, run the same command to resume",
+                       err=True)
+            raise typer.Exit(130) from None
+        except _usage_errors() as exc:
+            message = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+            if isinstance(exc, KeyError):
+                message = f"unknown name: {exc.args[0] if exc.args else exc}"
+            typer.echo(f"swarmevo: error: {message}", err=True)
+            raise typer.Exit(USAGE_EXIT) from None
+
+    return wrapper
+
+
+@app.command("list")
+@usage_guard
+def list_cmd() -> None:
+    """Show the built-in experiments."""
+    from rich.console import Console
+    from rich.table import Table
+
+    from swarmevo.experiment.builtin import list_experiments
+
+    table = Table(title="built-in experiments")
+    for col in ("name", "runs", "ticks", "description"):
+        table.add_column(col)
+    for row in list_experiments():
+        table.add_row(str(row["name"]), str(row["runs"]), f"{row['ticks']:,}", str(row["description"]))
+    Console().print(table)
+
+
+@app.command()
+@usage_guard
+def run(
+    experiment: Annotated[str, typer.Argument(help="built-in experiment name or TOML file")],
+    out: Annotated[Path | None, typer.Option(help="results folder (default runs/NAME)")] = None,
+    replicates: Annotated[int | None, typer.Option(min=1, help="replicates per treatment")] = None,
+    scale: Annotated[float | None, typer.Option(min=0.0, help="shrink run lengths, schedule times and windows by F")] = None,
+    workers: Annotated[int | None, typer.Option(min=1, help="local worker processes (default: all cores)")] = None,
+    scheduler: Annotated[str | None, typer.Option(help="Dask scheduler address, e.g. tcp://host:8786")] = None,
+    seed: Annotated[int | None, typer.Option(help="experiment seed (overrides the file)")] = None,
+    quiet: Annotated[bool, typer.Option("--quiet", help="no progress display")] = False,
+    dry_run: Annotated[bool, typer.Option("--dry-run", help="estimate size and time, run nothing")] = False,
+    checkpoint_seconds: Annotated[float | None, typer.Option(min=1.0, help="seconds of work between checkpoints")] = None,
+) -> None:
+    """Run (or resume) an experiment; results go to --out."""
+    from swarmevo.experiment.config import load_experiment
+    from swarmevo.experiment.runner import dry_run as estimate
+    from swarmevo.experiment.runner import run_experiment
+
+    config = load_experiment(experiment, scale=scale, replicates=replicates, seed=seed)
+    if dry_run:
+        result = estimate(config, workers=workers)
+        typer.echo(result if isinstance(result, str) else json.dumps(result, indent=2))
+        return
+    out_dir = out if out is not None else Path("runs") / config.name
+    summary = run_experiment(config, out_dir, workers=workers, scheduler=scheduler,
+                             quiet=quiet, checkpoint_seconds=checkpoint_seconds)
+    if not quiet and summary is not None:
+        typer.echo(str(summary))
+
+
+@app.command()
+@usage_guard
+def report(
+    results: Annotated[Path, typer.Argument(help="results folder written by `swarmevo run`")],
+    format: Annotated[str, typer.Option("--format", help="picture formats, comma separated (png,svg,pdf)")] = "png,svg",
+    out: Annotated[Path | None, typer.Option(help="report folder (default RESULTS/report)")] = None,
+) -> None:
+    """Make the paper's figures and statistics from a results folder."""
+    from swarmevo.analysis.report import make_report
+
+    formats = tuple(f.strip().lower() for f in format.split(",") if f.strip())
+    folder = make_report(results, formats=formats, out_dir=out)
+    typer.echo(f"report written to {folder}")
+
+
+@app.command()
+@usage_guard
+def bench(
+    as_json: Annotated[bool, typer.Option("--json", help="print one JSON object")] = False,
+    arenas: Annotated[int, typer.Option(min=1, help="arenas in the batch measurement")] = 64,
+    ticks: Annotated[int | None, typer.Option(min=1, help="ticks per measurement")] = None,
+) -> None:
+    """Measure robot-ticks per second of the full compiled tick."""
+    from swarmevo.benchmarks.arena import bench_arena
+
+    kwargs: dict[str, Any] = {"batch_arenas": arenas}
+    if ticks is not None:
+        kwargs["ticks"] = ticks
+    result = bench_arena(**kwargs)
+    if as_json:
+        typer.echo(json.dumps(result))
+        return
+    for key, value in result.items():
+        typer.echo(f"{key:36s} {value:,.1f}" if isinstance(value, float) else f"{key:36s} {value}")
+
+
+def main() -> None:
+    """Entry point of the ``swarmevo`` script."""
+    try:
+        app()
+    except SystemExit as exc:  # typer/click usage errors already use exit code 2
+        sys.exit(exc.code)
+
+
+if __name__ == "__main__":
+    main()
