@@ -1,0 +1,185 @@
+"""Static arena geometry and random placement (SPEC 4 table and "start").
+
+The walls are the four sides of the arena, cut into stripe segments; boxes are
+axis-aligned rectangles. Stations and robots are placed by rejection sampling
+from a NumPy Generator (one per arena, from its SeedSequence), with a bounded
+number of attempts so that an impossible setup fails with a clear message
+instead of looping.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from swarmevo.arena.config import ArenaConfig
+
+# Restarts of the whole sequential placement before giving up; each restart
+# draws up to ``config.placement_attempts`` candidates per item.
+_RESTARTS = 20
+_CANDIDATES_PER_DRAW = 64
+
+
+class LayoutError(ValueError):
+    """An arena setup that cannot be realised."""
+
+
+class StationPlacementError(LayoutError):
+    """The stations do not fit with the required spacing and clearance."""
+
+
+class RobotPlacementError(LayoutError):
+    """The robots do not fit with the required start clearance."""
+
+
+def wall_segments(config: ArenaConfig) -> tuple[np.ndarray, np.ndarray]:
+    """Stripe segments of the walls: ``(segs[n, 4] = x0, y0, x1, y1, colors[n, 3])``.
+
+    SPEC 4: stripes of ``stripe_length`` measured along the perimeter
+    counter-clockwise from the lower-left corner, the first black. A stripe
+    that runs round a corner becomes one segment on each side.
+    """
+    w, h, L = config.width, config.height, config.stripe_length
+    corners = [(0.0, 0.0), (w, 0.0), (w, h), (0.0, h), (0.0, 0.0)]
+    segs, cols = [], []
+    s0 = 0.0  # perimeter position of the start of the current side
+    for k in range(4):
+        (ax, ay), (bx, by) = corners[k], corners[k + 1]
+        side = abs(bx - ax) + abs(by - ay)
+        ux, uy = (bx - ax) / side, (by - ay) / side
+        # stripe boundaries inside this side, in perimeter coordinates
+        first = int(np.floor(s0 / L + 1e-9))
+        pos = s0
+        stripe = first
+        while pos < s0 + side - 1e-12:
+            nxt = min((stripe + 1) * L, s0 + side)
+            if nxt - pos > 1e-12:
+                t0, t1 = pos - s0, nxt - s0
+                segs.append((ax + ux * t0, ay + uy * t0, ax + ux * t1, ay + uy * t1))
+                cols.append(config.stripe_colors[stripe % 2])
+            pos = nxt
+            stripe += 1
+        s0 += side
+    return np.array(segs, dtype=np.float64), np.array(cols, dtype=np.float64)
+
+
+def box_arrays(config: ArenaConfig) -> tuple[np.ndarray, np.ndarray]:
+    """Boxes as ``(rects[n, 4] = x0, y0, x1, y1, colors[n, 3])``."""
+    rects = np.array(
+        [(b.x, b.y, b.x + b.width, b.y + b.height) for b in config.boxes], dtype=np.float64
+    ).reshape(-1, 4)
+    cols = np.array([b.color for b in config.boxes], dtype=np.float64).reshape(-1, 3)
+    return rects, cols
+
+
+def _box_distance(px: np.ndarray, py: np.ndarray, rects: np.ndarray) -> np.ndarray:
+    """Distance from each point to the nearest box (0 inside), shape (n_points,)."""
+    if len(rects) == 0:
+        return np.full(px.shape, np.inf)
+    dx = np.maximum(np.maximum(rects[None, :, 0] - px[:, None], 0.0), px[:, None] - rects[None, :, 2])
+    dy = np.maximum(np.maximum(rects[None, :, 1] - py[:, None], 0.0), py[:, None] - rects[None, :, 3])
+    return np.sqrt(dx * dx + dy * dy).min(axis=1)
+
+
+def _place_discs(
+    rng: np.random.Generator,
+    n: int,
+    margin: float,
+    config: ArenaConfig,
+    box_gap: float,
+    others: np.ndarray,
+    other_gap: float,
+    self_gap: float,
+) -> np.ndarray | None:
+    """Sequentially place ``n`` centres; None when some item found no spot.
+
+    ``margin``: least distance of a centre from the walls; ``box_gap``: from
+    any box; ``other_gap``: from the fixed centres ``others``; ``self_gap``:
+    between the new centres.
+    """
+    rects, _ = box_arrays(config)
+    lo_x, hi_x = margin, config.width - margin
+    lo_y, hi_y = margin, config.height - margin
+    if lo_x > hi_x or lo_y > hi_y:
+        return None
+    placed = np.empty((n, 2))
+    for i in range(n):
+        found = False
+        tried = 0
+        while tried < config.placement_attempts and not found:
+            m = min(_CANDIDATES_PER_DRAW, config.placement_attempts - tried)
+            tried += m
+            cx = rng.uniform(lo_x, hi_x, m)
+            cy = rng.uniform(lo_y, hi_y, m)
+            ok = _box_distance(cx, cy, rects) >= box_gap
+            for pts, gap in ((others, other_gap), (placed[:i], self_gap)):
+                if len(pts):
+                    d2 = (cx[:, None] - pts[None, :, 0]) ** 2 + (cy[:, None] - pts[None, :, 1]) ** 2
+                    ok &= (d2 >= gap * gap).all(axis=1)
+            hits = np.flatnonzero(ok)
+            if len(hits):
+                placed[i] = (cx[hits[0]], cy[hits[0]])
+                found = True
+        if not found:
+            return None
+    return placed
+
+
+def place_stations(config: ArenaConfig, rng: np.random.Generator) -> np.ndarray:
+    """Random station centres ``(n_stations, 2)`` (SPEC 4 "power stations").
+
+    Centres at least ``station_min_spacing`` apart (and never overlapping),
+    every station at least ``station_clearance`` clear of walls and boxes.
+    """
+    r = config.station_radius
+    gap = config.station_clearance
+    spacing = max(config.station_min_spacing, 2 * r)
+    for _ in range(_RESTARTS):
+        out = _place_discs(rng, config.n_stations, r + gap, config, r + gap,
+                           np.empty((0, 2)), 0.0, spacing)
+        if out is not None:
+            return out
+    raise StationPlacementError(
+        f"could not place {config.n_stations} stations of radius {r} m, centres "
+        f"{spacing} m apart and {gap} m clear of walls and boxes, in a "
+        f"{config.width} x {config.height} m arena with {len(config.boxes)} boxes "
+        f"({_RESTARTS} restarts x {config.placement_attempts} attempts per station); "
+        "use fewer or smaller stations, less spacing or clearance, or a larger arena"
+    )
+
+
+def place_robots(
+    config: ArenaConfig, rng: np.random.Generator, stations: np.ndarray
+) -> np.ndarray:
+    """Random robot poses ``(n_robots, 3) = x, y, heading`` (SPEC 4 "start").
+
+    Every robot at least ``robot_start_clearance`` clear of walls, boxes,
+    stations and the other robots; headings uniform in [-pi, pi).
+    """
+    r = config.robot_radius
+    c = config.robot_start_clearance
+    for _ in range(_RESTARTS):
+        out = _place_discs(rng, config.n_robots, r + c, config, r + c, stations,
+                           config.station_radius + r + c, 2 * r + c)
+        if out is not None:
+            heading = rng.uniform(-np.pi, np.pi, config.n_robots)
+            return np.column_stack([out, heading])
+    raise RobotPlacementError(
+        f"could not place {config.n_robots} robots of radius {r} m, {c} m clear of "
+        f"everything, in a {config.width} x {config.height} m arena with "
+        f"{config.n_stations} stations and {len(config.boxes)} boxes "
+        f"({_RESTARTS} restarts x {config.placement_attempts} attempts per robot)"
+    )
+
+
+def check_feasible(config: ArenaConfig) -> None:
+    """Raise a :class:`LayoutError` when stations or robots cannot be placed.
+
+    Tries a placement with a fixed seed; a setup that passes here can still
+    fail for some unlucky replicate seed only when it is barely feasible.
+    """
+    rng = np.random.default_rng(np.random.SeedSequence(0))
+    stations = place_stations(config, rng)
+    place_robots(config, rng, stations)
