@@ -1,0 +1,309 @@
+"""Experiment files: strict models, loading, the resolved form (SPEC 5, issue 4).
+
+An experiment is arena settings (SPEC 4) + EA settings (SPEC 3) + treatments
+(each overriding network type, structural mutation, recombination, schedule and
+starting population) + replicates + length + window size + seed. Files are TOML;
+every key is checked (unknown keys, wrong types and impossible values are
+rejected) and any problem becomes one :class:`ConfigError` line naming the file
+and the key, never a traceback.
+
+An experiment may embed its own ``[preparation]`` (an experiment of the same
+shape whose best final populations, by performance in the last window, become
+the ``prepared:P`` / ``prepared:H`` populations of the main one, SPEC 5
+"Preparation"). Without it, ``prepared:`` populations are read from
+``prepared_dir`` (what ``swarmevo run prepare`` writes).
+"""
+
+from __future__ import annotations
+
+import re
+import tomllib
+from functools import cached_property
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, Strict, ValidationError, model_validator
+
+from swarmevo.experiment.errors import ConfigError
+
+SInt = Annotated[int, Strict()]
+SFloat = Annotated[float, Strict()]  # strict floats still take TOML integers
+SBool = Annotated[bool, Strict()]
+SStr = Annotated[str, Strict()]
+Mode = Literal["red_shining", "red_blinking", "blue_blinking"]
+
+#: Where ``swarmevo run prepare`` puts its results by default, and so where
+#: ``prepared:`` populations are looked up unless ``prepared_dir`` says otherwise.
+DEFAULT_PREPARED_DIR = "runs/prepare"
+PREPARED_SUBDIR = "prepared"
+_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.+-]*$")
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class Change(_Strict):
+    """``{kind="change", tick, mode, station}``: at ``tick`` one station (or all) switches."""
+
+    kind: Literal["change"] = "change"
+    tick: SInt = Field(ge=0)
+    mode: Mode
+    station: SInt | None = Field(default=None, ge=0)
+
+
+class Gradual(_Strict):
+    """``{kind="gradual", start, end, mode}``: stations switch one after another (SPEC 4)."""
+
+    kind: Literal["gradual"] = "gradual"
+    start: SInt = Field(ge=0)
+    end: SInt = Field(ge=0)
+    mode: Mode
+
+    @model_validator(mode="after")
+    def _order(self) -> Gradual:
+        if self.end < self.start:
+            raise ValueError(f"end ({self.end}) is before start ({self.start})")
+        return self
+
+
+ScheduleItem = Annotated[Change | Gradual, Field(discriminator="kind")]
+
+
+class EASettings(_Strict):
+    """The island EA (SPEC 3) and mutation (SPEC 1) settings shared by all treatments."""
+
+    mu: SInt = Field(default=10, ge=2)
+    evaluation_ticks: SInt = Field(default=2500, ge=1)
+    similarity_window: tuple[SFloat, SFloat] = (0.5, 0.98)
+    initial_hidden: SInt = Field(default=5, ge=0)
+    point_rate: SFloat = Field(default=0.2, ge=0.0, le=1.0)
+    point_range: SFloat = Field(default=0.2, ge=0.0)
+    structural_rate: SFloat = Field(default=0.2, ge=0.0, le=1.0)
+    delete_fraction: SFloat = Field(default=0.5, ge=0.0, le=1.0)
+    init_weight_range: SFloat = Field(default=1.0, ge=0.0)
+    init_bias_range: SFloat = Field(default=1.0, ge=0.0)
+    max_redraws: SInt = Field(default=10, ge=0)
+
+    @model_validator(mode="after")
+    def _window(self) -> EASettings:
+        lo, hi = self.similarity_window
+        if not 0.0 <= lo <= hi <= 1.0:
+            raise ValueError(f"similarity_window must satisfy 0 <= low <= high <= 1, got {[lo, hi]}")
+        return self
+
+
+class Treatment(_Strict):
+    """One treatment (SPEC 5): its factors, starting population and schedule."""
+
+    name: SStr
+    network: Literal["P", "H"]
+    structural: SBool = True
+    recombination: SBool = True
+    population: SStr = "random"
+    schedule: tuple[ScheduleItem, ...] = ()
+
+    @model_validator(mode="after")
+    def _check(self) -> Treatment:
+        if not _NAME.match(self.name):
+            raise ValueError(
+                f"name {self.name!r} must be letters, digits, '_', '.', '+' or '-' "
+                "(it names result folders)"
+            )
+        pop = self.population
+        if pop.startswith("prepared:") and pop not in ("prepared:P", "prepared:H"):
+            raise ValueError(f"population {pop!r}: use prepared:P or prepared:H")
+        if pop.startswith("prepared:") and pop[-1] != self.network:
+            raise ValueError(
+                f"population {pop!r} holds {pop[-1]} networks but the treatment's network is "
+                f"{self.network}"
+            )
+        return self
+
+
+class Endpoint(_Strict):
+    """``[[analysis.endpoints]]``: the window ending at ``tick`` is compared (SPEC 5)."""
+
+    tick: SInt = Field(ge=1)
+    treatments: tuple[SStr, ...] = ()
+
+
+class Analysis(_Strict):
+    endpoints: tuple[Endpoint, ...] = ()
+
+
+class Experiment(_Strict):
+    """A whole experiment file. ``arena`` is validated by :class:`ArenaConfig`."""
+
+    name: SStr
+    description: SStr = ""
+    seed: SInt = Field(default=0, ge=0)
+    replicates: SInt = Field(default=1, ge=1)
+    ticks: SInt = Field(ge=1)
+    window_ticks: SInt = Field(default=100_000, ge=1)
+    scale: SFloat = Field(default=1.0, gt=0.0)
+    #: after all runs, keep the best final populations per network type (SPEC 5)
+    select_prepared: SBool = False
+    prepared_dir: SStr = DEFAULT_PREPARED_DIR
+    arena: dict[str, Any] = Field(default_factory=dict)
+    ea: EASettings = Field(default_factory=EASettings)
+    treatments: tuple[Treatment, ...] = Field(min_length=1)
+    analysis: Analysis = Field(default_factory=Analysis)
+    preparation: Experiment | None = None
+
+    @model_validator(mode="after")
+    def _check(self) -> Experiment:
+        names = [t.name for t in self.treatments]
+        dup = sorted({n for n in names if names.count(n) > 1})
+        if dup:
+            raise ValueError(f"treatment names must be unique, repeated: {dup}")
+        for k, e in enumerate(self.analysis.endpoints):
+            unknown = [n for n in e.treatments if n not in names]
+            if unknown:
+                raise ValueError(f"analysis.endpoints[{k}] names unknown treatments {unknown}")
+            if e.tick > self.ticks:
+                raise ValueError(
+                    f"analysis.endpoints[{k}].tick {e.tick} is after the end of the run "
+                    f"({self.ticks})"
+                )
+        if self.preparation is not None:
+            if self.preparation.preparation is not None:
+                raise ValueError("a [preparation] cannot have its own [preparation]")
+            if not self.preparation.select_prepared:
+                raise ValueError("preparation.select_prepared must be true")
+        if self.select_prepared and any(
+            t.population.startswith("prepared:") for t in self.treatments
+        ):
+            raise ValueError("an experiment that selects prepared populations must start "
+                             "from random or file populations")
+        return self
+
+    # -- derived -------------------------------------------------------------------
+
+    @cached_property
+    def arena_config(self):
+        """The validated :class:`swarmevo.arena.config.ArenaConfig`."""
+        from swarmevo.arena.config import ArenaConfig
+
+        return ArenaConfig(**self.arena)
+
+    @property
+    def n_runs(self) -> int:
+        """Runs of this experiment, its preparation included."""
+        own = len(self.treatments) * self.replicates
+        return own + (self.preparation.n_runs if self.preparation else 0)
+
+    @property
+    def arena_ticks(self) -> int:
+        """Arena-ticks of all runs, preparation included."""
+        own = len(self.treatments) * self.replicates * self.ticks
+        return own + (self.preparation.arena_ticks if self.preparation else 0)
+
+    def needs_prepared(self) -> bool:
+        return any(t.population.startswith("prepared:") for t in self.treatments)
+
+    def resolved(self) -> dict[str, Any]:
+        """Every setting with its default filled in, ready for ``tomli_w`` (no None)."""
+        data = self.model_dump(mode="json", exclude_none=True)
+        data["arena"] = self.arena_config.model_dump(mode="json", exclude_none=True)
+        if self.preparation is not None:
+            data["preparation"] = self.preparation.resolved()
+        return data
+
+
+def format_validation_error(err: ValidationError) -> str:
+    """Pydantic errors as ``key: problem`` phrases joined into one line."""
+    parts = []
+    for e in err.errors():
+        loc = _loc(e.get("loc", ()))
+        msg = str(e.get("msg", "invalid"))
+        if e.get("type") == "extra_forbidden":
+            msg = "unknown key"
+        elif e.get("type") == "missing":
+            msg = "required key is missing"
+        msg = msg.removeprefix("Value error, ").removeprefix("Assertion failed, ")
+        if "input" in e and e.get("type") not in ("extra_forbidden", "missing") and \
+                not isinstance(e["input"], dict | list):
+            msg = f"{msg} (got {e['input']!r})"
+        parts.append(f"{loc}: {msg}" if loc else msg)
+    return "; ".join(parts)
+
+
+def _loc(loc: tuple) -> str:
+    out = ""
+    prev: Any = None
+    for part in loc:
+        if isinstance(part, int):
+            out += f"[{part}]"
+        elif isinstance(prev, int) and part in ("change", "gradual"):
+            pass  # the discriminated-union tag pydantic adds to the path
+        else:
+            out += ("." if out else "") + str(part)
+        prev = part
+    return out
+
+
+def parse_experiment(data: dict[str, Any], source: str, base: Path | None = None) -> Experiment:
+    """Validate a parsed TOML table; ``source`` names the file in messages.
+
+    Population file paths are resolved against ``base`` (the file's folder) and
+    must exist (issue 4: a missing population file is a config error).
+    """
+    try:
+        exp = Experiment.model_validate(data)
+    except ValidationError as err:
+        raise ConfigError(f"{source}: {format_validation_error(err)}") from None
+    try:
+        exp.arena_config  # noqa: B018 - validates [arena] with the arena's own rules
+        if exp.preparation is not None:
+            exp.preparation.arena_config  # noqa: B018
+    except ValidationError as err:
+        prefix = "arena" if exp.preparation is None else "arena (or preparation.arena)"
+        msg = format_validation_error(err)
+        raise ConfigError(f"{source}: {prefix}: {msg}") from None
+    except ValueError as err:
+        raise ConfigError(f"{source}: arena: {err}") from None
+    return _resolve_paths(exp, source, base)
+
+
+def _resolve_paths(exp: Experiment, source: str, base: Path | None) -> Experiment:
+    base = base if base is not None else Path.cwd()
+    treatments = []
+    for k, t in enumerate(exp.treatments):
+        if t.population == "random" or t.population.startswith("prepared:"):
+            treatments.append(t)
+            continue
+        path = Path(t.population).expanduser()
+        path = path if path.is_absolute() else base / path
+        if not path.is_file():
+            raise ConfigError(
+                f"{source}: treatments[{k}].population: population file {str(path)!r} not found"
+            )
+        treatments.append(t.model_copy(update={"population": str(path.resolve())}))
+    prep = exp.preparation
+    if prep is not None:
+        prep = _resolve_paths(prep, source, base)
+    prepared_dir = Path(exp.prepared_dir).expanduser()
+    if not prepared_dir.is_absolute():
+        prepared_dir = Path.cwd() / prepared_dir
+    return exp.model_copy(update={"treatments": tuple(treatments), "preparation": prep,
+                                  "prepared_dir": str(prepared_dir)})
+
+
+def read_experiment_file(path: Path, source: str | None = None,
+                         base: Path | None = None) -> Experiment:
+    """Read and validate one TOML file, with every problem as a :class:`ConfigError`."""
+    source = source or str(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ConfigError(f"{source}: no such experiment file") from None
+    except OSError as err:
+        raise ConfigError(f"{source}: cannot read: {err.strerror or err}") from None
+    except UnicodeDecodeError:
+        raise ConfigError(f"{source}: not a UTF-8 text file") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise ConfigError(f"{source}: not valid TOML: {err}") from None
+    return parse_experiment(data, source, base if base is not None else path.parent)

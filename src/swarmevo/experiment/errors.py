@@ -1,0 +1,31 @@
+"""Error types of the experiment layer.
+
+Every error a user can cause (a bad experiment file, a missing prepared
+population, an output folder that holds another experiment) is a
+:class:`UsageError` with a one-line message; the command line prints the
+message and exits with code 2 (issue 4, "Usage errors exit with code 2 and one
+clear line"). Ctrl-C during a run raises :class:`ExperimentInterrupted` after
+the checkpoints are written.
+"""
+
+from __future__ import annotations
+
+
+class UsageError(ValueError):
+    """Something the user asked for cannot be done; the message says what and why."""
+
+
+class ConfigError(UsageError):
+    """An experiment file (or name) is invalid; the message names the file and the key."""
+
+
+class MissingPreparedError(ConfigError):
+    """A treatment starts from prepared populations that have not been made yet."""
+
+
+class OutputDirError(UsageError):
+    """The output folder holds results of a different experiment (or is not usable)."""
+
+
+class ExperimentInterrupted(Exception):  # noqa: N818 - reads better at the call site
+    """The run was stopped (Ctrl-C); checkpoints are on disk and a rerun resumes."""

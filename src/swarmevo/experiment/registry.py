@@ -1,0 +1,90 @@
+"""The built-in experiments shipped in ``builtin/*.toml`` (SPEC 5, issue 4).
+
+``load_experiment`` is what ``swarmevo run EXPERIMENT`` calls: EXPERIMENT is a
+built-in name or a path to a TOML file; ``--scale``, ``--replicates`` and
+``--seed`` are applied on top.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+
+from swarmevo.experiment.config import Experiment, parse_experiment, read_experiment_file
+from swarmevo.experiment.errors import ConfigError
+from swarmevo.experiment.scaling import scale_experiment
+
+#: Listed in this order by ``swarmevo list`` (the order one would run them in).
+BUILTIN_ORDER = ("quick", "prepare", "structural", "incremental")
+
+
+@dataclass(frozen=True)
+class ExperimentInfo:
+    """A row of ``swarmevo list``: runs and arena-ticks include any preparation."""
+
+    name: str
+    description: str
+    runs: int
+    ticks: int  # ticks of one run of the main experiment
+    arena_ticks: int  # all runs together
+
+
+def builtin_names() -> list[str]:
+    found = {p.name[:-5] for p in resources.files(__package__).joinpath("builtin").iterdir()
+             if p.name.endswith(".toml")}
+    return [n for n in BUILTIN_ORDER if n in found] + sorted(found - set(BUILTIN_ORDER))
+
+
+def _read_builtin(name: str) -> Experiment:
+    import tomllib
+
+    text = resources.files(__package__).joinpath("builtin", f"{name}.toml").read_text("utf-8")
+    # Built-ins name no files, so relative paths (prepared_dir) are taken from
+    # the current folder, where `swarmevo run prepare` writes by default.
+    return parse_experiment(tomllib.loads(text), f"built-in experiment {name!r}", Path.cwd())
+
+
+def list_experiments() -> list[ExperimentInfo]:
+    """The built-in experiments, one row each."""
+    rows = []
+    for name in builtin_names():
+        exp = _read_builtin(name)
+        rows.append(ExperimentInfo(name, exp.description, exp.n_runs, exp.ticks, exp.arena_ticks))
+    return rows
+
+
+def load_experiment(name_or_path: str | Path, scale: float | None = None,
+                    replicates: int | None = None, seed: int | None = None) -> Experiment:
+    """A built-in experiment by name, or a TOML file by path, with overrides applied.
+
+    ``replicates`` overrides the main experiment's replicates (not those of an
+    embedded preparation); ``seed`` and ``scale`` apply to both.
+    Raises :class:`ConfigError` with a one-line message for any problem.
+    """
+    text = str(name_or_path)
+    path = Path(text).expanduser()
+    if text in builtin_names() and not path.suffix:
+        exp = _read_builtin(text)
+    elif path.suffix == ".toml" or path.is_file() or "/" in text:
+        exp = read_experiment_file(path, str(name_or_path))
+    else:
+        raise ConfigError(
+            f"unknown experiment {text!r}: built-in experiments are "
+            f"{', '.join(builtin_names())} (or give the path of a .toml file)"
+        )
+    if replicates is not None:
+        if isinstance(replicates, bool) or not isinstance(replicates, int) or replicates < 1:
+            raise ConfigError(f"--replicates must be a positive integer, got {replicates!r}")
+        exp = exp.model_copy(update={"replicates": replicates})
+    if seed is not None:
+        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+            raise ConfigError(f"--seed must be a non-negative integer, got {seed!r}")
+        exp = exp.model_copy(update={"seed": seed})
+    if exp.preparation is not None:
+        # The preparation always shares the main seed; the plan keeps their runs apart.
+        exp = exp.model_copy(update={"preparation": exp.preparation.model_copy(
+            update={"seed": exp.seed})})
+    if scale is not None:
+        exp = scale_experiment(exp, float(scale))
+    return exp

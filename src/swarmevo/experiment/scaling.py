@@ -1,0 +1,55 @@
+"""``--scale F``: the same experiment, shorter (issue 4).
+
+Run lengths, schedule times, the window size and the analysis endpoints shrink
+by F; the evaluation period (SPEC 3: 2500 ticks) and the station and blink
+timings (SPEC 4) stay as they are, so a scaled run is the same task with fewer
+evaluations. Times are mapped through the window grid (factor
+``window' / window``) so that a run of whole windows stays a run of whole
+windows and endpoints keep falling on window ends.
+"""
+
+from __future__ import annotations
+
+from swarmevo.experiment.config import Change, Experiment, Gradual
+from swarmevo.experiment.errors import ConfigError
+
+
+def scale_experiment(exp: Experiment, factor: float) -> Experiment:
+    """``exp`` with its times multiplied by ``factor`` (its preparation too)."""
+    if not factor > 0.0:
+        raise ConfigError(f"--scale must be a positive number, got {factor}")
+    if factor == 1.0:
+        return exp
+    window = max(1, round(exp.window_ticks * factor))
+    f = window / exp.window_ticks  # the factor actually applied, on the window grid
+
+    def t(x: int) -> int:
+        return int(round(x * f))
+
+    if exp.ticks % exp.window_ticks == 0:
+        ticks = (exp.ticks // exp.window_ticks) * window
+    else:
+        ticks = max(1, t(exp.ticks))
+    treatments = tuple(
+        tr.model_copy(update={"schedule": tuple(_scale_entry(e, t) for e in tr.schedule)})
+        for tr in exp.treatments
+    )
+    endpoints = tuple(
+        e.model_copy(update={"tick": min(ticks, max(window, t(e.tick)))})
+        for e in exp.analysis.endpoints
+    )
+    prep = exp.preparation
+    return exp.model_copy(update={
+        "ticks": ticks,
+        "window_ticks": window,
+        "scale": exp.scale * factor,
+        "treatments": treatments,
+        "analysis": exp.analysis.model_copy(update={"endpoints": endpoints}),
+        "preparation": scale_experiment(prep, factor) if prep is not None else None,
+    })
+
+
+def _scale_entry(entry: Change | Gradual, t) -> Change | Gradual:
+    if isinstance(entry, Change):
+        return entry.model_copy(update={"tick": t(entry.tick)})
+    return entry.model_copy(update={"start": t(entry.start), "end": t(entry.end)})
