@@ -1,0 +1,303 @@
+"""Tests of SPEC 2: the reference Network and the packed Numba kernels."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+from numba import njit
+
+from swarmevo import network as netmod
+from swarmevo.genome import Genome, NeuronLayout
+from swarmevo.network import Network, net_step, pack, reset_net, step_all
+
+
+def raw_genome(nodes=(), links=()):
+    """A duck-typed genome that skips Genome's validation, so links into
+    inputs and other things SPEC 1 forbids can be fed to the network."""
+    return SimpleNamespace(
+        node_ids=np.array([n[0] for n in nodes], np.int64),
+        node_bias=np.array([n[1] for n in nodes], np.float64),
+        link_src=np.array([lk[0] for lk in links], np.int64),
+        link_dst=np.array([lk[1] for lk in links], np.int64),
+        link_weight=np.array([lk[2] for lk in links], np.float64),
+    )
+
+
+def random_raw(rng, n_in=12, n_out=2, id_space=1000):
+    """Random structure: unique hidden ids, unique (src, dst) pairs drawn from
+    existing neurons, missing ids (dangling) and inputs as dst; self-loops and
+    recurrent links come naturally. Sometimes empty."""
+    if rng.random() < 0.1:
+        return raw_genome()
+    hidden = rng.choice(id_space, size=rng.integers(0, 8), replace=False)
+    fixed = np.arange(id_space, id_space + n_in + n_out)
+    ghosts = rng.choice(id_space, size=3)  # mostly ids that are no node: dangling
+    pool = np.concatenate([fixed, hidden, ghosts])
+    pairs = {(int(rng.choice(pool)), int(rng.choice(pool))) for _ in range(rng.integers(0, 60))}
+    nodes = [(int(h), rng.uniform(-1, 1)) for h in hidden]
+    return raw_genome(nodes, [(s, d, rng.uniform(-2, 2)) for s, d in sorted(pairs)])
+
+
+def run_reference(genomes, x, **sizes):
+    """Outputs (ticks, nets, n_out) of Network for inputs x (ticks, nets, n_in)."""
+    nets = [Network(g, **sizes) for g in genomes]
+    outs = np.array([[n.step(x[t, k]) for k, n in enumerate(nets)] for t in range(x.shape[0])])
+    return outs.reshape(x.shape[0], len(genomes), -1), nets
+
+
+def run_packed(genomes, x, **sizes):
+    packed = pack(genomes, **sizes)
+    return np.array([packed.step(x[t]) for t in range(x.shape[0])]), packed
+
+
+def assert_agree(genomes, x, **sizes):
+    ref, nets = run_reference(genomes, x, **sizes)
+    got, packed = run_packed(genomes, x, **sizes)
+    np.testing.assert_allclose(got, ref, rtol=0, atol=1e-12)
+    for k, n in enumerate(nets):  # the persisting state agrees too, not just the outputs
+        np.testing.assert_allclose(packed.get_state(k), n.activation_array(), rtol=0, atol=1e-12)
+    assert np.all(np.abs(got) <= 1.0)
+
+
+# -- SPEC 2 by hand -----------------------------------------------------------
+
+HAND_LAYOUT = NeuronLayout(n_inputs=1, n_outputs=1, id_space=10)  # input 10, output 11
+HAND_GENOME = Genome(
+    [(3, 0.25)],
+    [(10, 3, 1.0), (3, 3, 0.5), (3, 11, 1.0), (11, 3, -0.25)],
+    layout=HAND_LAYOUT,
+)
+# Per update: h' = clip(x + h/2 - o/4 - 1/4, 0, 1), o' = clip(h + 1/2, 0, 1), motor 2o - 1.
+# tick 1, x = 0.5: (h, o) = (.25,.5) (.25,.75) (.1875,.75) (.15625,.6875) (.15625,.65625)
+# tick 2, x = 0:   (0,.65625) (0,.5) (0,.5) (0,.5) (0,.5)  [the tick-1 state inhibits h]
+# tick 3, x = 1:   (.625,.5) (.9375,1) (.96875,1) (.984375,1) (.9921875,1)
+HAND_TICKS = [  # input, motor, hidden activation, output phi after the tick
+    (0.5, 0.3125, 0.15625, 0.65625),
+    (0.0, 0.0, 0.0, 0.5),
+    (1.0, 1.0, 0.9921875, 1.0),
+]
+
+
+def test_hand_computed_recurrent_example():
+    net = Network(HAND_GENOME, layout=HAND_LAYOUT)
+    same = Network(HAND_GENOME, inputs=1, outputs=1, id_space=10)
+    packed = pack([HAND_GENOME], HAND_LAYOUT)
+    assert net.neuron_ids == same.neuron_ids == (10, 11, 3)
+    for x, motor, h, o in HAND_TICKS:
+        assert net.step([x]).tolist() == [motor]
+        assert same.step([x]).tolist() == [motor]
+        assert packed.step(np.array([[x]])).tolist() == [[motor]]
+        assert net.activations == {10: x, 11: o, 3: h}
+        assert packed.get_state(0).tolist() == [x, o, h]
+
+
+def test_ids_and_local_order():
+    g = Genome.random(np.random.default_rng(0))
+    net = Network(g)
+    assert net.input_ids == tuple(range(1000, 1012))
+    assert net.output_ids == (1012, 1013)
+    assert net.neuron_ids == net.input_ids + net.output_ids + tuple(g.node_ids.tolist())
+    assert len(net.links) == 133
+    packed = pack([g, g], NeuronLayout())
+    assert packed.neuron_ids.tolist() == list(net.neuron_ids) * 2
+    assert packed.node_start.tolist() == [0, 19, 38]
+    assert packed.link_start.tolist() == [0, 133, 266]
+    assert packed.bias[12:14].tolist() == [-0.5, -0.5] and packed.bias[:12].tolist() == [0.0] * 12
+    assert packed.link_src.dtype == np.int32 and packed.link_w.dtype == np.float64
+
+
+def test_no_links_zero_input_standstill():
+    for g in (raw_genome(), Genome([(5, -0.3), (7, 0.2)], [])):
+        assert Network(g).step(np.zeros(12)).tolist() == [0.0, 0.0]
+        assert pack([g]).step(np.zeros((1, 12))).tolist() == [[0.0, 0.0]]
+    # without links the inputs cannot reach the motors either
+    assert Network(raw_genome()).step(np.ones(12)).tolist() == [0.0, 0.0]
+
+
+def test_dangling_links_and_links_into_inputs_have_no_effect():
+    rng = np.random.default_rng(1)
+    base = random_raw(rng)
+    while base.node_ids.size == 0:
+        base = random_raw(rng)
+    nodes = list(zip(base.node_ids, base.node_bias, strict=True))
+    links = list(zip(base.link_src, base.link_dst, base.link_weight, strict=True))
+    missing = 999 if 999 not in base.node_ids else 998
+    extra = [(missing, 1012, 3.0), (1012, missing, 3.0), (1012, 1000, 3.0),
+             (int(base.node_ids[0]), 1005, -3.0), (1013, 1013 + 50, 1.0)]
+    inputs = rng.uniform(0, 1, (30, 1, 12)).repeat(2, axis=1)  # same inputs for both nets
+    clean = raw_genome(nodes, [lk for lk in links if lk[1] >= 1012 or lk[1] < 1000])
+    noisy = raw_genome(nodes, links + extra)
+    ref, _ = run_reference([clean, clean], inputs)
+    got, _ = run_packed([clean, noisy], inputs)
+    np.testing.assert_array_equal(got[:, 1], ref[:, 0])
+    assert_agree([noisy, clean], inputs)
+
+
+def test_agreement_on_many_random_genomes():
+    rng = np.random.default_rng(2)
+    genomes = [random_raw(rng) for _ in range(40)]
+    genomes += [Genome.random(rng) for _ in range(8)] + [Genome.random(rng, "P")]
+    genomes += [raw_genome(), Genome()]
+    ticks = 120
+    inputs = rng.uniform(0, 1, (ticks, len(genomes), 12))
+    inputs[:, ::3] = (np.arange(ticks) % 10 < 5)[:, None, None]  # some blinking rows
+    assert_agree(genomes, inputs)
+
+
+def test_general_id_lookup_agrees_with_table(monkeypatch):
+    rng = np.random.default_rng(3)
+    genomes = [random_raw(rng) for _ in range(20)]
+    genomes.append(raw_genome([(5000, 0.1), (7, 0.0)], [(5000, 1012, 1.0), (1000, 5000, 0.7),
+                                                        (7, 5000, 0.3), (-4, 7, 1.0)]))
+    table = pack(genomes)
+    monkeypatch.setattr(netmod, "_TABLE_LIMIT", 0)
+    search = pack(genomes)
+    for name in ("node_start", "bias", "link_start", "link_src", "link_dst", "link_w"):
+        np.testing.assert_array_equal(getattr(table, name), getattr(search, name))
+    assert_agree(genomes[-3:], rng.uniform(0, 1, (20, 3, 12)))
+
+
+link_pool_ids = st.integers(0, 40)
+
+
+@st.composite
+def genome_batches(draw):
+    n_in, n_out = draw(st.integers(1, 4)), draw(st.integers(1, 3))
+    id_space = 30  # fixed ids 30.. ; ids 0..29 hidden candidates; >= 30 + n_in + n_out: ghosts
+    genomes = []
+    for _ in range(draw(st.integers(1, 3))):
+        hidden = draw(st.lists(st.integers(0, id_space - 1), max_size=6, unique=True))
+        bias = draw(st.lists(st.floats(-1, 1), min_size=len(hidden), max_size=len(hidden)))
+        pairs = draw(st.lists(st.tuples(link_pool_ids, link_pool_ids), max_size=40, unique=True))
+        weights = draw(st.lists(st.floats(-3, 3), min_size=len(pairs), max_size=len(pairs)))
+        genomes.append(raw_genome(list(zip(hidden, bias, strict=True)),
+                                  [(s, d, w) for (s, d), w in zip(pairs, weights, strict=True)]))
+    ticks = draw(st.integers(1, 25))
+    values = draw(st.lists(st.sampled_from([0.0, 0.25, 1.0, 0.7]),
+                           min_size=ticks * len(genomes) * n_in,
+                           max_size=ticks * len(genomes) * n_in))
+    inputs = np.array(values).reshape(ticks, len(genomes), n_in)
+    return genomes, inputs, {"inputs": n_in, "outputs": n_out, "id_space": id_space}
+
+
+@given(genome_batches())
+def test_property_packed_agrees_with_reference(batch):
+    genomes, inputs, sizes = batch
+    assert_agree(genomes, inputs, **sizes)
+
+
+def test_outputs_in_range_with_large_weights():
+    rng = np.random.default_rng(4)
+    genomes = [Genome.random(rng, weight_range=50.0, bias_range=5.0) for _ in range(10)]
+    out, _ = run_packed(genomes, rng.uniform(0, 1, (20, 10, 12)))
+    assert np.all(np.abs(out) <= 1.0) and np.any(np.abs(out) == 1.0)
+
+
+def blink_detector():
+    """n = clip(1 - x) fires while the input is off; m latches it (self-loop);
+    the motor shows m. Steady input never sets m, a blinking one does."""
+    return Genome([(0, -1.0), (1, 0.0)],
+                  [(1000, 0, -1.0), (0, 1, 1.0), (1, 1, 1.0), (1, 1012, 1.0)])
+
+
+def test_blinking_input_differs_from_steady_input():
+    steady = np.ones((20, 12))
+    blink = np.repeat((np.arange(20) // 5 % 2 == 0).astype(float)[:, None], 12, axis=1)
+    for run in (run_reference, run_packed):
+        out_s, _ = run([blink_detector()], steady[:, None])
+        out_b, _ = run([blink_detector()], blink[:, None])
+        on = blink[:, 0] == 1.0
+        assert np.all(out_s[:, 0, 0] == 0.0)
+        # same current input, different output: only the persisting state differs
+        assert np.all(out_b[on & (np.arange(20) >= 10), 0, 0] == 1.0)
+    net = Network(blink_detector())
+    for x in blink:
+        net.step(x)
+    net.reset()
+    assert set(net.activations.values()) == {0.0}
+    assert net.step(np.ones(12)).tolist() == [0.0, 0.0]
+
+
+def test_other_input_output_counts():
+    layout = NeuronLayout(n_inputs=3, n_outputs=4, id_space=50)
+    rng = np.random.default_rng(5)
+    genomes = [Genome.random(rng, "H", hidden=3, layout=layout) for _ in range(4)]
+    genomes.append(Genome.random(rng, "P", layout=layout))
+    assert Network(genomes[0], layout=layout).output_ids == (53, 54, 55, 56)
+    assert len(Network(genomes[0], inputs=3, outputs=4, id_space=50).links) == 10 * 7
+    assert_agree(genomes, rng.uniform(0, 1, (30, 5, 3)), inputs=3, outputs=4, id_space=50)
+    assert pack(genomes, layout).step(np.zeros((5, 3))).shape == (5, 4)
+
+
+def test_state_reset_and_restore():
+    rng = np.random.default_rng(6)
+    genomes = [Genome.random(rng) for _ in range(3)]
+    packed = pack(genomes)
+    x = rng.uniform(0, 1, (3, 12))
+    for _ in range(5):
+        packed.step(x)
+    saved, saved1 = packed.get_state(), packed.get_state(1)
+    after = [packed.step(x) for _ in range(4)]
+    packed.set_state(saved)
+    np.testing.assert_array_equal([packed.step(x) for _ in range(4)], after)
+    packed.reset(1)
+    assert not packed.get_state(1).any() and packed.get_state(0).any()
+    packed.set_state(saved1, 1)
+    np.testing.assert_array_equal(packed.get_state(1), saved1)
+    packed.reset()
+    assert not packed.act.any()
+    with pytest.raises(ValueError):
+        packed.set_state(saved1)  # one network's state is not the whole state
+    with pytest.raises(IndexError):
+        packed.get_state(3)
+
+
+@njit(cache=True)
+def _arena_like(ticks, inputs, out, node_start, bias, act, link_start, src, dst, w):
+    # what the arena kernel does: its own scratch, net_step per robot per tick
+    scratch = np.empty(64)
+    for _ in range(ticks):
+        for k in range(node_start.shape[0] - 1):
+            net_step(k, inputs[k], out[k], node_start, bias, act, link_start, src, dst, w, scratch)
+        reset_net(0, node_start, act)
+
+
+def test_net_step_and_reset_from_njit_code():
+    rng = np.random.default_rng(7)
+    genomes = [Genome.random(rng) for _ in range(5)]
+    a, b = pack(genomes), pack(genomes)
+    x = rng.uniform(0, 1, (5, 12))
+    out = np.empty((5, 2))
+    _arena_like(3, x, out, *a.arrays())
+    for _ in range(3):
+        expect = b.step(x)
+        b.reset(0)
+    np.testing.assert_array_equal(out, expect)
+    np.testing.assert_array_equal(a.act, b.act)
+
+
+def test_step_all_direct_call_and_empty_pack():
+    packed = pack([])
+    assert packed.n_nets == 0 and packed.step(np.zeros((0, 12))).shape == (0, 2)
+    g = pack([blink_detector()])
+    out = np.empty((1, 2))
+    step_all(*g.arrays(), np.ones((1, 12)), out)
+    assert out.tolist() == [[0.0, 0.0]]  # steady input: the latch stays off
+    with pytest.raises(ValueError):
+        g.step(np.zeros((1, 11)))
+
+
+def test_invalid_genomes_rejected():
+    dup = raw_genome([(4, 0.0), (4, 1.0)])
+    reserved = raw_genome([(1012, 0.0)])
+    for g in (dup, reserved):
+        with pytest.raises(ValueError):
+            Network(g)
+        with pytest.raises(ValueError):
+            pack([raw_genome(), g])
+    with pytest.raises(ValueError):
+        Network(raw_genome()).step(np.zeros(3))
