@@ -1,0 +1,157 @@
+"""Proximity rays, compiled (SPEC 4 "Sensors", inputs 10-12).
+
+SPEC 4: 3 rays from the robot's rim at +24 (left), 0 and -24 (right) degrees
+relative to the heading, range 0.1 m; value ``1 - d / range`` for the nearest
+hit at distance ``d`` along the ray, 0 when nothing is in range. Everything
+solid is seen: walls, boxes, stations, other robots. Ray ``k`` starts at
+``centre + radius * (cos(h + a_k), sin(h + a_k))`` and points along ``h + a_k``.
+A ray that starts inside or on another object (robots may overlap by about
+1 mm, SPEC 4 motion), or outside the arena, has ``d = 0`` (value 1).
+
+Public functions (``@njit(cache=True)``, callable from njit code):
+
+``proximity(px, py, heading, radius, self_idx, width, height, boxes, discs,
+prox_dirs, prox_range, out)``
+    Fills ``out[0:n]``, ``n = prox_dirs.shape[0]``, in the order of ``prox_dirs``
+    (SPEC: left, front, right).
+
+``proximity_dirs(angles) -> float64[n, 2]``
+    ``(cos a, sin a)`` rows for sensor angles ``a`` (radians, relative to the
+    heading); build once (e.g. from ``ArenaConfig.proximity_angles``) so that
+    no per-call trigonometry is needed for them.
+
+Arguments: ``px, py, heading`` the robot's centre and heading; ``radius`` its
+radius; ``self_idx`` its row in ``discs`` (excluded), -1 for none;
+``width, height`` the arena ``[0, width] x [0, height]``; ``boxes``
+float64[n_boxes, 4] rows ``(x0, y0, x1, y1)``; ``discs`` float64[n_discs, 3]
+rows ``(x, y, r)`` (stations and robots); ``prox_range`` the range (0.1 m);
+``out`` float64 1-D. Nothing is allocated per call.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+_INF = math.inf
+
+
+def proximity_dirs(angles) -> np.ndarray:
+    """``(cos a, sin a)`` per sensor angle (SPEC 4 "Sensors": +24, 0, -24 degrees)."""
+    a = np.asarray(angles, dtype=np.float64).reshape(-1)
+    return np.ascontiguousarray(np.stack([np.cos(a), np.sin(a)], axis=1))
+
+
+@njit(cache=True)
+def _proximity_core(px, py, ch, sh, radius, self_idx, width, height, boxes, discs,
+                    prox_dirs, prox_range, out, off):
+    """Fill out[off : off + n_rays]; ch, sh = cos, sin of the heading (SPEC 4 "Sensors")."""
+    n_r = prox_dirs.shape[0]
+    # nearest hit so far per ray, kept in out until the final mapping
+    for k in range(n_r):
+        ca = prox_dirs[k, 0]
+        sa = prox_dirs[k, 1]
+        ux = ch * ca - sh * sa
+        uy = sh * ca + ch * sa
+        ox = px + radius * ux
+        oy = py + radius * uy
+        if ox <= 0.0 or ox >= width or oy <= 0.0 or oy >= height:
+            out[off + k] = 0.0
+            continue
+        s = _INF
+        if ux > 0.0:
+            s = (width - ox) / ux
+        elif ux < 0.0:
+            s = -ox / ux
+        if uy > 0.0:
+            s = min(s, (height - oy) / uy)
+        elif uy < 0.0:
+            s = min(s, -oy / uy)
+        out[off + k] = s
+    # only objects within reach of some ray are tested: one distance check each
+    reach = radius + prox_range
+    for i in range(discs.shape[0]):
+        if i == self_idx:
+            continue
+        cx = discs[i, 0]
+        cy = discs[i, 1]
+        r = discs[i, 2]
+        dx = cx - px
+        dy = cy - py
+        if dx * dx + dy * dy > (reach + r) * (reach + r):
+            continue
+        for k in range(n_r):
+            ca = prox_dirs[k, 0]
+            sa = prox_dirs[k, 1]
+            ux = ch * ca - sh * sa
+            uy = sh * ca + ch * sa
+            rx = dx - radius * ux  # disc centre relative to the ray origin
+            ry = dy - radius * uy
+            c2 = rx * rx + ry * ry - r * r
+            if c2 <= 0.0:
+                d = 0.0
+            else:
+                b = rx * ux + ry * uy
+                if b <= 0.0:
+                    continue
+                disc = b * b - c2
+                if disc < 0.0:
+                    continue
+                d = b - math.sqrt(disc)
+            if d < out[off + k]:
+                out[off + k] = d
+    for j in range(boxes.shape[0]):
+        x0 = boxes[j, 0]
+        y0 = boxes[j, 1]
+        x1 = boxes[j, 2]
+        y1 = boxes[j, 3]
+        gx = max(x0 - px, 0.0, px - x1)
+        gy = max(y0 - py, 0.0, py - y1)
+        if gx * gx + gy * gy > reach * reach:
+            continue
+        for k in range(n_r):
+            ca = prox_dirs[k, 0]
+            sa = prox_dirs[k, 1]
+            ux = ch * ca - sh * sa
+            uy = sh * ca + ch * sa
+            ox = px + radius * ux
+            oy = py + radius * uy
+            if x0 <= ox <= x1 and y0 <= oy <= y1:
+                d = 0.0
+            else:
+                # slab test
+                if ux != 0.0:
+                    ta = (x0 - ox) / ux
+                    tb = (x1 - ox) / ux
+                    lo = min(ta, tb)
+                    hi = max(ta, tb)
+                elif x0 <= ox <= x1:
+                    lo = -_INF
+                    hi = _INF
+                else:
+                    continue
+                if uy != 0.0:
+                    ta = (y0 - oy) / uy
+                    tb = (y1 - oy) / uy
+                    lo = max(lo, min(ta, tb))
+                    hi = min(hi, max(ta, tb))
+                elif not (y0 <= oy <= y1):
+                    continue
+                if lo > hi or hi < 0.0:
+                    continue
+                d = max(lo, 0.0)
+            if d < out[off + k]:
+                out[off + k] = d
+    for k in range(n_r):
+        d = out[off + k]
+        out[off + k] = 1.0 - d / prox_range if d < prox_range else 0.0
+
+
+@njit(cache=True)
+def proximity(px, py, heading, radius, self_idx, width, height, boxes, discs,
+              prox_dirs, prox_range, out):
+    """Proximity values into out[0:n_rays] (SPEC 4 "Sensors", inputs 10-12)."""
+    _proximity_core(px, py, math.cos(heading), math.sin(heading), radius, self_idx,
+                    width, height, boxes, discs, prox_dirs, prox_range, out, 0)

@@ -1,0 +1,385 @@
+"""Exact vision sensor, compiled (SPEC 4 "Sensors").
+
+SPEC 4: a 72 degree view centred on the heading, 9 pixels of 8 degrees (pixel 1
+leftmost), each the mean over its angle of the colour of the nearest surface
+seen from the robot centre; pixels 1-3, 4-6, 7-9 are averaged into left,
+middle and right RGB. The mean of three equal-width pixel means is the mean
+over the 24 degrees they cover, so the sensor computes the three group means
+directly (`n_bins=3`); `n_bins=9` gives the pixels themselves.
+
+The result is exact (up to rounding), not sampled: between consecutive
+angular events (bin edges, disc tangents, box silhouette corners) the visible
+object is constant, so one visibility query per interval, at any direction
+inside it, gives its colour. An interval that shows the arena wall is split at
+the stripe edges it spans, found from the perimeter coordinates of its two
+ends (so only visible stripe edges cost anything).
+
+Directions are handled in the robot frame (x' forward, y' left) by their
+tangent ``t = y'/x'``: inside the field of view ``x' > 0``, so ``t`` is
+monotonic in angle, needs no atan2 and never wraps. ``atan`` is taken once
+per event.
+
+Public functions (all ``@njit(cache=True)``, callable from njit code):
+
+``vision(px, py, heading, self_idx, width, height, stripe_len, wall_col,
+boxes, box_col, discs, disc_col, fov, out, scratch)``
+    Fills ``out[0:9]`` with left R,G,B, middle R,G,B, right R,G,B.
+
+``vision_bins(px, py, heading, self_idx, width, height, stripe_len, wall_col,
+boxes, box_col, discs, disc_col, fov, n_bins, out, scratch)``
+    Same, with ``n_bins`` equal bins (``n_bins=9``: the pixels), leftmost
+    first: ``out[3*b + c]`` for bin ``b``, channel ``c``.
+
+``vision_scratch_size(n_discs, n_boxes) -> int``
+    Length of the float64 ``scratch`` array both need (``n_bins <= 16``).
+
+Arguments:
+
+- ``px, py, heading``: float, the observing robot's centre and heading (rad,
+  CCW from +x).
+- ``self_idx``: int, the observer's row in ``discs`` (excluded); -1 for none.
+- ``width, height``: float, the arena ``[0, width] x [0, height]``.
+- ``stripe_len``: float, stripe length along the perimeter, counted CCW from
+  the lower-left corner (bottom wall first).
+- ``wall_col``: float64[n_col, 3], stripe colours in order; stripe ``k`` has
+  colour ``wall_col[k % n_col]`` (SPEC: ``[[0,0,0],[0,1,0]]``).
+- ``boxes``: float64[n_boxes, 4] rows ``(x0, y0, x1, y1)``, ``x0 < x1, y0 < y1``;
+  ``box_col``: float64[n_boxes, 3].
+- ``discs``: float64[n_discs, 3] rows ``(x, y, r)``: stations and robots in one
+  array (e.g. stations first, then robots); ``disc_col``: float64[n_discs, 3],
+  the colours at this tick (blinking = a different colour array).
+- ``fov``: float, opening angle in radians (``0 < fov < pi``; SPEC 1.2566).
+- ``out``: float64 1-D, at least ``3*n_bins`` long (a row view is fine).
+- ``scratch``: float64 1-D, at least ``vision_scratch_size(n_discs, n_boxes)``.
+
+Nothing is allocated per call. Objects may overlap by about 1 mm (SPEC 4's
+collision tolerance); the error that causes is far below the 0.02 SPEC allows.
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+_MAX_BINS = 16
+# per candidate object: code (disc i: i, box j: -1-j), t_lo, t_hi, fx, fy, q
+_REC = 6
+_INF = math.inf
+# intervals narrower than this (in tan space) carry no measurable weight and
+# would only expose the perimeter arithmetic to rounding
+_MIN_DT = 1e-12
+
+
+@njit(cache=True)
+def vision_scratch_size(n_discs, n_boxes):
+    """Scratch length for :func:`vision` / :func:`vision_bins` (SPEC 4 "Sensors")."""
+    n_obj = n_discs + n_boxes
+    return _REC * n_obj + 2 * (2 * n_obj + _MAX_BINS + 1)
+
+
+@njit(cache=True, inline="always")
+def _insert(scratch, et, ea, n, t, a):
+    """Insert event (t, angle a) into the sorted event list of length n."""
+    j = n
+    while j > 0 and scratch[et + j - 1] > t:
+        scratch[et + j] = scratch[et + j - 1]
+        scratch[ea + j] = scratch[ea + j - 1]
+        j -= 1
+    scratch[et + j] = t
+    scratch[ea + j] = a
+    return n + 1
+
+
+@njit(cache=True)
+def _perim(px, py, dx, dy, width, height):
+    """Perimeter coordinate (CCW from the lower-left corner) where the ray leaves the arena."""
+    sx = _INF
+    if dx > 0.0:
+        sx = (width - px) / dx
+    elif dx < 0.0:
+        sx = -px / dx
+    sy = _INF
+    if dy > 0.0:
+        sy = (height - py) / dy
+    elif dy < 0.0:
+        sy = -py / dy
+    if sx < sy:
+        y = min(max(py + sx * dy, 0.0), height)
+        if dx > 0.0:
+            return width + y  # right wall, going up
+        return 2.0 * width + 2.0 * height - y  # left wall, going down
+    x = min(max(px + sy * dx, 0.0), width)
+    if dy < 0.0:
+        return x  # bottom wall, going right
+    return 2.0 * width + height - x  # top wall, going left
+
+
+@njit(cache=True)
+def _wall_integral(px, py, ch, sh, t_a, a_a, t_b, a_b, width, height, stripe_len,
+                   wall_col, out, o):
+    """Add the angle-weighted stripe colours of the wall seen over [t_a, t_b] to out[o:o+3]."""
+    per = 2.0 * (width + height)
+    pa = _perim(px, py, ch - t_a * sh, sh + t_a * ch, width, height)
+    pb = _perim(px, py, ch - t_b * sh, sh + t_b * ch, width, height)
+    if pb < pa - 1e-9:
+        pb += per  # the view runs CCW across the lower-left corner
+    elif pb < pa:
+        pb = pa
+    n_col = wall_col.shape[0]
+    p_prev = pa
+    a_prev = a_a
+    t_prev = t_a
+    while True:
+        base = math.floor(p_prev / per) * per
+        e = (math.floor((p_prev - base) / stripe_len) + 1.0) * stripe_len
+        if e > per:
+            e = per  # the last stripe may be short
+        e += base
+        if e >= pb:
+            e = pb
+            a_e = a_b
+        else:
+            q = e - base
+            if q >= per:
+                q -= per
+            if q < width:
+                ex, ey = q, 0.0
+            elif q < width + height:
+                ex, ey = width, q - width
+            elif q < 2.0 * width + height:
+                ex, ey = 2.0 * width + height - q, height
+            else:
+                ex, ey = 0.0, per - q
+            rx = ex - px
+            ry = ey - py
+            fx = rx * ch + ry * sh
+            fy = ry * ch - rx * sh
+            t_e = fy / fx if fx > 0.0 else t_b
+            t_e = min(max(t_e, t_prev), t_b)
+            a_e = min(max(math.atan(t_e), a_prev), a_b)
+            t_prev = t_e
+        m = 0.5 * (p_prev + e)
+        m -= math.floor(m / per) * per
+        k = int(m / stripe_len) % n_col
+        w = a_e - a_prev
+        out[o] += w * wall_col[k, 0]
+        out[o + 1] += w * wall_col[k, 1]
+        out[o + 2] += w * wall_col[k, 2]
+        if e >= pb:
+            return
+        p_prev = e
+        a_prev = a_e
+
+
+@njit(cache=True)
+def _vision_core(px, py, ch, sh, self_idx, width, height, stripe_len, wall_col,
+                 boxes, box_col, discs, disc_col, fov, n_bins, out, off, scratch):
+    """Fill out[off : off + 3*n_bins]; ch, sh = cos, sin of the heading (SPEC 4 "Sensors")."""
+    n_d = discs.shape[0]
+    n_b = boxes.shape[0]
+    if n_bins > _MAX_BINS or n_bins < 1:
+        raise ValueError("vision: n_bins must be in 1..16")
+    if scratch.shape[0] < vision_scratch_size(n_d, n_b):
+        raise ValueError("vision: scratch too short, see vision_scratch_size")
+    half = 0.5 * fov
+    big_t = math.tan(half)
+    sec = math.sqrt(1.0 + big_t * big_t)  # 1/cos(half): cone culling in tan form
+    binw = fov / n_bins
+    et = _REC * (n_d + n_b)  # event tangents
+    ea = et + 2 * (n_d + n_b) + _MAX_BINS + 1  # event angles
+    n_ev = 0
+    for k in range(n_bins + 1):
+        a = binw * k - half  # ascending t = from the right edge leftwards
+        if k == 0:
+            t = -big_t
+        elif k == n_bins:
+            t = big_t
+        else:
+            t = math.tan(a)
+        n_ev = _insert(scratch, et, ea, n_ev, t, a)
+
+    n_c = 0
+    for i in range(n_d):
+        if i == self_idx:
+            continue
+        r = discs[i, 2]
+        rx = discs[i, 0] - px
+        ry = discs[i, 1] - py
+        fx = rx * ch + ry * sh
+        fy = ry * ch - rx * sh
+        # outside the cone: behind, or beyond either edge line by more than r
+        if fx < -r or fy - big_t * fx > r * sec or fy + big_t * fx < -r * sec:
+            continue
+        q = fx * fx + fy * fy - r * r
+        if q <= 0.0:  # observer inside the disc: it fills the view
+            t_lo = -_INF
+            t_hi = _INF
+        else:
+            s = math.sqrt(q)
+            vx = fx * s + fy * r  # right (clockwise) tangent direction
+            vy = fy * s - fx * r
+            lx = fx * s - fy * r  # left tangent direction
+            ly = fy * s + fx * r
+            if vx <= 0.0 and lx <= 0.0:
+                continue  # both tangents behind: disc (< 180 deg wide) is behind
+            # a tangent behind means the disc enters the front half-plane at -/+90 deg
+            t_lo = vy / vx if vx > 0.0 else -_INF
+            t_hi = ly / lx if lx > 0.0 else _INF
+        if t_lo >= big_t or t_hi <= -big_t:
+            continue
+        c = _REC * n_c
+        scratch[c] = i
+        scratch[c + 1] = t_lo
+        scratch[c + 2] = t_hi
+        scratch[c + 3] = fx
+        scratch[c + 4] = fy
+        scratch[c + 5] = q
+        n_c += 1
+        if -big_t < t_lo:
+            n_ev = _insert(scratch, et, ea, n_ev, t_lo, math.atan(t_lo))
+        if t_hi < big_t:
+            n_ev = _insert(scratch, et, ea, n_ev, t_hi, math.atan(t_hi))
+
+    for j in range(n_b):
+        x0 = boxes[j, 0]
+        y0 = boxes[j, 1]
+        x1 = boxes[j, 2]
+        y1 = boxes[j, 3]
+        # silhouette corners from the region the observer is in (outside: 8 regions)
+        inside = False
+        if px < x0:
+            if py < y0:
+                ax, ay, bx, by = x1, y0, x0, y1
+            elif py > y1:
+                ax, ay, bx, by = x0, y0, x1, y1
+            else:
+                ax, ay, bx, by = x0, y0, x0, y1
+        elif px > x1:
+            if py < y0:
+                ax, ay, bx, by = x0, y0, x1, y1
+            elif py > y1:
+                ax, ay, bx, by = x0, y1, x1, y0
+            else:
+                ax, ay, bx, by = x1, y0, x1, y1
+        else:
+            if py < y0:
+                ax, ay, bx, by = x0, y0, x1, y0
+            elif py > y1:
+                ax, ay, bx, by = x0, y1, x1, y1
+            else:
+                inside = True
+                ax, ay, bx, by = x0, y0, x1, y1
+        if inside:
+            t_lo = -_INF
+            t_hi = _INF
+        else:
+            rx = ax - px
+            ry = ay - py
+            afx = rx * ch + ry * sh
+            afy = ry * ch - rx * sh
+            rx = bx - px
+            ry = by - py
+            bfx = rx * ch + ry * sh
+            bfy = ry * ch - rx * sh
+            if afx * bfy - afy * bfx < 0.0:  # make a the clockwise (right) one
+                afx, afy, bfx, bfy = bfx, bfy, afx, afy
+            if afx <= 0.0 and bfx <= 0.0:
+                continue
+            t_lo = afy / afx if afx > 0.0 else -_INF
+            t_hi = bfy / bfx if bfx > 0.0 else _INF
+        if t_lo >= big_t or t_hi <= -big_t:
+            continue
+        c = _REC * n_c
+        scratch[c] = -1 - j
+        scratch[c + 1] = t_lo
+        scratch[c + 2] = t_hi
+        n_c += 1
+        if -big_t < t_lo:
+            n_ev = _insert(scratch, et, ea, n_ev, t_lo, math.atan(t_lo))
+        if t_hi < big_t:
+            n_ev = _insert(scratch, et, ea, n_ev, t_hi, math.atan(t_hi))
+
+    for k in range(3 * n_bins):
+        out[off + k] = 0.0
+    for k in range(n_ev - 1):
+        t_a = scratch[et + k]
+        t_b = scratch[et + k + 1]
+        if t_b - t_a < _MIN_DT:
+            continue
+        a_a = scratch[ea + k]
+        a_b = scratch[ea + k + 1]
+        # the interval lies inside one bin (bin edges are events); bins run leftmost first
+        b = int((half - 0.5 * (a_a + a_b)) / binw)
+        b = min(max(b, 0), n_bins - 1)
+        o = off + 3 * b
+        t = 0.5 * (t_a + t_b)
+        vv = 1.0 + t * t
+        dx = ch - t * sh  # world direction of (1, t) in the robot frame
+        dy = sh + t * ch
+        best = _INF
+        best_c = 0
+        for m in range(n_c):
+            c = _REC * m
+            if not (scratch[c + 1] < t < scratch[c + 2]):
+                continue
+            code = int(scratch[c])
+            if code >= 0:
+                q = scratch[c + 5]
+                if q <= 0.0:
+                    s = 0.0
+                else:
+                    bb = scratch[c + 3] + t * scratch[c + 4]
+                    disc = max(bb * bb - vv * q, 0.0)
+                    s = (bb - math.sqrt(disc)) / vv
+            else:
+                j = -1 - code
+                sx = -_INF
+                if dx > 0.0:
+                    sx = (boxes[j, 0] - px) / dx
+                elif dx < 0.0:
+                    sx = (boxes[j, 2] - px) / dx
+                sy = -_INF
+                if dy > 0.0:
+                    sy = (boxes[j, 1] - py) / dy
+                elif dy < 0.0:
+                    sy = (boxes[j, 3] - py) / dy
+                s = max(sx, sy, 0.0)
+            if s < best:
+                best = s
+                best_c = code
+        w = a_b - a_a
+        if best < _INF:
+            if best_c >= 0:
+                out[o] += w * disc_col[best_c, 0]
+                out[o + 1] += w * disc_col[best_c, 1]
+                out[o + 2] += w * disc_col[best_c, 2]
+            else:
+                j = -1 - best_c
+                out[o] += w * box_col[j, 0]
+                out[o + 1] += w * box_col[j, 1]
+                out[o + 2] += w * box_col[j, 2]
+        else:
+            _wall_integral(px, py, ch, sh, t_a, a_a, t_b, a_b, width, height,
+                           stripe_len, wall_col, out, o)
+    inv = 1.0 / binw
+    for k in range(3 * n_bins):
+        out[off + k] *= inv
+
+
+@njit(cache=True)
+def vision_bins(px, py, heading, self_idx, width, height, stripe_len, wall_col,
+                boxes, box_col, discs, disc_col, fov, n_bins, out, scratch):
+    """Mean colour of ``n_bins`` equal bins of the view, leftmost first (SPEC 4 "Sensors")."""
+    _vision_core(px, py, math.cos(heading), math.sin(heading), self_idx, width, height,
+                 stripe_len, wall_col, boxes, box_col, discs, disc_col, fov, n_bins,
+                 out, 0, scratch)
+
+
+@njit(cache=True)
+def vision(px, py, heading, self_idx, width, height, stripe_len, wall_col,
+           boxes, box_col, discs, disc_col, fov, out, scratch):
+    """Left, middle, right mean RGB into out[0:9] (SPEC 4 "Sensors", inputs 1-9)."""
+    _vision_core(px, py, math.cos(heading), math.sin(heading), self_idx, width, height,
+                 stripe_len, wall_col, boxes, box_col, discs, disc_col, fov, 3,
+                 out, 0, scratch)
