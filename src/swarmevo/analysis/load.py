@@ -1,0 +1,266 @@
+"""Read a results directory: the resolved config and the Parquet tables.
+
+The shapes are fixed in ``docs/design.md`` ("Results"); the measure is the
+points dispensed per window of ``window_ticks`` (SPEC 4 "Performance
+measure", SPEC 5). Everything the analysis needs about treatments, factors,
+schedules and endpoints comes from the resolved ``experiment.toml``, never
+from treatment names, so any experiment file can be reported.
+
+Problems that still allow a report (missing windows, a missing evaluations
+file, treatments without data) are collected as plain-text warnings in
+``Results.warnings``; the report prints them and re-raises them as
+``AnalysisWarning``. Problems that do not (no config, no windows file, missing
+columns) raise ``ResultsError``.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+WINDOW_COLUMNS = ("treatment", "replicate", "window", "tick_first", "tick_last", "performance")
+EVALUATION_COLUMNS = (
+    "treatment", "replicate", "robot", "tick", "score", "genome_size", "hidden",
+    "recombinant", "mate_similarity", "migrations",
+)
+
+
+class ResultsError(ValueError):
+    """The results directory cannot be analysed (the message says why)."""
+
+
+class AnalysisWarning(UserWarning):
+    """Something in the results limits the analysis, but a report is still made."""
+
+
+@dataclass(frozen=True)
+class ChangePoint:
+    """A schedule event (SPEC 4 "Schedules"): ``start == end`` for an instant change."""
+
+    start: int
+    end: int
+    mode: str
+
+
+@dataclass(frozen=True)
+class Treatment:
+    """A treatment's factors and schedule, from ``[[treatments]]``."""
+
+    name: str
+    network: str
+    structural: bool
+    recombination: bool
+    change_points: tuple[ChangePoint, ...] = ()
+
+    @property
+    def factors(self) -> tuple[str, bool, bool]:
+        return (self.network, self.structural, self.recombination)
+
+
+@dataclass(frozen=True)
+class Endpoint:
+    """An endpoint window: the last full window ending at or before ``tick``."""
+
+    tick: int
+    window: int
+    treatments: tuple[str, ...]
+
+    @property
+    def label(self) -> str:
+        return format_ticks(self.tick)
+
+
+@dataclass
+class Results:
+    """One results directory, read and checked."""
+
+    directory: Path
+    config: dict
+    name: str
+    ticks: int
+    window_ticks: int
+    replicates: int
+    scale: float
+    treatments: list[Treatment]
+    endpoints: list[Endpoint]
+    windows: pd.DataFrame  # full windows only, of configured treatments
+    evaluations: pd.DataFrame | None
+    warnings: list[str] = field(default_factory=list)
+
+    def treatment(self, name: str) -> Treatment:
+        return next(t for t in self.treatments if t.name == name)
+
+
+def format_ticks(tick: int) -> str:
+    """Short tick label: 3000000 -> '3M', 30000 -> '30k', 2500 -> '2.5k'."""
+    for unit, size in (("M", 1_000_000), ("k", 1_000)):
+        if tick >= size:
+            return f"{tick / size:g}{unit}"
+    return str(tick)
+
+
+def _change_points(schedule: list[dict]) -> tuple[ChangePoint, ...]:
+    """Ticks where any mode changes; the tick-0 entry only sets the start mode."""
+    points = []
+    for entry in schedule or []:
+        kind = entry.get("kind", "change")
+        if kind == "gradual":
+            points.append(ChangePoint(int(entry["start"]), int(entry["end"]), str(entry["mode"])))
+        elif int(entry.get("tick", 0)) > 0:
+            points.append(ChangePoint(int(entry["tick"]), int(entry["tick"]), str(entry["mode"])))
+    return tuple(sorted(set(points), key=lambda c: (c.start, c.end, c.mode)))
+
+
+def _treatments(config: dict) -> list[Treatment]:
+    out = []
+    for t in config.get("treatments", []):
+        try:
+            out.append(Treatment(
+                name=str(t["name"]), network=str(t["network"]).upper(),
+                structural=bool(t["structural"]), recombination=bool(t["recombination"]),
+                change_points=_change_points(t.get("schedule", [])),
+            ))
+        except KeyError as err:
+            raise ResultsError(f"experiment.toml: treatment {t.get('name', '?')!r} lacks {err}") from None
+    if not out:
+        raise ResultsError("experiment.toml: no [[treatments]]")
+    return out
+
+
+def _endpoints(config: dict, names: list[str], ticks: int, window: int,
+               warnings: list[str]) -> list[Endpoint]:
+    listed = config.get("analysis", {}).get("endpoints") or [{"tick": ticks}]
+    out = []
+    for e in listed:
+        tick = int(e["tick"])
+        wanted = [str(n) for n in (e.get("treatments") or names)]
+        unknown = [n for n in wanted if n not in names]
+        if unknown:
+            warnings.append(f"endpoint {format_ticks(tick)}: unknown treatments {unknown} ignored")
+        wanted = [n for n in wanted if n in names]
+        if tick > ticks:
+            warnings.append(f"endpoint at tick {tick} is after the run's end ({ticks}); "
+                            f"using the last window instead")
+            tick = ticks
+        k = tick // window - 1
+        if k < 0:
+            warnings.append(f"endpoint at tick {tick} ends before the first full window; skipped")
+            continue
+        out.append(Endpoint(tick=tick, window=k, treatments=tuple(wanted)))
+    return out
+
+
+def _read_parquet(path: Path, columns: tuple[str, ...]) -> pd.DataFrame:
+    df = pd.read_parquet(path)
+    missing = [c for c in columns if c not in df.columns]
+    if missing:
+        raise ResultsError(f"{path.name}: missing columns {missing}")
+    df["treatment"] = df["treatment"].astype(str)
+    return df
+
+
+def _check_windows(df: pd.DataFrame, res: Results) -> pd.DataFrame:
+    """Keep full windows of known treatments; warn about everything dropped or missing."""
+    names = [t.name for t in res.treatments]
+    extra = sorted(set(df["treatment"]) - set(names))
+    if extra:
+        res.warnings.append(f"windows.parquet: treatments not in experiment.toml ignored: {extra}")
+    df = df[df["treatment"].isin(names)]
+    full = (df["tick_last"] - df["tick_first"] + 1) == res.window_ticks
+    if (~full).any():
+        res.warnings.append(f"windows.parquet: {int((~full).sum())} partial window(s) "
+                            f"(not {res.window_ticks} ticks long) left out")
+    df = df[full].copy()
+    dup = df.duplicated(["treatment", "replicate", "window"])
+    if dup.any():
+        res.warnings.append(f"windows.parquet: {int(dup.sum())} duplicate window rows; kept the first")
+        df = df[~dup]
+    expected = res.ticks // res.window_ticks
+    for name in names:
+        sub = df[df["treatment"] == name]
+        reps = sub["replicate"].nunique()
+        if reps == 0:
+            res.warnings.append(f"treatment {name}: no windows at all")
+            continue
+        if reps < res.replicates:
+            res.warnings.append(f"treatment {name}: {reps} of {res.replicates} replicates have data")
+        if reps == 1:
+            res.warnings.append(f"treatment {name}: a single replicate; no confidence band "
+                                f"and no tests for it")
+        counts = sub.groupby("replicate")["window"].nunique()
+        short = counts[counts < expected]
+        if len(short):
+            missing = int((expected - short).sum())
+            res.warnings.append(f"treatment {name}: {missing} window(s) missing in "
+                                f"{len(short)} replicate(s) (of {expected} per replicate)")
+    return df.sort_values(["treatment", "replicate", "window"]).reset_index(drop=True)
+
+
+def load_results(results_dir: str | Path) -> Results:
+    """Read ``experiment.toml``, ``windows.parquet`` and (optionally) ``evaluations.parquet``."""
+    d = Path(results_dir)
+    cfg_path = d / "experiment.toml"
+    if not cfg_path.is_file():
+        raise ResultsError(f"{d}: no experiment.toml (is this a results directory?)")
+    with cfg_path.open("rb") as f:
+        config = tomllib.load(f)
+    try:
+        ticks, window = int(config["ticks"]), int(config["window_ticks"])
+    except KeyError as err:
+        raise ResultsError(f"experiment.toml: missing {err}") from None
+    if window <= 0:
+        raise ResultsError("experiment.toml: window_ticks must be positive")
+    treatments = _treatments(config)
+    warnings: list[str] = []
+    endpoints = _endpoints(config, [t.name for t in treatments], ticks, window, warnings)
+    res = Results(
+        directory=d, config=config, name=str(config.get("name", d.name)), ticks=ticks,
+        window_ticks=window, replicates=int(config.get("replicates", 0)),
+        scale=float(config.get("scale", 1.0)), treatments=treatments, endpoints=endpoints,
+        windows=pd.DataFrame(columns=list(WINDOW_COLUMNS)), evaluations=None, warnings=warnings,
+    )
+    if not (d / "windows.parquet").is_file():
+        raise ResultsError(f"{d}: no windows.parquet (has the run written any results?)")
+    res.windows = _check_windows(_read_parquet(d / "windows.parquet", WINDOW_COLUMNS), res)
+    if res.windows.empty:
+        raise ResultsError(f"{d}/windows.parquet: no full windows of the configured treatments")
+    ev_path = d / "evaluations.parquet"
+    if ev_path.is_file():
+        ev = _read_parquet(ev_path, EVALUATION_COLUMNS)
+        res.evaluations = ev[ev["treatment"].isin([t.name for t in treatments])].copy()
+        if res.evaluations.empty:
+            res.warnings.append("evaluations.parquet: no rows of the configured treatments")
+            res.evaluations = None
+    else:
+        res.warnings.append("no evaluations.parquet: genome and migration curves left out")
+    return res
+
+
+def endpoint_values(res: Results, ep: Endpoint) -> pd.DataFrame:
+    """Rows (treatment, replicate, performance) of the endpoint window.
+
+    If no replicate has the configured window (a run that stopped early), the
+    last full window ending at or before the endpoint tick that exists in the
+    data is used, with a warning.
+    """
+    w = res.windows[res.windows["treatment"].isin(ep.treatments)]
+    rows = w[w["window"] == ep.window]
+    if rows.empty:
+        earlier = w[w["tick_last"] + 1 <= ep.tick]
+        if earlier.empty:
+            return rows[["treatment", "replicate", "performance"]]
+        k = int(earlier["window"].max())
+        res.warnings.append(f"endpoint {ep.label}: window {ep.window} missing in every run; "
+                            f"used window {k} (ends at tick {(k + 1) * res.window_ticks})")
+        rows = w[w["window"] == k]
+    for name in ep.treatments:
+        n = int((rows["treatment"] == name).sum())
+        have = w[w["treatment"] == name]["replicate"].nunique()
+        if n < have:
+            res.warnings.append(f"endpoint {ep.label}: treatment {name} has the endpoint window "
+                                f"in {n} of {have} replicates")
+    return rows[["treatment", "replicate", "performance"]].astype({"performance": np.float64})
