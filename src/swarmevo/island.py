@@ -1,0 +1,427 @@
+"""The island: one robot's (mu + 1) online evolutionary algorithm (SPEC 3).
+
+An island is self-contained: its population, fitness records, its own
+``numpy.random.Generator`` and per-island member serial numbers. It needs no
+global innovation database or id counter, so an island in another process or
+on a real robot behaves the same (SPEC 3, last paragraph).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from swarmevo.genome import Genome, MutationParams, NeuronLayout, mutate, recombine, similarity
+
+__all__ = ["Emigrant", "FitnessRecord", "Island", "IslandParams", "OffspringInfo"]
+
+ISLAND_FORMAT = "swarmevo-island"
+ISLAND_VERSION = 1
+
+
+def _finite(value: Any, what: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ValueError(f"{what} is not a number: {value!r}")
+    value = float(value)
+    if not math.isfinite(value):
+        raise ValueError(f"{what} is not a finite number")
+    return value
+
+
+@dataclass(frozen=True)
+class FitnessRecord:
+    """A member's own performance score and the sums over its evaluated offspring.
+
+    ``offspring_score_sum`` is the weighted sum ``sum w_i s_i`` of Formula 2
+    (SPEC 3 step 4) and ``offspring_weight_sum`` is ``sum w_i``.
+    """
+
+    own_score: float
+    offspring_weight_sum: float = 0.0
+    offspring_score_sum: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("own_score", "offspring_weight_sum", "offspring_score_sum"):
+            object.__setattr__(self, name, _finite(getattr(self, name), f"FitnessRecord.{name}"))
+        if self.offspring_weight_sum < 0:
+            raise ValueError("FitnessRecord.offspring_weight_sum must be >= 0")
+
+    def fitness_with(self, own_weight: float = 2.0) -> float:
+        """Formula 2 with the given weight of the member's own score."""
+        return (own_weight * self.own_score + self.offspring_score_sum) / (
+            own_weight + self.offspring_weight_sum
+        )
+
+    @property
+    def fitness(self) -> float:
+        """Formula 2, the paper's own weight 2: ``(2 s + sum w s_i) / (2 + sum w)``."""
+        return self.fitness_with(2.0)
+
+    def with_offspring(self, weight: float, score: float) -> FitnessRecord:
+        """The record after one more evaluated offspring of weight ``weight``."""
+        return FitnessRecord(self.own_score, self.offspring_weight_sum + weight,
+                             self.offspring_score_sum + weight * score)
+
+
+@dataclass(frozen=True)
+class IslandParams:
+    """Settings of one island (SPEC 3). ``similarity_window`` is inclusive."""
+
+    mu: int = 10
+    recombination: bool = True
+    similarity_window: tuple[float, float] = (0.5, 0.98)
+    own_weight: float = 2.0
+    clone_weight: float = 1.0
+    recombinant_weight: float = 0.5
+    mutation: MutationParams = field(default_factory=MutationParams)
+    layout: NeuronLayout = field(default_factory=NeuronLayout)
+
+    def __post_init__(self) -> None:
+        if int(self.mu) != self.mu or self.mu < 1:
+            raise ValueError("IslandParams.mu must be an integer >= 1")
+        lo, hi = self.similarity_window
+        object.__setattr__(self, "similarity_window", (float(lo), float(hi)))
+        if not 0.0 <= lo <= hi <= 1.0:
+            raise ValueError("IslandParams.similarity_window must be 0 <= low <= high <= 1")
+        if not self.own_weight > 0:
+            raise ValueError("IslandParams.own_weight must be > 0")
+        if not (self.clone_weight >= 0 and self.recombinant_weight >= 0):
+            raise ValueError("IslandParams offspring weights must be >= 0")
+
+    def to_dict(self) -> dict[str, Any]:
+        d = dataclasses.asdict(self)
+        d["similarity_window"] = list(self.similarity_window)
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> IslandParams:
+        d = dict(d)
+        d["similarity_window"] = tuple(d["similarity_window"])
+        d["mutation"] = MutationParams(**d["mutation"])
+        d["layout"] = NeuronLayout(**d["layout"])
+        return cls(**d)
+
+
+@dataclass(frozen=True)
+class OffspringInfo:
+    """About the latest offspring: indices at creation; ``score``/``replaced`` after report."""
+
+    recombinant: bool
+    mate_similarity: float | None
+    parent: int
+    mate: int | None
+    score: float | None = None
+    replaced: int | None = None
+
+
+@dataclass(frozen=True)
+class Emigrant:
+    """The sending half of a migration: a member, its record and which slot it held.
+
+    ``serial`` names the member in its island (serials are per island and never
+    reused), so ``Island.immigrate`` can tell whether the slot changed since.
+    """
+
+    genome: Genome
+    record: FitnessRecord
+    slot: int
+    serial: int
+
+
+@dataclass(frozen=True)
+class _Pending:
+    genome: Genome
+    parent_serials: tuple[int, ...]
+    weight: float
+    info: OffspringInfo
+
+
+class Island:
+    """A population of ``mu`` genomes with fitness records and one active genome (SPEC 3).
+
+    ``rng`` is a Generator, a SeedSequence or an int (turned into a Generator
+    with ``numpy.random.default_rng``). Initial members without ``records`` get
+    ``FitnessRecord(own_score=0.0)`` and no offspring (our choice; SPEC 3 is
+    silent): an untested member counts as having scored nothing.
+
+    Cycle: ``genome = island.next_offspring()``, the caller evaluates it,
+    ``island.report(score)``. Migration: ``ticket = island.emigrant()``, send
+    ``ticket.genome`` and ``ticket.record``, then ``island.immigrate(genome,
+    record, ticket)`` with what came back.
+    """
+
+    def __init__(
+        self,
+        population: Sequence[Genome],
+        params: IslandParams,
+        rng: np.random.Generator | np.random.SeedSequence | int,
+        records: Sequence[FitnessRecord] | None = None,
+    ) -> None:
+        if rng is None or not isinstance(rng, (np.random.Generator, np.random.SeedSequence,
+                                               int, np.integer)):
+            raise TypeError("rng must be a numpy Generator, SeedSequence or int")
+        self._params = params
+        self._rng = np.random.default_rng(rng)
+        genomes = list(population)
+        if len(genomes) != params.mu:
+            raise ValueError(f"population has {len(genomes)} genomes, IslandParams.mu is {params.mu}")
+        for i, g in enumerate(genomes):
+            if not isinstance(g, Genome):
+                raise TypeError(f"population member {i} is not a Genome")
+        if records is None:
+            records = [FitnessRecord(0.0)] * params.mu
+        records = list(records)
+        if len(records) != params.mu or not all(isinstance(r, FitnessRecord) for r in records):
+            raise ValueError(f"records must be {params.mu} FitnessRecord values")
+        self._genomes = genomes
+        self._records = records
+        self._serials = list(range(params.mu))
+        self._next_serial = params.mu
+        self._pending: _Pending | None = None
+        self._last: OffspringInfo | None = None
+        self._migrations = 0
+        self._evaluations = 0
+
+    @classmethod
+    def random(cls, params: IslandParams, rng, hidden: int = 5) -> Island:
+        """An island of random genomes (SPEC 2 initial networks) drawn from ``rng``,
+        which the island then goes on using."""
+        gen = np.random.default_rng(rng)
+        m = params.mutation
+        pop = [Genome.random(gen, m.network, hidden, params.layout,
+                             weight_range=m.init_weight_range, bias_range=m.init_bias_range)
+               for _ in range(params.mu)]
+        return cls(pop, params, gen)
+
+    # -- read access ---------------------------------------------------------
+    @property
+    def params(self) -> IslandParams:
+        return self._params
+
+    @property
+    def generator(self) -> np.random.Generator:
+        return self._rng
+
+    @property
+    def population(self) -> tuple[Genome, ...]:
+        return tuple(self._genomes)
+
+    @property
+    def records(self) -> tuple[FitnessRecord, ...]:
+        return tuple(self._records)
+
+    @property
+    def fitness(self) -> tuple[float, ...]:
+        """Formula 2 for every member, aligned with ``population``."""
+        w = self._params.own_weight
+        return tuple(r.fitness_with(w) for r in self._records)
+
+    @property
+    def active(self) -> Genome | None:
+        """The offspring under evaluation, or None between ``report`` and ``next_offspring``."""
+        return None if self._pending is None else self._pending.genome
+
+    @property
+    def last_offspring(self) -> OffspringInfo | None:
+        """The pending offspring's info, or the last reported one's (with score, replaced)."""
+        return self._pending.info if self._pending is not None else self._last
+
+    @property
+    def migrations(self) -> int:
+        """Completed immigrations into this island."""
+        return self._migrations
+
+    @property
+    def evaluations(self) -> int:
+        """Offspring reported so far."""
+        return self._evaluations
+
+    # -- the cycle -----------------------------------------------------------
+    def next_offspring(self) -> Genome:
+        """Parent selection, mate selection, recombination or cloning, mutation (SPEC 3 1-3).
+
+        Draws from the island's generator, in order: the parent index
+        (``integers(mu)``); if recombination is on and some other member has
+        similarity to the parent inside the window, the mate's position among
+        those candidates (``integers(n_candidates)``, candidates in index order);
+        the recombination's draws; the mutation's draws.
+        """
+        if self._pending is not None:
+            raise RuntimeError("an offspring is already active: report() its score first")
+        p, rng = self._params, self._rng
+        i = int(rng.integers(p.mu))
+        parent = self._genomes[i]
+        mate, mate_sim = None, None
+        if p.recombination:
+            lo, hi = p.similarity_window
+            cands = [(j, s) for j, g in enumerate(self._genomes) if j != i
+                     for s in (similarity(parent, g),) if lo <= s <= hi]
+            if cands:
+                mate, mate_sim = cands[int(rng.integers(len(cands)))]
+        if mate is None:
+            child, weight, serials = parent, p.clone_weight, (self._serials[i],)
+        else:
+            child = recombine(parent, self._genomes[mate], rng)
+            weight, serials = p.recombinant_weight, (self._serials[i], self._serials[mate])
+        child = mutate(child, rng, p.mutation, p.layout)
+        info = OffspringInfo(mate is not None, mate_sim, i, mate)
+        self._pending = _Pending(child, serials, weight, info)
+        return child
+
+    def report(self, score: float) -> int | None:
+        """Formula 2 update of the parents, then survivor selection (SPEC 3 4-5).
+
+        Parents still in the population (same serial) add ``(w, w * score)`` to
+        their records: ``w = clone_weight`` for a clone, ``recombinant_weight``
+        for each parent of a recombinant; a parent replaced meanwhile (by
+        migration) is not updated. Then, if ``score`` exceeds the lowest fitness,
+        the offspring with ``FitnessRecord(score)`` replaces that member; if
+        several share the lowest fitness, the lowest index is replaced (ours).
+        A tie with the lowest fitness discards. Returns the replaced index or None.
+        """
+        if self._pending is None:
+            raise RuntimeError("no active offspring: call next_offspring() first")
+        score = _finite(score, "score")
+        pending = self._pending
+        for serial in pending.parent_serials:
+            if serial in self._serials:
+                k = self._serials.index(serial)
+                self._records[k] = self._records[k].with_offspring(pending.weight, score)
+        fitness = self.fitness
+        lowest = min(fitness)
+        replaced = None
+        if score > lowest:
+            replaced = fitness.index(lowest)
+            self._put(replaced, pending.genome, FitnessRecord(score))
+        self._last = dataclasses.replace(pending.info, score=score, replaced=replaced)
+        self._pending = None
+        self._evaluations += 1
+        return replaced
+
+    def _put(self, slot: int, genome: Genome, record: FitnessRecord) -> None:
+        self._genomes[slot] = genome
+        self._records[slot] = record
+        self._serials[slot] = self._next_serial
+        self._next_serial += 1
+
+    # -- migration -----------------------------------------------------------
+    def emigrant(self) -> Emigrant:
+        """Choose the member to send: uniform over the population (``integers(mu)``).
+
+        The island is unchanged until ``immigrate``; if the exchange never
+        completes, simply do not call it. The active genome is never sent.
+        """
+        slot = int(self._rng.integers(self._params.mu))
+        return Emigrant(self._genomes[slot], self._records[slot], slot, self._serials[slot])
+
+    def immigrate(self, genome: Genome, record: FitnessRecord, ticket: Emigrant) -> bool:
+        """Put the received member in the place of the one sent (SPEC 3, migration).
+
+        Returns True if it took the place. A stale ticket (the sent member was
+        replaced since, by survivor selection or another immigration) finds its
+        place already taken: the immigrant is dropped and False returned, so no
+        member that was never sent is lost and the size stays ``mu`` (ours).
+        """
+        if not isinstance(genome, Genome) or not isinstance(record, FitnessRecord):
+            raise TypeError("immigrate needs a Genome and a FitnessRecord")
+        if not 0 <= ticket.slot < self._params.mu:
+            raise ValueError(f"ticket slot {ticket.slot} is not a slot of this island")
+        if self._serials[ticket.slot] != ticket.serial:
+            return False
+        self._put(ticket.slot, genome, record)
+        self._migrations += 1
+        return True
+
+    # -- checkpoints ---------------------------------------------------------
+    def to_dict(self) -> dict[str, Any]:
+        """Everything, generator state and pending offspring included (format
+        ``swarmevo-island``, version 1): ``from_dict`` continues bit-identically."""
+        from swarmevo.io import genome_to_dict, record_to_dict
+
+        pending = self._pending
+        return {
+            "format": ISLAND_FORMAT,
+            "version": ISLAND_VERSION,
+            "params": self._params.to_dict(),
+            "members": [{"genome": genome_to_dict(g), "record": record_to_dict(r), "serial": s}
+                        for g, r, s in zip(self._genomes, self._records, self._serials,
+                                           strict=True)],
+            "next_serial": self._next_serial,
+            "generator": _plain(self._rng.bit_generator.state),
+            "pending": None if pending is None else {
+                "genome": genome_to_dict(pending.genome),
+                "parent_serials": list(pending.parent_serials),
+                "weight": pending.weight,
+                "info": dataclasses.asdict(pending.info),
+            },
+            "last": None if self._last is None else dataclasses.asdict(self._last),
+            "migrations": self._migrations,
+            "evaluations": self._evaluations,
+        }
+
+    @classmethod
+    def from_dict(cls, data: Any) -> Island:
+        """Inverse of ``to_dict``; raises ``swarmevo.io.GenomeFormatError``."""
+        from swarmevo.io import GenomeFormatError, _header, genome_from_dict, record_from_dict
+
+        d = _header(data, ISLAND_FORMAT, "island")
+        try:
+            params = IslandParams.from_dict(d["params"])
+            members = d["members"]
+            genomes = [genome_from_dict(m["genome"], params.layout, f"island: member {k}")
+                       for k, m in enumerate(members)]
+            records = [record_from_dict(m["record"], f"island: member {k} record")
+                       for k, m in enumerate(members)]
+            island = cls(genomes, params, 0, records)
+            island._serials = [int(m["serial"]) for m in members]
+            island._next_serial = int(d["next_serial"])
+            island._rng = _generator(d["generator"])
+            pend = d["pending"]
+            if pend is not None:
+                island._pending = _Pending(
+                    genome_from_dict(pend["genome"], params.layout, "island: pending"),
+                    tuple(int(s) for s in pend["parent_serials"]),
+                    _finite(pend["weight"], "pending weight"), OffspringInfo(**pend["info"]))
+            island._last = None if d["last"] is None else OffspringInfo(**d["last"])
+            island._migrations = int(d["migrations"])
+            island._evaluations = int(d["evaluations"])
+        except GenomeFormatError:
+            raise
+        except (KeyError, TypeError, ValueError, AttributeError) as e:
+            raise GenomeFormatError(f"island: malformed checkpoint ({type(e).__name__}: {e})"
+                                    ) from None
+        if len(set(island._serials)) != len(island._serials) or (
+                max(island._serials) >= island._next_serial):
+            raise GenomeFormatError("island: member serials are not unique or not below next_serial")
+        return island
+
+
+_BIT_GENERATORS = ("PCG64", "PCG64DXSM", "Philox", "SFC64", "MT19937")
+
+
+def _plain(value: Any) -> Any:
+    """Generator state as JSON-able data (arrays become lists)."""
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.integer):
+        return int(value)
+    return value
+
+
+def _generator(state: dict[str, Any]) -> np.random.Generator:
+    name = state["bit_generator"]
+    if name not in _BIT_GENERATORS:
+        raise ValueError(f"unknown bit generator {name!r}")
+    bit_generator = getattr(np.random, name)()
+    if name == "MT19937":
+        state = {**state, "state": {**state["state"],
+                                    "key": np.asarray(state["state"]["key"], np.uint32)}}
+    bit_generator.state = state
+    return np.random.Generator(bit_generator)
