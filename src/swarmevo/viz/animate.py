@@ -137,6 +137,7 @@ def animate(
     fps: float | None = None,
     trail: int | None = 100,
     allow_aliasing: bool = False,
+    blink_period: int = BLINK_PERIOD,
     **draw_kwargs: Any,
 ) -> int:
     """Run ``source`` for ``ticks`` ticks and write a clip; returns the frame count.
@@ -149,9 +150,9 @@ def animate(
     """
     if stride < 1 or ticks < 1:
         raise AnimationError(f"ticks and stride must be >= 1, got ticks={ticks}, stride={stride}")
-    if stride % BLINK_PERIOD == 0 and not allow_aliasing:
+    if stride % blink_period == 0 and not allow_aliasing:
         raise AnimationError(f"stride {stride} is a multiple of the blinking period "
-                             f"({BLINK_PERIOD} ticks): blinking would not be visible; "
+                             f"({blink_period} ticks): blinking would not be visible; "
                              "use a stride such as 1 or 5")
     if fps is None:
         fps = min(25.0, 50.0 / stride)

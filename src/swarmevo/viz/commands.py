@@ -1,0 +1,285 @@
+"""The ``render``, ``animate`` and ``network`` commands as plain functions (issue 6).
+
+``swarmevo.cli`` is a thin typer layer over these: each keyword argument is one
+command-line option. Everything the user can get wrong (a missing or malformed
+file, an index out of range, a treatment the experiment does not have, a
+stride that hides blinking, MP4 without ffmpeg) raises :class:`UsageError`, a
+``ValueError`` with a one-line message, which the CLI prints before exiting
+with code 2.
+
+Controllers (SPEC 5 "Preparation": robot i starts from island i): with a
+population file, robot i runs the fittest member of island i; without one,
+robot i runs a random initial genome (SPEC 2: ``Genome.random``, H by default,
+the treatment's network type when one is given) drawn from ``seed``.
+Arena settings and schedule come from ``experiment``/``treatment`` (an
+experiment name or TOML file, as for ``swarmevo run``); without them, the
+default arena (SPEC 4) with every station red blinking from tick 0 (the
+preparation schedule, SPEC 5).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+
+class UsageError(ValueError):
+    """A viz command cannot do what was asked; the message (one line) says why."""
+
+
+@dataclass(frozen=True)
+class Member:
+    """One genome read from a file, with where it came from."""
+
+    genome: Any
+    fitness: float | None
+    island: int | None
+    position: int  # index within its island (0 for a genome file)
+
+
+# -- files ----------------------------------------------------------------------------
+
+
+def read_members(path: str | Path) -> list[list[Member]]:
+    """A genome file or a population file as islands of members (io.py formats).
+
+    A genome file (format ``swarmevo-genome``) reads as one island of one
+    member; a population file (``swarmevo-population``) as its islands.
+    """
+    from swarmevo import io
+
+    path = Path(path)
+    if not path.is_file():
+        raise UsageError(f"{path}: no such file")
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError) as err:
+        raise UsageError(f"{path}: not a JSON genome or population file ({err})") from None
+    kind = data.get("format") if isinstance(data, dict) else None
+    try:
+        if kind == "swarmevo-genome":
+            return [[Member(io.genome_from_dict(data), None, None, 0)]]
+        if kind == "swarmevo-population":
+            pop = io.population_from_dict(data)
+            return [[Member(g, _fitness_value(f), i, k)
+                     for k, (g, f) in enumerate(zip(isl.genomes, isl.fitness, strict=True))]
+                    for i, isl in enumerate(pop.islands)]
+    except ValueError as err:  # io.GenomeFormatError and friends
+        raise UsageError(f"{path}: {_first_line(err)}") from None
+    raise UsageError(f"{path}: format {kind!r} is neither 'swarmevo-genome' nor "
+                     "'swarmevo-population'")
+
+
+def _fitness_value(record: Any) -> float | None:
+    if record is None:
+        return None
+    if isinstance(record, int | float):
+        return float(record)
+    for name in ("fitness", "value", "f"):
+        value = getattr(record, name, None)
+        if value is not None and not callable(value):
+            return float(value)
+        if isinstance(record, dict) and name in record:
+            return float(record[name])
+    return None
+
+
+def _first_line(err: BaseException) -> str:
+    text = str(err).strip()
+    return text.splitlines()[0] if text else type(err).__name__
+
+
+def best_members(islands: list[list[Member]]) -> list[Member]:
+    """The fittest member of each island (first one on ties; unknown fitness counts lowest)."""
+    best = []
+    for members in islands:
+        if not members:
+            raise UsageError("the population has an empty island")
+        best.append(max(members, key=lambda m: (-np.inf if m.fitness is None else m.fitness,
+                                                -m.position)))
+    return best
+
+
+def pick_member(islands: list[list[Member]], index: int | None) -> Member:
+    """Member ``index`` counting through all islands in file order; None: the fittest."""
+    flat = [m for members in islands for m in members]
+    if not flat:
+        raise UsageError("the file holds no genomes")
+    if index is None:
+        return max(flat, key=lambda m: (-np.inf if m.fitness is None else m.fitness,
+                                        -flat.index(m)))
+    if not 0 <= index < len(flat):
+        raise UsageError(f"index {index} is out of range: the file holds {len(flat)} "
+                         f"genome{'s' if len(flat) != 1 else ''} (0..{len(flat) - 1})")
+    return flat[index]
+
+
+# -- arena set-up ---------------------------------------------------------------------
+
+
+@dataclass
+class Setup:
+    """What a render/animate run needs: the arena settings, schedule and controllers."""
+
+    config: Any
+    schedule: list
+    genomes: list
+    label: str
+
+
+def _schedule_entries(items: Any) -> list:
+    """Experiment schedule items (``kind = change/gradual``) as arena schedule entries."""
+    from swarmevo.arena.config import GradualChange, ModeChange
+
+    out = []
+    for item in items:
+        if getattr(item, "kind", None) == "gradual":
+            out.append(GradualChange(start=item.start, end=item.end, mode=item.mode))
+        else:
+            out.append(ModeChange(tick=item.tick, mode=item.mode, station=item.station))
+    return out
+
+
+def make_setup(*, experiment: str | None = None, treatment: str | None = None,
+               population: str | Path | None = None, seed: int = 0) -> Setup:
+    """Resolve the options shared by ``render`` and ``animate`` (see module docstring)."""
+    from swarmevo.arena.config import ArenaConfig, ModeChange
+    from swarmevo.genome import Genome
+
+    if seed < 0:
+        raise UsageError(f"seed must be >= 0, got {seed}")
+    network, hidden, label = "H", 5, "default arena"
+    schedule: list = [ModeChange(tick=0, mode="red_blinking")]
+    config = None
+    if experiment is not None:
+        from swarmevo.experiment.config import load_experiment
+
+        try:
+            exp = load_experiment(experiment)
+            config = exp.arena_config
+        except ValueError as err:
+            raise UsageError(_first_line(err)) from None
+        names = [t.name for t in exp.treatments]
+        if treatment is None:
+            chosen = exp.treatments[0]
+        elif treatment in names:
+            chosen = exp.treatments[names.index(treatment)]
+        else:
+            raise UsageError(f"experiment {exp.name!r} has no treatment {treatment!r}; "
+                             f"it has: {', '.join(names)}")
+        if chosen.schedule:
+            schedule = _schedule_entries(chosen.schedule)
+        network, hidden = chosen.network, exp.ea.initial_hidden
+        label = f"{exp.name} / {chosen.name}"
+    elif treatment is not None:
+        raise UsageError("--treatment needs --experiment")
+    if config is None:
+        config = ArenaConfig()
+    n_robots = int(config.n_robots)
+    if population is not None:
+        islands = read_members(population)
+        if len(islands) < n_robots:
+            raise UsageError(f"{population}: {len(islands)} islands, but the arena has "
+                             f"{n_robots} robots (robot i runs the best of island i)")
+        genomes = [m.genome for m in best_members(islands[:n_robots])]
+        label += f", best of {Path(population).name}"
+    else:
+        rng = np.random.default_rng(seed)
+        genomes = [Genome.random(rng, network=network, hidden=hidden) for _ in range(n_robots)]
+        label += f", random {network} genomes"
+    return Setup(config=config, schedule=schedule, genomes=genomes, label=label)
+
+
+def make_batch(setup: Setup, seed: int = 0) -> Any:
+    """One arena (``ArenaBatch``, docs/design.md "Arena") running the setup's controllers."""
+    from swarmevo.arena.batch import ArenaBatch
+
+    try:
+        batch = ArenaBatch(setup.config, [seed], [setup.schedule])
+    except ValueError as err:  # impossible arenas, bad schedules
+        raise UsageError(_first_line(err)) from None
+    batch.set_genomes([setup.genomes])
+    return batch
+
+
+def _check_out(out: str | Path, suffixes: tuple[str, ...]) -> Path:
+    out = Path(out)
+    if out.suffix.lower() not in suffixes:
+        raise UsageError(f"--out {out}: use one of {', '.join(suffixes)}")
+    if out.exists() and out.is_dir():
+        raise UsageError(f"--out {out} is a folder, give a file name")
+    return out
+
+
+# -- the three commands ---------------------------------------------------------------
+
+
+def render(*, out: str | Path, experiment: str | None = None, treatment: str | None = None,
+           population: str | Path | None = None, seed: int = 0, tick: int = 0,
+           px_per_m: float | None = None) -> Path:
+    """``swarmevo render``: a snapshot like Fig. 6 of the arena at tick ``tick``."""
+    from swarmevo.viz.scene import PX_PER_M, draw_scene
+
+    out = _check_out(out, (".png", ".svg", ".pdf", ".jpg"))
+    if tick < 0:
+        raise UsageError(f"--tick must be >= 0, got {tick}")
+    setup = make_setup(experiment=experiment, treatment=treatment, population=population,
+                       seed=seed)
+    batch = make_batch(setup, seed)
+    if tick:
+        batch.run(tick)
+    scene = dict(batch.scene(0))
+    scene["scores"] = [float(s) for s in np.asarray(batch.scores)[0]]
+    scene["dispensed"] = float(np.asarray(batch.dispensed)[0])
+    fig = draw_scene(scene, px_per_m=px_per_m or PX_PER_M, title=setup.label)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=fig.dpi)
+    return out
+
+
+def animate(*, out: str | Path, ticks: int, experiment: str | None = None,
+            treatment: str | None = None, population: str | Path | None = None, seed: int = 0,
+            tick: int = 0, stride: int = 1, fps: float | None = None,
+            trail: int | None = 100) -> Path:
+    """``swarmevo animate``: a GIF (or MP4 with ffmpeg) of ``ticks`` ticks from tick ``tick``."""
+    from swarmevo.viz import animate as anim
+
+    out = _check_out(out, (".gif", ".mp4"))
+    if ticks < 1 or stride < 1 or tick < 0:
+        raise UsageError(f"need --ticks >= 1, --stride >= 1, --tick >= 0 "
+                         f"(got {ticks}, {stride}, {tick})")
+    if out.suffix.lower() == ".mp4" and not anim.mp4_available():
+        raise UsageError("MP4 needs the ffmpeg program, which was not found; use --out x.gif")
+    setup = make_setup(experiment=experiment, treatment=treatment, population=population,
+                       seed=seed)
+    batch = make_batch(setup, seed)
+    if tick:
+        batch.run(tick)
+    try:
+        anim.animate(batch, ticks, out, stride=stride, fps=fps, trail=trail, title=setup.label,
+                     blink_period=int(setup.config.blink_period))
+    except anim.AnimationError as err:
+        raise UsageError(_first_line(err)) from None
+    return out
+
+
+def network(file: str | Path, *, out: str | Path, index: int | None = None) -> Path:
+    """``swarmevo network``: draw one genome of a genome or population file (Fig. 3).
+
+    ``index`` counts the genomes of a population file through all islands in
+    file order (island 0's members first); without it, the fittest genome.
+    """
+    from swarmevo.viz.network import draw_network
+
+    out = _check_out(out, (".png", ".svg", ".pdf", ".jpg"))
+    member = pick_member(read_members(file), index)
+    where = "" if member.island is None else f"island {member.island}, member {member.position}"
+    fit = "" if member.fitness is None else f", fitness {member.fitness:g}"
+    fig = draw_network(member.genome, title=f"{Path(file).name} {where}{fit}".strip())
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=fig.dpi)
+    return out
