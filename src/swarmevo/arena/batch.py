@@ -1,0 +1,291 @@
+"""ArenaBatch: the Python owner of the arena state arrays (docs/design.md "Arena").
+
+One arena per seed. Every random choice of an arena (station positions, robot
+poses, blink phases, gradual-change orders) is drawn at construction from
+children of that arena's own SeedSequence, so the state afterwards holds no
+random generator at all: a snapshot is just arrays, and an arena is the same
+whether it is built alone or among 63 others (SPEC 4; issue 3 "Deterministic").
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from swarmevo.arena import kernel as K
+from swarmevo.arena.config import ArenaConfig
+from swarmevo.arena.layout import box_arrays, place_robots, place_stations
+from swarmevo.arena.physics import substeps
+from swarmevo.arena.proximity import proximity_dirs
+from swarmevo.arena.schedule import blink_phases, expand
+from swarmevo.arena.sensors import sensor_scratch_size
+from swarmevo.arena.stations import palette
+
+# Names of the per-arena state arrays, in snapshot order.
+_STATE = ("stations", "pose", "supply", "occupant", "since", "charge", "recharge", "mode",
+          "phase", "score", "dispensed", "last_mig", "ev_ptr")
+_EVENTS = ("ev_start", "ev_tick", "ev_station", "ev_mode")
+_NET = ("node_start", "bias", "act", "link_start", "link_src", "link_dst", "link_w")
+_MAX_ENCOUNTERS = 1 << 20  # per arena and run() call; more is reported as an error
+
+
+@dataclass(frozen=True)
+class Encounters:
+    """Migration encounters in tick order (then arena, then pair order; SPEC 3)."""
+
+    arena: np.ndarray    # int64[n]
+    tick: np.ndarray     # int64[n]
+    robot_a: np.ndarray  # int64[n], robot_a < robot_b
+    robot_b: np.ndarray  # int64[n]
+
+    def __len__(self) -> int:
+        return int(self.tick.shape[0])
+
+
+def _seed_sequence(seed: int | np.random.SeedSequence) -> np.random.SeedSequence:
+    return seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
+
+
+def _child(ss: np.random.SeedSequence, k: int) -> np.random.Generator:
+    # Like ss.spawn() but without mutating ss, so the same seed object can be
+    # reused and always gives the same arena.
+    return np.random.default_rng(np.random.SeedSequence(
+        ss.entropy, spawn_key=(*ss.spawn_key, k), pool_size=ss.pool_size))
+
+
+def _still_networks(n_nets: int, n_in: int = 12, n_out: int = 2) -> dict[str, np.ndarray]:
+    """Networks without links: motor commands 0 (before set_genomes; SPEC 2)."""
+    n = n_in + n_out
+    bias = np.zeros(n_nets * n)
+    bias.reshape(n_nets, n)[:, n_in:] = -0.5
+    return {"node_start": np.arange(n_nets + 1, dtype=np.int64) * n, "bias": bias,
+            "act": np.zeros(n_nets * n), "link_start": np.zeros(n_nets + 1, np.int64),
+            "link_src": np.zeros(0, np.int32), "link_dst": np.zeros(0, np.int32),
+            "link_w": np.zeros(0)}
+
+
+def _is_entry_list(x: Any) -> bool:
+    return len(x) == 0 or not isinstance(x[0], list | tuple)
+
+
+class ArenaBatch:
+    """Many independent arenas stepped together by the compiled kernel.
+
+    ``ArenaBatch(config, seeds, schedules=None)``: one arena per seed (int or
+    SeedSequence). ``schedules``: one list of schedule entries per arena, or a
+    single list used for every arena, or None (red shining throughout).
+    """
+
+    def __init__(self, config: ArenaConfig, seeds: Sequence[int | np.random.SeedSequence],
+                 schedules: Sequence[Any] | None = None) -> None:
+        seeds = list(seeds)
+        if not seeds:
+            raise ValueError("ArenaBatch needs at least one seed (one arena per seed)")
+        n_a = len(seeds)
+        if schedules is None:
+            schedules = [[]] * n_a
+        elif _is_entry_list(schedules):
+            schedules = [list(schedules)] * n_a
+        if len(schedules) != n_a:
+            raise ValueError(f"{len(schedules)} schedules for {n_a} arenas")
+        c = config
+        S, R = c.n_stations, c.n_robots
+        st: dict[str, np.ndarray] = {
+            "stations": np.zeros((n_a, S, 2)), "pose": np.zeros((n_a, R, 3)),
+            "phase": np.zeros((n_a, S), np.int64)}
+        expanded = []
+        for a, seed in enumerate(seeds):
+            ss = _seed_sequence(seed)
+            layout_rng = _child(ss, 0)
+            st["stations"][a] = place_stations(c, layout_rng)
+            st["pose"][a] = place_robots(c, layout_rng, st["stations"][a])
+            st["phase"][a] = blink_phases(S, c.blink_period, _child(ss, 1))
+            expanded.append(expand(schedules[a], S, _child(ss, 2)))
+        st["supply"] = np.full((n_a, S), c.max_supply, np.int64)
+        st["occupant"] = np.full((n_a, S), -1, np.int64)
+        st["since"] = np.full((n_a, S, R), -1, np.int64)
+        for name in ("charge", "recharge", "mode"):
+            st[name] = np.zeros((n_a, S), np.int64)
+        st["score"] = np.zeros((n_a, R), np.int64)
+        st["dispensed"] = np.zeros(n_a, np.int64)
+        st["last_mig"] = np.full((n_a, R), K.NEVER, np.int64)
+        st["ev_ptr"] = np.zeros(n_a, np.int64)
+        counts = [len(e.tick) for e in expanded]
+        ev = {"ev_start": np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)}
+        for name, attr in (("ev_tick", "tick"), ("ev_station", "station"), ("ev_mode", "mode")):
+            ev[name] = np.concatenate([getattr(e, attr) for e in expanded]).astype(np.int64)
+        st["ev_ptr"][:] = ev["ev_start"][:-1]
+        self._setup(c, 0, st, ev, _still_networks(n_a * R))
+        K.init_events(st["mode"], ev["ev_start"], ev["ev_tick"], ev["ev_station"],
+                      ev["ev_mode"], st["ev_ptr"], 0)
+
+    # ------------------------------------------------------------------ setup
+    def _setup(self, config: ArenaConfig, tick: int, st: dict, ev: dict, net: dict) -> None:
+        self.config = config
+        self._tick = int(tick)
+        self._st = st
+        self._ev = ev
+        c = config
+        n_a, S, R = st["pose"].shape[0], c.n_stations, c.n_robots
+        self.n_arenas, self.n_robots, self.n_stations = n_a, R, S
+        fp = np.zeros(K.N_FPARAMS)
+        fp[[K.F_WIDTH, K.F_HEIGHT, K.F_STRIPE, K.F_ROBOT_R, K.F_STATION_R, K.F_VMAX,
+            K.F_AXLE, K.F_DT, K.F_CHARGE_RANGE, K.F_FOV, K.F_PROX_RANGE, K.F_MIG_RANGE]] = (
+            c.width, c.height, c.stripe_length, c.robot_radius, c.station_radius,
+            c.max_wheel_speed, c.axle_length, c.dt, c.charge_range, c.vision_fov,
+            c.proximity_range, c.migration_range)
+        self._prox_dirs = proximity_dirs(c.proximity_angles)
+        self._fp = fp
+        self._ip = np.zeros(K.N_IPARAMS, np.int64)
+        self._ip[[K.I_SUBSTEPS, K.I_MAX_SUPPLY, K.I_CHARGE, K.I_RECHARGE, K.I_BLINK,
+                  K.I_BLACK, K.I_GRACE]] = (
+            substeps(c.max_wheel_speed, c.dt, c.robot_radius), c.max_supply, c.charge_ticks,
+            c.recharge_ticks, c.blink_period, c.blink_black_ticks, c.migration_grace)
+        self._wall_col = np.array(c.stripe_colors, dtype=np.float64)
+        self._boxes, self._box_col = box_arrays(c)
+        self._palette = palette(c)
+        # vision's disc list: stations then robots (x, y, r) with their colours
+        self._discs = np.zeros((n_a, S + R, 3))
+        self._discs[:, :S, :2] = st["stations"]
+        self._discs[:, :S, 2] = c.station_radius
+        self._discs[:, S:, 2] = c.robot_radius
+        self._disc_col = np.zeros((n_a, S + R, 3))
+        self._disc_col[:, S:] = c.robot_color
+        self._inputs = np.zeros((n_a, R, 12))
+        self._motors = np.zeros((n_a, R, 2))
+        self._set_net(net)
+
+    def _set_net(self, net: dict) -> None:
+        self._net = net
+        sizes = np.diff(net["node_start"])
+        n_net = max(1, int(sizes.max()) if sizes.size else 1)
+        self._ip[K.I_NET_SCRATCH] = n_net
+        n_vis = sensor_scratch_size(self.n_stations + self.n_robots, len(self._boxes))
+        self._scratch = np.zeros((self.n_arenas, n_net + n_vis))
+
+    # ---------------------------------------------------------------- genomes
+    def set_genomes(self, genomes: Sequence[Sequence[Any]]) -> None:
+        """Pack ``genomes[a][r]`` into the robots' networks, activations 0 (SPEC 2)."""
+        from swarmevo.network import pack
+
+        if len(genomes) != self.n_arenas or any(len(g) != self.n_robots for g in genomes):
+            raise ValueError(
+                f"set_genomes needs {self.n_arenas} lists of {self.n_robots} genomes")
+        self.set_networks(pack([g for row in genomes for g in row]))
+
+    def set_networks(self, packed: Any) -> None:
+        """Use an already packed set (network a*n_robots + r drives robot r of arena a)."""
+        if packed.node_start.shape[0] - 1 != self.n_arenas * self.n_robots:
+            raise ValueError(
+                f"{packed.node_start.shape[0] - 1} networks for "
+                f"{self.n_arenas * self.n_robots} robots")
+        if packed.n_inputs != 12 or packed.n_outputs != 2:
+            raise ValueError("arena networks need 12 inputs and 2 outputs (SPEC 4)")
+        self._set_net({name: np.ascontiguousarray(getattr(packed, name)) for name in _NET})
+
+    # -------------------------------------------------------------- stepping
+    def _kernel(self, n_ticks: int, use_networks: bool, actions: np.ndarray) -> Encounters:
+        st, ev, net = self._st, self._ev, self._net
+        grace = self.config.migration_grace
+        R = self.n_robots
+        per_robot = n_ticks if grace <= 0 else (n_ticks - 1) // grace + 1
+        bound = R * (R - 1) // 2 * n_ticks if grace <= 0 else R * per_robot // 2
+        cap = max(1, min(bound, _MAX_ENCOUNTERS))
+        enc = np.zeros((self.n_arenas, cap, 3), np.int64)
+        enc_n = np.zeros(self.n_arenas, np.int64)
+        enc_lost = np.zeros(self.n_arenas, np.int64)
+        K.run_ticks(
+            n_ticks, self._tick, use_networks, actions, self._fp, self._ip, self._wall_col,
+            self._boxes, self._box_col, self._palette, self._prox_dirs, st["stations"], st["pose"], self._discs,
+            self._disc_col, st["supply"], st["occupant"], st["since"], st["charge"],
+            st["recharge"], st["mode"], st["phase"], st["score"], st["dispensed"],
+            st["last_mig"], st["ev_ptr"], ev["ev_start"], ev["ev_tick"], ev["ev_station"],
+            ev["ev_mode"], *(net[name] for name in _NET), self._inputs, self._motors,
+            self._scratch, enc, enc_n, enc_lost)
+        self._tick += n_ticks
+        if enc_lost.any():
+            raise RuntimeError(
+                f"encounter buffer overflow: {int(enc_lost.sum())} encounters lost; "
+                "run fewer ticks per call")
+        arena = np.repeat(np.arange(self.n_arenas, dtype=np.int64), enc_n)
+        rows = np.concatenate([enc[a, :enc_n[a]] for a in range(self.n_arenas)]) \
+            if enc_n.sum() else np.zeros((0, 3), np.int64)
+        order = np.lexsort((np.arange(len(arena)), arena, rows[:, 0]))
+        return Encounters(arena[order], rows[order, 0].copy(), rows[order, 1].copy(),
+                          rows[order, 2].copy())
+
+    def run(self, n_ticks: int) -> Encounters:
+        """Advance every arena ``n_ticks`` ticks under its networks (compiled)."""
+        if n_ticks < 0:
+            raise ValueError(f"n_ticks must not be negative, got {n_ticks}")
+        return self._kernel(int(n_ticks), True, self._motors)
+
+    def step_actions(self, actions: np.ndarray) -> Encounters:
+        """One tick with motor commands ``actions[n_arenas, n_robots, 2]`` in [-1, 1]."""
+        a = np.ascontiguousarray(actions, dtype=np.float64)
+        if a.shape != (self.n_arenas, self.n_robots, 2):
+            raise ValueError(
+                f"actions must have shape {(self.n_arenas, self.n_robots, 2)}, got {a.shape}")
+        return self._kernel(1, False, a)
+
+    def observations(self) -> np.ndarray:
+        """The 12 sensor values of every robot in the current state, ``(A, R, 12)``."""
+        K.sense_all(self._tick, self._fp, self._ip, self._wall_col, self._boxes, self._box_col,
+                    self._palette, self._prox_dirs, self._st["pose"], self._discs, self._disc_col,
+                    self._st["supply"], self._st["mode"], self._st["phase"], self._inputs,
+                    self._scratch)
+        return self._inputs.copy()
+
+    # ----------------------------------------------------------------- views
+    @property
+    def tick(self) -> int:
+        return self._tick
+
+    @property
+    def scores(self) -> np.ndarray:
+        """Points per robot since the last :meth:`reset_scores`, int64 (A, R)."""
+        return self._st["score"].copy()
+
+    def reset_scores(self) -> None:
+        self._st["score"][:] = 0
+
+    @property
+    def dispensed(self) -> np.ndarray:
+        """Points dispensed per arena since tick 0, int64 (A,)."""
+        return self._st["dispensed"].copy()
+
+    def array(self, name: str) -> np.ndarray:
+        """Copy of one state array (e.g. ``pose``, ``supply``, ``occupant``, ``mode``)."""
+        return self._st[name].copy()
+
+    def scene(self, a: int) -> dict:
+        """Scene description of arena ``a`` (docs/design.md), plain JSON data."""
+        from swarmevo.arena.scene import scene
+
+        return scene(self, a)
+
+    # -------------------------------------------------------------- snapshot
+    def state_dict(self) -> dict[str, Any]:
+        """Exact snapshot (arrays copied; includes network activations; no RNG)."""
+        return {"format": "swarmevo-arena-batch", "version": 1,
+                "config": json.loads(self.config.model_dump_json()), "tick": self._tick,
+                "state": {k: v.copy() for k, v in self._st.items()},
+                "events": {k: v.copy() for k, v in self._ev.items()},
+                "networks": {k: v.copy() for k, v in self._net.items()}}
+
+    @classmethod
+    def from_state_dict(cls, d: dict[str, Any]) -> ArenaBatch:
+        """Rebuild a batch from :meth:`state_dict`; it continues bit-identically."""
+        if d.get("format") != "swarmevo-arena-batch" or d.get("version") != 1:
+            raise ValueError("not a swarmevo-arena-batch version 1 snapshot")
+        self = cls.__new__(cls)
+        config = ArenaConfig.model_validate(d["config"])
+        st = {k: np.array(d["state"][k]) for k in _STATE}
+        ev = {k: np.array(d["events"][k], dtype=np.int64) for k in _EVENTS}
+        net = {k: np.array(d["networks"][k]) for k in _NET}
+        self._setup(config, int(d["tick"]), st, ev, net)
+        return self

@@ -1,0 +1,153 @@
+"""Differential drive and collision resolution, compiled (SPEC 4 "Motion").
+
+Robots move one at a time in index order. Each robot's new position is
+integrated from its wheel speeds, then pushed out of walls, boxes, stations
+and the *current* positions of the other robots (a few passes, for corners).
+If a small overlap remains (a robot squeezed into a gap) the move is refused
+and the robot keeps its old position (its heading still turns). Since every
+accepted move leaves the whole configuration overlap-free and the others have
+not moved in between, the invariant "no overlap beyond a tiny slack" holds
+after every robot's move, hence after every tick -- no tolerance is used up.
+Displacements are limited to a quarter radius per sub-step (more sub-steps at
+high speeds), so nothing can tunnel through a robot or a wall.
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+# Push-out passes per sub-step; a robot in a corner touching two things needs 2-3.
+_PASSES = 4
+# Overlap accepted after resolution (m). Far below SPEC 4's 1 mm so rounding
+# can never accumulate into a visible overlap.
+SLACK = 1e-7
+
+
+def substeps(max_wheel_speed: float, dt: float, robot_radius: float) -> int:
+    """Sub-steps per tick so one sub-step moves at most a quarter radius."""
+    return max(1, math.ceil(max_wheel_speed * dt / (0.25 * robot_radius)))
+
+
+@njit(cache=True)
+def _push_circle(px, py, cx, cy, dist, fx, fy):
+    """Push (px, py) to distance ``dist`` from (cx, cy); (fx, fy) = fallback direction."""
+    dx = px - cx
+    dy = py - cy
+    d2 = dx * dx + dy * dy
+    if d2 >= dist * dist:
+        return px, py, False
+    d = math.sqrt(d2)
+    if d < 1e-12:
+        dx, dy, d = fx, fy, math.sqrt(fx * fx + fy * fy)
+        if d < 1e-12:
+            dx, dy, d = 1.0, 0.0, 1.0
+    return cx + dx / d * dist, cy + dy / d * dist, True
+
+
+@njit(cache=True)
+def _push_box(px, py, x0, y0, x1, y1, r):
+    """Push a disc of radius r at (px, py) out of the rectangle [x0,x1]x[y0,y1]."""
+    qx = min(max(px, x0), x1)
+    qy = min(max(py, y0), y1)
+    dx = px - qx
+    dy = py - qy
+    d2 = dx * dx + dy * dy
+    if d2 >= r * r:
+        return px, py, False
+    if d2 > 1e-24:
+        d = math.sqrt(d2)
+        return qx + dx / d * r, qy + dy / d * r, True
+    # centre inside the box: leave through the nearest side
+    left, right, down, up = px - x0, x1 - px, py - y0, y1 - py
+    m = min(left, right, down, up)
+    if m == left:
+        return x0 - r, py, True
+    if m == right:
+        return x1 + r, py, True
+    if m == down:
+        return px, y0 - r, True
+    return px, y1 + r, True
+
+
+@njit(cache=True)
+def _overlap(px, py, i, pose, r, width, height, rects, stations, station_r):
+    """Largest overlap (m) of robot i at (px, py) with anything; <= 0 when free."""
+    worst = max(r - px, px - (width - r), r - py, py - (height - r))
+    for b in range(rects.shape[0]):
+        qx = min(max(px, rects[b, 0]), rects[b, 2])
+        qy = min(max(py, rects[b, 1]), rects[b, 3])
+        d = math.sqrt((px - qx) ** 2 + (py - qy) ** 2)
+        inside = rects[b, 0] < px < rects[b, 2] and rects[b, 1] < py < rects[b, 3]
+        worst = max(worst, 2 * r if inside else r - d)
+    for s in range(stations.shape[0]):
+        d = math.sqrt((px - stations[s, 0]) ** 2 + (py - stations[s, 1]) ** 2)
+        worst = max(worst, station_r + r - d)
+    for j in range(pose.shape[0]):
+        if j != i:
+            d = math.sqrt((px - pose[j, 0]) ** 2 + (py - pose[j, 1]) ** 2)
+            worst = max(worst, 2 * r - d)
+    return worst
+
+
+@njit(cache=True)
+def _resolve(px, py, ox, oy, i, pose, r, width, height, rects, stations, station_r):
+    """Push-out passes; (ox, oy) = old position, for the fallback direction."""
+    for _ in range(_PASSES):
+        moved = False
+        # walls: clamp keeps the disc inside the arena
+        nx = min(max(px, r), width - r)
+        ny = min(max(py, r), height - r)
+        if nx != px or ny != py:
+            px, py, moved = nx, ny, True
+        for b in range(rects.shape[0]):
+            px, py, hit = _push_box(px, py, rects[b, 0], rects[b, 1], rects[b, 2], rects[b, 3], r)
+            moved |= hit
+        for s in range(stations.shape[0]):
+            px, py, hit = _push_circle(px, py, stations[s, 0], stations[s, 1], station_r + r,
+                                       ox - stations[s, 0], oy - stations[s, 1])
+            moved |= hit
+        for j in range(pose.shape[0]):
+            if j != i:
+                px, py, hit = _push_circle(px, py, pose[j, 0], pose[j, 1], 2 * r,
+                                           ox - pose[j, 0], oy - pose[j, 1])
+                moved |= hit
+        if not moved:
+            break
+    return px, py
+
+
+@njit(cache=True)
+def move_robots(pose, motors, vmax, axle, dt, n_sub, r, width, height, rects, stations, station_r):
+    """Move every robot of one arena by one tick (in place).
+
+    ``pose[n, 3]`` = x, y, heading; ``motors[n, 2]`` = left, right commands in
+    [-1, 1] (clipped; NaN counts as 0), times ``vmax`` = wheel speeds (SPEC 4
+    drive). The pose integrates the unicycle with the mid-step heading.
+    """
+    h_dt = dt / n_sub
+    for i in range(pose.shape[0]):
+        ml = motors[i, 0]
+        mr = motors[i, 1]
+        ml = 0.0 if ml != ml else min(max(ml, -1.0), 1.0)
+        mr = 0.0 if mr != mr else min(max(mr, -1.0), 1.0)
+        v = 0.5 * vmax * (ml + mr)
+        w = vmax * (mr - ml) / axle
+        for _ in range(n_sub):
+            h = pose[i, 2]
+            hm = h + 0.5 * w * h_dt
+            ox = pose[i, 0]
+            oy = pose[i, 1]
+            px = ox + v * h_dt * math.cos(hm)
+            py = oy + v * h_dt * math.sin(hm)
+            px, py = _resolve(px, py, ox, oy, i, pose, r, width, height, rects, stations,
+                              station_r)
+            if _overlap(px, py, i, pose, r, width, height, rects, stations, station_r) <= SLACK:
+                pose[i, 0] = px
+                pose[i, 1] = py
+            h = h + w * h_dt
+            # keep headings in [-pi, pi) so state stays bounded over long runs
+            if h >= math.pi or h < -math.pi:
+                h -= 2 * math.pi * math.floor((h + math.pi) / (2 * math.pi))
+            pose[i, 2] = h

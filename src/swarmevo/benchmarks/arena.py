@@ -1,0 +1,77 @@
+"""Speed of the full compiled arena tick (issue 3 "Speed"; `swarmevo bench`).
+
+Measures robot-ticks per second for the whole tick (sensors, paper-size
+networks: Genome.random "H", 5 hidden neurons, 133 links; motion, collisions,
+stations, encounters) in the default SPEC 4 arena with the structural
+experiment's schedule: one arena on one thread, and a batch on all threads.
+Compile time is measured apart (the first, tiny call) and excluded.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numba
+import numpy as np
+
+from swarmevo.arena.batch import ArenaBatch
+from swarmevo.arena.config import ArenaConfig
+from swarmevo.arena.schedule import paper_schedule
+
+
+def _batch(n_arenas: int, seed: int) -> ArenaBatch:
+    from swarmevo.genome import Genome
+
+    config = ArenaConfig()
+    ss = np.random.SeedSequence(seed)
+    seeds = ss.spawn(n_arenas)
+    batch = ArenaBatch(config, seeds, paper_schedule("structural"))
+    rng = np.random.default_rng(ss.spawn(1)[0])
+    batch.set_genomes([[Genome.random(rng, "H", hidden=5) for _ in range(config.n_robots)]
+                       for _ in range(n_arenas)])
+    return batch
+
+
+def _rate(batch: ArenaBatch, ticks: int, repeats: int) -> float:
+    """Best of ``repeats`` timings (the machine may be shared), robot-ticks/s."""
+    best = float("inf")
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        batch.run(ticks)
+        best = min(best, time.perf_counter() - t0)
+    return batch.n_arenas * batch.n_robots * ticks / best
+
+
+def bench_arena(batch_arenas: int = 64, ticks: int = 5000, seed: int = 0,
+                repeats: int = 3) -> dict:
+    """Robot-ticks per second: one arena on one thread, and ``batch_arenas`` on all.
+
+    Returns a dict with ``single_arena_robot_ticks_per_s``,
+    ``batch_robot_ticks_per_s``, ``batch_arenas``, ``compile_seconds``,
+    ``threads`` and the settings used. The figures are the best of
+    ``repeats`` runs of ``ticks`` ticks each (single arena: 10 x ``ticks``).
+    """
+    threads = numba.config.NUMBA_NUM_THREADS
+    t0 = time.perf_counter()
+    single = _batch(1, seed)
+    single.run(1)  # compiles (or loads the cache): excluded from the rates
+    compile_seconds = time.perf_counter() - t0
+    previous = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        single_rate = _rate(single, 10 * ticks, repeats)
+    finally:
+        numba.set_num_threads(previous)
+    batch = _batch(batch_arenas, seed + 1)
+    batch.run(1)
+    batch_rate = _rate(batch, ticks, repeats)
+    return {
+        "single_arena_robot_ticks_per_s": float(single_rate),
+        "batch_robot_ticks_per_s": float(batch_rate),
+        "batch_arenas": int(batch_arenas),
+        "robots_per_arena": int(batch.n_robots),
+        "ticks": int(ticks),
+        "repeats": int(repeats),
+        "compile_seconds": float(compile_seconds),
+        "threads": int(previous if previous else threads),
+    }
