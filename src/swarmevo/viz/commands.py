@@ -32,60 +32,50 @@ class UsageError(ValueError):
 
 
 @dataclass(frozen=True)
-class Member:
+class Entry:
     """One genome read from a file, with where it came from."""
 
     genome: Any
-    fitness: float | None
+    fitness: float | None  # Formula 2 (SPEC 3 step 4); None for a bare genome file
     island: int | None
     position: int  # index within its island (0 for a genome file)
+    layout: Any  # the file's NeuronLayout
 
 
 # -- files ----------------------------------------------------------------------------
 
 
-def read_members(path: str | Path) -> list[list[Member]]:
-    """A genome file or a population file as islands of members (io.py formats).
+def read_entries(path: str | Path) -> list[list[Entry]]:
+    """A genome file or a population file as islands of entries (``swarmevo.io`` formats).
 
     A genome file (format ``swarmevo-genome``) reads as one island of one
-    member; a population file (``swarmevo-population``) as its islands.
+    entry; a population file (``swarmevo-population``) as its islands.
+    Malformed files raise :class:`UsageError` with io's one-line reason.
     """
     from swarmevo import io
+    from swarmevo.genome import NeuronLayout
 
     path = Path(path)
     if not path.is_file():
         raise UsageError(f"{path}: no such file")
     try:
         data = json.loads(path.read_text(encoding="utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError) as err:
-        raise UsageError(f"{path}: not a JSON genome or population file ({err})") from None
+    except UnicodeDecodeError:
+        raise UsageError(f"{path}: not a genome or population file (not UTF-8 text)") from None
+    except json.JSONDecodeError as err:
+        raise UsageError(f"{path}: not a genome or population file (not valid JSON: "
+                         f"{err})") from None
     kind = data.get("format") if isinstance(data, dict) else None
     try:
-        if kind == "swarmevo-genome":
-            return [[Member(io.genome_from_dict(data), None, None, 0)]]
-        if kind == "swarmevo-population":
-            pop = io.population_from_dict(data)
-            return [[Member(g, _fitness_value(f), i, k)
-                     for k, (g, f) in enumerate(zip(isl.genomes, isl.fitness, strict=True))]
-                    for i, isl in enumerate(pop.islands)]
-    except ValueError as err:  # io.GenomeFormatError and friends
-        raise UsageError(f"{path}: {_first_line(err)}") from None
-    raise UsageError(f"{path}: format {kind!r} is neither 'swarmevo-genome' nor "
-                     "'swarmevo-population'")
-
-
-def _fitness_value(record: Any) -> float | None:
-    if record is None:
-        return None
-    if isinstance(record, int | float):
-        return float(record)
-    for name in ("fitness", "value", "f"):
-        value = getattr(record, name, None)
-        if value is not None and not callable(value):
-            return float(value)
-        if isinstance(record, dict) and name in record:
-            return float(record[name])
-    return None
+        if kind == io.POPULATION_FORMAT:
+            pop = io.population_from_dict(data, where=f"population file {path}")
+            return [[Entry(m.genome, float(m.record.fitness), i, k, pop.layout)
+                     for k, m in enumerate(members)] for i, members in enumerate(pop.islands)]
+        # anything else is read as a genome file, so io names what is wrong with it
+        genome = io.genome_from_dict(data, where=f"genome file {path}")
+        return [[Entry(genome, None, None, 0, NeuronLayout())]]
+    except ValueError as err:  # io.GenomeFormatError
+        raise UsageError(_first_line(err)) from None
 
 
 def _first_line(err: BaseException) -> str:
@@ -93,7 +83,7 @@ def _first_line(err: BaseException) -> str:
     return text.splitlines()[0] if text else type(err).__name__
 
 
-def best_members(islands: list[list[Member]]) -> list[Member]:
+def best_members(islands: list[list[Entry]]) -> list[Entry]:
     """The fittest member of each island (first one on ties; unknown fitness counts lowest)."""
     best = []
     for members in islands:
@@ -104,14 +94,15 @@ def best_members(islands: list[list[Member]]) -> list[Member]:
     return best
 
 
-def pick_member(islands: list[list[Member]], index: int | None) -> Member:
+def pick_entry(islands: list[list[Entry]], index: int | None) -> Entry:
     """Member ``index`` counting through all islands in file order; None: the fittest."""
     flat = [m for members in islands for m in members]
     if not flat:
         raise UsageError("the file holds no genomes")
     if index is None:
-        return max(flat, key=lambda m: (-np.inf if m.fitness is None else m.fitness,
-                                        -flat.index(m)))
+        order = max(range(len(flat)), key=lambda k: (
+            -np.inf if flat[k].fitness is None else flat[k].fitness, -k))
+        return flat[order]
     if not 0 <= index < len(flat):
         raise UsageError(f"index {index} is out of range: the file holds {len(flat)} "
                          f"genome{'s' if len(flat) != 1 else ''} (0..{len(flat) - 1})")
@@ -181,7 +172,7 @@ def make_setup(*, experiment: str | None = None, treatment: str | None = None,
         config = ArenaConfig()
     n_robots = int(config.n_robots)
     if population is not None:
-        islands = read_members(population)
+        islands = read_entries(population)
         if len(islands) < n_robots:
             raise UsageError(f"{population}: {len(islands)} islands, but the arena has "
                              f"{n_robots} robots (robot i runs the best of island i)")
@@ -276,10 +267,10 @@ def network(file: str | Path, *, out: str | Path, index: int | None = None) -> P
     from swarmevo.viz.network import draw_network
 
     out = _check_out(out, (".png", ".svg", ".pdf", ".jpg"))
-    member = pick_member(read_members(file), index)
+    member = pick_entry(read_entries(file), index)
     where = "" if member.island is None else f"island {member.island}, member {member.position}"
     fit = "" if member.fitness is None else f", fitness {member.fitness:g}"
-    fig = draw_network(member.genome, title=f"{Path(file).name} {where}{fit}".strip())
+    fig = draw_network(member.genome, member.layout, title=f"{Path(file).name} {where}{fit}".strip())
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=fig.dpi)
     return out

@@ -1,0 +1,113 @@
+"""The render / animate / network commands (issue 6 "Tests": bad inputs are clear errors).
+
+``swarmevo.viz.commands.UsageError`` is a ``ValueError``: the CLI prints its
+one-line message and exits with code 2 (see ``swarmevo.cli.usage_guard``).
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from swarmevo import io
+from swarmevo.genome import Genome
+from swarmevo.island import FitnessRecord
+from swarmevo.viz import commands
+from swarmevo.viz.commands import UsageError
+
+
+@pytest.fixture
+def population_file(tmp_path):
+    """4 islands of 3 members; island i's best (fitness i + 10) is member 1."""
+    rng = np.random.default_rng(5)
+    islands = []
+    for i in range(4):
+        scores = [float(i), float(i + 10), float(i + 1)]
+        islands.append([(Genome.random(rng, "H"), FitnessRecord(s)) for s in scores])
+    path = tmp_path / "pop.json"
+    io.save_population(path, islands)
+    return path, islands
+
+
+def test_usage_error_is_a_value_error():
+    assert issubclass(UsageError, ValueError)
+
+
+def test_network_from_genome_and_population_files(tmp_path, population_file):
+    gpath = tmp_path / "g.json"
+    io.save_genome(gpath, Genome.random(np.random.default_rng(0), "P"))
+    out = commands.network(gpath, out=tmp_path / "g.png")
+    assert Image.open(out).size[0] > 100
+    path, islands = population_file
+    out = commands.network(path, out=tmp_path / "best.png")
+    assert out.is_file()
+    out = commands.network(path, index=11, out=tmp_path / "last.png")
+    assert out.is_file()
+
+
+def test_picking_members():
+    path_islands = [[commands.Entry(None, f, i, k, None) for k, f in enumerate(fs)]
+                    for i, fs in enumerate([[1.0, 3.0], [5.0, 2.0, 5.0]])]
+    assert [(e.island, e.position) for e in commands.best_members(path_islands)] == [(0, 1),
+                                                                                     (1, 0)]
+    best = commands.pick_entry(path_islands, None)
+    assert (best.island, best.position) == (1, 0)
+    assert commands.pick_entry(path_islands, 3).fitness == 2.0
+
+
+@pytest.mark.parametrize("index", [-1, 12, 100])
+def test_index_out_of_range(tmp_path, population_file, index):
+    path, _ = population_file
+    with pytest.raises(UsageError, match="out of range"):
+        commands.network(path, index=index, out=tmp_path / "x.png")
+
+
+def test_missing_files(tmp_path):
+    with pytest.raises(UsageError, match="no such file"):
+        commands.network(tmp_path / "nope.json", out=tmp_path / "x.png")
+    with pytest.raises(UsageError, match="no such file"):
+        commands.render(population=tmp_path / "nope.json", out=tmp_path / "x.png")
+    with pytest.raises(UsageError, match="no such file"):
+        commands.animate(population=tmp_path / "nope.json", ticks=5, out=tmp_path / "x.gif")
+
+
+@pytest.mark.parametrize("text", [
+    "{not json",
+    json.dumps({"format": "swarmevo-genome", "version": 1, "nodes": [[1, 0.5]]})[:-5],
+    json.dumps({"format": "swarmevo-genome", "version": 99, "nodes": [], "links": []}),
+    json.dumps({"format": "swarmevo-genome", "version": 1, "nodes": [[1, "x"]], "links": []}),
+    json.dumps({"format": "swarmevo-population", "version": 1, "islands": [[{"genome": 3}]]}),
+    json.dumps([1, 2, 3]),
+])
+def test_malformed_files(tmp_path, text):
+    bad = tmp_path / "bad.json"
+    bad.write_text(text)
+    with pytest.raises(UsageError) as info:
+        commands.network(bad, out=tmp_path / "x.png")
+    assert "\n" not in str(info.value) and str(bad) in str(info.value)
+    with pytest.raises(UsageError):
+        commands.render(population=bad, out=tmp_path / "x.png")
+
+
+def test_bad_options(tmp_path, population_file):
+    path, _ = population_file
+    with pytest.raises(UsageError, match="--out"):
+        commands.network(path, out=tmp_path / "x.txt")
+    with pytest.raises(UsageError, match="--experiment"):
+        commands.render(treatment="H", out=tmp_path / "x.png")
+    with pytest.raises(UsageError, match="ticks"):
+        commands.animate(ticks=0, out=tmp_path / "x.gif")
+    with pytest.raises(UsageError, match="treatment"):
+        commands.render(experiment="structural", treatment="nope", out=tmp_path / "x.png")
+    with pytest.raises(UsageError):
+        commands.render(experiment=str(tmp_path / "missing.toml"), out=tmp_path / "x.png")
+
+
+def test_population_with_too_few_islands(tmp_path):
+    path = tmp_path / "small.json"
+    io.save_population(path, [[(Genome(), FitnessRecord(0.0))]])
+    with pytest.raises(UsageError, match="islands"):
+        commands.render(population=path, out=tmp_path / "x.png")
