@@ -1,0 +1,147 @@
+"""ArenaBatch: determinism, batch independence, snapshots, encounters (issue 3; SPEC 3, 4)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from swarmevo.arena.batch import ArenaBatch
+from swarmevo.arena.config import ArenaConfig
+from swarmevo.arena.schedule import paper_schedule
+from swarmevo.genome import Genome
+
+CONFIG = ArenaConfig()
+
+
+def _genomes(n_arenas: int, seed: int = 0):
+    rng = np.random.default_rng(seed)
+    return [[Genome.random(rng, "H") for _ in range(CONFIG.n_robots)] for _ in range(n_arenas)]
+
+
+def _batch(seeds, genomes, schedule=None):
+    b = ArenaBatch(CONFIG, seeds, paper_schedule("structural") if schedule is None else schedule)
+    b.set_genomes(genomes)
+    return b
+
+
+def test_same_seeds_bit_identical():
+    g = _genomes(3)
+    a, b = _batch([1, 2, 3], g), _batch([1, 2, 3], g)
+    ea, eb = a.run(3000), b.run(3000)
+    assert np.array_equal(a.array("pose"), b.array("pose"))
+    assert np.array_equal(a.scores, b.scores) and np.array_equal(a.dispensed, b.dispensed)
+    assert np.array_equal(ea.tick, eb.tick) and np.array_equal(ea.robot_a, eb.robot_a)
+    c = _batch([1, 2, 4], g)
+    c.run(3000)
+    assert not np.array_equal(a.array("pose")[2], c.array("pose")[2])
+
+
+def test_seed_sequence_object_reusable():
+    ss = np.random.SeedSequence(7)
+    a = ArenaBatch(CONFIG, [ss])
+    b = ArenaBatch(CONFIG, [ss])
+    assert np.array_equal(a.array("stations"), b.array("stations"))
+    assert np.array_equal(a.array("phase"), b.array("phase"))
+
+
+def test_arena_alone_equals_arena_in_batch_of_64():
+    seeds = np.random.SeedSequence(42).spawn(64)
+    g = _genomes(64, seed=5)
+    big = _batch(seeds, g)
+    big.run(600)
+    for k in (0, 17, 63):
+        alone = _batch([seeds[k]], [g[k]])
+        alone.run(600)
+        assert np.array_equal(alone.array("pose")[0], big.array("pose")[k])
+        assert np.array_equal(alone.array("supply")[0], big.array("supply")[k])
+        assert np.array_equal(alone.scores[0], big.scores[k])
+
+
+def test_snapshot_restores_bit_identically():
+    b = _batch([11, 12], _genomes(2, seed=3))
+    b.run(1234)
+    snap = b.state_dict()
+    after = b.run(2000)
+    restored = ArenaBatch.from_state_dict(snap)
+    assert restored.tick == 1234
+    again = restored.run(2000)
+    for name in ("pose", "supply", "occupant", "since", "charge", "recharge", "mode",
+                 "score", "dispensed", "last_mig"):
+        assert np.array_equal(b.array(name), restored.array(name)), name
+    assert np.array_equal(b._net["act"], restored._net["act"])
+    assert np.array_equal(after.tick, again.tick)
+    assert np.array_equal(after.robot_b, again.robot_b)
+    # the snapshot is independent of the running batch
+    assert snap["tick"] == 1234
+    with pytest.raises(ValueError, match="snapshot"):
+        ArenaBatch.from_state_dict({"format": "other"})
+
+
+def test_encounters_sorted_and_respect_grace_and_range():
+    cfg = ArenaConfig(migration_range=0.6, migration_grace=300)
+    b = ArenaBatch(cfg, [1, 2, 3, 4])
+    rng = np.random.default_rng(0)
+    b.set_genomes([[Genome.random(rng) for _ in range(4)] for _ in range(4)])
+    enc = b.run(5000)
+    assert len(enc) > 0
+    assert np.all(np.diff(enc.tick) >= 0)
+    assert np.all(enc.robot_a < enc.robot_b)
+    for a in range(4):
+        for r in range(4):
+            sel = (enc.arena == a) & ((enc.robot_a == r) | (enc.robot_b == r))
+            assert np.all(np.diff(enc.tick[sel]) >= 300)
+
+
+def test_encounter_at_tick_zero_pairs_in_index_order():
+    # all robots start within range: pairs in index order, each robot once
+    cfg = ArenaConfig(migration_range=5.0)
+    b = ArenaBatch(cfg, [3])
+    enc = b.step_actions(np.zeros((1, 4, 2)))
+    assert list(zip(enc.robot_a, enc.robot_b, strict=True)) == [(0, 1), (2, 3)]
+    assert list(enc.tick) == [0, 0]
+    enc = b.step_actions(np.zeros((1, 4, 2)))
+    assert len(enc) == 0
+
+
+def test_scores_reset_and_dispensed_accumulate():
+    b = _batch([5, 6], _genomes(2, seed=8), schedule=paper_schedule("A"))
+    b.run(20_000)
+    total = b.dispensed.copy()
+    assert np.array_equal(b.scores.sum(axis=1), total)
+    b.reset_scores()
+    assert b.scores.sum() == 0
+    b.run(100)
+    assert np.all(b.dispensed >= total)
+    assert np.array_equal(b.scores.sum(axis=1), b.dispensed - total)
+
+
+def test_scene_is_plain_json_data():
+    b = _batch([9], _genomes(1))
+    b.run(10)
+    s = b.scene(0)
+    s2 = json.loads(json.dumps(s))
+    assert s2 == s
+    assert s["tick"] == 10 and len(s["walls"]) == 32 and len(s["boxes"]) == 3
+    assert len(s["stations"]) == 10 and len(s["robots"]) == 4
+    st = s["stations"][0]
+    assert st["mode"] == "red_blinking" and st["max_supply"] == 20
+    assert st["color"] in ([0.0, 0.0, 0.0], [1.0, 0.0, 0.0])
+    r = s["robots"][0]
+    assert r["color"] == [0.0, 0.0, 1.0] and len(r["sensors"]) == 12
+    assert r["fov"] == pytest.approx(1.2566, abs=1e-4)
+    with pytest.raises(IndexError):
+        b.scene(1)
+
+
+def test_bad_arguments():
+    with pytest.raises(ValueError, match="seed"):
+        ArenaBatch(CONFIG, [])
+    b = ArenaBatch(CONFIG, [1, 2])
+    with pytest.raises(ValueError, match="genomes"):
+        b.set_genomes(_genomes(1))
+    with pytest.raises(ValueError, match="shape"):
+        b.step_actions(np.zeros((2, 3, 2)))
+    with pytest.raises(ValueError, match="schedules"):
+        ArenaBatch(CONFIG, [1, 2], [[], [], []])
