@@ -1,1 +1,49 @@
-"""swarmevo.experiment."""
+"""swarmevo.experiment: experiment files, the runner and its results (SPEC 5, issue 4).
+
+The functions the command line calls:
+
+- :func:`list_experiments` -> rows (dicts: name, description, runs, ticks, arena_ticks)
+- :func:`load_experiment` (name or TOML path, scale, replicates, seed) -> :class:`Experiment`
+- :func:`run_experiment` (config, out_dir, workers, scheduler, quiet, checkpoint_seconds)
+  -> :class:`RunSummary`
+- :func:`dry_run` (config, workers) -> text (or a dict with ``as_dict=True``)
+
+Errors: :class:`UsageError` (one-line message; :class:`ConfigError`,
+:class:`MissingPreparedError`, :class:`OutputDirError` are subclasses) and
+:class:`ExperimentInterrupted` (a ``KeyboardInterrupt``) after a clean Ctrl-C.
+Names load lazily so that importing this package stays cheap.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+_EXPORTS = {
+    "Experiment": "swarmevo.experiment.config",
+    "list_experiments": "swarmevo.experiment.registry",
+    "load_experiment": "swarmevo.experiment.registry",
+    "run_experiment": "swarmevo.experiment.runner",
+    "RunSummary": "swarmevo.experiment.runner",
+    "dry_run": "swarmevo.experiment.estimate",
+    "UsageError": "swarmevo.experiment.errors",
+    "ConfigError": "swarmevo.experiment.errors",
+    "MissingPreparedError": "swarmevo.experiment.errors",
+    "OutputDirError": "swarmevo.experiment.errors",
+    "ExperimentInterrupted": "swarmevo.experiment.errors",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str) -> Any:
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'swarmevo.experiment' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return __all__

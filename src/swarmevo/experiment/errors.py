@@ -27,5 +27,9 @@ class OutputDirError(UsageError):
     """The output folder holds results of a different experiment (or is not usable)."""
 
 
-class ExperimentInterrupted(Exception):  # noqa: N818 - reads better at the call site
-    """The run was stopped (Ctrl-C); checkpoints are on disk and a rerun resumes."""
+class ExperimentInterrupted(KeyboardInterrupt):  # noqa: N818 - reads better at the call site
+    """The run was stopped (Ctrl-C); checkpoints are on disk and a rerun resumes.
+
+    A ``KeyboardInterrupt`` so that callers treating Ctrl-C (the CLI: exit 130)
+    need nothing new.
+    """

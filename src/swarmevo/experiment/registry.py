@@ -7,7 +7,7 @@ built-in name or a path to a TOML file; ``--scale``, ``--replicates`` and
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from importlib import resources
 from pathlib import Path
 
@@ -45,12 +45,14 @@ def _read_builtin(name: str) -> Experiment:
     return parse_experiment(tomllib.loads(text), f"built-in experiment {name!r}", Path.cwd())
 
 
-def list_experiments() -> list[ExperimentInfo]:
-    """The built-in experiments, one row each."""
+def list_experiments() -> list[dict]:
+    """The built-in experiments, one row each: a dict with the keys of
+    :class:`ExperimentInfo` (name, description, runs, ticks, arena_ticks)."""
     rows = []
     for name in builtin_names():
         exp = _read_builtin(name)
-        rows.append(ExperimentInfo(name, exp.description, exp.n_runs, exp.ticks, exp.arena_ticks))
+        info = ExperimentInfo(name, exp.description, exp.n_runs, exp.ticks, exp.arena_ticks)
+        rows.append(asdict(info))
     return rows
 
 

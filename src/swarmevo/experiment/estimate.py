@@ -1,0 +1,109 @@
+"""``--dry-run``: how big an experiment is and how long it will take here (issue 4).
+
+Counts runs, ticks, arena-ticks and robot-ticks of every stage, then measures
+the real thing briefly: one batch of the experiment's own runs (its arena,
+treatments and schedules; random populations of the same network type in
+place of prepared ones) runs a few evaluation periods through the same
+:class:`~swarmevo.experiment.worker.BatchRunner` as a real run, evolution and
+result rows included, after a warm-up that pays for compilation. Expected
+time = robot-ticks / measured robot-ticks per second.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+import time
+from pathlib import Path
+
+from swarmevo.experiment.config import Experiment
+from swarmevo.experiment.plan import default_batch_size, make_batches, plan_runs
+from swarmevo.experiment.progress import fmt_duration, fmt_rate
+from swarmevo.experiment.storage import ResultsDir
+from swarmevo.experiment.worker import BatchRunner
+
+
+def _stages(exp: Experiment) -> list[tuple[str, Experiment]]:
+    out = [("preparation", exp.preparation)] if exp.preparation is not None else []
+    return out + [("main", exp)]
+
+
+def _measurable(exp: Experiment, ticks: int) -> Experiment:
+    treatments = tuple(t.model_copy(update={"population": "random"})
+                       if t.population != "random" else t for t in exp.treatments)
+    return exp.model_copy(update={"ticks": ticks, "window_ticks": exp.ea.evaluation_ticks,
+                                  "treatments": treatments, "preparation": None,
+                                  "select_prepared": False})
+
+
+def measure(exp: Experiment, workers: int, periods: int = 2) -> dict:
+    """Robot-ticks per second of one batch of ``exp``'s runs (compilation excluded)."""
+    E = exp.ea.evaluation_ticks
+    runs = plan_runs(exp, "main")
+    size = min(len(runs), default_batch_size(len(runs), workers))
+    with tempfile.TemporaryDirectory(prefix="swarmevo-dry-run-") as tmp:
+        warm = _measurable(exp, E)
+        BatchRunner(warm, make_batches(runs[:1], 1, "warmup")[0],
+                    ResultsDir(Path(tmp) / "warm")).run(checkpoint_seconds=float("inf"))
+        probe = _measurable(exp, periods * E)
+        batch = make_batches(runs[:size], size, "probe")[0]
+        t0 = time.perf_counter()
+        BatchRunner(probe, batch, ResultsDir(Path(tmp) / "probe")).run(
+            checkpoint_seconds=float("inf"))
+        seconds = time.perf_counter() - t0
+    robot_ticks = size * periods * E * exp.arena_config.n_robots
+    return {"batch_arenas": size, "ticks": periods * E, "seconds": seconds,
+            "robot_ticks_per_s": robot_ticks / seconds}
+
+
+def estimate(config: Experiment, workers: int | None = None, measure_speed: bool = True) -> dict:
+    """Sizes of every stage, and (``measure_speed``) the expected time on this machine."""
+    workers = int(workers) if workers else (os.cpu_count() or 1)
+    n_robots = config.arena_config.n_robots
+    stages = []
+    for name, exp in _stages(config):
+        runs = len(exp.treatments) * exp.replicates
+        stages.append({"stage": name, "experiment": exp.name, "runs": runs,
+                       "ticks_per_run": exp.ticks, "arena_ticks": runs * exp.ticks,
+                       "robot_ticks": runs * exp.ticks * n_robots,
+                       "evaluations": runs * n_robots * (exp.ticks // exp.ea.evaluation_ticks)})
+    out = {"name": config.name, "scale": config.scale, "workers": workers,
+           "cores": os.cpu_count(), "stages": stages,
+           "runs": sum(s["runs"] for s in stages),
+           "arena_ticks": sum(s["arena_ticks"] for s in stages),
+           "robot_ticks": sum(s["robot_ticks"] for s in stages)}
+    if measure_speed:
+        m = measure(config, workers)
+        out["measurement"] = m
+        for s in stages:
+            s["expected_seconds"] = s["robot_ticks"] / m["robot_ticks_per_s"]
+        out["expected_seconds"] = out["robot_ticks"] / m["robot_ticks_per_s"]
+    return out
+
+
+def format_estimate(est: dict) -> str:
+    lines = [f"experiment {est['name']} (scale {est['scale']:g}), {est['workers']} workers "
+             f"on {est['cores']} cores"]
+    lines.append(f"  {'stage':<12}{'runs':>6}{'ticks/run':>13}{'arena-ticks':>16}"
+                 f"{'robot-ticks':>17}{'expected':>12}")
+    rows = est["stages"] + [{"stage": "total", "runs": est["runs"], "ticks_per_run": None,
+                             "arena_ticks": est["arena_ticks"], "robot_ticks": est["robot_ticks"],
+                             "expected_seconds": est.get("expected_seconds")}]
+    for s in rows:
+        per = f"{s['ticks_per_run']:,}" if s["ticks_per_run"] is not None else ""
+        exp = s.get("expected_seconds")
+        lines.append(f"  {s['stage']:<12}{s['runs']:>6}{per:>13}{s['arena_ticks']:>16,}"
+                     f"{s['robot_ticks']:>17,}{fmt_duration(exp) if exp is not None else '-':>12}")
+    m = est.get("measurement")
+    if m:
+        lines.append(f"measured {fmt_rate(m['robot_ticks_per_s'])} robot-ticks/s: a batch of "
+                     f"{m['batch_arenas']} arenas for {m['ticks']:,} ticks in {m['seconds']:.1f} s "
+                     "(evolution included, compilation excluded)")
+    return "\n".join(lines)
+
+
+def dry_run(config: Experiment, workers: int | None = None, measure_speed: bool = True,
+            as_dict: bool = False) -> str | dict:
+    """What ``swarmevo run --dry-run`` prints: the estimate as text (or the dict)."""
+    est = estimate(config, workers, measure_speed)
+    return est if as_dict else format_estimate(est)

@@ -1,0 +1,238 @@
+"""``run_experiment``: every run of an experiment, resumable, locally or on Dask (issue 4).
+
+Stages: an embedded ``[preparation]`` first (into ``OUT/preparation``, its best
+populations selected as SPEC 5 says), then the experiment itself. Each stage's
+runs are cut into batches once (kept in ``plan.json``, so a resume with other
+``--workers`` finds its checkpoints); finished runs are skipped, unfinished
+batches continue from their checkpoints. After every finished batch the
+manifest and the combined Parquet files are rewritten in plan order, so the
+files never depend on which worker finished first.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import tomli_w
+
+from swarmevo.experiment.config import Experiment
+from swarmevo.experiment.errors import ExperimentInterrupted, OutputDirError, UsageError
+from swarmevo.experiment.local import StopFlag, execute_in_process, execute_pool
+from swarmevo.experiment.plan import BatchSpec, default_batch_size, make_batches, plan_runs
+from swarmevo.experiment.populations import check_prepared, select_prepared
+from swarmevo.experiment.progress import Progress, fmt_duration, fmt_rate
+from swarmevo.experiment.storage import (
+    ResultsDir,
+    atomic_write_json,
+    atomic_write_text,
+    clean_temporaries,
+)
+
+DEFAULT_CHECKPOINT_SECONDS = 180.0  # "a few minutes of work" (issue 4)
+
+
+@dataclass
+class RunSummary:
+    """What ``run_experiment`` did; ``str()`` is the line the CLI prints."""
+
+    name: str
+    out_dir: Path
+    runs: int
+    finished: int
+    ran_now: int
+    seconds: float
+    robot_ticks: int
+    prepared: dict = field(default_factory=dict)
+
+    @property
+    def robot_ticks_per_s(self) -> float:
+        return self.robot_ticks / self.seconds if self.seconds > 0 else 0.0
+
+    def __str__(self) -> str:
+        speed = f", {fmt_rate(self.robot_ticks_per_s)} robot-ticks/s" if self.ran_now else ""
+        return (f"{self.name}: {self.finished}/{self.runs} runs finished ({self.ran_now} now, "
+                f"{fmt_duration(self.seconds)}{speed}); results in {self.out_dir}")
+
+
+def _normal(d):
+    return json.loads(json.dumps(d))
+
+
+def _first_difference(a, b, path: str = "") -> str | None:
+    if isinstance(a, dict) and isinstance(b, dict):
+        for k in list(a) + [k for k in b if k not in a]:
+            if k not in a or k not in b:
+                return f"{path}{k}"
+            diff = _first_difference(a[k], b[k], f"{path}{k}.")
+            if diff:
+                return diff
+        return None
+    if isinstance(a, list) and isinstance(b, list) and len(a) == len(b):
+        for i, (x, y) in enumerate(zip(a, b, strict=True)):
+            diff = _first_difference(x, y, f"{path.rstrip('.')}[{i}].")
+            if diff:
+                return diff
+        return None
+    return None if a == b else path.rstrip(".")
+
+
+def claim_output(results: ResultsDir, exp: Experiment) -> None:
+    """Write the resolved config, or check that the folder holds this experiment."""
+    resolved = _normal(exp.resolved())
+    if results.config.exists():
+        try:
+            old = _normal(tomllib.loads(results.config.read_text("utf-8")))
+        except (OSError, ValueError) as err:
+            raise OutputDirError(f"{results.config}: unreadable ({err}); use another --out") from None
+        diff = _first_difference(old, resolved)
+        if diff is not None:
+            raise OutputDirError(
+                f"{results.root} holds results of a different experiment ({diff!r} differs); "
+                "use another --out, or delete the folder to start again")
+        return
+    results.root.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(results.config, tomli_w.dumps(resolved))
+
+
+def _batches(results: ResultsDir, exp: Experiment, stage: str, batch_size: int) -> list[BatchSpec]:
+    runs = plan_runs(exp, stage)
+    if results.plan.exists():
+        batches = [BatchSpec.from_dict(b) for b in json.loads(results.plan.read_text())["batches"]]
+        if sorted(r for b in batches for r in b.runs) != sorted(runs):
+            raise OutputDirError(f"{results.plan} lists other runs than the experiment; "
+                                 "use another --out")
+        return batches
+    batches = make_batches(runs, batch_size, stage)
+    atomic_write_json(results.plan, {"format": "swarmevo-plan", "version": 1,
+                                     "batches": [b.to_dict() for b in batches]})
+    return batches
+
+
+@dataclass
+class _Stage:
+    exp: Experiment
+    results: ResultsDir
+    stage: str
+    prepared_root: Path | None
+
+
+def run_experiment(config: Experiment, out_dir: str | Path, workers: int | None = None,
+                   scheduler=None, quiet: bool = False, checkpoint_seconds: float | None = None,
+                   batch_size: int | None = None) -> RunSummary:
+    """Run or resume ``config`` into ``out_dir``; see the module docstring.
+
+    ``workers``: local processes (default: all cores; 1 runs in this process).
+    ``scheduler``: a Dask scheduler address (or a ``distributed`` Client or
+    cluster object) to run the batches on instead. ``checkpoint_seconds``:
+    work between checkpoints (default 180 s). ``batch_size``: runs per compiled
+    batch, fixed when the folder is first used.
+    Raises :class:`UsageError` subclasses for user errors and
+    :class:`ExperimentInterrupted` after a clean Ctrl-C stop.
+    """
+    if not isinstance(config, Experiment):
+        raise UsageError("run_experiment needs an Experiment (see load_experiment)")
+    workers = int(workers) if workers else (os.cpu_count() or 1)
+    if workers < 1:
+        raise UsageError(f"--workers must be at least 1, got {workers}")
+    ckpt = DEFAULT_CHECKPOINT_SECONDS if checkpoint_seconds is None else float(checkpoint_seconds)
+    out = Path(out_dir)
+    main = ResultsDir(out)
+    if out.exists() and not out.is_dir():
+        raise OutputDirError(f"{out} exists and is not a folder")
+    stages = []
+    if config.preparation is not None:
+        stages.append(_Stage(config.preparation, ResultsDir(out / "preparation"), "preparation",
+                             None))
+        stages.append(_Stage(config, main, "main", out / "preparation"))
+    else:
+        root = Path(config.prepared_dir)
+        if config.needs_prepared():
+            check_prepared(root, {t.network for t in config.treatments
+                                  if t.population.startswith("prepared:")}, config.scale, False)
+        stages.append(_Stage(config, main, "main", root))
+    claim_output(main, config)
+    start = time.monotonic()
+    summary = RunSummary(config.name, out, config.n_runs, 0, 0, 0.0, 0)
+    with StopFlag(quiet) as stop:
+        for st in stages:
+            if st.results is not main:
+                claim_output(st.results, st.exp)
+            clean_temporaries(st.results.root)
+            _run_stage(st, summary, workers, scheduler, quiet, ckpt, batch_size, stop)
+            if stop.is_set():
+                break
+    summary.seconds = time.monotonic() - start
+    if stop.is_set() and summary.finished < summary.runs:
+        raise ExperimentInterrupted(
+            f"stopped: {summary.finished}/{summary.runs} runs finished, checkpoints kept in "
+            f"{out}; run the same command again to resume")
+    return summary
+
+
+def _run_stage(st: _Stage, summary: RunSummary, workers: int, scheduler, quiet: bool,
+               ckpt: float, batch_size: int | None, stop: StopFlag) -> None:
+    exp, results = st.exp, st.results
+    runs = plan_runs(exp, st.stage)
+    order = [(r.treatment, r.replicate) for r in runs]
+    size = batch_size or default_batch_size(len(runs), workers)
+    batches = _batches(results, exp, st.stage, size)
+    finished = results.finished() & set(order)
+    todo = [b for b in batches if not all((r.treatment, r.replicate) in finished
+                                          for r in b.runs)]
+    n_robots = exp.arena_config.n_robots
+    progress = Progress(
+        exp.name, len(order), len(finished), {b.batch_id: len(b.runs) * n_robots for b in todo},
+        total_robot_ticks=len(order) * exp.ticks * n_robots,
+        done_robot_ticks=len(finished) * exp.ticks * n_robots, quiet=quiet)
+    summary.finished += len(finished)
+
+    def on_done(job: dict, done: bool) -> None:
+        if not done:
+            return
+        batch: BatchSpec = job["batch"]
+        new = [(r.treatment, r.replicate) for r in batch.runs]
+        finished.update(new)
+        kept = [o for o in order if o in finished]
+        results.write_manifest(exp.name, kept, len(order))
+        results.combine(kept)
+        results.checkpoint(batch.batch_id).unlink(missing_ok=True)
+        summary.finished += len(new)
+        summary.ran_now += len(new)
+        summary.robot_ticks += len(new) * exp.ticks * n_robots
+        progress.runs_finished(len(new))
+
+    jobs = [{"exp": exp, "batch": b, "root": str(results.root),
+             "prepared_root": str(st.prepared_root) if st.prepared_root else None,
+             "checkpoint_seconds": ckpt} for b in todo]
+    try:
+        if not jobs:
+            pass
+        elif scheduler is not None:
+            from swarmevo.experiment.cluster import execute_dask
+
+            execute_dask(jobs, scheduler, stop, on_done, progress.report)
+        elif workers == 1 or len(jobs) == 1:
+            execute_in_process(jobs, stop, on_done, progress.report)
+        else:
+            execute_pool(jobs, workers, stop, on_done, progress.report)
+    finally:
+        progress.close()
+    kept = [o for o in order if o in finished]
+    if not results.manifest.exists() or not results.windows.exists():
+        results.write_manifest(exp.name, kept, len(order))
+        results.combine(kept)
+    if len(kept) == len(order) and exp.select_prepared:
+        summary.prepared.update(select_prepared(results, exp.treatments, order))
+
+
+def dry_run(config: Experiment, workers: int | None = None, measure_speed: bool = True,
+            as_dict: bool = False):
+    """See :func:`swarmevo.experiment.estimate.dry_run` (re-exported for the CLI)."""
+    from swarmevo.experiment.estimate import dry_run as _dry_run
+
+    return _dry_run(config, workers=workers, measure_speed=measure_speed, as_dict=as_dict)

@@ -1,0 +1,265 @@
+"""One batch of runs: a compiled ArenaBatch, one Island per robot (SPEC 3-5, issue 4).
+
+The loop, for a batch whose runs all have the same length and evaluation period:
+
+1. at the start of an evaluation period every island makes its offspring
+   (every robot's evaluations are aligned, SPEC 4 "Time");
+2. the kernel runs in chunks that end at evaluation and window boundaries, so
+   windows of any size are exact (a window's performance is the points all
+   stations dispensed in it, SPEC 4 "Performance measure");
+3. at the end of the period the migration encounters of the period are applied
+   to the islands in tick order, then every island gets ``report(score)``
+   (design.md "Migration encounters");
+4. between periods, when ``checkpoint_seconds`` have passed (or a stop was
+   asked for), everything is saved: islands (with their generators), the arena
+   state, counters and the rows so far. A restored batch continues exactly.
+
+A last, partial evaluation (run length not a multiple of the period) counts in
+the windows but is not reported to the islands: it was not a full evaluation.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from swarmevo.experiment.config import Change, Experiment, Treatment
+from swarmevo.experiment.plan import ARENA, ISLAND, POPULATION, BatchSpec, RunSpec
+from swarmevo.experiment.populations import Populations, islands_to_dict, read_populations
+from swarmevo.experiment.storage import (
+    EVALUATION_DTYPES,
+    WINDOW_DTYPES,
+    ResultsDir,
+    atomic_pickle,
+    frame,
+    read_pickle,
+)
+
+CHECKPOINT_FORMAT = "swarmevo-batch-checkpoint"
+ProgressFn = Callable[[str, int], None]  # (batch_id, ticks done in this batch)
+
+
+def island_params(exp: Experiment, t: Treatment):
+    """SPEC 3 settings of one treatment's islands."""
+    from swarmevo.genome import MutationParams, NeuronLayout
+    from swarmevo.island import IslandParams
+
+    ea = exp.ea
+    mutation = MutationParams(
+        point_rate=ea.point_rate, point_range=ea.point_range, structural_rate=ea.structural_rate,
+        delete_fraction=ea.delete_fraction, init_weight_range=ea.init_weight_range,
+        init_bias_range=ea.init_bias_range, structural=t.structural, network=t.network,
+        max_redraws=ea.max_redraws)
+    return IslandParams(mu=ea.mu, recombination=t.recombination,
+                        similarity_window=tuple(ea.similarity_window), mutation=mutation,
+                        layout=NeuronLayout())
+
+
+def arena_schedule(t: Treatment) -> list:
+    """The treatment's schedule as the arena's ModeChange / GradualChange entries."""
+    from swarmevo.arena.config import GradualChange, ModeChange
+
+    return [ModeChange(tick=e.tick, mode=e.mode, station=e.station) if isinstance(e, Change)
+            else GradualChange(start=e.start, end=e.end, mode=e.mode) for e in t.schedule]
+
+
+def starting_populations(exp: Experiment, t: Treatment, prepared_root: Path | None,
+                         cache: dict) -> Populations | None:
+    """None for random populations, else the islands to start from (SPEC 5)."""
+    if t.population == "random":
+        return None
+    if t.population.startswith("prepared:"):
+        from swarmevo.experiment.populations import prepared_path
+
+        path = prepared_path(prepared_root or Path(exp.prepared_dir), t.network)
+    else:
+        path = Path(t.population)
+    if path not in cache:
+        cache[path] = read_populations(path, f"treatment {t.name}")
+    return cache[path]
+
+
+def build_islands(exp: Experiment, t: Treatment, spec: RunSpec, n_robots: int,
+                  start: Populations | None) -> list:
+    from swarmevo.genome import Genome
+    from swarmevo.island import Island
+
+    params = island_params(exp, t)
+    m = params.mutation
+    islands = []
+    for r in range(n_robots):
+        if start is None:
+            prng = spec.rng(exp.seed, POPULATION, r)
+            genomes = [Genome.random(prng, t.network, exp.ea.initial_hidden, params.layout,
+                                     weight_range=m.init_weight_range,
+                                     bias_range=m.init_bias_range) for _ in range(exp.ea.mu)]
+            records = None
+        else:
+            genomes, records = start[r % len(start)]
+            if len(genomes) != exp.ea.mu:
+                raise ValueError(f"treatment {t.name}: starting population has {len(genomes)} "
+                                 f"genomes but ea.mu is {exp.ea.mu}")
+            if t.network == "P" and any(g.n_nodes for g in genomes):
+                raise ValueError(f"treatment {t.name}: network P but the starting population "
+                                 "has hidden neurons")
+        islands.append(Island(genomes, params, spec.rng(exp.seed, ISLAND, r), records))
+    return islands
+
+
+@dataclass
+class _Rows:
+    """Result rows of one run so far (plain lists: cheap to append and to pickle)."""
+
+    windows: dict = field(default_factory=lambda: {k: [] for k in WINDOW_DTYPES})
+    evals: dict = field(default_factory=lambda: {k: [] for k in EVALUATION_DTYPES})
+
+
+class BatchRunner:
+    """Runs (or resumes) one batch; see the module docstring."""
+
+    def __init__(self, exp: Experiment, batch: BatchSpec, results: ResultsDir,
+                 prepared_root: Path | None = None) -> None:
+        self.exp, self.batch, self.results = exp, batch, results
+        self.ckpt_path = results.checkpoint(batch.batch_id)
+        treatments = {t.name: t for t in exp.treatments}
+        self.treatments = [treatments[r.treatment] for r in batch.runs]
+        if self.ckpt_path.exists():
+            self._restore(read_pickle(self.ckpt_path))
+        else:
+            self._fresh(prepared_root)
+
+    def _fresh(self, prepared_root: Path | None) -> None:
+        from swarmevo.arena.batch import ArenaBatch
+
+        exp, runs = self.exp, self.batch.runs
+        config = exp.arena_config
+        self.arena = ArenaBatch(config, [r.seed(exp.seed, ARENA) for r in runs],
+                                [arena_schedule(t) for t in self.treatments])
+        cache: dict = {}
+        self.islands = [
+            build_islands(exp, t, r, config.n_robots,
+                          starting_populations(exp, t, prepared_root, cache))
+            for r, t in zip(runs, self.treatments, strict=True)]
+        self.rows = [_Rows() for _ in runs]
+        self.window_start = 0
+        self.window_dispensed = np.zeros(len(runs), np.int64)
+
+    def _restore(self, ck: dict) -> None:
+        from swarmevo.arena.batch import ArenaBatch
+
+        if ck.get("format") != CHECKPOINT_FORMAT or ck.get("batch") != self.batch.to_dict():
+            raise ValueError(f"{self.ckpt_path}: checkpoint of another batch")
+        self.arena = ArenaBatch.from_state_dict(ck["arena"])
+        self.islands = ck["islands"]
+        self.rows = ck["rows"]
+        self.window_start = ck["window_start"]
+        self.window_dispensed = ck["window_dispensed"]
+
+    def checkpoint(self) -> None:
+        atomic_pickle(self.ckpt_path, {
+            "format": CHECKPOINT_FORMAT, "version": 1, "batch": self.batch.to_dict(),
+            "tick": self.arena.tick, "arena": self.arena.state_dict(), "islands": self.islands,
+            "rows": self.rows, "window_start": self.window_start,
+            "window_dispensed": self.window_dispensed})
+
+    @property
+    def tick(self) -> int:
+        return self.arena.tick
+
+    # ------------------------------------------------------------------ the loop
+    def run(self, should_stop: Callable[[], bool] = lambda: False,
+            progress: ProgressFn | None = None, checkpoint_seconds: float = 180.0) -> bool:
+        """Run to the end (True, results written) or until ``should_stop()`` (False,
+        checkpoint written). ``should_stop`` is asked between evaluation periods."""
+        exp, arena = self.exp, self.arena
+        E, W, T = exp.ea.evaluation_ticks, exp.window_ticks, exp.ticks
+        last_ckpt = time.monotonic()
+        if progress is not None:
+            progress(self.batch.batch_id, arena.tick)  # the baseline (0 or the checkpoint's)
+        while arena.tick < T:
+            t0 = arena.tick
+            t_end = min((t0 // E + 1) * E, T)
+            full = t_end - t0 == E
+            active = [[isl.next_offspring() for isl in run] for run in self.islands] \
+                if full else None
+            if active is not None:
+                arena.set_genomes(active)
+            encounters = []
+            while arena.tick < t_end:
+                stop = min(t_end, (arena.tick // W + 1) * W)
+                encounters.append(arena.run(stop - arena.tick))
+                if arena.tick % W == 0 or arena.tick == T:
+                    self._close_window()
+            if active is not None:
+                self._finish_evaluation(t0, active, encounters)
+            arena.reset_scores()
+            if progress is not None:
+                progress(self.batch.batch_id, arena.tick)
+            if arena.tick < T:
+                stopping = should_stop()
+                if stopping or time.monotonic() - last_ckpt >= checkpoint_seconds:
+                    self.checkpoint()
+                    last_ckpt = time.monotonic()
+                if stopping:
+                    return False
+        self._write_results()
+        return True
+
+    def _close_window(self) -> None:
+        t = self.arena.tick
+        dispensed = self.arena.dispensed
+        k = self.window_start // self.exp.window_ticks
+        for a, (spec, rows) in enumerate(zip(self.batch.runs, self.rows, strict=True)):
+            w = rows.windows
+            w["treatment"].append(spec.treatment)
+            w["replicate"].append(spec.replicate)
+            w["window"].append(k)
+            w["tick_first"].append(self.window_start)
+            w["tick_last"].append(t - 1)
+            w["performance"].append(int(dispensed[a] - self.window_dispensed[a]))
+        self.window_start = t
+        self.window_dispensed = dispensed
+
+    def _finish_evaluation(self, t0: int, active, encounters) -> None:
+        # Migrations of the period, in tick order, before report (design.md).
+        for enc in encounters:
+            for a, i, j in zip(enc.arena.tolist(), enc.robot_a.tolist(), enc.robot_b.tolist(),
+                               strict=True):
+                isl_i, isl_j = self.islands[a][i], self.islands[a][j]
+                ti, tj = isl_i.emigrant(), isl_j.emigrant()
+                isl_i.immigrate(tj.genome, tj.record, ti)
+                isl_j.immigrate(ti.genome, ti.record, tj)
+        scores = self.arena.scores
+        for a, (spec, run) in enumerate(zip(self.batch.runs, self.islands, strict=True)):
+            ev = self.rows[a].evals
+            for r, isl in enumerate(run):
+                info = isl.last_offspring
+                genome = active[a][r]
+                score = float(scores[a, r])
+                isl.report(score)
+                ev["treatment"].append(spec.treatment)
+                ev["replicate"].append(spec.replicate)
+                ev["robot"].append(r)
+                ev["tick"].append(t0)
+                ev["score"].append(score)
+                ev["genome_size"].append(len(genome))
+                ev["hidden"].append(genome.n_nodes)
+                ev["recombinant"].append(bool(info.recombinant))
+                sim = info.mate_similarity
+                ev["mate_similarity"].append(math.nan if sim is None else float(sim))
+                ev["migrations"].append(isl.migrations)
+
+    def _write_results(self) -> None:
+        for spec, t, rows, run in zip(self.batch.runs, self.treatments, self.rows, self.islands,
+                                      strict=True):
+            meta = {"experiment": self.exp.name, "treatment": spec.treatment,
+                    "replicate": spec.replicate, "network": t.network, "tick": self.arena.tick}
+            self.results.write_run(spec.treatment, spec.replicate,
+                                   frame(rows.windows, WINDOW_DTYPES),
+                                   frame(rows.evals, EVALUATION_DTYPES),
+                                   islands_to_dict(run, meta))
