@@ -111,3 +111,50 @@ def test_population_with_too_few_islands(tmp_path):
     io.save_population(path, [[(Genome(), FitnessRecord(0.0))]])
     with pytest.raises(UsageError, match="islands"):
         commands.render(population=path, out=tmp_path / "x.png")
+
+
+# -- with the real arena (ArenaBatch.scene, docs/design.md) ---------------------------
+
+
+def test_render_real_arena_pixels(tmp_path):
+    from swarmevo.viz.scene import scene_pixel
+
+    out = commands.render(seed=3, tick=20, out=tmp_path / "a.png")
+    img = np.asarray(Image.open(out).convert("RGB")).astype(int)
+    batch = commands.make_batch(commands.make_setup(seed=3), 3)
+    batch.run(20)
+    scene = batch.scene(0)
+    for rb in scene["robots"]:
+        assert np.abs(img[scene_pixel(scene, rb["x"], rb["y"])] - (0, 0, 255)).max() <= 12
+    for st in scene["stations"]:
+        want = np.array(st["color"]) * 255
+        assert np.abs(img[scene_pixel(scene, st["x"], st["y"])] - want).max() <= 12
+
+
+def test_animate_real_arena_frames_and_blinking(tmp_path):
+    from PIL import ImageSequence
+
+    from swarmevo.viz.scene import scene_pixel
+
+    out = commands.animate(seed=2, ticks=30, stride=5, out=tmp_path / "c.gif")
+    with Image.open(out) as im:
+        imgs = [np.asarray(f.convert("RGB")).astype(int) for f in ImageSequence.Iterator(im)]
+    assert len(imgs) == 6
+    batch = commands.make_batch(commands.make_setup(seed=2), 2)
+    scene = batch.scene(0)  # stations do not move; default schedule: all red blinking
+    changed = 0
+    for st in scene["stations"]:
+        seen = [tuple(img[scene_pixel(scene, st["x"], st["y"])]) for img in imgs]
+        changed += all(a != b for a, b in zip(seen[:-1], seen[1:], strict=True))
+    # (t + phase) % 10 < 5 flips every 5 ticks whatever the phase; no station runs dry in 30
+    assert changed == len(scene["stations"])
+
+
+def test_render_with_population_and_experiment(tmp_path, population_file):
+    path, _ = population_file
+    out = commands.render(population=path, experiment="structural", treatment="P",
+                          out=tmp_path / "p.png")
+    assert Image.open(out).size == (460, 460)
+    setup = commands.make_setup(population=path)
+    _, islands = population_file
+    assert [g for g in setup.genomes] == [isl[1][0] for isl in islands]

@@ -97,15 +97,21 @@ def new_scene_figure(
     return fig
 
 
-def _prepare_axes(ax: Any, width: float, height: float, margin: float) -> None:
+def _floor(ax: Any) -> Rectangle | None:
+    return next((p for p in ax.patches if p.get_gid() == "floor"), None)
+
+
+def _prepare_axes(ax: Any, width: float, height: float, margin: float) -> Rectangle:
     ax.set_xlim(-margin, width + margin)
     ax.set_ylim(-margin, height + margin)
     ax.set_aspect("equal")
     ax.set_axis_off()
     ax.add_patch(Rectangle((-margin, -margin), width + 2 * margin, height + 2 * margin,
                            facecolor="white", edgecolor="none", zorder=0))
-    ax.add_patch(Rectangle((0.0, 0.0), width, height, facecolor=FLOOR, edgecolor="none",
-                           zorder=0.5))
+    floor = Rectangle((0.0, 0.0), width, height, facecolor=FLOOR, edgecolor="none",
+                      zorder=0.5, gid="floor")
+    ax.add_patch(floor)
+    return floor
 
 
 def draw_scene(
@@ -135,9 +141,10 @@ def draw_scene(
     if ax is None:
         fig = new_scene_figure(width, height, px_per_m=px_per_m, margin=margin)
         ax = fig.axes[0]
+        floor = _floor(ax)
     else:
         fig = ax.figure
-        _prepare_axes(ax, width, height, margin)
+        floor = _prepare_axes(ax, width, height, margin)
 
     _draw_walls(ax, scene.get("walls", ()), width, height)
     for box in scene.get("boxes", ()):
@@ -150,7 +157,7 @@ def draw_scene(
         _draw_station(ax, k, station, show_supply=show_supply, show_labels=show_labels)
     for i, robot in enumerate(scene.get("robots", ())):
         _draw_robot(ax, i, robot, show_cone=show_cones, show_rays=show_rays,
-                    show_label=show_labels)
+                    show_label=show_labels, clip=floor)
     _draw_scale_bar(ax, width, margin)
     if show_counters:
         _draw_counters(ax, scene, width, height, margin)
@@ -223,7 +230,7 @@ def _draw_station(ax: Any, k: int, station: Mapping[str, Any], *, show_supply: b
 
 
 def _draw_robot(ax: Any, i: int, robot: Mapping[str, Any], *, show_cone: bool, show_rays: bool,
-                show_label: bool) -> None:
+                show_label: bool, clip: Rectangle | None = None) -> None:
     x, y, r = float(robot["x"]), float(robot["y"]), float(robot["radius"])
     heading = float(robot["heading"])
     color = _rgb(robot.get("color", (0.0, 0.0, 1.0)))
@@ -231,9 +238,12 @@ def _draw_robot(ax: Any, i: int, robot: Mapping[str, Any], *, show_cone: bool, s
         fov = float(robot.get("fov", math.radians(72.0)))
         deg = math.degrees(heading)
         half = math.degrees(fov) / 2
-        ax.add_patch(Wedge((x, y), CONE_LENGTH, deg - half, deg + half,
-                           facecolor=(1.0, 0.85, 0.2, 0.22), edgecolor=(0.8, 0.6, 0.0, 0.6),
-                           linewidth=0.5, zorder=Z_CONE))
+        cone = Wedge((x, y), CONE_LENGTH, deg - half, deg + half,
+                     facecolor=(1.0, 0.85, 0.2, 0.22), edgecolor=(0.8, 0.6, 0.0, 0.6),
+                     linewidth=0.5, zorder=Z_CONE)
+        ax.add_patch(cone)
+        if clip is not None:  # the cone shows what the robot sees: nothing beyond the walls
+            cone.set_clip_path(clip)
     if show_rays:
         _draw_rays(ax, robot, x, y, r, heading)
     ax.add_patch(Circle((x, y), r, facecolor=color, edgecolor="none", zorder=Z_ROBOT))
@@ -289,21 +299,20 @@ def format_counters(scene: Mapping[str, Any]) -> tuple[str, str]:
     50 ticks = 1 simulated second (SPEC, units).
     """
     tick = int(scene.get("tick", 0))
-    left = f"tick {tick:,}  ({tick / 50:.1f} s)"
+    left = f"tick {tick:,} ({tick / 50:,.1f} s)"
     parts = []
     scores = scene.get("scores")
     if scores is not None:
         parts.append("scores " + " ".join(f"{float(s):g}" for s in scores))
     if scene.get("dispensed") is not None:
         parts.append(f"dispensed {float(scene['dispensed']):g}")
-    return left, "   ".join(parts)
+    return left, "  |  ".join(parts)
 
 
 def _draw_counters(ax: Any, scene: Mapping[str, Any], width: float, height: float,
                    margin: float) -> None:
     left, right = format_counters(scene)
     y = height + margin * 0.55
-    ax.text(0.0, y, left, fontsize=8, ha="left", va="center", zorder=Z_TEXT, family="monospace")
+    ax.text(0.0, y, left, fontsize=7.5, ha="left", va="center", zorder=Z_TEXT)
     if right:
-        ax.text(width, y, right, fontsize=8, ha="right", va="center", zorder=Z_TEXT,
-                family="monospace")
+        ax.text(width, y, right, fontsize=7, ha="right", va="center", zorder=Z_TEXT)
