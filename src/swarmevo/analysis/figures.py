@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+from matplotlib.colors import to_rgba
 from matplotlib.figure import Figure
 from matplotlib.ticker import FuncFormatter
 
@@ -130,9 +131,10 @@ def plot_endpoints(res: Results, endpoint_data: list[tuple[str, list[str], pd.Da
                             medianprops={"color": "black", "linewidth": 1.5})
             for patch, p in zip(bp["boxes"], pos, strict=True):
                 colour = style[order[p - 1]][0]
-                patch.set_facecolor(colour)
-                patch.set_alpha(0.55)
+                # translucent face, solid edge: the edge keeps the exact colour
+                patch.set_facecolor(to_rgba(colour, 0.55))
                 patch.set_edgecolor(colour)
+                patch.set_linewidth(1.5)
                 if style[order[p - 1]][1] == "--":
                     patch.set_linestyle("--")
             for p in pos:
