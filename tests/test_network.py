@@ -289,6 +289,17 @@ def test_step_all_direct_call_and_empty_pack():
     assert out.tolist() == [[0.0, 0.0]]  # steady input: the latch stays off
     with pytest.raises(ValueError):
         g.step(np.zeros((1, 11)))
+    buf = np.full((1, 2), 7.0)
+    assert g.step(np.ones((1, 12)), out=buf) is buf and buf.tolist() == [[0.0, 0.0]]
+
+
+def test_benchmarks_smoke():
+    from swarmevo.benchmarks.network import bench_dense_vs_sparse, bench_networks
+
+    res = bench_networks(n=6, ticks=2, repeats=1)
+    assert res["links_per_net"] == 133 and res["serial_net_ticks_per_s"] > 0
+    rows = bench_dense_vs_sparse(n=4, ticks=2, cases=((5, 1.0), (3, 0.5)), repeats=1)
+    assert all(r["first_tick_max_diff"] < 1e-12 for r in rows)
 
 
 def test_invalid_genomes_rejected():

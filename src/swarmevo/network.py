@@ -175,12 +175,18 @@ class PackedNetworks:
         return (self.node_start, self.bias, self.act, self.link_start,
                 self.link_src, self.link_dst, self.link_w)
 
-    def step(self, inputs: np.ndarray) -> np.ndarray:
-        """One tick of every network: ``inputs (n_nets, n_inputs) -> (n_nets, n_outputs)``."""
+    def step(self, inputs: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """One tick of every network: ``inputs (n_nets, n_inputs) -> (n_nets, n_outputs)``.
+
+        ``out``, if given, is a C-contiguous float64 array written in place.
+        """
         x = np.ascontiguousarray(inputs, dtype=np.float64)
         if x.shape != (self.n_nets, self.n_inputs):
             raise ValueError(f"inputs must have shape {(self.n_nets, self.n_inputs)}, got {x.shape}")
-        out = np.empty((self.n_nets, self.n_outputs), dtype=np.float64)
+        if out is None:
+            out = np.empty((self.n_nets, self.n_outputs), dtype=np.float64)
+        elif out.shape != (self.n_nets, self.n_outputs) or out.dtype != np.float64:
+            raise ValueError(f"out must be float64 of shape {(self.n_nets, self.n_outputs)}")
         step_all(*self.arrays(), x, out)
         return out
 
