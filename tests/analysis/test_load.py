@@ -30,7 +30,7 @@ def test_missing_and_partial_windows_warned(tmp_path):
     write_windows(d, pd.concat([w, extra]).to_dict("records"))
     res = load_results(d)
     text = " ".join(res.warnings)
-    assert "missing in" in text and "partial window" in text
+    assert "window(s) missing" in text and "partial window" in text
     assert (res.windows["window"] < 20).all()
 
 

@@ -82,7 +82,7 @@ def test_single_replicate_and_missing_windows(tmp_path):
     with pytest.warns(AnalysisWarning):
         out = make_report(d, formats=("png", "svg"))
     md = (out / "report.md").read_text()
-    assert "a single replicate" in md and "window(s) missing" in md
+    assert "a single replicate for P, P-Rec," in md and "window(s) missing" in md
     assert "No evaluations.parquet" in md and not (out / "evolution.png").exists()
     rs = pd.read_csv(out / "ranksum.csv")
     assert rs["z"].isna().all()

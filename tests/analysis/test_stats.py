@@ -72,7 +72,7 @@ def test_pairwise_table_and_warnings():
     assert list(zip(t["a"], t["b"], strict=True)) == [
         ("A", "B"), ("A", "C"), ("A", "D"), ("B", "C"), ("B", "D"), ("C", "D")]
     assert t.loc[t["b"] == "D", "z"].isna().all()
-    assert any("D has 1 value" in w for w in warns)
-    assert any("C has only 3" in w for w in warns)
+    assert any("tests left out: D (1)" in w for w in warns)
+    assert any("rough: C (3)" in w for w in warns)
     s = summarise(values, ["A", "D"])
     assert list(s["n"]) == [6, 1]

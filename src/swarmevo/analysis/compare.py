@@ -81,6 +81,14 @@ def lookup(ranksums: pd.DataFrame, a: str, b: str) -> tuple[float, float]:
     return float("nan"), float("nan")
 
 
+def _ours(e: EndpointResult, a: str, b: str, z: float, p: float) -> str:
+    """Our z and p; where no test was possible, at least the medians."""
+    if np.isfinite(z):
+        return f"z = {z:+.2f}, {_fmt_p(p)}"
+    med = e.summary.set_index("treatment")["median"]
+    return f"not tested (medians {med.get(a, np.nan):g} vs {med.get(b, np.nan):g})"
+
+
 def _fmt_p(p: float, bound: bool = False) -> str:
     if not np.isfinite(p):
         return "p = n/a"
@@ -113,7 +121,7 @@ def _rank_sum_claims(exp: str, e: EndpointResult, published, rows: list[dict]) -
         rows.append({"experiment": exp, "endpoint": e.endpoint.label,
                      "claim": f"rank-sum {pub.a} vs {pub.b} ({pub.source})",
                      "paper": f"z = {pub.z:+.1f}, {_fmt_p(pub.p, pub.p_is_bound)}",
-                     "ours": f"z = {z:+.2f}, {_fmt_p(p)}" if np.isfinite(z) else "not tested",
+                     "ours": _ours(e, pub.a, pub.b, z, p),
                      "verdict": verdict(pub.z, pub.p, z, p)})
 
 
@@ -130,7 +138,7 @@ def _structural(res: Results, eps: list[EndpointResult], notes: list[str]) -> li
             z, pv = lookup(e.ranksums, h, p)
             rows.append({"experiment": exp, "endpoint": e.endpoint.label,
                          "claim": f"{h} above {p} (Fig. 9)", "paper": "H above P",
-                         "ours": f"z = {z:+.2f}, {_fmt_p(pv)}" if np.isfinite(z) else "not tested",
+                         "ours": _ours(e, h, p, z, pv),
                          "verdict": verdict(1.0, 0.0, z, pv)})
     med = e.summary.dropna(subset=["median"]).sort_values("median", ascending=False)
     if paper.STRUCTURAL_BEST in names and len(med) >= 2:

@@ -180,6 +180,7 @@ def _check_windows(df: pd.DataFrame, res: Results) -> pd.DataFrame:
         res.warnings.append(f"windows.parquet: {int(dup.sum())} duplicate window rows; kept the first")
         df = df[~dup]
     expected = res.ticks // res.window_ticks
+    single, gaps = [], []
     for name in names:
         sub = df[df["treatment"] == name]
         reps = sub["replicate"].nunique()
@@ -189,14 +190,17 @@ def _check_windows(df: pd.DataFrame, res: Results) -> pd.DataFrame:
         if reps < res.replicates:
             res.warnings.append(f"treatment {name}: {reps} of {res.replicates} replicates have data")
         if reps == 1:
-            res.warnings.append(f"treatment {name}: a single replicate; no confidence band "
-                                f"and no tests for it")
+            single.append(name)
         counts = sub.groupby("replicate")["window"].nunique()
         short = counts[counts < expected]
         if len(short):
-            missing = int((expected - short).sum())
-            res.warnings.append(f"treatment {name}: {missing} window(s) missing in "
-                                f"{len(short)} replicate(s) (of {expected} per replicate)")
+            gaps.append(f"{name} {int((expected - short).sum())} in {len(short)}")
+    if single:
+        res.warnings.append(f"a single replicate for {', '.join(single)}: no confidence band "
+                            f"and no tests for these")
+    if gaps:
+        res.warnings.append(f"window(s) missing (of {expected} per replicate), per treatment "
+                            f"'windows in replicates': {'; '.join(gaps)}")
     return df.sort_values(["treatment", "replicate", "window"]).reset_index(drop=True)
 
 

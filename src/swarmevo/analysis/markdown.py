@@ -79,7 +79,7 @@ def _overview(res: Results, eps: list[EndpointResult]) -> str:
     scale = "" if res.scale >= 1 else (f" **Reduced scale: {res.scale:g} of the full "
                                        f"experiment** (lengths, schedules, windows).")
     return (f"Experiment `{res.name}`: {res.ticks:,} ticks, windows of {res.window_ticks:,} "
-            f"ticks, {res.replicates} replicates configured, seed "
+            f"ticks, replicates configured: {res.replicates}, seed "
             f"{res.config.get('seed', 'n/a')}.{scale}\n\n" + table(rows))
 
 
@@ -114,7 +114,9 @@ def _comparison(comparison: pd.DataFrame, notes: list[str]) -> str:
     judged = comparison[comparison["verdict"].isin(["agrees", "partly", "disagrees"])]
     summary = (f"Of {len(judged)} published results checked, {counts.get('agrees', 0)} agree, "
                f"{counts.get('partly', 0)} agree in direction only (not significant here) "
-               f"and {counts.get('disagrees', 0)} disagree.")
+               f"and {counts.get('disagrees', 0)} disagree"
+               + (f"; {counts['not tested']} could not be tested here (too few values)."
+                  if counts.get("not tested", 0) else "."))
     lines = [summary + "\n\n", table(comparison)]
     bad = comparison[comparison["verdict"] == "disagrees"]
     if len(bad):

@@ -106,13 +106,14 @@ def pairwise_rank_sums(values: pd.DataFrame, order: list[str],
                        warnings: list[str], label: str = "") -> pd.DataFrame:
     """Rank-sum test for every pair of treatments (in config order) at one endpoint."""
     groups = _groups(values, order)
-    for name, v in groups.items():
-        if len(v) < MIN_N:
-            warnings.append(f"endpoint {label}: {name} has {len(v)} value(s); "
-                            f"its rank-sum tests are left out")
-        elif len(v) < ROUGH_N:
-            warnings.append(f"endpoint {label}: {name} has only {len(v)} values; "
-                            f"rank-sum p-values are rough")
+    few = [f"{n} ({len(v)})" for n, v in groups.items() if len(v) < MIN_N]
+    rough = [f"{n} ({len(v)})" for n, v in groups.items() if MIN_N <= len(v) < ROUGH_N]
+    if few:
+        warnings.append(f"endpoint {label}: fewer than {MIN_N} values, rank-sum tests left "
+                        f"out: {', '.join(few)}")
+    if rough:
+        warnings.append(f"endpoint {label}: fewer than {ROUGH_N} values, rank-sum p-values "
+                        f"are rough: {', '.join(rough)}")
     rows = [rank_sum(groups[a], groups[b], a, b).__dict__ for a, b in combinations(order, 2)]
     cols = list(RankSum.__dataclass_fields__)
     return pd.DataFrame(rows, columns=cols)
