@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 from numba import njit
 
 from swarmevo import network as netmod
-from swarmevo.genome import Genome, NeuronLayout
+from swarmevo.genome import Genome, NeuronLayout, mutate
 from swarmevo.network import Network, net_step, pack, reset_net, step_all
 
 
@@ -142,6 +142,12 @@ def test_agreement_on_many_random_genomes():
     genomes = [random_raw(rng) for _ in range(40)]
     genomes += [Genome.random(rng) for _ in range(8)] + [Genome.random(rng, "P")]
     genomes += [raw_genome(), Genome()]
+    evolved = Genome.random(rng)
+    for _ in range(30):  # structural mutation deletes nodes: real dangling links
+        evolved = mutate(evolved, rng)
+        genomes.append(evolved)
+    assert any(not set(g.link_src) <= set(g.node_ids) | set(range(1000, 1014))
+               for g in genomes[-30:])
     ticks = 120
     inputs = rng.uniform(0, 1, (ticks, len(genomes), 12))
     inputs[:, ::3] = (np.arange(ticks) % 10 < 5)[:, None, None]  # some blinking rows
