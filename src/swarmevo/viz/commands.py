@@ -258,7 +258,8 @@ def animate(*, out: str | Path, ticks: int, experiment: str | None = None,
     return out
 
 
-def network(file: str | Path, *, out: str | Path, index: int | None = None) -> Path:
+def network(file: str | Path, *, out: str | Path, index: int | None = None,
+            dpi: float = 80.0) -> Path:
     """``swarmevo network``: draw one genome of a genome or population file (Fig. 3).
 
     ``index`` counts the genomes of a population file through all islands in
@@ -272,5 +273,5 @@ def network(file: str | Path, *, out: str | Path, index: int | None = None) -> P
     fit = "" if member.fitness is None else f", fitness {member.fitness:g}"
     fig = draw_network(member.genome, member.layout, title=f"{Path(file).name} {where}{fit}".strip())
     out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=fig.dpi)
+    fig.savefig(out, dpi=dpi)  # 80 dpi keeps a 130-link drawing under 200 KB
     return out

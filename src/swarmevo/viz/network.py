@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.collections import LineCollection, PolyCollection
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
@@ -200,12 +201,13 @@ def draw_network(genome: Any, layout: Any = None, ax: Any = None, *,
     lay = network_layout(genome, layout)
     in_labels, out_labels = _labels(layout)
     top = (len(lay.input_ids) - 1) * ROW
-    y_min = GHOST_Y - 1.2 if lay.ghosts else -1.0
+    y_min = GHOST_Y - 1.3 if lay.ghosts else -1.0
     x_min, x_max = -2.6, lay.width + 3.4
     if ax is None:
         w_in = min(max(0.5 * (x_max - x_min), 5.0), 16.0)
         h_in = w_in * (top + 1.6 - y_min) / (x_max - x_min)
         fig = Figure(figsize=(w_in, max(h_in, 3.0)), dpi=100)
+        FigureCanvasAgg(fig)  # no pyplot: nothing piles up in pyplot's figure list
         ax = fig.add_axes((0.01, 0.01, 0.98, 0.90))
     else:
         fig = ax.figure
@@ -248,7 +250,7 @@ def draw_network(genome: Any, layout: Any = None, ax: Any = None, *,
 
         ax.text(x, y, str(g), ha="center", va="center", fontsize=6, color=DANGLING, zorder=4)
     if lay.ghosts:
-        ax.text(x_min + 0.2, GHOST_Y + 0.9,
+        ax.text(x_min + 0.2, GHOST_Y - 0.8,
                 "missing neurons named by dangling link genes (no effect)",
                 ha="left", va="center", fontsize=7, color=DANGLING)
         ax.axhline(GHOST_Y + 1.35, color=DANGLING, linewidth=0.5, linestyle=":")
