@@ -112,11 +112,12 @@ def _comparison(comparison: pd.DataFrame, notes: list[str]) -> str:
                 "factors, so there are no published numbers to compare with.\n\n")
     counts = comparison["verdict"].value_counts()
     judged = comparison[comparison["verdict"].isin(["agrees", "partly", "disagrees"])]
-    summary = (f"Of {len(judged)} published results checked, {counts.get('agrees', 0)} agree, "
-               f"{counts.get('partly', 0)} agree in direction only (not significant here) "
-               f"and {counts.get('disagrees', 0)} disagree"
-               + (f"; {counts['not tested']} could not be tested here (too few values)."
-                  if counts.get("not tested", 0) else "."))
+    untested = int(counts.get("not tested", 0))
+    summary = (f"Of {len(judged) + untested} published results, {len(judged)} could be "
+               f"checked: {counts.get('agrees', 0)} agree, {counts.get('partly', 0)} agree in "
+               f"direction only (not significant here) and {counts.get('disagrees', 0)} "
+               f"disagree."
+               + (f" {untested} could not be tested here (too few values)." if untested else ""))
     lines = [summary + "\n\n", table(comparison)]
     bad = comparison[comparison["verdict"] == "disagrees"]
     if len(bad):
