@@ -222,8 +222,8 @@ def format_validation_error(err: ValidationError) -> str:
         elif e.get("type") == "missing":
             msg = "required key is missing"
         msg = msg.removeprefix("Value error, ").removeprefix("Assertion failed, ")
-        if "input" in e and e.get("type") not in ("extra_forbidden", "missing") and \
-                not isinstance(e["input"], dict | list):
+        own = e.get("type") in ("extra_forbidden", "missing", "value_error", "assertion_error")
+        if "input" in e and not own and not isinstance(e["input"], dict | list):
             msg = f"{msg} (got {e['input']!r})"
         parts.append(f"{loc}: {msg}" if loc else msg)
     return "; ".join(parts)

@@ -85,7 +85,7 @@ def select_prepared(results: ResultsDir, treatments, order: list[tuple[str, int]
         data = json.loads(results.population(t, r).read_text("utf-8"))
         selected = {"treatment": t, "replicate": r, "last_window_performance": perf}
         data.setdefault("metadata", {})["selected"] = selected
-        atomic_write_json(prepared_path(results.root, net), data)
+        atomic_write_json(prepared_path(results.root, net), data, pretty=False)
         chosen[net] = selected
     atomic_write_json(results.prepared / "selection.json", chosen)
     return chosen

@@ -69,8 +69,10 @@ def atomic_write_text(path: Path, text: str) -> None:
     atomic_write_bytes(path, text.encode("utf-8"))
 
 
-def atomic_write_json(path: Path, data: Any) -> None:
-    atomic_write_text(path, json.dumps(data, indent=1, sort_keys=False) + "\n")
+def atomic_write_json(path: Path, data: Any, pretty: bool = True) -> None:
+    # Large files (populations) compact: json's C encoder only runs without indent.
+    text = json.dumps(data, indent=1 if pretty else None, separators=None if pretty else (",", ":"))
+    atomic_write_text(path, text + "\n")
 
 
 def frame(rows: dict[str, list] | pd.DataFrame, dtypes: dict[str, str]) -> pd.DataFrame:
@@ -161,7 +163,7 @@ class ResultsDir:
         """Everything one finished run leaves; the manifest entry comes after."""
         atomic_write_parquet(self.part(treatment, replicate, "windows"), windows)
         atomic_write_parquet(self.part(treatment, replicate, "evaluations"), evaluations)
-        atomic_write_json(self.population(treatment, replicate), population)
+        atomic_write_json(self.population(treatment, replicate), population, pretty=False)
 
     def combine(self, order: list[tuple[str, int]]) -> tuple[int, int]:
         """Rewrite windows.parquet and evaluations.parquet from the parts of the

@@ -1,0 +1,67 @@
+"""Shared helpers of the experiment tests: a tiny experiment and result comparison."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pandas as pd
+
+TINY = """
+name = "tiny"
+description = "test experiment"
+seed = 7
+replicates = 3
+ticks = {ticks}
+window_ticks = {window}
+
+[arena]
+
+[ea]
+
+[[treatments]]
+name = "H-Rec-Struct"
+network = "H"
+population = "random"
+schedule = [
+    {{ kind = "change", tick = 0, mode = "red_shining" }},
+    {{ kind = "change", tick = 3000, mode = "red_blinking", station = 2 }},
+    {{ kind = "gradual", start = 4000, end = 6000, mode = "blue_blinking" }},
+]
+
+[[treatments]]
+name = "P"
+network = "P"
+structural = false
+recombination = false
+population = "random"
+schedule = [{{ kind = "change", tick = 0, mode = "red_shining" }}]
+"""
+
+
+def write_tiny(folder: Path, ticks: int = 7500, window: int = 1000, name: str = "tiny.toml") -> Path:
+    path = Path(folder) / name
+    path.write_text(TINY.format(ticks=ticks, window=window))
+    return path
+
+
+def read_results(out: Path) -> dict:
+    """Everything a run leaves that must be reproducible (not timings or plans)."""
+    out = Path(out)
+    res = {
+        "windows": pd.read_parquet(out / "windows.parquet"),
+        "evaluations": pd.read_parquet(out / "evaluations.parquet"),
+        "populations": {str(p.relative_to(out)): json.loads(p.read_text())
+                        for p in sorted((out / "populations").rglob("*.json"))},
+        "finished": json.loads((out / "manifest.json").read_text())["finished"],
+    }
+    return res
+
+
+def assert_same_results(a: Path, b: Path) -> None:
+    ra, rb = read_results(a), read_results(b)
+    pd.testing.assert_frame_equal(ra["windows"], rb["windows"])
+    pd.testing.assert_frame_equal(ra["evaluations"], rb["evaluations"])
+    assert ra["populations"].keys() == rb["populations"].keys()
+    assert ra["populations"] == rb["populations"]
+    assert ra["finished"] == rb["finished"]

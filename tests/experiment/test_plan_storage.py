@@ -1,0 +1,74 @@
+"""Seeding plan (keyed streams) and atomic storage."""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import pytest
+
+from swarmevo.experiment import load_experiment, storage
+from swarmevo.experiment.plan import ARENA, ISLAND, RunSpec, make_batches, plan_runs
+
+from .helpers import write_tiny
+
+
+def test_streams_are_keyed_by_run_not_position(tmp_path):
+    exp = load_experiment(write_tiny(tmp_path))
+    runs = plan_runs(exp)
+    assert len(runs) == 6 and runs[0] == RunSpec("main", "H-Rec-Struct", 0)
+    a = runs[3].rng(exp.seed, ISLAND, 2).integers(1 << 62)
+    # the same run in another batching or another file order gets the same stream
+    assert RunSpec("main", runs[3].treatment, runs[3].replicate).rng(
+        exp.seed, ISLAND, 2).integers(1 << 62) == a
+    draws = {(r.run_id, p, k): r.rng(exp.seed, p, k).integers(1 << 62)
+             for r in runs for p in (ARENA, ISLAND) for k in range(4)}
+    assert len(set(draws.values())) == len(draws)  # all streams distinct
+    prep = RunSpec("preparation", runs[3].treatment, runs[3].replicate)
+    assert prep.rng(exp.seed, ISLAND, 2).integers(1 << 62) != a
+    assert RunSpec("main", runs[3].treatment, runs[3].replicate).rng(
+        exp.seed + 1, ISLAND, 2).integers(1 << 62) != a
+
+
+def test_batches_cover_runs_once(tmp_path):
+    runs = plan_runs(load_experiment(write_tiny(tmp_path)))
+    for size in (1, 4, 6, 100):
+        batches = make_batches(runs, size, "main")
+        assert [r for b in batches for r in b.runs] == runs
+        assert len({b.batch_id for b in batches}) == len(batches)
+
+
+def test_atomic_write_keeps_old_file_on_failure(tmp_path, monkeypatch):
+    target = tmp_path / "x.json"
+    storage.atomic_write_json(target, {"v": 1})
+
+    def boom(src, dst):
+        raise OSError("disk gone")
+
+    monkeypatch.setattr(storage, "_replace", boom)
+    with pytest.raises(OSError):
+        storage.atomic_write_json(target, {"v": 2})
+    assert target.read_text().strip().replace(" ", "").replace("\n", "") == '{"v":1}'
+    assert [p.name for p in tmp_path.iterdir()] == ["x.json"]  # the temporary is gone
+
+
+def test_clean_temporaries(tmp_path):
+    (tmp_path / "sub").mkdir()
+    left = tmp_path / "sub" / f".windows.parquet{storage.TMP_MARK}abc"
+    left.write_bytes(b"half")
+    keep = tmp_path / "sub" / "windows.parquet"
+    keep.write_bytes(b"whole")
+    assert storage.clean_temporaries(tmp_path) == 1
+    assert not left.exists() and keep.exists()
+
+
+def test_frames_have_the_documented_dtypes():
+    df = storage.frame({}, storage.EVALUATION_DTYPES)
+    assert list(df.columns) == list(storage.EVALUATION_DTYPES)
+    rows = {k: [] for k in storage.WINDOW_DTYPES}
+    for k in rows:
+        rows[k].append("T" if k == "treatment" else 1)
+    df = storage.frame(rows, storage.WINDOW_DTYPES)
+    assert all(df[c].dtype == np.int64 for c in df.columns if c != "treatment")
+    assert os.fspath(storage.ResultsDir(".").part("T", 3, "windows")).endswith(
+        "parts/T/3.windows.parquet")

@@ -1,0 +1,91 @@
+"""The runner: identical results for any workers and batching, exact windows, resume."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from swarmevo.experiment import OutputDirError, load_experiment, run_experiment
+from swarmevo.experiment.storage import EVALUATION_DTYPES, WINDOW_DTYPES
+
+from .helpers import assert_same_results, write_tiny
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory):
+    """The tiny experiment and its reference results (one process, one batch)."""
+    folder = tmp_path_factory.mktemp("tiny")
+    exp = load_experiment(write_tiny(folder))
+    ref = folder / "ref"
+    summary = run_experiment(exp, ref, workers=1, quiet=True, batch_size=6)
+    assert summary.finished == summary.runs == 6
+    return exp, ref
+
+
+def test_result_files(tiny):
+    exp, ref = tiny
+    w = pd.read_parquet(ref / "windows.parquet")
+    e = pd.read_parquet(ref / "evaluations.parquet")
+    assert list(w.columns) == list(WINDOW_DTYPES) and list(e.columns) == list(EVALUATION_DTYPES)
+    assert len(w) == 6 * 8  # 7500 ticks in windows of 1000: 7 full and one of 500
+    assert len(e) == 6 * 4 * 3  # 3 evaluations of 2500 ticks per robot
+    r0 = w[(w.treatment == "P") & (w.replicate == 0)]
+    assert r0.tick_first.tolist() == list(range(0, 7500, 1000))
+    assert r0.tick_last.tolist() == [*range(999, 7000, 1000), 7499]
+    assert sorted(e.tick.unique()) == [0, 2500, 5000]
+    assert e[e.treatment == "P"].hidden.eq(0).all() and not e[e.treatment == "P"].recombinant.any()
+    assert e[e.recombinant].mate_similarity.notna().all()
+    assert e[~e.recombinant].mate_similarity.isna().all()
+    # every point dispensed went to a robot's score
+    per_run_w = w.groupby(["treatment", "replicate"]).performance.sum()
+    per_run_e = e.groupby(["treatment", "replicate"]).score.sum()
+    assert np.array_equal(per_run_w.to_numpy(), per_run_e.to_numpy().astype(np.int64))
+    manifest = json.loads((ref / "manifest.json").read_text())
+    assert manifest["complete"] and len(manifest["finished"]) == 6
+    pop = json.loads((ref / "populations" / "H-Rec-Struct" / "0.json").read_text())
+    assert pop["format"] == "swarmevo-population" and len(pop["islands"]) == 4
+    assert (ref / "experiment.toml").exists()
+    assert not list((ref / "checkpoints").glob("*")) if (ref / "checkpoints").exists() else True
+
+
+def test_batchings_and_workers_give_identical_results(tiny, tmp_path):
+    exp, ref = tiny
+    run_experiment(exp, tmp_path / "b1", workers=1, quiet=True, batch_size=1)
+    assert_same_results(ref, tmp_path / "b1")
+    run_experiment(exp, tmp_path / "w2", workers=2, quiet=True)  # 2 processes, 3 runs each
+    assert_same_results(ref, tmp_path / "w2")
+    assert json.loads((tmp_path / "w2" / "plan.json").read_text())["batches"][0]["runs"][2]
+
+
+def test_window_size_does_not_change_the_runs(tiny, tmp_path):
+    exp, ref = tiny
+    exp500 = load_experiment(write_tiny(tmp_path, window=500))
+    run_experiment(exp500, tmp_path / "w500", workers=1, quiet=True)
+    e_ref = pd.read_parquet(ref / "evaluations.parquet")
+    pd.testing.assert_frame_equal(e_ref, pd.read_parquet(tmp_path / "w500" / "evaluations.parquet"))
+    w1000 = pd.read_parquet(ref / "windows.parquet")
+    w500 = pd.read_parquet(tmp_path / "w500" / "windows.parquet")
+    pairs = w500.assign(window=w500.window // 2).groupby(
+        ["treatment", "replicate", "window"], sort=False).performance.sum().reset_index()
+    assert pairs.performance.tolist() == w1000.performance.tolist()
+
+
+def test_rerun_resumes_and_skips_finished(tiny, tmp_path):
+    exp, ref = tiny
+    out = tmp_path / "again"
+    run_experiment(exp, out, workers=1, quiet=True, batch_size=2)
+    before = (out / "windows.parquet").stat().st_mtime_ns
+    summary = run_experiment(exp, out, workers=2, quiet=True)
+    assert summary.ran_now == 0 and summary.finished == 6
+    assert (out / "windows.parquet").stat().st_mtime_ns == before
+    assert_same_results(ref, out)
+
+
+def test_output_folder_of_another_experiment(tiny, tmp_path):
+    exp, ref = tiny
+    other = load_experiment(write_tiny(tmp_path), seed=99)
+    with pytest.raises(OutputDirError, match="'seed' differs"):
+        run_experiment(other, ref, quiet=True)
