@@ -106,3 +106,12 @@ def test_draws_into_a_given_axes():
     fig = Figure()
     ax = fig.add_subplot(1, 1, 1)
     assert draw_network(Genome.random(np.random.default_rng(1), "H"), ax=ax) is fig
+
+
+def test_package_exports_the_drawing_functions():
+    import swarmevo.viz as viz
+    from swarmevo.viz import clips, commands, network, scene
+
+    assert viz.draw_scene is scene.draw_scene and viz.draw_network is network.draw_network
+    assert viz.animate is clips.animate and viz.UsageError is commands.UsageError
+    assert set(viz.__all__) <= set(dir(viz))

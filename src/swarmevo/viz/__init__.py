@@ -1,1 +1,45 @@
-"""swarmevo.viz."""
+"""swarmevo.viz: arena snapshots (paper Fig. 6), clips, network drawings (Fig. 3).
+
+Every drawing function returns a matplotlib ``Figure`` (for notebooks):
+
+- :func:`draw_scene` (``viz.scene``): one ``ArenaBatch.scene(a)`` dict, SPEC 4;
+- :func:`animate` (``viz.clips``): a GIF/MP4 clip of a running batch;
+- :func:`draw_network` (``viz.network``): one genome's network, SPEC 1-2;
+- ``viz.commands``: the ``render``, ``animate`` and ``network`` CLI commands.
+
+Names are loaded lazily so ``import swarmevo.viz`` does not import matplotlib
+until a drawing is made.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+_EXPORTS = {
+    "draw_scene": "swarmevo.viz.scene",
+    "scene_pixel": "swarmevo.viz.scene",
+    "figure_rgb": "swarmevo.viz.scene",
+    "animate": "swarmevo.viz.clips",
+    "write_clip": "swarmevo.viz.clips",
+    "AnimationError": "swarmevo.viz.clips",
+    "draw_network": "swarmevo.viz.network",
+    "network_layout": "swarmevo.viz.network",
+    "UsageError": "swarmevo.viz.commands",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str) -> Any:
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'swarmevo.viz' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    if name != "animate":  # keep the submodule ``swarmevo.viz.clips`` importable by name
+        globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return __all__

@@ -237,7 +237,7 @@ def animate(*, out: str | Path, ticks: int, experiment: str | None = None,
             tick: int = 0, stride: int = 1, fps: float | None = None,
             trail: int | None = 100) -> Path:
     """``swarmevo animate``: a GIF (or MP4 with ffmpeg) of ``ticks`` ticks from tick ``tick``."""
-    from swarmevo.viz import animate as anim
+    from swarmevo.viz import clips as anim
 
     out = _check_out(out, (".gif", ".mp4"))
     if ticks < 1 or stride < 1 or tick < 0:
