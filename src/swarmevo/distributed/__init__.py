@@ -1,1 +1,31 @@
-"""swarmevo.distributed."""
+"""swarmevo.distributed: every robot its own process, genomes swapped robot to robot (SPEC 3).
+
+- ``wire``: the migration wire format (docs/wire-format.md);
+- ``transport``: in-process and ZeroMQ transports; ``exchange``: the protocol;
+- ``world``: the robot's world interface and the arena client;
+  ``world_protocol``: the server <-> robot messages; ``server``: the arena server;
+- ``brain``: one robot's island, network and evaluation cycle;
+- ``api``: ``arena_server()``, ``robot()``; ``launcher``: ``swarm()`` (the CLI calls these).
+
+Names are loaded lazily, so importing this package compiles nothing.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+_EXPORTS = {
+    "arena_server": "swarmevo.distributed.api",
+    "robot": "swarmevo.distributed.api",
+    "swarm": "swarmevo.distributed.launcher",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str) -> Any:
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'swarmevo.distributed' has no attribute {name!r}")
+    return getattr(importlib.import_module(module), name)

@@ -1,0 +1,132 @@
+"""Plain functions behind ``swarmevo arena-server``, ``swarmevo robot`` and ``swarmevo swarm``.
+
+Keyword arguments only; the CLI layer (``cli.py``) maps options onto them.
+Seeds (no global randomness): the arena server's arena is ``ArenaBatch(config,
+[seed])``; a robot with ``seed=S`` draws its initial population from
+``SeedSequence(S, spawn_key=(2,))`` and runs its island on
+``SeedSequence(S, spawn_key=(1,))``; ``swarm(seed=S)`` gives the server ``S``
+and robot ``k`` the seed :func:`robot_seed` ``(S, k)``.
+"""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from swarmevo.arena.config import ArenaConfig
+from swarmevo.distributed.brain import RobotBrain, load_checkpoint
+from swarmevo.distributed.exchange import Endpoint
+from swarmevo.distributed.server import ArenaServer
+from swarmevo.distributed.transport import ZmqTransport
+from swarmevo.distributed.world import ArenaClient
+from swarmevo.genome import Genome, MutationParams
+from swarmevo.island import Island, IslandParams
+
+__all__ = ["DEFAULT_ADDRESS", "arena_server", "island_params", "robot", "robot_seed",
+           "robot_streams"]
+
+DEFAULT_ADDRESS = "tcp://127.0.0.1:5570"
+log = logging.getLogger(__name__)
+
+
+def robot_seed(seed: int, k: int) -> int:
+    """Seed of robot ``k`` in ``swarm(seed=seed)``: 128 bits from a keyed SeedSequence."""
+    state = np.random.SeedSequence(seed, spawn_key=(7, k)).generate_state(4, np.uint32)
+    return int.from_bytes(state.astype("<u4").tobytes(), "little")
+
+
+def robot_streams(seed: int) -> tuple[np.random.SeedSequence, np.random.SeedSequence]:
+    """(island stream, initial population stream) of a robot with ``seed``."""
+    return (np.random.SeedSequence(seed, spawn_key=(1,)),
+            np.random.SeedSequence(seed, spawn_key=(2,)))
+
+
+def island_params(*, mu: int = 10, network: str = "H", structural: bool = True,
+                  recombination: bool = True,
+                  similarity_window: tuple[float, float] = (0.5, 0.98)) -> IslandParams:
+    """SPEC 3 defaults, with the treatment switches of SPEC 5."""
+    return IslandParams(mu=mu, recombination=recombination,
+                        similarity_window=tuple(similarity_window),
+                        mutation=MutationParams(structural=structural, network=network))
+
+
+def arena_server(*, bind: str = DEFAULT_ADDRESS, seed: int = 0, ticks: int | None = None,
+                 realtime: bool = False, rate: float = 50.0, robots: int | None = None,
+                 wait_for: int | None = None, robot_timeout: float = 10.0,
+                 arena: dict[str, Any] | None = None, schedule: list | None = None,
+                 summary: str | Path | None = None) -> dict[str, Any]:
+    """Run the foraging arena for remote robots (see ``server.py``); returns its summary.
+
+    ``bind`` is loopback by default; any other interface is an explicit choice.
+    ``robots`` overrides ``ArenaConfig.n_robots``; ``arena`` holds other
+    ArenaConfig fields (e.g. ``{"migration_grace": 500}``).
+    """
+    fields = dict(arena or {})
+    if robots is not None:
+        fields["n_robots"] = robots
+    server = ArenaServer(ArenaConfig(**fields), seed, schedule=schedule, bind=bind,
+                         realtime=realtime, rate=rate, ticks=ticks, wait_for=wait_for,
+                         robot_timeout=robot_timeout, summary=summary)
+    return server.serve()
+
+
+def _island(population: str | Path | None, checkpoint: Path | None, seed: int | None,
+            params: IslandParams, index: int, hidden: int) -> Island:
+    if checkpoint is not None and checkpoint.exists():
+        log.info("resuming from checkpoint %s", checkpoint)
+        return load_checkpoint(checkpoint, params)
+    isl_ss, pop_ss = robot_streams(seed) if seed is not None else (
+        np.random.SeedSequence(), np.random.SeedSequence())
+    if population is not None:
+        from swarmevo.io import load_population
+
+        pop = load_population(population, params.layout)
+        k = index % len(pop.islands)  # SPEC 5: robot i starts from island i
+        return Island(pop.genomes(k), params, isl_ss, pop.records(k))
+    prng = np.random.default_rng(pop_ss)
+    m = params.mutation
+    genomes = [Genome.random(prng, m.network, hidden, params.layout,
+                             weight_range=m.init_weight_range, bias_range=m.init_bias_range)
+               for _ in range(params.mu)]
+    return Island(genomes, params, isl_ss)
+
+
+def robot(*, connect: str = DEFAULT_ADDRESS, population: str | Path | None = None,
+          seed: int | None = None, checkpoint: str | Path | None = None,
+          log_path: str | Path | None = None, eval_ticks: int = 2500, mu: int = 10,
+          network: str = "H", structural: bool = True, recombination: bool = True,
+          similarity_window: tuple[float, float] = (0.5, 0.98), hidden: int = 5,
+          migrate_bind: str = "tcp://127.0.0.1:0", migrate_advertise: str | None = None,
+          exchange_timeout: float = 2.0, idle_timeout: float = 30.0,
+          slot: int = -1, max_ticks: int | None = None) -> dict[str, Any]:
+    """One robot brain against the arena server at ``connect``; returns a summary.
+
+    Starts from ``checkpoint`` if that file exists, else from ``population``
+    (island ``robot index % islands``), else from random genomes drawn from
+    ``seed``. ``seed=None`` takes fresh OS entropy (not reproducible).
+    ``slot``: the robot index to ask the world for (-1: any free one).
+    """
+    params = island_params(mu=mu, network=network, structural=structural,
+                           recombination=recombination, similarity_window=similarity_window)
+    ckpt = None if checkpoint is None else Path(checkpoint)
+    transport = ZmqTransport(migrate_bind, advertise=migrate_advertise)
+    world = ArenaClient(connect, slot=slot, idle_timeout=idle_timeout)
+    try:
+        index = world.connect(transport.address)
+        island = _island(population, ckpt, seed, params, index, hidden)
+        endpoint = Endpoint(island, transport, timeout=exchange_timeout)
+        log.info("robot %d at %s (migration %s)", index, connect, transport.address)
+        brain = RobotBrain(world, island, endpoint, eval_ticks=eval_ticks, checkpoint=ckpt,
+                           log_path=log_path, robot=index)
+        summary = brain.run(max_ticks)
+        if ckpt is not None:
+            from swarmevo.distributed.brain import save_checkpoint
+
+            save_checkpoint(ckpt, island, brain.ticks)
+        return summary
+    finally:
+        world.close()
+        transport.close()

@@ -1,0 +1,143 @@
+"""One robot's brain: its island, its network, its evaluation cycle, its exchanges (SPEC 2, 3).
+
+Per percept, in this order (the in-process runner's order, per island, so
+that a lockstep swarm repeats a simulator run; see ``docs/wire-format.md``):
+
+1. add the points gained to the running score;
+2. exchange genomes with each robot met, in the world's order (the world
+   lists encounters in tick order, then pair order, so the blocking
+   exchanges of all robots never wait on each other in a cycle);
+3. at an evaluation boundary (world tick a multiple of ``eval_ticks``, so
+   evaluations are aligned across robots, SPEC 4 "Time"): report the finished
+   offspring's score, checkpoint, make the next offspring and its network;
+4. step the network on the sensors and send the motor commands.
+
+A robot that joins mid-period stands still until the next boundary.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from swarmevo.distributed.exchange import Endpoint
+from swarmevo.distributed.world import World
+from swarmevo.genome import Genome
+from swarmevo.island import Island, IslandParams
+from swarmevo.network import Network
+
+__all__ = ["RobotBrain", "load_checkpoint", "save_checkpoint"]
+
+log = logging.getLogger(__name__)
+CHECKPOINT_KIND = "swarmevo-robot-checkpoint"
+
+
+def save_checkpoint(path: str | Path, island: Island, tick: int) -> None:
+    """Population file (``swarmevo.io``) of this one island plus its generator
+    state, so a restarted robot continues its own random stream."""
+    from swarmevo.io import save_population
+
+    state = island.generator.bit_generator.state
+    save_population(path, [island], metadata={
+        "kind": CHECKPOINT_KIND, "tick": int(tick), "evaluations": island.evaluations,
+        "migrations": island.migrations, "rng": _jsonable(state)})
+
+
+def load_checkpoint(path: str | Path, params: IslandParams) -> Island:
+    from swarmevo.io import load_population
+
+    pop = load_population(path, params.layout)
+    if len(pop.islands) != 1 or pop.metadata.get("kind") != CHECKPOINT_KIND:
+        raise ValueError(f"{path} is not a robot checkpoint")
+    island = Island(pop.genomes(0), params, np.random.default_rng(), pop.records(0))
+    island.generator.bit_generator.state = pop.metadata["rng"]
+    return island
+
+
+def _jsonable(x: Any) -> Any:
+    if isinstance(x, dict):
+        return {k: _jsonable(v) for k, v in x.items()}
+    if isinstance(x, np.integer | np.ndarray):
+        return x.tolist()
+    return x
+
+
+class RobotBrain:
+    """Runs one robot against a :class:`World` (see module docstring)."""
+
+    def __init__(self, world: World, island: Island, endpoint: Endpoint, *,
+                 eval_ticks: int = 2500, checkpoint: str | Path | None = None,
+                 log_path: str | Path | None = None, robot: int | None = None) -> None:
+        if eval_ticks < 1:
+            raise ValueError("eval_ticks must be >= 1")
+        self.world, self.island, self.endpoint = world, island, endpoint
+        self.eval_ticks = eval_ticks
+        self.checkpoint = None if checkpoint is None else Path(checkpoint)
+        self.log_path = None if log_path is None else Path(log_path)
+        self.robot = robot
+        self.network: Network | None = None
+        self.genome: Genome | None = None
+        self.parents: tuple[Genome, Genome | None] | None = None
+        self.score = 0.0
+        self.eval_start = 0
+        self.ticks = 0
+        self.exchanges: dict[str, int] = {}
+
+    def _log(self, row: dict) -> None:
+        if self.log_path is not None:
+            with self.log_path.open("a", encoding="utf-8") as f:
+                f.write(json.dumps(row) + "\n")
+
+    def _boundary(self, tick: int) -> None:
+        isl = self.island
+        if self.genome is not None and isl.active is not None:
+            info = isl.last_offspring
+            isl.report(self.score)
+            sim = info.mate_similarity
+            parent, mate = self.parents
+            self._log({"robot": self.robot, "tick": self.eval_start, "score": self.score,
+                       "genome_size": len(self.genome), "hidden": self.genome.n_nodes,
+                       "hidden_ids": list(self.genome.hidden_ids),
+                       "recombinant": bool(info.recombinant),
+                       "mate_similarity": None if sim is None or math.isnan(sim) else sim,
+                       "parent_hidden_ids": list(parent.hidden_ids),
+                       "mate_hidden_ids": None if mate is None else list(mate.hidden_ids),
+                       "migrations": isl.migrations, "replaced": isl.last_offspring.replaced})
+        if self.checkpoint is not None:
+            save_checkpoint(self.checkpoint, isl, tick)
+        pop = isl.population
+        self.genome = isl.next_offspring()
+        info = isl.last_offspring
+        self.parents = (pop[info.parent], None if info.mate is None else pop[info.mate])
+        self.network = Network(self.genome, layout=isl.params.layout)
+        self.score = 0.0
+        self.eval_start = tick
+
+    def step(self) -> bool:
+        """Handle one percept; False when the world has ended."""
+        p = self.world.sense()
+        if p is None:
+            return False
+        self.score += p.points
+        for e in p.encounters:
+            outcome = self.endpoint.exchange(e.xid, e.peer, e.initiator)
+            self.exchanges[outcome] = self.exchanges.get(outcome, 0) + 1
+        if p.tick % self.eval_ticks == 0:
+            self._boundary(p.tick)
+        motors = self.network.step(p.sensors) if self.network is not None else np.zeros(2)
+        self.world.act(motors)
+        self.ticks += 1
+        return True
+
+    def run(self, max_ticks: int | None = None) -> dict[str, Any]:
+        """Until the world ends (or ``max_ticks`` percepts); returns a summary."""
+        while (max_ticks is None or self.ticks < max_ticks) and self.step():
+            pass
+        return {"robot": self.robot, "ticks": self.ticks, "evaluations": self.island.evaluations,
+                "migrations": self.island.migrations, "exchanges": dict(self.exchanges),
+                "rejected": self.endpoint.rejected}
