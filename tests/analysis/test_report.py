@@ -115,3 +115,17 @@ def test_report_on_resolved_builtin_configs(tmp_path):
         if name == "structural":
             assert set(names) == {n for n, *_ in STRUCTURAL}
             assert len(pd.read_csv(out / "model.csv")) == 7
+
+
+def test_names_without_the_papers_factors_are_not_compared(tmp_path):
+    """As in the `prepare` experiment: P and H with structural and recombination on."""
+    d = structural_results(tmp_path / "s", replicates=3, evaluations=False)
+    text = (d / "experiment.toml").read_text()
+    (d / "experiment.toml").write_text(text.replace("recombination = false",
+                                                    "recombination = true"))
+    out, warns = quiet_report(d, formats=("png",))
+    cmp = pd.read_csv(out / "comparison.csv")
+    assert "Table II Network" not in set(cmp["claim"])  # no longer a factorial
+    assert pd.read_csv(out / "model.csv").empty
+    md = (out / "report.md").read_text()
+    assert "has a name from the paper but factors ('P', False, True)" in md

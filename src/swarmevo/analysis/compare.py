@@ -46,16 +46,17 @@ class EndpointResult:
     model: ModelFit | None
 
 
-def matched(res: Results, published: dict[str, tuple[str, bool, bool]]) -> list[str]:
-    """Our treatments that are the paper's by name and factors (warn on name-only matches)."""
+def matched(res: Results, published: dict[str, tuple[str, bool, bool]],
+            notes: list[str]) -> list[str]:
+    """Our treatments that are the paper's by name and factors (note name-only matches)."""
     out = []
     for t in res.treatments:
         if t.name in published:
             if t.factors == published[t.name]:
                 out.append(t.name)
             else:
-                res.warnings.append(f"treatment {t.name} has the paper's name but factors "
-                                    f"{t.factors}, not {published[t.name]}; not compared")
+                notes.append(f"treatment {t.name} has a name from the paper but factors "
+                             f"{t.factors}, not {published[t.name]}; not compared")
     return out
 
 
@@ -108,8 +109,9 @@ def _pick(res: Results, eps: list[EndpointResult], paper_tick: int, names: list[
             return e
     exact = [e for e in having if set(e.order) == set(names)]
     e = (exact or having)[-1]
-    notes.append(f"no endpoint at the scaled equivalent of {format_ticks(paper_tick)}; "
-                 f"compared at {e.endpoint.label}")
+    notes.append(f"no endpoint at the paper's {format_ticks(paper_tick)} ticks or its scaled "
+                 f"equivalent (this experiment differs in length); compared at "
+                 f"{e.endpoint.label}")
     return e
 
 
@@ -126,7 +128,7 @@ def _rank_sum_claims(exp: str, e: EndpointResult, published, rows: list[dict]) -
 
 
 def _structural(res: Results, eps: list[EndpointResult], notes: list[str]) -> list[dict]:
-    names = matched(res, paper.STRUCTURAL_TREATMENTS)
+    names = matched(res, paper.STRUCTURAL_TREATMENTS, notes)
     if len(names) < 2:
         return []
     e = _pick(res, eps, paper.STRUCTURAL_ENDPOINT_TICK, names, notes)
@@ -167,7 +169,7 @@ def _structural(res: Results, eps: list[EndpointResult], notes: list[str]) -> li
 
 
 def _incremental(res: Results, eps: list[EndpointResult], notes: list[str]) -> list[dict]:
-    names = matched(res, paper.INCREMENTAL_TREATMENTS)
+    names = matched(res, paper.INCREMENTAL_TREATMENTS, notes)
     if len(names) < 2:
         return []
     exp, rows = "incremental", []

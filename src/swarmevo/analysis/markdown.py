@@ -109,7 +109,8 @@ def _endpoint_section(e: EndpointResult) -> str:
 def _comparison(comparison: pd.DataFrame, notes: list[str]) -> str:
     if comparison.empty:
         return ("The treatments do not match the paper's experiments by name and "
-                "factors, so there are no published numbers to compare with.\n\n")
+                "factors, so there are no published numbers to compare with.\n\n"
+                + "".join(f"- {n}\n" for n in notes) + ("\n" if notes else ""))
     counts = comparison["verdict"].value_counts()
     judged = comparison[comparison["verdict"].isin(["agrees", "partly", "disagrees"])]
     untested = int(counts.get("not tested", 0))
