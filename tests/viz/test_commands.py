@@ -106,11 +106,21 @@ def test_bad_options(tmp_path, population_file):
         commands.render(experiment=str(tmp_path / "missing.toml"), out=tmp_path / "x.png")
 
 
-def test_population_with_too_few_islands(tmp_path):
+def test_fewer_islands_than_robots_cycle(tmp_path):
+    rng = np.random.default_rng(1)
+    a, b = Genome.random(rng, "P"), Genome.random(rng, "P")
     path = tmp_path / "small.json"
-    io.save_population(path, [[(Genome(), FitnessRecord(0.0))]])
-    with pytest.raises(UsageError, match="islands"):
+    io.save_population(path, [[(a, FitnessRecord(0.0))], [(b, FitnessRecord(1.0))]])
+    assert commands.make_setup(population=path).genomes == [a, b, a, b]
+
+
+def test_empty_population_file(tmp_path):
+    path = tmp_path / "empty.json"
+    io.save_population(path, [])
+    with pytest.raises(UsageError):
         commands.render(population=path, out=tmp_path / "x.png")
+    with pytest.raises(UsageError, match="no genomes"):
+        commands.network(path, out=tmp_path / "x.png")
 
 
 # -- with the real arena (ArenaBatch.scene, docs/design.md) ---------------------------
@@ -158,3 +168,41 @@ def test_render_with_population_and_experiment(tmp_path, population_file):
     setup = commands.make_setup(population=path)
     _, islands = population_file
     assert [g for g in setup.genomes] == [isl[1][0] for isl in islands]
+
+
+# -- through the command line: one line on stderr, exit code 2 ------------------------
+
+
+def test_usage_guard_turns_viz_errors_into_exit_2(tmp_path, capsys):
+    import typer
+
+    from swarmevo.cli import usage_guard
+
+    with pytest.raises(typer.Exit) as info:
+        usage_guard(commands.network)(tmp_path / "nope.json", out=tmp_path / "x.png")
+    assert info.value.exit_code == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "no such file" in err
+
+
+@pytest.mark.parametrize("argv", [
+    ["network", "{missing}", "--out", "{tmp}/x.png"],
+    ["network", "{pop}", "--index", "99", "--out", "{tmp}/x.png"],
+    ["network", "{bad}", "--out", "{tmp}/x.png"],
+    ["render", "--population", "{missing}", "--out", "{tmp}/x.png"],
+    ["animate", "--population", "{missing}", "--ticks", "5", "--out", "{tmp}/x.gif"],
+])
+def test_cli_bad_inputs_exit_2(tmp_path, population_file, argv):
+    from typer.testing import CliRunner
+
+    from swarmevo.cli import app
+
+    names = {c.name or c.callback.__name__ for c in app.registered_commands}
+    if argv[0] not in names:
+        pytest.skip(f"`swarmevo {argv[0]}` is not wired into swarmevo.cli yet")
+    bad = tmp_path / "bad.json"
+    bad.write_text("{not json")
+    fill = {"missing": str(tmp_path / "nope.json"), "pop": str(population_file[0]),
+            "bad": str(bad), "tmp": str(tmp_path)}
+    result = CliRunner().invoke(app, [a.format(**fill) for a in argv])
+    assert result.exit_code == 2, result.output

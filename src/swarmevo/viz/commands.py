@@ -8,9 +8,11 @@ stride that hides blinking, MP4 without ffmpeg) raises :class:`UsageError`, a
 with code 2.
 
 Controllers (SPEC 5 "Preparation": robot i starts from island i): with a
-population file, robot i runs the fittest member of island i; without one,
-robot i runs a random initial genome (SPEC 2: ``Genome.random``, H by default,
-the treatment's network type when one is given) drawn from ``seed``.
+population file, robot i runs the fittest member (Formula 2 fitness) of island
+i (island i mod n_islands, as the runner cycles them); without one, the
+treatment's own starting population (a file or ``prepared:P/H``) when it
+exists, else robot i runs a random initial genome (SPEC 2: ``Genome.random``,
+H by default, the treatment's network type when one is given) drawn from ``seed``.
 Arena settings and schedule come from ``experiment``/``treatment`` (an
 experiment name or TOML file, as for ``swarmevo run``); without them, the
 default arena (SPEC 4) with every station red blinking from tick 0 (the
@@ -85,6 +87,8 @@ def _first_line(err: BaseException) -> str:
 
 def best_members(islands: list[list[Entry]]) -> list[Entry]:
     """The fittest member of each island (first one on ties; unknown fitness counts lowest)."""
+    if not islands:
+        raise UsageError("the population file holds no islands")
     best = []
     for members in islands:
         if not members:
@@ -166,6 +170,10 @@ def make_setup(*, experiment: str | None = None, treatment: str | None = None,
             schedule = _schedule_entries(chosen.schedule)
         network, hidden = chosen.network, exp.ea.initial_hidden
         label = f"{exp.name} / {chosen.name}"
+        if population is None and chosen.population != "random":
+            population = _treatment_population(exp, chosen)
+            if population is None:
+                label += " (its starting population is not there yet)"
     elif treatment is not None:
         raise UsageError("--treatment needs --experiment")
     if config is None:
@@ -173,16 +181,27 @@ def make_setup(*, experiment: str | None = None, treatment: str | None = None,
     n_robots = int(config.n_robots)
     if population is not None:
         islands = read_entries(population)
-        if len(islands) < n_robots:
-            raise UsageError(f"{population}: {len(islands)} islands, but the arena has "
-                             f"{n_robots} robots (robot i runs the best of island i)")
-        genomes = [m.genome for m in best_members(islands[:n_robots])]
+        # robot i runs island i, cycling when there are fewer islands than robots,
+        # as the runner does when it builds islands from a starting population
+        best = best_members(islands)
+        genomes = [best[r % len(best)].genome for r in range(n_robots)]
         label += f", best of {Path(population).name}"
     else:
         rng = np.random.default_rng(seed)
         genomes = [Genome.random(rng, network=network, hidden=hidden) for _ in range(n_robots)]
         label += f", random {network} genomes"
     return Setup(config=config, schedule=schedule, genomes=genomes, label=label)
+
+
+def _treatment_population(exp: Any, chosen: Any) -> Path | None:
+    """The starting population file of a treatment (SPEC 5), if it exists yet."""
+    if chosen.population.startswith("prepared:"):
+        from swarmevo.experiment.populations import prepared_path
+
+        path = prepared_path(Path(exp.prepared_dir), chosen.network)
+    else:
+        path = Path(chosen.population)
+    return path if path.is_file() else None
 
 
 def make_batch(setup: Setup, seed: int = 0) -> Any:
