@@ -42,11 +42,11 @@ class Swarm:
         self.robots: dict[int, subprocess.Popen] = {}
         self._env = dict(os.environ, PYTHONUNBUFFERED="1")
 
-    def _spawn(self, role: str, kwargs: dict, name: str, extra: list[str] | None = None
+    def _spawn(self, role: str, kwargs: dict, name: str, script: str | None = None
                ) -> subprocess.Popen:
         log_file = (self.out / f"{name}.log").open("ab")
-        cmd = [sys.executable, *(extra or []), "-m", "swarmevo.distributed", role,
-               json.dumps(kwargs), str(self.out / f"{name}.json")]
+        entry = ["-m", "swarmevo.distributed"] if script is None else [script]
+        cmd = [sys.executable, *entry, role, json.dumps(kwargs), str(self.out / f"{name}.json")]
         try:
             return subprocess.Popen(cmd, stdout=log_file, stderr=subprocess.STDOUT,
                                     stdin=subprocess.DEVNULL, env=self._env)
@@ -58,11 +58,13 @@ class Swarm:
         self.server = self._spawn("server", {"bind": self.bind, **kwargs}, "server")
         return self.server
 
-    def start_robot(self, k: int, **kwargs: Any) -> subprocess.Popen:
+    def start_robot(self, k: int, script: str | None = None, **kwargs: Any) -> subprocess.Popen:
+        """Robot ``k``; ``script`` replaces ``-m swarmevo.distributed`` (fault injection in tests)."""
         kwargs.setdefault("checkpoint", str(self.out / f"robot-{k}.checkpoint.json"))
         kwargs.setdefault("log_path", str(self.out / f"robot-{k}.evaluations.jsonl"))
         kwargs.setdefault("slot", k)
-        self.robots[k] = self._spawn("robot", {"connect": self.bind, **kwargs}, f"robot-{k}")
+        self.robots[k] = self._spawn("robot", {"connect": self.bind, **kwargs}, f"robot-{k}",
+                                     script)
         return self.robots[k]
 
     def kill_robot(self, k: int) -> None:

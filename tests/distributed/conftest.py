@@ -1,0 +1,93 @@
+"""Helpers for process-level tests: swarms on loopback that are always cleaned up."""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from swarmevo.arena.batch import ArenaBatch
+from swarmevo.arena.config import ArenaConfig
+from swarmevo.distributed.api import _island, island_params, robot_seed
+from swarmevo.distributed.launcher import Swarm
+from swarmevo.io import load_population
+
+# Short evaluations and migrations that happen often, so a few seconds show a lot.
+ARENA = {"n_robots": 4, "migration_range": 3.0, "migration_grace": 100}
+EA = {"mu": 6, "similarity_window": (0.1, 1.0)}
+EVAL = 100
+
+
+def robot_kwargs(**over):
+    kw = {"eval_ticks": EVAL, "idle_timeout": 20.0, "exchange_timeout": 1.0, **EA}
+    kw["similarity_window"] = list(kw["similarity_window"])
+    kw.update(over)
+    return kw
+
+
+@pytest.fixture
+def make_swarm(tmp_path):
+    """``make_swarm(name)`` -> a started-nothing Swarm; every one is stopped at teardown."""
+    made: list[Swarm] = []
+
+    def make(name: str = "swarm") -> Swarm:
+        s = Swarm(tmp_path / name)
+        made.append(s)
+        return s
+
+    yield make
+    for s in made:
+        s.stop(grace=3.0)
+
+
+def read_jsonl(path: Path) -> list[dict]:
+    if not path.exists():
+        return []
+    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+
+
+def final_island(out: Path, k: int):
+    return load_population(out / f"robot-{k}.checkpoint.json")
+
+
+def migration_address(out: Path, k: int) -> str:
+    m = re.search(r"\(migration (tcp://[^)]+)\)", (out / f"robot-{k}.log").read_text())
+    assert m, f"robot {k} did not log its migration address"
+    return m.group(1)
+
+
+def reference_run(seed: int, ticks: int):
+    """The in-process simulator's loop (experiment/worker.py) with the swarm's seeds."""
+    config = ArenaConfig(**ARENA)
+    batch = ArenaBatch(config, [seed], [[]])
+    params = island_params(mu=EA["mu"], similarity_window=EA["similarity_window"])
+    islands = [_island(None, None, robot_seed(seed, k), params, k, 5)
+               for k in range(config.n_robots)]
+    scores: list[list[float]] = [[] for _ in islands]
+    for _ in range(ticks // EVAL):
+        active = [isl.next_offspring() for isl in islands]
+        batch.set_genomes([active])
+        enc = batch.run(EVAL)
+        for i, j in zip(enc.robot_a.tolist(), enc.robot_b.tolist(), strict=True):
+            ti, tj = islands[i].emigrant(), islands[j].emigrant()
+            islands[i].immigrate(tj.genome, tj.record, ti)
+            islands[j].immigrate(ti.genome, ti.record, tj)
+        for k, isl in enumerate(islands):
+            s = float(batch.scores[0, k])
+            isl.report(s)
+            scores[k].append(s)
+        batch.reset_scores()
+    return islands, scores, int(batch.dispensed[0])
+
+
+def initial_hidden_ids(seed: int, n: int) -> list[set[int]]:
+    params = island_params(mu=EA["mu"])
+    return [{int(i) for g in _island(None, None, robot_seed(seed, k), params, k, 5).population
+             for i in g.hidden_ids} for k in range(n)]
+
+
+__all__ = ["ARENA", "EVAL", "final_island", "initial_hidden_ids", "make_swarm",
+           "migration_address", "np", "read_jsonl", "reference_run", "robot_kwargs"]
