@@ -51,3 +51,12 @@ def test_unusable_directories_raise(tmp_path):
     (d / "windows.parquet").unlink()
     with pytest.raises(ResultsError, match="windows.parquet"):
         load_results(d)
+
+
+def test_evaluations_without_a_column_warn(tmp_path):
+    d = structural_results(tmp_path, replicates=2)
+    ev = pd.read_parquet(d / "evaluations.parquet").drop(columns=["migrations"])
+    ev.to_parquet(d / "evaluations.parquet")
+    res = load_results(d)
+    assert res.evaluations is not None and res.evaluations["migrations"].isna().all()
+    assert any("no column 'migrations'" in w for w in res.warnings)

@@ -234,7 +234,15 @@ def load_results(results_dir: str | Path) -> Results:
         raise ResultsError(f"{d}/windows.parquet: no full windows of the configured treatments")
     ev_path = d / "evaluations.parquet"
     if ev_path.is_file():
-        ev = _read_parquet(ev_path, EVALUATION_COLUMNS)
+        try:
+            ev = _read_parquet(ev_path, ("treatment", "replicate", "robot", "tick"))
+        except (ResultsError, OSError, ValueError) as err:
+            ev = pd.DataFrame(columns=list(EVALUATION_COLUMNS))
+            res.warnings.append(f"evaluations.parquet unreadable ({err}); left out")
+        for col in EVALUATION_COLUMNS:
+            if col not in ev.columns:  # an older or partial writer: that curve stays empty
+                res.warnings.append(f"evaluations.parquet: no column {col!r}")
+                ev[col] = np.nan
         res.evaluations = ev[ev["treatment"].isin([t.name for t in treatments])].copy()
         if res.evaluations.empty:
             res.warnings.append("evaluations.parquet: no rows of the configured treatments")
