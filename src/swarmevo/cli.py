@@ -144,6 +144,54 @@ def bench(
         typer.echo(f"{key:36s} {value:,.1f}" if isinstance(value, float) else f"{key:36s} {value}")
 
 
+@app.command()
+@usage_guard
+def render(
+    out: Annotated[Path, typer.Option(help="picture file (.png, .svg, .pdf)")],
+    experiment: Annotated[str | None, typer.Option(help="built-in experiment name or TOML file")] = None,
+    treatment: Annotated[str | None, typer.Option(help="treatment of the experiment (default: its first)")] = None,
+    population: Annotated[Path | None, typer.Option(help="population file: robot i runs the best of island i")] = None,
+    seed: Annotated[int, typer.Option(min=0, help="arena and random-genome seed")] = 0,
+    tick: Annotated[int, typer.Option(min=0, help="run this many ticks before the snapshot")] = 0,
+) -> None:
+    """A snapshot of the arena like the paper's Fig. 6."""
+    from swarmevo.viz.commands import render as do
+
+    typer.echo(f"wrote {do(out=out, experiment=experiment, treatment=treatment, population=population, seed=seed, tick=tick)}")
+
+
+@app.command()
+@usage_guard
+def animate(
+    out: Annotated[Path, typer.Option(help="clip file (.gif; .mp4 needs ffmpeg)")],
+    ticks: Annotated[int, typer.Option(min=1, help="ticks to show")],
+    experiment: Annotated[str | None, typer.Option(help="built-in experiment name or TOML file")] = None,
+    treatment: Annotated[str | None, typer.Option(help="treatment of the experiment (default: its first)")] = None,
+    population: Annotated[Path | None, typer.Option(help="population file: robot i runs the best of island i")] = None,
+    seed: Annotated[int, typer.Option(min=0, help="arena and random-genome seed")] = 0,
+    tick: Annotated[int, typer.Option(min=0, help="first tick shown")] = 0,
+    stride: Annotated[int, typer.Option(min=1, help="ticks between frames (not a multiple of 10)")] = 1,
+    fps: Annotated[float | None, typer.Option(help="frames per second (default: real time, at most 25)")] = None,
+) -> None:
+    """A clip of the arena running, with tick and score counters and trails."""
+    from swarmevo.viz.commands import animate as do
+
+    typer.echo(f"wrote {do(out=out, ticks=ticks, experiment=experiment, treatment=treatment, population=population, seed=seed, tick=tick, stride=stride, fps=fps)}")
+
+
+@app.command()
+@usage_guard
+def network(
+    file: Annotated[Path, typer.Argument(help="genome or population file")],
+    out: Annotated[Path, typer.Option(help="picture file (.png, .svg, .pdf)")],
+    index: Annotated[int | None, typer.Option(help="genome K of a population file, islands in order (default: the fittest)")] = None,
+) -> None:
+    """Draw a genome's network like the paper's Fig. 3."""
+    from swarmevo.viz.commands import network as do
+
+    typer.echo(f"wrote {do(file, out=out, index=index)}")
+
+
 def main() -> None:
     """Entry point of the ``swarmevo`` script."""
     try:
