@@ -370,19 +370,19 @@ def recombine(a: Genome, b: Genome, rng: np.random.Generator) -> Genome:
     ua_nodes, ua_links = u[: a.n_nodes], u[a.n_nodes: len(a)]
     ub_nodes, ub_links = u[len(a): len(a) + b.n_nodes], u[len(a) + b.n_nodes:]
 
-    def pick(xa, ya, va, xb, vb, ua, ub):
-        in_b, idx, in_a = _match(xa, ya)
+    def pick(xa, xb, va, vb, ua, ub):
+        # -> which genes of a are kept, their values, which extra genes of b are kept
+        in_b, idx, in_a = _match(xa, xb)
+        values = np.where(in_b & ~ua, vb[idx] if len(vb) else va, va)
         keep_a = in_b | ua
-        values = np.where(in_b & ~ua, vb[idx] if len(vb) else va, va)[keep_a]
-        keep_b = ~in_a & ub
-        return keep_a, values, keep_b
+        return keep_a, values[keep_a], ~in_a & ub
 
-    keep_a, bias_a, keep_b = pick(a.node_ids, b.node_ids, a.node_bias, b.node_ids,
-                                  b.node_bias, ua_nodes, ub_nodes)
+    keep_a, bias_a, keep_b = pick(a.node_ids, b.node_ids, a.node_bias, b.node_bias,
+                                  ua_nodes, ub_nodes)
     ids = np.concatenate((a.node_ids[keep_a], b.node_ids[keep_b]))
     bias = np.concatenate((bias_a, b.node_bias[keep_b]))
-    lkeep_a, w_a, lkeep_b = pick(a._keys, b._keys, a.link_weight, b._keys,
-                                 b.link_weight, ua_links, ub_links)
+    lkeep_a, w_a, lkeep_b = pick(a._keys, b._keys, a.link_weight, b.link_weight,
+                                 ua_links, ub_links)
     src = np.concatenate((a.link_src[lkeep_a], b.link_src[lkeep_b]))
     dst = np.concatenate((a.link_dst[lkeep_a], b.link_dst[lkeep_b]))
     weight = np.concatenate((w_a, b.link_weight[lkeep_b]))
@@ -440,15 +440,16 @@ def _first_free(candidates: np.ndarray, free: np.ndarray) -> tuple[list[int], li
     picks = candidates[rows, free[rows].argmax(axis=1)].tolist()
     if len(set(picks)) == len(picks):
         return rows.tolist(), picks
-    # Rare: two rows want the same value; settle it row by row.
-    out_rows, values, taken = [], [], set()
-    for row, (cands, ok) in enumerate(zip(candidates.tolist(), free.tolist(), strict=True)):
-        for c, good in zip(cands, ok, strict=True):
-            if good and c not in taken:
-                taken.add(c)
-                out_rows.append(row)
-                values.append(c)
-                break
+    # Two rows want the same value (common when few pairs are free): settle it
+    # row by row, visiting only free candidates (np.nonzero is row-major).
+    out_rows, values, taken, done = [], [], set(), -1
+    r_idx, c_idx = np.nonzero(free)
+    for row, c in zip(r_idx.tolist(), candidates[r_idx, c_idx].tolist(), strict=True):
+        if row != done and c not in taken:
+            taken.add(c)
+            out_rows.append(row)
+            values.append(c)
+            done = row
     return out_rows, values
 
 
