@@ -30,6 +30,7 @@ _STATE = ("stations", "pose", "supply", "occupant", "since", "charge", "recharge
           "phase", "score", "dispensed", "last_mig", "ev_ptr")
 _EVENTS = ("ev_start", "ev_tick", "ev_station", "ev_mode")
 _NET = ("node_start", "bias", "act", "link_start", "link_src", "link_dst", "link_w")
+_PARALLEL_WORK = 4096  # robot-ticks per call from which threads pay off
 _MAX_ENCOUNTERS = 1 << 20  # per arena and run() call; more is reported as an error
 
 
@@ -198,7 +199,8 @@ class ArenaBatch:
         enc = np.zeros((self.n_arenas, cap, 3), np.int64)
         enc_n = np.zeros(self.n_arenas, np.int64)
         enc_lost = np.zeros(self.n_arenas, np.int64)
-        K.run_ticks(
+        run = K.run_ticks if self._parallel(n_ticks) else K.run_ticks_serial
+        run(
             n_ticks, self._tick, use_networks, actions, self._fp, self._ip, self._wall_col,
             self._boxes, self._box_col, self._palette, self._prox_dirs, st["stations"], st["pose"], self._discs,
             self._disc_col, st["supply"], st["occupant"], st["since"], st["charge"],
@@ -218,6 +220,12 @@ class ArenaBatch:
         return Encounters(arena[order], rows[order, 0].copy(), rows[order, 1].copy(),
                           rows[order, 2].copy())
 
+    def _parallel(self, n_ticks: int) -> bool:
+        # Starting the worker threads costs tens of microseconds (more on a busy
+        # machine): small calls run on the calling thread. Both paths compute
+        # the same bits (tests/arena/test_batch.py).
+        return self.n_arenas > 1 and self.n_arenas * self.n_robots * n_ticks >= _PARALLEL_WORK
+
     def run(self, n_ticks: int) -> Encounters:
         """Advance every arena ``n_ticks`` ticks under its networks (compiled)."""
         if n_ticks < 0:
@@ -234,7 +242,8 @@ class ArenaBatch:
 
     def observations(self) -> np.ndarray:
         """The 12 sensor values of every robot in the current state, ``(A, R, 12)``."""
-        K.sense_all(self._tick, self._fp, self._ip, self._wall_col, self._boxes, self._box_col,
+        sense = K.sense_all if self._parallel(4) else K.sense_all_serial
+        sense(self._tick, self._fp, self._ip, self._wall_col, self._boxes, self._box_col,
                     self._palette, self._prox_dirs, self._st["pose"], self._discs, self._disc_col,
                     self._st["supply"], self._st["mode"], self._st["phase"], self._inputs,
                     self._scratch)

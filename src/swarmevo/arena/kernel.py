@@ -110,52 +110,77 @@ def _encounters(a, t, pose, last_mig, mig_range, grace, enc, enc_n, enc_lost):
                     enc_lost[a] += 1
 
 
-@njit(cache=True, parallel=True)
-def run_ticks(n_ticks, t0, use_networks, actions, fp, ip, wall_col, boxes, box_col, palette, prox_dirs,
-              stations, pose, discs, disc_col, supply, occupant, since, charge, recharge, mode,
-              phase, score, dispensed, last_mig, ev_ptr, ev_start, ev_tick, ev_station, ev_mode,
-              node_start, bias, act, link_start, link_src, link_dst, link_w,
-              inputs, motors, scratch, enc, enc_n, enc_lost):
-    """Advance every arena by ``n_ticks`` ticks starting at tick ``t0``.
+@njit(cache=True)
+def arena_ticks(a, n_ticks, t0, use_networks, actions, fp, ip, wall_col, boxes, box_col,
+                palette, prox_dirs, stations, pose, discs, disc_col, supply, occupant, since,
+                charge, recharge, mode, phase, score, dispensed, last_mig, ev_ptr, ev_start,
+                ev_tick, ev_station, ev_mode, node_start, bias, act, link_start, link_src,
+                link_dst, link_w, inputs, motors, scratch, enc, enc_n, enc_lost):
+    """Advance arena ``a`` by ``n_ticks`` ticks starting at tick ``t0``.
 
     ``use_networks``: motors from the packed networks (steps 1-2); otherwise
     from ``actions[A, R, 2]`` and the sensors are skipped (they would change
     nothing: observations are computed on demand).
     """
-    n_arenas = pose.shape[0]
     n_robots = pose.shape[1]
-    for a in prange(n_arenas):
-        net_scratch = scratch[a, :ip[I_NET_SCRATCH]]
-        for k in range(n_ticks):
-            t = t0 + k
-            if use_networks:
-                sense_arena(a, t, fp, ip, wall_col, boxes, box_col, palette, prox_dirs, pose, discs,
-                            disc_col, supply, mode, phase, inputs, scratch)
-                for r in range(n_robots):
-                    net_step(a * n_robots + r, inputs[a, r], motors[a, r], node_start, bias,
-                             act, link_start, link_src, link_dst, link_w, net_scratch)
-                m = motors[a]
-            else:
-                m = actions[a]
-            move_robots(pose[a], m, fp[F_VMAX], fp[F_AXLE], fp[F_DT], ip[I_SUBSTEPS],
-                        fp[F_ROBOT_R], fp[F_WIDTH], fp[F_HEIGHT], boxes, stations[a],
-                        fp[F_STATION_R])
-            dispensed[a] += update_stations(
-                pose[a], stations[a], fp[F_CHARGE_RANGE], supply[a], occupant[a], since[a],
-                charge[a], recharge[a], score[a], t, ip[I_MAX_SUPPLY], ip[I_CHARGE],
-                ip[I_RECHARGE])
-            _encounters(a, t, pose, last_mig, fp[F_MIG_RANGE], ip[I_GRACE], enc, enc_n,
-                        enc_lost)
-            _apply_events(a, t + 1, mode, ev_start, ev_tick, ev_station, ev_mode, ev_ptr)
+    net_scratch = scratch[a, :ip[I_NET_SCRATCH]]
+    for k in range(n_ticks):
+        t = t0 + k
+        if use_networks:
+            sense_arena(a, t, fp, ip, wall_col, boxes, box_col, palette, prox_dirs, pose,
+                        discs, disc_col, supply, mode, phase, inputs, scratch)
+            for r in range(n_robots):
+                net_step(a * n_robots + r, inputs[a, r], motors[a, r], node_start, bias,
+                         act, link_start, link_src, link_dst, link_w, net_scratch)
+            m = motors[a]
+        else:
+            m = actions[a]
+        move_robots(pose[a], m, fp[F_VMAX], fp[F_AXLE], fp[F_DT], ip[I_SUBSTEPS],
+                    fp[F_ROBOT_R], fp[F_WIDTH], fp[F_HEIGHT], boxes, stations[a],
+                    fp[F_STATION_R])
+        dispensed[a] += update_stations(
+            pose[a], stations[a], fp[F_CHARGE_RANGE], supply[a], occupant[a], since[a],
+            charge[a], recharge[a], score[a], t, ip[I_MAX_SUPPLY], ip[I_CHARGE],
+            ip[I_RECHARGE])
+        _encounters(a, t, pose, last_mig, fp[F_MIG_RANGE], ip[I_GRACE], enc, enc_n, enc_lost)
+        _apply_events(a, t + 1, mode, ev_start, ev_tick, ev_station, ev_mode, ev_ptr)
 
 
 @njit(cache=True, parallel=True)
-def sense_all(t, fp, ip, wall_col, boxes, box_col, palette, prox_dirs, pose, discs, disc_col, supply,
-              mode, phase, inputs, scratch):
+def run_ticks(n_ticks, t0, use_networks, actions, fp, ip, wall_col, boxes, box_col, palette,
+              prox_dirs, stations, pose, *rest):
+    """:func:`arena_ticks` for every arena, one ``prange`` iteration per arena."""
+    for a in prange(pose.shape[0]):
+        arena_ticks(a, n_ticks, t0, use_networks, actions, fp, ip, wall_col, boxes, box_col,
+                    palette, prox_dirs, stations, pose, *rest)
+
+
+@njit(cache=True)
+def run_ticks_serial(n_ticks, t0, use_networks, actions, fp, ip, wall_col, boxes, box_col,
+                     palette, prox_dirs, stations, pose, *rest):
+    """Same as :func:`run_ticks` on the calling thread: no thread start-up cost
+    per call, for one arena or one tick at a time (env, benchmarks)."""
+    for a in range(pose.shape[0]):
+        arena_ticks(a, n_ticks, t0, use_networks, actions, fp, ip, wall_col, boxes, box_col,
+                    palette, prox_dirs, stations, pose, *rest)
+
+
+@njit(cache=True, parallel=True)
+def sense_all(t, fp, ip, wall_col, boxes, box_col, palette, prox_dirs, pose, discs, disc_col,
+              supply, mode, phase, inputs, scratch):
     """Sensors of every robot of every arena at tick t (no state change but buffers)."""
     for a in prange(pose.shape[0]):
-        sense_arena(a, t, fp, ip, wall_col, boxes, box_col, palette, prox_dirs, pose, discs, disc_col,
-                    supply, mode, phase, inputs, scratch)
+        sense_arena(a, t, fp, ip, wall_col, boxes, box_col, palette, prox_dirs, pose, discs,
+                    disc_col, supply, mode, phase, inputs, scratch)
+
+
+@njit(cache=True)
+def sense_all_serial(t, fp, ip, wall_col, boxes, box_col, palette, prox_dirs, pose, discs,
+                     disc_col, supply, mode, phase, inputs, scratch):
+    """:func:`sense_all` on the calling thread."""
+    for a in range(pose.shape[0]):
+        sense_arena(a, t, fp, ip, wall_col, boxes, box_col, palette, prox_dirs, pose, discs,
+                    disc_col, supply, mode, phase, inputs, scratch)
 
 
 def init_events(mode: np.ndarray, ev_start, ev_tick, ev_station, ev_mode, ev_ptr, t: int) -> None:
