@@ -24,11 +24,18 @@ _EXPORTS = {
     "recombine": "swarmevo.genome",
     "mutate": "swarmevo.genome",
     "GenomeFormatError": "swarmevo.io",
+    "Population": "swarmevo.io",
+    "load_genome": "swarmevo.io",
+    "save_genome": "swarmevo.io",
+    "load_population": "swarmevo.io",
+    "save_population": "swarmevo.io",
     "Network": "swarmevo.network",
     "pack": "swarmevo.network",
     "Island": "swarmevo.island",
     "IslandParams": "swarmevo.island",
     "FitnessRecord": "swarmevo.island",
+    "Emigrant": "swarmevo.island",
+    "OffspringInfo": "swarmevo.island",
 }
 
 __all__ = sorted(_EXPORTS) + ["__version__"]
