@@ -192,6 +192,78 @@ def network(
     typer.echo(f"wrote {do(file, out=out, index=index)}")
 
 
+@app.command("arena-server")
+@usage_guard
+def arena_server_cmd(
+    bind: Annotated[str, typer.Option(help="address to listen on (loopback by default; another interface is an explicit choice)")] = "tcp://127.0.0.1:5570",
+    seed: Annotated[int, typer.Option(help="arena seed (station positions, robot poses, phases)")] = 0,
+    ticks: Annotated[int | None, typer.Option(min=1, help="stop after this many ticks (default: run until stopped)")] = None,
+    robots: Annotated[int | None, typer.Option(min=1, help="robot slots in the arena (default 4)")] = None,
+    wait_for: Annotated[int | None, typer.Option(min=1, help="robots to wait for before the first tick")] = None,
+    realtime: Annotated[bool, typer.Option("--realtime", help="run at --rate ticks/s; a late robot keeps its last command")] = False,
+    rate: Annotated[float, typer.Option(min=0.1, help="ticks per second with --realtime")] = 50.0,
+    robot_timeout: Annotated[float, typer.Option(min=0.1, help="seconds of silence before a robot is dropped")] = 10.0,
+    summary: Annotated[Path | None, typer.Option(help="write a JSON summary here at the end")] = None,
+) -> None:
+    """Run the foraging arena as a world for remote robot brains."""
+    from swarmevo.distributed import arena_server
+
+    result = arena_server(bind=bind, seed=seed, ticks=ticks, robots=robots, wait_for=wait_for,
+                          realtime=realtime, rate=rate, robot_timeout=robot_timeout,
+                          summary=summary)
+    typer.echo(json.dumps(result, default=str))
+
+
+@app.command()
+@usage_guard
+def robot(
+    connect: Annotated[str, typer.Option(help="address of the arena server")] = "tcp://127.0.0.1:5570",
+    population: Annotated[Path | None, typer.Option(help="population file: robot i starts from island i")] = None,
+    seed: Annotated[int | None, typer.Option(help="seed of this robot's island (default: fresh entropy)")] = None,
+    checkpoint: Annotated[Path | None, typer.Option(help="checkpoint file: resumed from if it exists, written every evaluation")] = None,
+    slot: Annotated[int, typer.Option(help="robot index to ask the world for (-1: any free one)")] = -1,
+    eval_ticks: Annotated[int, typer.Option(min=1, help="ticks per evaluation period")] = 2500,
+    network: Annotated[str, typer.Option(help="network type of random genomes: H or P")] = "H",
+    structural: Annotated[bool, typer.Option(help="structural mutation on/off")] = True,
+    recombination: Annotated[bool, typer.Option(help="recombination on/off")] = True,
+    log_path: Annotated[Path | None, typer.Option(help="append one JSON line per evaluation here")] = None,
+    migrate_bind: Annotated[str, typer.Option(help="address for robot-to-robot genome exchange")] = "tcp://127.0.0.1:0",
+    max_ticks: Annotated[int | None, typer.Option(min=1, help="stop after this many ticks")] = None,
+) -> None:
+    """One robot brain: its island, its network, its evaluations and its migrations."""
+    from swarmevo.distributed import robot as run_robot
+
+    if network not in ("H", "P"):
+        raise ValueError(f"--network must be H or P, got {network!r}")
+    result = run_robot(connect=connect, population=population, seed=seed, checkpoint=checkpoint,
+                       slot=slot, eval_ticks=eval_ticks, network=network, structural=structural,
+                       recombination=recombination, log_path=log_path,
+                       migrate_bind=migrate_bind, max_ticks=max_ticks)
+    typer.echo(json.dumps(result, default=str))
+
+
+@app.command()
+@usage_guard
+def swarm(
+    robots: Annotated[int, typer.Option(min=1, help="robot processes to start")] = 4,
+    seed: Annotated[int, typer.Option(help="seed of the server and (derived) of every robot")] = 0,
+    ticks: Annotated[int | None, typer.Option(min=1, help="ticks to run")] = 100_000,
+    out: Annotated[Path, typer.Option(help="folder for logs, checkpoints and summaries")] = Path("runs/swarm"),
+    realtime: Annotated[bool, typer.Option("--realtime", help="50 ticks/s instead of lockstep")] = False,
+    eval_ticks: Annotated[int, typer.Option(min=1, help="ticks per evaluation period")] = 2500,
+    population: Annotated[Path | None, typer.Option(help="population file: robot i starts from island i")] = None,
+) -> None:
+    """Start an arena server and N robot processes here; stop them all cleanly."""
+    from swarmevo.distributed import swarm as run_swarm
+
+    kwargs: dict[str, Any] = {"eval_ticks": eval_ticks}
+    if population is not None:
+        kwargs["population"] = str(population)
+    result = run_swarm(robots=robots, seed=seed, ticks=ticks, out=out, realtime=realtime,
+                       **kwargs)
+    typer.echo(json.dumps(result, default=str, indent=2))
+
+
 def main() -> None:
     """Entry point of the ``swarmevo`` script."""
     try:
