@@ -1,0 +1,75 @@
+"""Every built-in experiment runs end to end at a tiny scale; prepared populations flow
+from `prepare` (or quick's own preparation) into the structural experiment."""
+
+from __future__ import annotations
+
+import json
+
+import pandas as pd
+
+from swarmevo.experiment import dry_run, load_experiment, run_experiment
+from swarmevo.experiment.plan import RunSpec
+from swarmevo.experiment.populations import read_populations
+from swarmevo.experiment.worker import build_islands, starting_populations
+
+
+def _check(out, runs: int, treatments: list[str]) -> None:
+    w = pd.read_parquet(out / "windows.parquet")
+    e = pd.read_parquet(out / "evaluations.parquet")
+    assert sorted(w.treatment.unique()) == sorted(treatments)
+    assert w.groupby(["treatment", "replicate"]).ngroups == runs
+    assert len(e) > 0
+    assert json.loads((out / "manifest.json").read_text())["complete"]
+
+
+def test_prepare_then_structural(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # structural looks for runs/prepare here
+    prep = load_experiment("prepare", scale=0.002, replicates=1)
+    summary = run_experiment(prep, tmp_path / "runs" / "prepare", workers=1, quiet=True)
+    assert set(summary.prepared) == {"P", "H"}
+    out = tmp_path / "runs" / "prepare"
+    _check(out, 2, ["P", "H"])
+    for net in ("P", "H"):
+        pops = read_populations(out / "prepared" / f"{net}.json", net)
+        assert len(pops) == 4 and all(len(g) == 10 for g, _ in pops)
+    selection = json.loads((out / "prepared" / "selection.json").read_text())
+    assert selection["H"]["treatment"] == "H"
+
+    s = load_experiment("structural", scale=0.0025, replicates=1)
+    assert s.ticks == 5000
+    # robot i starts from island i of the prepared file, fitness records included
+    h = next(t for t in s.treatments if t.name == "H-Rec-Struct")
+    start = starting_populations(s, h, None, {})
+    islands = build_islands(s, h, RunSpec("main", h.name, 0), 4, start)
+    for i, isl in enumerate(islands):
+        assert list(isl.population) == start[i][0] and list(isl.records) == start[i][1]
+    run_experiment(s, tmp_path / "structural", workers=1, quiet=True)
+    _check(tmp_path / "structural", 8, [t.name for t in s.treatments])
+
+
+def test_incremental_tiny(tmp_path):
+    exp = load_experiment("incremental", scale=0.001, replicates=1)
+    assert (exp.ticks, exp.window_ticks) == (5000, 100)
+    run_experiment(exp, tmp_path / "inc", workers=1, quiet=True)
+    _check(tmp_path / "inc", 4, ["A", "B", "C", "D"])
+
+
+def test_quick_tiny_includes_its_preparation(tmp_path):
+    exp = load_experiment("quick", scale=0.01, replicates=1)
+    summary = run_experiment(exp, tmp_path / "quick", workers=1, quiet=True)
+    assert summary.finished == summary.runs == 2 * 2 + 8
+    assert (tmp_path / "quick" / "preparation" / "prepared" / "H.json").exists()
+    _check(tmp_path / "quick" / "preparation", 4, ["P", "H"])
+    _check(tmp_path / "quick", 8, [t.name for t in exp.treatments])
+    assert "preparation" in (tmp_path / "quick" / "experiment.toml").read_text()
+
+
+def test_dry_run_estimate():
+    exp = load_experiment("quick", scale=0.01)
+    est = dry_run(exp, workers=1, as_dict=True)
+    assert [s["stage"] for s in est["stages"]] == ["preparation", "main"]
+    assert est["runs"] == exp.n_runs and est["arena_ticks"] == exp.arena_ticks
+    assert est["robot_ticks"] == 4 * exp.arena_ticks
+    assert est["measurement"]["robot_ticks_per_s"] > 0 and est["expected_seconds"] > 0
+    text = dry_run(load_experiment("structural"), workers=2, measure_speed=False)
+    assert "800,000,000" in text and "3,200,000,000" in text
