@@ -73,8 +73,12 @@ def test_snapshot_restores_bit_identically():
     assert np.array_equal(b._net["act"], restored._net["act"])
     assert np.array_equal(after.tick, again.tick)
     assert np.array_equal(after.robot_b, again.robot_b)
-    # the snapshot is independent of the running batch
+    # the snapshot is independent of the running batch, and survives JSON
     assert snap["tick"] == 1234
+    as_json = json.loads(json.dumps(snap, default=lambda x: x.tolist()))
+    from_json = ArenaBatch.from_state_dict(as_json)
+    from_json.run(2000)
+    assert np.array_equal(from_json.array("pose"), b.array("pose"))
     with pytest.raises(ValueError, match="snapshot"):
         ArenaBatch.from_state_dict({"format": "other"})
 

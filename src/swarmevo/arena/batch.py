@@ -293,8 +293,13 @@ class ArenaBatch:
             raise ValueError("not a swarmevo-arena-batch version 1 snapshot")
         self = cls.__new__(cls)
         config = ArenaConfig.model_validate(d["config"])
-        st = {k: np.array(d["state"][k]) for k in _STATE}
+        # explicit dtypes: a snapshot that went through JSON/msgpack comes back as lists
+        floats = {"stations", "pose", "bias", "act", "link_w"}
+        st = {k: np.array(d["state"][k], dtype=np.float64 if k in floats else np.int64)
+              for k in _STATE}
         ev = {k: np.array(d["events"][k], dtype=np.int64) for k in _EVENTS}
-        net = {k: np.array(d["networks"][k]) for k in _NET}
+        net = {k: np.array(d["networks"][k], dtype=np.float64 if k in floats else
+                           (np.int32 if k in ("link_src", "link_dst") else np.int64))
+               for k in _NET}
         self._setup(config, int(d["tick"]), st, ev, net)
         return self
