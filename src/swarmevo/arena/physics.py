@@ -72,23 +72,34 @@ def _push_box(px, py, x0, y0, x1, y1, r):
 
 
 @njit(cache=True)
-def _overlap(px, py, i, pose, r, width, height, rects, stations, station_r):
-    """Largest overlap (m) of robot i at (px, py) with anything; <= 0 when free."""
-    worst = max(r - px, px - (width - r), r - py, py - (height - r))
+def _free(px, py, i, pose, r, width, height, rects, stations, station_r):
+    """True when robot i at (px, py) overlaps nothing by more than SLACK.
+
+    Squared distances and an early exit: this runs for every robot every
+    sub-step, and nearly always finds nothing.
+    """
+    lo = r - SLACK
+    if px < lo or py < lo or px > width - lo or py > height - lo:
+        return False
+    lo2 = lo * lo
     for b in range(rects.shape[0]):
+        if rects[b, 0] < px < rects[b, 2] and rects[b, 1] < py < rects[b, 3]:
+            return False
         qx = min(max(px, rects[b, 0]), rects[b, 2])
         qy = min(max(py, rects[b, 1]), rects[b, 3])
-        d = math.sqrt((px - qx) ** 2 + (py - qy) ** 2)
-        inside = rects[b, 0] < px < rects[b, 2] and rects[b, 1] < py < rects[b, 3]
-        worst = max(worst, 2 * r if inside else r - d)
+        if (px - qx) ** 2 + (py - qy) ** 2 < lo2:
+            return False
+    ds = station_r + r - SLACK
+    ds2 = ds * ds
     for s in range(stations.shape[0]):
-        d = math.sqrt((px - stations[s, 0]) ** 2 + (py - stations[s, 1]) ** 2)
-        worst = max(worst, station_r + r - d)
+        if (px - stations[s, 0]) ** 2 + (py - stations[s, 1]) ** 2 < ds2:
+            return False
+    dr = 2 * r - SLACK
+    dr2 = dr * dr
     for j in range(pose.shape[0]):
-        if j != i:
-            d = math.sqrt((px - pose[j, 0]) ** 2 + (py - pose[j, 1]) ** 2)
-            worst = max(worst, 2 * r - d)
-    return worst
+        if j != i and (px - pose[j, 0]) ** 2 + (py - pose[j, 1]) ** 2 < dr2:
+            return False
+    return True
 
 
 @njit(cache=True)
@@ -143,7 +154,7 @@ def move_robots(pose, motors, vmax, axle, dt, n_sub, r, width, height, rects, st
             py = oy + v * h_dt * math.sin(hm)
             px, py = _resolve(px, py, ox, oy, i, pose, r, width, height, rects, stations,
                               station_r)
-            if _overlap(px, py, i, pose, r, width, height, rects, stations, station_r) <= SLACK:
+            if _free(px, py, i, pose, r, width, height, rects, stations, station_r):
                 pose[i, 0] = px
                 pose[i, 1] = py
             h = h + w * h_dt
