@@ -162,7 +162,7 @@ def test_general_id_lookup_agrees_with_table(monkeypatch):
     table = pack(genomes)
     monkeypatch.setattr(netmod, "_TABLE_LIMIT", 0)
     search = pack(genomes)
-    for name in ("node_start", "bias", "link_start", "link_src", "link_dst", "link_w"):
+    for name in ("node_start", "bias", "link_start", "link_src", "link_dst", "link_w", "row_start"):
         np.testing.assert_array_equal(getattr(table, name), getattr(search, name))
     assert_agree(genomes[-3:], rng.uniform(0, 1, (20, 3, 12)))
 
@@ -263,12 +263,12 @@ def test_state_reset_and_restore():
 
 
 @njit(cache=True)
-def _arena_like(ticks, inputs, out, node_start, bias, act, link_start, src, dst, w):
+def _arena_like(ticks, inputs, out, node_start, bias, act, row_start, src, w):
     # what the arena kernel does: its own scratch, net_step per robot per tick
     scratch = np.empty(64)
     for _ in range(ticks):
         for k in range(node_start.shape[0] - 1):
-            net_step(k, inputs[k], out[k], node_start, bias, act, link_start, src, dst, w, scratch)
+            net_step(k, inputs[k], out[k], node_start, bias, act, row_start, src, w, scratch)
         reset_net(0, node_start, act)
 
 

@@ -158,6 +158,7 @@ class PackedNetworks:
     link_dst: np.ndarray  # int32[total_links]
     link_w: np.ndarray  # float64[total_links]
     neuron_ids: np.ndarray  # int64[total]
+    row_start: np.ndarray  # int64[total + 1]: links into packed neuron i are row_start[i]:row_start[i+1]
 
     @property
     def n_nets(self) -> int:
@@ -171,9 +172,14 @@ class PackedNetworks:
         return max(1, int(np.diff(self.node_start).max()))
 
     def arrays(self) -> tuple[np.ndarray, ...]:
-        """(node_start, bias, act, link_start, link_src, link_dst, link_w) for the kernels."""
-        return (self.node_start, self.bias, self.act, self.link_start,
-                self.link_src, self.link_dst, self.link_w)
+        """(node_start, bias, act, row_start, link_src, link_w): what the kernels read.
+
+        ``link_start`` and ``link_dst`` are kept for inspection; the kernels
+        use the per-neuron row pointers instead (a compressed-row layout),
+        which saves a load and a compare per link.
+        """
+        return (self.node_start, self.bias, self.act, self.row_start,
+                self.link_src, self.link_w)
 
     def step(self, inputs: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         """One tick of every network: ``inputs (n_nets, n_inputs) -> (n_nets, n_outputs)``.
@@ -332,6 +338,10 @@ def pack(
     by_dst = np.argsort(kept_net * max_size + ld, kind="stable")
     link_start = np.zeros(n_nets + 1, np.int64)
     np.cumsum(np.bincount(kept_net, minlength=n_nets), out=link_start[1:])
+    # Row pointers over packed neurons: sorting by (net, dst) is sorting by
+    # the packed index node_start[net] + dst, so a cumulative count is enough.
+    row_start = np.zeros(total + 1, np.int64)
+    np.cumsum(np.bincount(node_start[kept_net] + ld, minlength=total), out=row_start[1:])
     return PackedNetworks(
         n_inputs=n_in,
         n_outputs=n_out,
@@ -343,6 +353,7 @@ def pack(
         link_dst=ld[by_dst].astype(np.int32),
         link_w=np.ascontiguousarray(kept_w[by_dst]),
         neuron_ids=neuron_ids,
+        row_start=row_start,
     )
 
 
@@ -351,33 +362,31 @@ def pack(
 
 
 @njit(cache=True, fastmath=False, nogil=True)
-def net_step(k, inputs_row, out_row, node_start, bias, act, link_start,
-             link_src, link_dst, link_w, scratch):
+def net_step(k, inputs_row, out_row, node_start, bias, act, row_start, link_src, link_w,
+             scratch):
     """One tick of packed network ``k`` (SPEC 2); allocation-free, callable from njit.
 
     Clamps ``inputs_row`` into the input neurons, runs 5 synchronous updates
     in ``act`` and writes ``2 * phi - 1`` of each output into ``out_row``.
     ``scratch`` is float64 with at least as many entries as network ``k``
-    has neurons. Needs links sorted by destination within the network (as
-    :func:`pack` leaves them): each neuron's sum is then one contiguous run,
-    accumulated in a register, with no scattered writes.
+    has neurons. The links into packed neuron ``i`` are
+    ``row_start[i]:row_start[i+1]``, in genome order (as :func:`pack` leaves
+    them), so each sum is accumulated in a register in the same order as
+    :class:`Network`.
     """
     s = node_start[k]
     n = node_start[k + 1] - s
     n_in = inputs_row.shape[0]
-    l0 = link_start[k]
-    l1 = link_start[k + 1]
     for i in range(n_in):
         act[s + i] = inputs_row[i]
     for _ in range(N_UPDATES):
-        j = l0
         for i in range(n_in, n):
             v = 0.0
-            while j < l1 and link_dst[j] == i:
+            for j in range(row_start[s + i], row_start[s + i + 1]):
                 v += link_w[j] * act[s + link_src[j]]
-                j += 1
-            v -= bias[s + i]
-            scratch[i] = 0.0 if v < 0.0 else (1.0 if v > 1.0 else v)
+            # branch-free clip: with random signs a branch mispredicts often,
+            # and this loop is most of the cost of a robot-tick
+            scratch[i] = min(max(v - bias[s + i], 0.0), 1.0)
         # new activations only after all sums: synchronous update
         for i in range(n_in, n):
             act[s + i] = scratch[i]
@@ -386,7 +395,7 @@ def net_step(k, inputs_row, out_row, node_start, bias, act, link_start,
 
 
 @njit(cache=True, fastmath=False, parallel=True)
-def step_all(node_start, bias, act, link_start, link_src, link_dst, link_w, inputs, out):
+def step_all(node_start, bias, act, row_start, link_src, link_w, inputs, out):
     """One tick of every packed network, prange over chunks of networks.
 
     ``inputs`` is (n_nets, n_inputs), ``out`` (n_nets, n_outputs). One
@@ -404,8 +413,8 @@ def step_all(node_start, bias, act, link_start, link_src, link_dst, link_w, inpu
     for c in prange(n_chunks):
         scratch = np.empty(max_n, np.float64)
         for k in range(c * n_nets // n_chunks, (c + 1) * n_nets // n_chunks):
-            net_step(k, inputs[k], out[k], node_start, bias, act, link_start,
-                     link_src, link_dst, link_w, scratch)
+            net_step(k, inputs[k], out[k], node_start, bias, act, row_start,
+                     link_src, link_w, scratch)
 
 
 @njit(cache=True, nogil=True)

@@ -29,7 +29,7 @@ from swarmevo.arena.stations import palette
 _STATE = ("stations", "pose", "supply", "occupant", "since", "charge", "recharge", "mode",
           "phase", "score", "dispensed", "last_mig", "ev_ptr")
 _EVENTS = ("ev_start", "ev_tick", "ev_station", "ev_mode")
-_NET = ("node_start", "bias", "act", "link_start", "link_src", "link_dst", "link_w")
+_NET = ("node_start", "bias", "act", "row_start", "link_src", "link_w")
 _PARALLEL_WORK = 4096  # robot-ticks per call from which threads pay off
 _MAX_ENCOUNTERS = 1 << 20  # per arena and run() call; more is reported as an error
 
@@ -64,9 +64,8 @@ def _still_networks(n_nets: int, n_in: int = 12, n_out: int = 2) -> dict[str, np
     bias = np.zeros(n_nets * n)
     bias.reshape(n_nets, n)[:, n_in:] = -0.5
     return {"node_start": np.arange(n_nets + 1, dtype=np.int64) * n, "bias": bias,
-            "act": np.zeros(n_nets * n), "link_start": np.zeros(n_nets + 1, np.int64),
-            "link_src": np.zeros(0, np.int32), "link_dst": np.zeros(0, np.int32),
-            "link_w": np.zeros(0)}
+            "act": np.zeros(n_nets * n), "row_start": np.zeros(n_nets * n + 1, np.int64),
+            "link_src": np.zeros(0, np.int32), "link_w": np.zeros(0)}
 
 
 def _is_entry_list(x: Any) -> bool:
@@ -299,7 +298,7 @@ class ArenaBatch:
               for k in _STATE}
         ev = {k: np.array(d["events"][k], dtype=np.int64) for k in _EVENTS}
         net = {k: np.array(d["networks"][k], dtype=np.float64 if k in floats else
-                           (np.int32 if k in ("link_src", "link_dst") else np.int64))
+                           (np.int32 if k == "link_src" else np.int64))
                for k in _NET}
         self._setup(config, int(d["tick"]), st, ev, net)
         return self

@@ -114,8 +114,8 @@ def _encounters(a, t, pose, last_mig, mig_range, grace, enc, enc_n, enc_lost):
 def arena_ticks(a, n_ticks, t0, use_networks, actions, fp, ip, wall_col, boxes, box_col,
                 palette, prox_dirs, stations, pose, discs, disc_col, supply, occupant, since,
                 charge, recharge, mode, phase, score, dispensed, last_mig, ev_ptr, ev_start,
-                ev_tick, ev_station, ev_mode, node_start, bias, act, link_start, link_src,
-                link_dst, link_w, inputs, motors, scratch, enc, enc_n, enc_lost):
+                ev_tick, ev_station, ev_mode, node_start, bias, act, row_start, link_src,
+                link_w, inputs, motors, scratch, enc, enc_n, enc_lost):
     """Advance arena ``a`` by ``n_ticks`` ticks starting at tick ``t0``.
 
     ``use_networks``: motors from the packed networks (steps 1-2); otherwise
@@ -131,7 +131,7 @@ def arena_ticks(a, n_ticks, t0, use_networks, actions, fp, ip, wall_col, boxes, 
                         discs, disc_col, supply, mode, phase, inputs, scratch)
             for r in range(n_robots):
                 net_step(a * n_robots + r, inputs[a, r], motors[a, r], node_start, bias,
-                         act, link_start, link_src, link_dst, link_w, net_scratch)
+                         act, row_start, link_src, link_w, net_scratch)
             m = motors[a]
         else:
             m = actions[a]
