@@ -40,10 +40,15 @@ from swarmevo.arena.proximity import _proximity_core
 from swarmevo.arena.vision import _vision_core, vision_scratch_size
 
 
-@njit(cache=True)
-def sensor_scratch_size(n_discs, n_boxes):
-    """Scratch length :func:`sensors` needs (SPEC 4 "Sensors")."""
-    return vision_scratch_size(n_discs, n_boxes)
+def sensor_scratch_size(n_discs: int, n_boxes: int) -> int:
+    """Scratch length :func:`sensors` needs (SPEC 4 "Sensors"); in njit code use
+    :func:`~swarmevo.arena.vision.vision_scratch_size`.
+
+    Plain Python on purpose: Numba's on-disk cache of a function is not
+    invalidated when a function it calls in another file changes, and a stale
+    size here would not match the vision code actually run.
+    """
+    return int(vision_scratch_size(n_discs, n_boxes))
 
 
 @njit(cache=True)

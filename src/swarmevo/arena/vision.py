@@ -16,8 +16,8 @@ ends (so only visible stripe edges cost anything).
 
 Directions are handled in the robot frame (x' forward, y' left) by their
 tangent ``t = y'/x'``: inside the field of view ``x' > 0``, so ``t`` is
-monotonic in angle, needs no atan2 and never wraps. ``atan`` is taken once
-per event.
+monotonic in angle, needs no atan2 and never wraps. ``atan`` (an inlined
+Cephes version) is taken once per event.
 
 Public functions (all ``@njit(cache=True)``, callable from njit code):
 
@@ -63,6 +63,11 @@ import math
 from numba import njit
 
 _MAX_BINS = 16
+# scratch header: a cache of what depends on (fov, n_bins) only, so that the
+# tangents of the bin edges are computed once per scratch array, not per call:
+# [0] marker, [1] fov, [2] n_bins, [3] tan(fov/2), [4] 1/cos(fov/2), [5:] edge tangents
+_HDR = 8 + _MAX_BINS
+_MARK = 7.0e300  # an unlikely value for a zeroed or reused array
 # per candidate object: code (disc i: i, box j: -1-j), t_lo, t_hi, fx, fy, q
 _REC = 6
 _INF = math.inf
@@ -75,7 +80,46 @@ _MIN_DT = 1e-12
 def vision_scratch_size(n_discs, n_boxes):
     """Scratch length for :func:`vision` / :func:`vision_bins` (SPEC 4 "Sensors")."""
     n_obj = n_discs + n_boxes
-    return _REC * n_obj + 2 * (2 * n_obj + _MAX_BINS + 1)
+    return _HDR + _REC * n_obj + 3 * (2 * n_obj + _MAX_BINS + 1)
+
+
+# Cephes atan (|error| <= 1 ulp, checked against math.atan in the tests); inlined
+# by LLVM it costs about half of a libm call, and vision takes one per event.
+_AP0 = -8.750608600031904122785e-1
+_AP1 = -1.615753718733365076637e1
+_AP2 = -7.500855792314704667340e1
+_AP3 = -1.228866684490136173410e2
+_AP4 = -6.485021904942025371773e1
+_AQ0 = 2.485846490142306297962e1
+_AQ1 = 1.650270098316988542046e2
+_AQ2 = 4.328810604912902668951e2
+_AQ3 = 4.853903996359136964868e2
+_AQ4 = 1.945506571482613964425e2
+_MOREBITS = 6.123233995736765886130e-17
+
+
+@njit(cache=True)
+def fast_atan(x):
+    """atan(x) for finite x, to 1 ulp (Cephes range reduction and rational fit)."""
+    sign = 1.0
+    if x < 0.0:
+        x = -x
+        sign = -1.0
+    if x > 2.414213562373095:  # tan(3 pi / 8)
+        y = 0.5 * math.pi
+        extra = _MOREBITS
+        x = -1.0 / x
+    elif x <= 0.66:
+        y = 0.0
+        extra = 0.0
+    else:
+        y = 0.25 * math.pi
+        extra = 0.5 * _MOREBITS
+        x = (x - 1.0) / (x + 1.0)
+    z = x * x
+    num = (((_AP0 * z + _AP1) * z + _AP2) * z + _AP3) * z + _AP4
+    den = ((((z + _AQ0) * z + _AQ1) * z + _AQ2) * z + _AQ3) * z + _AQ4
+    return sign * (y + (x * (z * num / den) + x + extra))
 
 
 @njit(cache=True, inline="always")
@@ -116,12 +160,13 @@ def _perim(px, py, dx, dy, width, height):
 
 
 @njit(cache=True)
-def _wall_integral(px, py, ch, sh, t_a, a_a, t_b, a_b, width, height, stripe_len,
+def _wall_integral(px, py, ch, sh, t_a, a_a, pa, t_b, a_b, pb, width, height, stripe_len,
                    wall_col, out, o):
-    """Add the angle-weighted stripe colours of the wall seen over [t_a, t_b] to out[o:o+3]."""
+    """Add the angle-weighted stripe colours of the wall seen over [t_a, t_b] to out[o:o+3].
+
+    pa, pb: perimeter coordinates where the directions t_a, t_b meet the wall.
+    """
     per = 2.0 * (width + height)
-    pa = _perim(px, py, ch - t_a * sh, sh + t_a * ch, width, height)
-    pb = _perim(px, py, ch - t_b * sh, sh + t_b * ch, width, height)
     if pb < pa - 1e-9:
         pb += per  # the view runs CCW across the lower-left corner
     elif pb < pa:
@@ -130,19 +175,20 @@ def _wall_integral(px, py, ch, sh, t_a, a_a, t_b, a_b, width, height, stripe_len
     p_prev = pa
     a_prev = a_a
     t_prev = t_a
+    # next stripe edge as (period start, index) so that every step advances,
+    # whatever the rounding of pa
+    base = math.floor(pa / per) * per
+    k_next = math.floor((pa - base) / stripe_len) + 1.0
     while True:
-        base = math.floor(p_prev / per) * per
-        e = (math.floor((p_prev - base) / stripe_len) + 1.0) * stripe_len
-        if e > per:
-            e = per  # the last stripe may be short
-        e += base
+        e_loc = k_next * stripe_len
+        if e_loc >= per:
+            e_loc = per  # the last stripe may be short; the period ends here
+        e = base + e_loc
         if e >= pb:
             e = pb
             a_e = a_b
         else:
-            q = e - base
-            if q >= per:
-                q -= per
+            q = e_loc if e_loc < per else 0.0
             if q < width:
                 ex, ey = q, 0.0
             elif q < width + height:
@@ -157,8 +203,13 @@ def _wall_integral(px, py, ch, sh, t_a, a_a, t_b, a_b, width, height, stripe_len
             fy = ry * ch - rx * sh
             t_e = fy / fx if fx > 0.0 else t_b
             t_e = min(max(t_e, t_prev), t_b)
-            a_e = min(max(math.atan(t_e), a_prev), a_b)
+            a_e = min(max(fast_atan(t_e), a_prev), a_b)
             t_prev = t_e
+            if e_loc >= per:
+                base += per
+                k_next = 1.0
+            else:
+                k_next += 1.0
         m = 0.5 * (p_prev + e)
         m -= math.floor(m / per) * per
         k = int(m / stripe_len) % n_col
@@ -183,21 +234,28 @@ def _vision_core(px, py, ch, sh, self_idx, width, height, stripe_len, wall_col,
     if scratch.shape[0] < vision_scratch_size(n_d, n_b):
         raise ValueError("vision: scratch too short, see vision_scratch_size")
     half = 0.5 * fov
-    big_t = math.tan(half)
-    sec = math.sqrt(1.0 + big_t * big_t)  # 1/cos(half): cone culling in tan form
     binw = fov / n_bins
-    et = _REC * (n_d + n_b)  # event tangents
-    ea = et + 2 * (n_d + n_b) + _MAX_BINS + 1  # event angles
+    if not (scratch[0] == _MARK and scratch[1] == fov and scratch[2] == n_bins):
+        big_t = math.tan(half)
+        scratch[3] = big_t
+        scratch[4] = math.sqrt(1.0 + big_t * big_t)
+        scratch[5] = -big_t
+        for k in range(1, n_bins):
+            scratch[5 + k] = math.tan(binw * k - half)
+        scratch[5 + n_bins] = big_t
+        scratch[1] = fov
+        scratch[2] = n_bins
+        scratch[0] = _MARK
+    big_t = scratch[3]
+    sec = scratch[4]  # 1/cos(half): cone culling in tan form
+    n_evmax = 2 * (n_d + n_b) + _MAX_BINS + 1
+    et = _HDR + _REC * (n_d + n_b)  # event tangents
+    ea = et + n_evmax  # event angles
+    ep = ea + n_evmax  # perimeter coordinate of the event's wall point, -1: not yet known
     n_ev = 0
     for k in range(n_bins + 1):
-        a = binw * k - half  # ascending t = from the right edge leftwards
-        if k == 0:
-            t = -big_t
-        elif k == n_bins:
-            t = big_t
-        else:
-            t = math.tan(a)
-        n_ev = _insert(scratch, et, ea, n_ev, t, a)
+        # ascending t = from the right edge leftwards
+        n_ev = _insert(scratch, et, ea, n_ev, scratch[5 + k], binw * k - half)
 
     n_c = 0
     for i in range(n_d):
@@ -228,7 +286,7 @@ def _vision_core(px, py, ch, sh, self_idx, width, height, stripe_len, wall_col,
             t_hi = ly / lx if lx > 0.0 else _INF
         if t_lo >= big_t or t_hi <= -big_t:
             continue
-        c = _REC * n_c
+        c = _HDR + _REC * n_c
         scratch[c] = i
         scratch[c + 1] = t_lo
         scratch[c + 2] = t_hi
@@ -237,9 +295,9 @@ def _vision_core(px, py, ch, sh, self_idx, width, height, stripe_len, wall_col,
         scratch[c + 5] = q
         n_c += 1
         if -big_t < t_lo:
-            n_ev = _insert(scratch, et, ea, n_ev, t_lo, math.atan(t_lo))
+            n_ev = _insert(scratch, et, ea, n_ev, t_lo, fast_atan(t_lo))
         if t_hi < big_t:
-            n_ev = _insert(scratch, et, ea, n_ev, t_hi, math.atan(t_hi))
+            n_ev = _insert(scratch, et, ea, n_ev, t_hi, fast_atan(t_hi))
 
     for j in range(n_b):
         x0 = boxes[j, 0]
@@ -290,18 +348,20 @@ def _vision_core(px, py, ch, sh, self_idx, width, height, stripe_len, wall_col,
             t_hi = bfy / bfx if bfx > 0.0 else _INF
         if t_lo >= big_t or t_hi <= -big_t:
             continue
-        c = _REC * n_c
+        c = _HDR + _REC * n_c
         scratch[c] = -1 - j
         scratch[c + 1] = t_lo
         scratch[c + 2] = t_hi
         n_c += 1
         if -big_t < t_lo:
-            n_ev = _insert(scratch, et, ea, n_ev, t_lo, math.atan(t_lo))
+            n_ev = _insert(scratch, et, ea, n_ev, t_lo, fast_atan(t_lo))
         if t_hi < big_t:
-            n_ev = _insert(scratch, et, ea, n_ev, t_hi, math.atan(t_hi))
+            n_ev = _insert(scratch, et, ea, n_ev, t_hi, fast_atan(t_hi))
 
     for k in range(3 * n_bins):
         out[off + k] = 0.0
+    for k in range(n_ev):
+        scratch[ep + k] = -1.0
     for k in range(n_ev - 1):
         t_a = scratch[et + k]
         t_b = scratch[et + k + 1]
@@ -320,7 +380,7 @@ def _vision_core(px, py, ch, sh, self_idx, width, height, stripe_len, wall_col,
         best = _INF
         best_c = 0
         for m in range(n_c):
-            c = _REC * m
+            c = _HDR + _REC * m
             if not (scratch[c + 1] < t < scratch[c + 2]):
                 continue
             code = int(scratch[c])
@@ -360,7 +420,12 @@ def _vision_core(px, py, ch, sh, self_idx, width, height, stripe_len, wall_col,
                 out[o + 1] += w * box_col[j, 1]
                 out[o + 2] += w * box_col[j, 2]
         else:
-            _wall_integral(px, py, ch, sh, t_a, a_a, t_b, a_b, width, height,
+            pa = scratch[ep + k]
+            if pa < 0.0:
+                pa = _perim(px, py, ch - t_a * sh, sh + t_a * ch, width, height)
+            pb = _perim(px, py, ch - t_b * sh, sh + t_b * ch, width, height)
+            scratch[ep + k + 1] = pb
+            _wall_integral(px, py, ch, sh, t_a, a_a, pa, t_b, a_b, pb, width, height,
                            stripe_len, wall_col, out, o)
     inv = 1.0 / binw
     for k in range(3 * n_bins):
