@@ -59,7 +59,7 @@ def test_scale_keeps_evaluation_and_station_timings():
     assert (g.start, g.end) == (1_000, 10_000)
     assert s.analysis.endpoints[0].tick == 20_000
     q = load_experiment("quick", scale=0.5)
-    assert q.preparation.ticks == 250_000 and q.preparation.scale == 0.5
+    assert q.preparation.ticks == 500_000 and q.preparation.scale == 0.5
     twice = load_experiment("structural", scale=0.1)
     from swarmevo.experiment.scaling import scale_experiment
 

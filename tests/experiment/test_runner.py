@@ -89,3 +89,15 @@ def test_output_folder_of_another_experiment(tiny, tmp_path):
     other = load_experiment(write_tiny(tmp_path), seed=99)
     with pytest.raises(OutputDirError, match="'seed' differs"):
         run_experiment(other, ref, quiet=True)
+
+
+def test_one_run_per_folder(tiny, tmp_path):
+    import fcntl
+
+    exp, _ = tiny
+    out = tmp_path / "busy"
+    out.mkdir()
+    with open(out / ".lock", "a+") as fh:
+        fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        with pytest.raises(OutputDirError, match="another swarmevo run is using"):
+            run_experiment(exp, out, quiet=True)

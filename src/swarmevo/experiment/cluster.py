@@ -45,6 +45,15 @@ def _dask_job(job: dict, stop_name: str) -> tuple[str, bool]:
 
     event = Event(stop_name)
     last = [0.0, False]
+    try:  # the compiled kernel uses as many threads as this Dask worker has, no more
+        import numba
+
+        from distributed import get_worker
+
+        numba.set_num_threads(max(1, min(get_worker().state.nthreads,
+                                         numba.config.NUMBA_NUM_THREADS)))
+    except (ImportError, ValueError, AttributeError):
+        pass
 
     def should_stop() -> bool:
         now = time.monotonic()
@@ -53,6 +62,16 @@ def _dask_job(job: dict, stop_name: str) -> tuple[str, bool]:
         return last[1]
 
     return job["batch"].batch_id, run_job(job, should_stop, None)
+
+
+def cluster_threads(scheduler) -> int:
+    """Worker threads of the cluster (to size the batches), at least 1."""
+    client, own = _client(scheduler)
+    try:
+        return max(1, sum(client.nthreads().values()))
+    finally:
+        if own:
+            client.close()
 
 
 def execute_dask(jobs: list[dict], scheduler, stop, on_done: Callable[[dict, bool], None],

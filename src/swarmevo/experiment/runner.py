@@ -15,6 +15,7 @@ import json
 import os
 import time
 import tomllib
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -136,9 +137,16 @@ def run_experiment(config: Experiment, out_dir: str | Path, workers: int | None 
     """
     if not isinstance(config, Experiment):
         raise UsageError("run_experiment needs an Experiment (see load_experiment)")
-    workers = int(workers) if workers else (os.cpu_count() or 1)
-    if workers < 1:
+    if workers is not None and int(workers) < 1:
         raise UsageError(f"--workers must be at least 1, got {workers}")
+    if workers:
+        workers = int(workers)
+    elif scheduler is not None:
+        from swarmevo.experiment.cluster import cluster_threads
+
+        workers = cluster_threads(scheduler)  # batches sized for the cluster
+    else:
+        workers = os.cpu_count() or 1
     ckpt = DEFAULT_CHECKPOINT_SECONDS if checkpoint_seconds is None else float(checkpoint_seconds)
     out = Path(out_dir)
     main = ResultsDir(out)
@@ -155,7 +163,34 @@ def run_experiment(config: Experiment, out_dir: str | Path, workers: int | None 
             check_prepared(root, {t.network for t in config.treatments
                                   if t.population.startswith("prepared:")}, config.scale, False)
         stages.append(_Stage(config, main, "main", root))
-    claim_output(main, config)
+    out.mkdir(parents=True, exist_ok=True)
+    with _exclusive(out):
+        claim_output(main, config)
+        return _run_stages(config, out, main, stages, workers, scheduler, quiet, ckpt,
+                           batch_size)
+
+
+@contextmanager
+def _exclusive(out: Path):
+    """One ``swarmevo run`` per results folder at a time (the lock dies with its process)."""
+    fh = open(out / ".lock", "a+")  # noqa: SIM115 - held for the whole run
+    try:
+        try:
+            import fcntl
+
+            fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except ImportError:  # pragma: no cover - not POSIX: no locking
+            pass
+        except OSError:
+            raise OutputDirError(f"another swarmevo run is using {out}; wait for it or "
+                                 "use another --out") from None
+        yield
+    finally:
+        fh.close()
+
+
+def _run_stages(config: Experiment, out: Path, main: ResultsDir, stages: list, workers: int,
+                scheduler, quiet: bool, ckpt: float, batch_size: int | None) -> RunSummary:
     start = time.monotonic()
     summary = RunSummary(config.name, out, config.n_runs, 0, 0, 0.0, 0)
     with StopFlag(quiet) as stop:
