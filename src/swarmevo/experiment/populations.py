@@ -59,10 +59,15 @@ def check_prepared(prepared_root: Path, networks: set[str], scale: float,
     if not missing or embedded:
         return
     scaled = f" --scale {scale:g}" if scale != 1.0 else ""
+    root = Path(prepared_root)
+    try:  # the path as the user would type it, from here
+        root = root.relative_to(Path.cwd())
+    except ValueError:
+        pass
     raise MissingPreparedError(
         f"prepared populations {', '.join(missing)} not found in "
-        f"{str(Path(prepared_root) / 'prepared')!r}: make them first with "
-        f"`swarmevo run prepare --out {prepared_root}{scaled}`"
+        f"{str(root / 'prepared')!r}: make them first with "
+        f"`swarmevo run prepare --out {root}{scaled}`"
     )
 
 
