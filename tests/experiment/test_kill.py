@@ -106,14 +106,52 @@ def test_sigkill_during_result_write_then_resume(setup, tmp_path):
     assert_same_results(setup[3], out)
 
 
-def test_ctrl_c_stops_cleanly_with_workers_then_resume(setup, tmp_path):
-    out = tmp_path / "interrupted"
+def _children(pid: int) -> list[int]:
+    found = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid:
+            found.append(int(stat.parent.name))
+    return found
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs Linux /proc")
+def test_sigkill_of_the_parent_leaves_no_worker_behind(setup, tmp_path):
+    out = tmp_path / "orphans"
     proc = _start(setup, out, "run", workers=2)
+    _wait_for(proc, lambda: (out / "checkpoints" / "main-0000.pkl").exists())
+    children = _children(proc.pid)
+    assert children
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    deadline = time.monotonic() + 60
+    while any(_alive(c) for c in children) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not any(_alive(c) for c in children)
+    run_experiment(load_experiment(setup[1]), out, workers=2, quiet=True)
+    assert_same_results(setup[3], out)
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_ctrl_c_stops_cleanly_then_resume(setup, tmp_path, workers):
+    out = tmp_path / "interrupted"
+    proc = _start(setup, out, "run", workers=workers)
     # the first batch's first checkpoint: at least 15 evaluation periods are left
     _wait_for(proc, lambda: (out / "checkpoints" / "main-0000.pkl").exists())
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode != 0 and "stopped" in err and "resume" in err
     assert list((out / "checkpoints").glob("*.pkl"))
-    run_experiment(load_experiment(setup[1]), out, workers=2, quiet=True)
+    run_experiment(load_experiment(setup[1]), out, workers=workers, quiet=True)
     assert_same_results(setup[3], out)

@@ -14,6 +14,7 @@ import os
 import queue
 import signal
 import threading
+import time
 from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from pathlib import Path
@@ -78,6 +79,9 @@ _QUEUE = None
 _PARENT = None
 
 
+_BUSY = threading.Event()
+
+
 def _init_worker(stop_event, progress_queue, threads: int, parent: int) -> None:
     global _STOP, _QUEUE, _PARENT
     signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -85,10 +89,24 @@ def _init_worker(stop_event, progress_queue, threads: int, parent: int) -> None:
     import numba
 
     numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
+    threading.Thread(target=_watch_parent, daemon=True).start()
+
+
+def _parent_gone() -> bool:
+    return os.getppid() != _PARENT
+
+
+def _watch_parent() -> None:
+    # An idle worker whose parent was killed would wait for work forever; a busy
+    # one stops at its next period boundary (checkpoint first) and exits then.
+    while True:
+        time.sleep(1.0)
+        if _parent_gone() and not _BUSY.is_set():
+            os._exit(0)
 
 
 def _worker_should_stop() -> bool:
-    return _STOP.is_set() or os.getppid() != _PARENT
+    return _STOP.is_set() or _parent_gone()
 
 
 def _worker_progress(batch_id: str, tick: int) -> None:
@@ -99,7 +117,13 @@ def _worker_progress(batch_id: str, tick: int) -> None:
 
 
 def _pool_job(job: dict) -> tuple[str, bool]:
-    return job["batch"].batch_id, run_job(job, _worker_should_stop, _worker_progress)
+    _BUSY.set()
+    try:
+        return job["batch"].batch_id, run_job(job, _worker_should_stop, _worker_progress)
+    finally:
+        _BUSY.clear()
+        if _parent_gone():
+            os._exit(0)  # nobody is left to take the result
 
 
 def execute_pool(jobs: list[dict], workers: int, stop: StopFlag, on_done: DoneFn,
