@@ -172,13 +172,14 @@ def _wall_integral(px, py, ch, sh, t_a, a_a, pa, t_b, a_b, pb, width, height, st
     elif pb < pa:
         pb = pa
     n_col = wall_col.shape[0]
-    p_prev = pa
     a_prev = a_a
     t_prev = t_a
     # next stripe edge as (period start, index) so that every step advances,
     # whatever the rounding of pa
     base = math.floor(pa / per) * per
     k_next = math.floor((pa - base) / stripe_len) + 1.0
+    # the current segment lies in stripe k_next - 1 of this period
+    ci = int(k_next - 1.0) % n_col
     while True:
         e_loc = k_next * stripe_len
         if e_loc >= per:
@@ -205,22 +206,47 @@ def _wall_integral(px, py, ch, sh, t_a, a_a, pa, t_b, a_b, pb, width, height, st
             t_e = min(max(t_e, t_prev), t_b)
             a_e = min(max(fast_atan(t_e), a_prev), a_b)
             t_prev = t_e
-            if e_loc >= per:
-                base += per
-                k_next = 1.0
-            else:
-                k_next += 1.0
-        m = 0.5 * (p_prev + e)
-        m -= math.floor(m / per) * per
-        k = int(m / stripe_len) % n_col
         w = a_e - a_prev
-        out[o] += w * wall_col[k, 0]
-        out[o + 1] += w * wall_col[k, 1]
-        out[o + 2] += w * wall_col[k, 2]
+        out[o] += w * wall_col[ci, 0]
+        out[o + 1] += w * wall_col[ci, 1]
+        out[o + 2] += w * wall_col[ci, 2]
         if e >= pb:
             return
-        p_prev = e
         a_prev = a_e
+        if e_loc >= per:
+            base += per
+            k_next = 1.0
+            ci = 0
+        else:
+            k_next += 1.0
+            ci += 1
+            if ci == n_col:
+                ci = 0
+
+
+@njit(cache=True)
+def _depth(scratch, c, t, vv, dx, dy, px, py, boxes):
+    """Distance (in units of |(1, t)|) to candidate record c along direction t, known to hit it."""
+    code = int(scratch[c])
+    if code >= 0:
+        q = scratch[c + 5]
+        if q <= 0.0:
+            return 0.0
+        bb = scratch[c + 3] + t * scratch[c + 4]
+        disc = max(bb * bb - vv * q, 0.0)
+        return (bb - math.sqrt(disc)) / vv
+    j = -1 - code
+    sx = -_INF
+    if dx > 0.0:
+        sx = (boxes[j, 0] - px) / dx
+    elif dx < 0.0:
+        sx = (boxes[j, 2] - px) / dx
+    sy = -_INF
+    if dy > 0.0:
+        sy = (boxes[j, 1] - py) / dy
+    elif dy < 0.0:
+        sy = (boxes[j, 3] - py) / dy
+    return max(sx, sy, 0.0)
 
 
 @njit(cache=True)
@@ -377,39 +403,25 @@ def _vision_core(px, py, ch, sh, self_idx, width, height, stripe_len, wall_col,
         vv = 1.0 + t * t
         dx = ch - t * sh  # world direction of (1, t) in the robot frame
         dy = sh + t * ch
-        best = _INF
+        # which candidates cover this direction; a depth test only when several do
+        n_cov = 0
         best_c = 0
         for m in range(n_c):
             c = _HDR + _REC * m
-            if not (scratch[c + 1] < t < scratch[c + 2]):
-                continue
-            code = int(scratch[c])
-            if code >= 0:
-                q = scratch[c + 5]
-                if q <= 0.0:
-                    s = 0.0
-                else:
-                    bb = scratch[c + 3] + t * scratch[c + 4]
-                    disc = max(bb * bb - vv * q, 0.0)
-                    s = (bb - math.sqrt(disc)) / vv
-            else:
-                j = -1 - code
-                sx = -_INF
-                if dx > 0.0:
-                    sx = (boxes[j, 0] - px) / dx
-                elif dx < 0.0:
-                    sx = (boxes[j, 2] - px) / dx
-                sy = -_INF
-                if dy > 0.0:
-                    sy = (boxes[j, 1] - py) / dy
-                elif dy < 0.0:
-                    sy = (boxes[j, 3] - py) / dy
-                s = max(sx, sy, 0.0)
-            if s < best:
-                best = s
-                best_c = code
+            if scratch[c + 1] < t < scratch[c + 2]:
+                n_cov += 1
+                best_c = int(scratch[c])
+        if n_cov > 1:
+            best = _INF
+            for m in range(n_c):
+                c = _HDR + _REC * m
+                if scratch[c + 1] < t < scratch[c + 2]:
+                    s = _depth(scratch, c, t, vv, dx, dy, px, py, boxes)
+                    if s < best:
+                        best = s
+                        best_c = int(scratch[c])
         w = a_b - a_a
-        if best < _INF:
+        if n_cov > 0:
             if best_c >= 0:
                 out[o] += w * disc_col[best_c, 0]
                 out[o + 1] += w * disc_col[best_c, 1]
