@@ -180,3 +180,57 @@ def test_missing_prepared_names_the_command(tmp_path, monkeypatch):
     msg = str(info.value)
     assert "swarmevo run prepare --out" in msg and "--scale 0.01" in msg
     assert not (tmp_path / "out" / "windows.parquet").exists()
+
+
+def test_station_out_of_range(tmp_path):
+    msg = _bad(tmp_path, BASE.format(
+        extra="", treatment='schedule = [{kind="change", tick=0, mode="red_shining", station=10}]'))
+    assert "treatments[0].schedule[0].station" in msg and "10 stations" in msg
+
+
+def test_builtin_schedules_are_the_arena_paper_schedules():
+    from swarmevo.arena.schedule import paper_schedule
+    from swarmevo.experiment.worker import arena_schedule
+
+    s = load_experiment("structural")
+    assert arena_schedule(s.treatments[0]) == paper_schedule("structural")
+    for t in load_experiment("incremental").treatments:
+        assert arena_schedule(t) == paper_schedule(t.name)
+    for t in load_experiment("prepare").treatments:
+        assert arena_schedule(t) == paper_schedule("preparation")
+
+
+def _population_file(path: Path, network: str, size: int) -> Path:
+    import numpy as np
+
+    from swarmevo.genome import Genome
+    from swarmevo.io import save_population
+    from swarmevo.island import FitnessRecord
+
+    rng = np.random.default_rng(0)
+    islands = [[(Genome.random(rng, network), FitnessRecord(float(k))) for k in range(size)]
+               for _ in range(2)]
+    save_population(path, islands)
+    return path
+
+
+def test_population_files(tmp_path):
+    good = _population_file(tmp_path / "good.json", "H", 10)
+    text = BASE.format(extra="replicates = 1", treatment='population = "good.json"')
+    (tmp_path / "ok.toml").write_text(text)
+    exp = load_experiment(str(tmp_path / "ok.toml"))
+    assert exp.treatments[0].population == str(good.resolve())
+    summary = run_experiment(exp, tmp_path / "out", workers=1, quiet=True)
+    assert summary.finished == 1
+    _population_file(tmp_path / "small.json", "H", 5)
+    (tmp_path / "small.toml").write_text(BASE.format(extra="", treatment='population = "small.json"'))
+    with pytest.raises(ConfigError, match="has 5 genomes but ea.mu is 10"):
+        run_experiment(load_experiment(str(tmp_path / "small.toml")), tmp_path / "o2", quiet=True)
+    (tmp_path / "p.toml").write_text(BASE.format(extra="", treatment='population = "good.json"')
+                                     .replace('network = "H"', 'network = "P"'))
+    with pytest.raises(ConfigError, match="network P but the starting population has hidden"):
+        run_experiment(load_experiment(str(tmp_path / "p.toml")), tmp_path / "o3", quiet=True)
+    (tmp_path / "junk.json").write_text('{"format": "swarmevo-population", "version": 7}')
+    (tmp_path / "j.toml").write_text(BASE.format(extra="", treatment='population = "junk.json"'))
+    with pytest.raises(ConfigError, match="junk.json"):
+        run_experiment(load_experiment(str(tmp_path / "j.toml")), tmp_path / "o4", quiet=True)

@@ -263,7 +263,20 @@ def parse_experiment(data: dict[str, Any], source: str, base: Path | None = None
         raise ConfigError(f"{source}: {prefix}: {msg}") from None
     except ValueError as err:
         raise ConfigError(f"{source}: arena: {err}") from None
+    for prefix, e in (("", exp), ("preparation.", exp.preparation)):
+        if e is not None:
+            _check_stations(e, source, prefix)
     return _resolve_paths(exp, source, base)
+
+
+def _check_stations(exp: Experiment, source: str, prefix: str) -> None:
+    n = exp.arena_config.n_stations
+    for k, t in enumerate(exp.treatments):
+        for j, e in enumerate(t.schedule):
+            if isinstance(e, Change) and e.station is not None and e.station >= n:
+                raise ConfigError(
+                    f"{source}: {prefix}treatments[{k}].schedule[{j}].station: station "
+                    f"{e.station} does not exist (the arena has {n} stations, 0..{n - 1})")
 
 
 def _resolve_paths(exp: Experiment, source: str, base: Path | None) -> Experiment:

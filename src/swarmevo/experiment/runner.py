@@ -33,6 +33,7 @@ from swarmevo.experiment.storage import (
     atomic_write_text,
     clean_temporaries,
 )
+from swarmevo.experiment.worker import check_populations
 
 DEFAULT_CHECKPOINT_SECONDS = 180.0  # "a few minutes of work" (issue 4)
 
@@ -212,6 +213,7 @@ def _run_stages(config: Experiment, out: Path, main: ResultsDir, stages: list, w
 def _run_stage(st: _Stage, summary: RunSummary, workers: int, scheduler, quiet: bool,
                ckpt: float, batch_size: int | None, stop: StopFlag) -> None:
     exp, results = st.exp, st.results
+    check_populations(exp, st.prepared_root)  # a clear error now, not in a worker later
     runs = plan_runs(exp, st.stage)
     order = [(r.treatment, r.replicate) for r in runs]
     size = batch_size or default_batch_size(len(runs), workers)

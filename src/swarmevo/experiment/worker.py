@@ -29,6 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from swarmevo.experiment.config import Change, Experiment, Treatment
+from swarmevo.experiment.errors import ConfigError
 from swarmevo.experiment.plan import ARENA, ISLAND, POPULATION, BatchSpec, RunSpec
 from swarmevo.experiment.populations import Populations, islands_to_dict, read_populations
 from swarmevo.experiment.storage import (
@@ -84,6 +85,24 @@ def starting_populations(exp: Experiment, t: Treatment, prepared_root: Path | No
     return cache[path]
 
 
+def check_populations(exp: Experiment, prepared_root: Path | None) -> None:
+    """Read every starting population once and check it fits (before any work starts)."""
+    cache: dict = {}
+    for t in exp.treatments:
+        start = starting_populations(exp, t, prepared_root, cache)
+        for genomes, _ in start or ():
+            _check_start(exp, t, genomes)
+
+
+def _check_start(exp: Experiment, t: Treatment, genomes: list) -> None:
+    if len(genomes) != exp.ea.mu:
+        raise ConfigError(f"treatment {t.name}: starting population has {len(genomes)} "
+                          f"genomes but ea.mu is {exp.ea.mu}")
+    if t.network == "P" and any(g.n_nodes for g in genomes):
+        raise ConfigError(f"treatment {t.name}: network P but the starting population "
+                          "has hidden neurons")
+
+
 def build_islands(exp: Experiment, t: Treatment, spec: RunSpec, n_robots: int,
                   start: Populations | None) -> list:
     from swarmevo.genome import Genome
@@ -101,12 +120,7 @@ def build_islands(exp: Experiment, t: Treatment, spec: RunSpec, n_robots: int,
             records = None
         else:
             genomes, records = start[r % len(start)]
-            if len(genomes) != exp.ea.mu:
-                raise ValueError(f"treatment {t.name}: starting population has {len(genomes)} "
-                                 f"genomes but ea.mu is {exp.ea.mu}")
-            if t.network == "P" and any(g.n_nodes for g in genomes):
-                raise ValueError(f"treatment {t.name}: network P but the starting population "
-                                 "has hidden neurons")
+            _check_start(exp, t, genomes)
         islands.append(Island(genomes, params, spec.rng(exp.seed, ISLAND, r), records))
     return islands
 
