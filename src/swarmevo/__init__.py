@@ -8,10 +8,41 @@ does not compile any Numba kernel until one is used.
 
 from __future__ import annotations
 
+import hashlib
 import importlib
+import os
+import sys
+from pathlib import Path
 from typing import Any
 
 __version__ = "0.1.0"
+
+
+def _numba_cache_dir() -> str:
+    """A Numba cache folder keyed by a hash of this package's source.
+
+    Numba checks only the timestamp of the file that defines a cached
+    function, not of the files its callees live in, so an edit to (say) the
+    vision sensor would leave the cached arena kernel running the old code.
+    Keying the whole cache by the package's source makes any edit start a
+    fresh cache. Hashing the ~80 source files takes about a millisecond.
+    """
+    root = Path(__file__).resolve().parent
+    digest = hashlib.sha256(__version__.encode())
+    for path in sorted(root.rglob("*.py")):
+        digest.update(path.relative_to(root).as_posix().encode())
+        digest.update(path.read_bytes())
+    base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+    return str(base / "swarmevo" / f"numba-{digest.hexdigest()[:16]}")
+
+
+if "NUMBA_CACHE_DIR" not in os.environ:  # a user's own choice wins
+    try:
+        os.environ["NUMBA_CACHE_DIR"] = _numba_cache_dir()
+        if "numba" in sys.modules:  # imported before us: set its config directly
+            sys.modules["numba"].config.CACHE_DIR = os.environ["NUMBA_CACHE_DIR"]
+    except OSError:  # unreadable source or no home: keep Numba's default
+        pass
 
 # public name -> module that defines it
 _EXPORTS = {
