@@ -36,24 +36,47 @@ def _measurable(exp: Experiment, ticks: int) -> Experiment:
                                   "select_prepared": False})
 
 
-def measure(exp: Experiment, workers: int, periods: int = 2) -> dict:
-    """Robot-ticks per second of one batch of ``exp``'s runs (compilation excluded)."""
+def measure(exp: Experiment, workers: int, periods: int = 3, repeats: int = 2) -> dict:
+    """Robot-ticks per second of ``exp`` run the way ``run_experiment`` would run it.
+
+    One batch of the planned size is measured in this process with the threads
+    one worker would get (cores / worker processes); with several worker
+    processes the total is that rate times their number (they share nothing
+    but the cores). Building the batch, compiling and writing results are
+    left out: at full length they are a negligible part of a run.
+    """
+    import numba
+
     E = exp.ea.evaluation_ticks
     runs = plan_runs(exp, "main")
     size = min(len(runs), default_batch_size(len(runs), workers))
+    procs = max(1, min(workers, -(-len(runs) // size)))
+    threads = max(1, min(numba.config.NUMBA_NUM_THREADS, (os.cpu_count() or 1) // procs))
+    before = numba.get_num_threads()
+    stamps: list[float] = []
     with tempfile.TemporaryDirectory(prefix="swarmevo-dry-run-") as tmp:
-        warm = _measurable(exp, E)
-        BatchRunner(warm, make_batches(runs[:1], 1, "warmup")[0],
-                    ResultsDir(Path(tmp) / "warm")).run(checkpoint_seconds=float("inf"))
-        probe = _measurable(exp, periods * E)
-        batch = make_batches(runs[:size], size, "probe")[0]
-        t0 = time.perf_counter()
-        BatchRunner(probe, batch, ResultsDir(Path(tmp) / "probe")).run(
-            checkpoint_seconds=float("inf"))
-        seconds = time.perf_counter() - t0
-    robot_ticks = size * periods * E * exp.arena_config.n_robots
+        numba.set_num_threads(threads)
+        try:
+            warm = _measurable(exp, E)
+            BatchRunner(warm, make_batches(runs[:1], 1, "warmup")[0],
+                        ResultsDir(Path(tmp) / "warm")).run(checkpoint_seconds=float("inf"))
+            probe = _measurable(exp, periods * E)
+            batch = make_batches(runs[:size], size, "probe")[0]
+            durations = []
+            for k in range(repeats):  # the fastest: a shared machine only ever slows it
+                stamps.clear()
+                BatchRunner(probe, batch, ResultsDir(Path(tmp) / f"probe{k}")).run(
+                    progress=lambda _b, _t: stamps.append(time.perf_counter()),
+                    checkpoint_seconds=float("inf"))
+                durations.append(stamps[-1] - stamps[0])  # first offspring to last report
+        finally:
+            numba.set_num_threads(before)
+    seconds = min(durations)
+    per_process = size * periods * E * exp.arena_config.n_robots / seconds
     return {"batch_arenas": size, "ticks": periods * E, "seconds": seconds,
-            "robot_ticks_per_s": robot_ticks / seconds}
+            "threads": threads, "processes": procs,
+            "robot_ticks_per_s_per_process": per_process,
+            "robot_ticks_per_s": per_process * procs}
 
 
 def estimate(config: Experiment, workers: int | None = None, measure_speed: bool = True) -> dict:
@@ -96,9 +119,12 @@ def format_estimate(est: dict) -> str:
                      f"{s['robot_ticks']:>17,}{fmt_duration(exp) if exp is not None else '-':>12}")
     m = est.get("measurement")
     if m:
-        lines.append(f"measured {fmt_rate(m['robot_ticks_per_s'])} robot-ticks/s: a batch of "
-                     f"{m['batch_arenas']} arenas for {m['ticks']:,} ticks in {m['seconds']:.1f} s "
-                     "(evolution included, compilation excluded)")
+        lines.append(
+            f"measured {fmt_rate(m['robot_ticks_per_s_per_process'])} robot-ticks/s in one "
+            f"process ({m['threads']} thread(s)): a batch of {m['batch_arenas']} arenas for "
+            f"{m['ticks']:,} ticks in {m['seconds']:.1f} s, evolution included; x "
+            f"{m['processes']} worker process(es) = {fmt_rate(m['robot_ticks_per_s'])} "
+            "robot-ticks/s")
     return "\n".join(lines)
 
 
