@@ -23,7 +23,7 @@ def test_builtins_listed_and_load():
     assert rows["incremental"]["runs"] == 200 and rows["incremental"]["ticks"] == 5_000_000
     for name in rows:
         exp = load_experiment(name)
-        assert exp.name == name and exp.scale == 1.0
+        assert exp.name == name and exp.scale == (0.5 if name == "quick" else 1.0)
 
 
 def test_structural_and_incremental_match_spec5():
@@ -59,7 +59,7 @@ def test_scale_keeps_evaluation_and_station_timings():
     assert (g.start, g.end) == (1_000, 10_000)
     assert s.analysis.endpoints[0].tick == 20_000
     q = load_experiment("quick", scale=0.5)
-    assert q.preparation.ticks == 500_000 and q.preparation.scale == 0.5
+    assert q.preparation.ticks == 500_000 and q.preparation.scale == 0.5 and q.scale == 0.25
     twice = load_experiment("structural", scale=0.1)
     from swarmevo.experiment.scaling import scale_experiment
 

@@ -55,9 +55,9 @@ def test_batchings_and_workers_give_identical_results(tiny, tmp_path):
     exp, ref = tiny
     run_experiment(exp, tmp_path / "b1", workers=1, quiet=True, batch_size=1)
     assert_same_results(ref, tmp_path / "b1")
-    run_experiment(exp, tmp_path / "w2", workers=2, quiet=True)  # 2 processes, 3 runs each
+    run_experiment(exp, tmp_path / "w2", workers=2, quiet=True)  # 2 processes, many batches
     assert_same_results(ref, tmp_path / "w2")
-    assert json.loads((tmp_path / "w2" / "plan.json").read_text())["batches"][0]["runs"][2]
+    assert len(json.loads((tmp_path / "w2" / "plan.json").read_text())["batches"]) > 2
 
 
 def test_window_size_does_not_change_the_runs(tiny, tmp_path):

@@ -76,12 +76,16 @@ def plan_runs(exp: Experiment, stage: str = "main") -> list[RunSpec]:
     return [RunSpec(stage, t.name, k) for k in range(exp.replicates) for t in exp.treatments]
 
 
-def default_batch_size(n_runs: int, workers: int) -> int:
-    """Enough batches to keep every worker busy, each large enough to fill the
-    compiled kernel's threads, none so large that a checkpoint is heavy or that
-    results only appear at the very end."""
-    per_worker = -(-n_runs // max(1, workers))
-    return max(1, min(32, per_worker))
+def default_batch_size(n_runs: int, workers: int, cores: int | None = None) -> int:
+    """About four batches per worker (finished runs show up as the run goes, and
+    the last batches even out between workers), each with at least one arena per
+    kernel thread of a worker, none over 32 (a checkpoint stays light)."""
+    import os
+
+    workers = max(1, workers)
+    threads = max(1, (cores or os.cpu_count() or 1) // workers)
+    size = -(-n_runs // (4 * workers))
+    return max(1, min(32, max(threads, size), n_runs))
 
 
 def make_batches(runs: list[RunSpec], batch_size: int, stage: str) -> list[BatchSpec]:
