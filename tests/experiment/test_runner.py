@@ -101,3 +101,14 @@ def test_one_run_per_folder(tiny, tmp_path):
         fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
         with pytest.raises(OutputDirError, match="another swarmevo run is using"):
             run_experiment(exp, out, quiet=True)
+
+
+def test_unusable_checkpoint_is_a_clear_error(tiny, tmp_path):
+    exp, _ = tiny
+    out = tmp_path / "bad-ckpt"
+    run_experiment(exp, out, workers=1, quiet=True, batch_size=3, checkpoint_seconds=0)
+    (out / "manifest.json").unlink()  # pretend batch 0 never finished
+    (out / "checkpoints").mkdir(exist_ok=True)
+    (out / "checkpoints" / "main-0000.pkl").write_bytes(b"not a pickle")
+    with pytest.raises(OutputDirError, match="main-0000.pkl cannot be used"):
+        run_experiment(exp, out, workers=1, quiet=True)

@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from swarmevo.experiment.config import Change, Experiment, Treatment
-from swarmevo.experiment.errors import ConfigError
+from swarmevo.experiment.errors import ConfigError, OutputDirError
 from swarmevo.experiment.plan import ARENA, ISLAND, POPULATION, BatchSpec, RunSpec
 from swarmevo.experiment.populations import Populations, islands_to_dict, read_populations
 from swarmevo.experiment.storage import (
@@ -143,7 +143,13 @@ class BatchRunner:
         treatments = {t.name: t for t in exp.treatments}
         self.treatments = [treatments[r.treatment] for r in batch.runs]
         if self.ckpt_path.exists():
-            self._restore(read_pickle(self.ckpt_path))
+            try:
+                self._restore(read_pickle(self.ckpt_path))
+            except Exception as err:  # noqa: BLE001 - any unreadable checkpoint, one message
+                raise OutputDirError(
+                    f"checkpoint {self.ckpt_path} cannot be used ({type(err).__name__}: {err}); "
+                    "it may come from another swarmevo version: delete it to redo that batch"
+                ) from None
         else:
             self._fresh(prepared_root)
 
