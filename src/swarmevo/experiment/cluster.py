@@ -9,7 +9,8 @@ its last checkpoint. Results are identical to a local run because every stream
 is keyed by the run (see :mod:`swarmevo.experiment.plan`).
 
 Ctrl-C sets a named Dask ``Event``; workers poll it between evaluation periods
-(at most every few seconds), checkpoint and return.
+(at most every few seconds), checkpoint and return. Progress is counted in
+whole batches (workers send nothing while a batch runs).
 """
 
 from __future__ import annotations
@@ -107,6 +108,9 @@ def execute_dask(jobs: list[dict], scheduler, stop, on_done: Callable[[dict, boo
                     event.set()
                     signalled = True
                     continue
+                if finished and progress is not None:  # Dask reports whole batches only
+                    progress(batch_id, 0)
+                    progress(batch_id, by_id[batch_id]["exp"].ticks)
                 on_done(by_id[batch_id], finished)
         if error is not None:
             raise error

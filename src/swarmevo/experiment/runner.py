@@ -91,7 +91,8 @@ def claim_output(results: ResultsDir, exp: Experiment) -> None:
             old = _normal(tomllib.loads(results.config.read_text("utf-8")))
         except (OSError, ValueError) as err:
             raise OutputDirError(f"{results.config}: unreadable ({err}); use another --out") from None
-        diff = _first_difference(old, resolved)
+        # A reworded description is not another experiment.
+        diff = _first_difference({**old, "description": ""}, {**resolved, "description": ""})
         if diff is not None:
             raise OutputDirError(
                 f"{results.root} holds results of a different experiment ({diff!r} differs); "
