@@ -72,3 +72,9 @@ def test_frames_have_the_documented_dtypes():
     assert all(df[c].dtype == np.int64 for c in df.columns if c != "treatment")
     assert os.fspath(storage.ResultsDir(".").part("T", 3, "windows")).endswith(
         "parts/T/3.windows.parquet")
+
+
+def test_written_files_follow_the_umask(tmp_path):
+    target = tmp_path / "r.json"
+    storage.atomic_write_json(target, [1])
+    assert target.stat().st_mode & 0o777 == 0o666 & ~storage._UMASK

@@ -40,6 +40,9 @@ EVALUATION_DTYPES = {
     "mate_similarity": "float64", "migrations": "int64",
 }
 TMP_MARK = ".tmp-"
+# mkstemp makes private (0600) files; results get the usual umask permissions.
+_UMASK = os.umask(0o022)
+os.umask(_UMASK)
 
 
 def _replace(src: str, dst: Path) -> None:
@@ -53,6 +56,7 @@ def atomic_write_bytes(path: Path, data: bytes) -> None:
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}{TMP_MARK}", dir=path.parent)
     try:
         with os.fdopen(fd, "wb") as fh:
+            os.fchmod(fh.fileno(), 0o666 & ~_UMASK)
             fh.write(data)
             fh.flush()
             os.fsync(fh.fileno())
