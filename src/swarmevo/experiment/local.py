@@ -134,29 +134,43 @@ def execute_pool(jobs: list[dict], workers: int, stop: StopFlag, on_done: DoneFn
     n = max(1, min(workers, len(jobs)))
     threads = max(1, (os.cpu_count() or 1) // n)
     by_id = {job["batch"].batch_id: job for job in jobs}
+    pool = ProcessPoolExecutor(n, mp_context=ctx, initializer=_init_worker,
+                               initargs=(stop_event, q, threads, os.getpid()))
+    try:
+        _supervise(pool, jobs, by_id, stop, stop_event, q, on_done, progress)
+    except KeyboardInterrupt:
+        # The second Ctrl-C: abort now. Killed workers lose only the work since
+        # their last checkpoint, exactly like kill -9.
+        for proc in list(getattr(pool, "_processes", {}).values()):
+            proc.terminate()
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    pool.shutdown(wait=True)
+
+
+def _supervise(pool, jobs, by_id, stop, stop_event, q, on_done, progress) -> None:
+    """Submit the jobs, pass progress on, hand results over, relay a stop request."""
     error: BaseException | None = None
-    with ProcessPoolExecutor(n, mp_context=ctx, initializer=_init_worker,
-                             initargs=(stop_event, q, threads, os.getpid())) as pool:
-        pending = {pool.submit(_pool_job, job) for job in jobs}
-        while pending:
-            if stop.is_set() and not stop_event.is_set():
-                stop_event.set()
-            done, pending = wait(pending, timeout=0.25, return_when=FIRST_COMPLETED)
-            _drain(q, progress)
-            for fut in done:
-                if fut.cancelled():
-                    continue
-                try:
-                    batch_id, finished = fut.result()
-                except BaseException as err:  # stop the others cleanly, then re-raise
-                    error = error or err
-                    stop_event.set()
-                    continue
-                on_done(by_id[batch_id], finished)
-            if stop_event.is_set():
-                for fut in pending:
-                    fut.cancel()  # not yet started: nothing to checkpoint
+    pending = {pool.submit(_pool_job, job) for job in jobs}
+    while pending:
+        if stop.is_set() and not stop_event.is_set():
+            stop_event.set()
+        done, pending = wait(pending, timeout=0.25, return_when=FIRST_COMPLETED)
         _drain(q, progress)
+        for fut in done:
+            if fut.cancelled():
+                continue
+            try:
+                batch_id, finished = fut.result()
+            except Exception as err:  # stop the others cleanly, then re-raise
+                error = error or err
+                stop_event.set()
+                continue
+            on_done(by_id[batch_id], finished)
+        if stop_event.is_set():
+            for fut in pending:
+                fut.cancel()  # not yet started: nothing to checkpoint
+    _drain(q, progress)
     if error is not None:
         raise error
 
