@@ -13,9 +13,15 @@ windows.parquet        all finished runs            evaluations.parquet
 populations/<treatment>/<replicate>.json            final populations (4 islands)
 prepared/P.json, H.json, selection.json             only if select_prepared
 parts/<treatment>/<replicate>.{windows,evaluations}.parquet   per finished run
-checkpoints/<batch>.pkl                             unfinished batches
+checkpoints/<batch>.pkl                             unfinished batches (pickle)
 plan.json                                           the batches (kept for resume)
+.lock                                               held (flock) while a run uses the folder
+preparation/                                        an embedded [preparation], same layout
 ```
+
+Population files are ``swarmevo-population`` files of :mod:`swarmevo.io`
+(island ``i`` = robot ``i``; metadata: experiment, treatment, replicate,
+network, tick). Checkpoints are internal (pickles of one swarmevo version).
 """
 
 from __future__ import annotations
