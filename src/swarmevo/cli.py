@@ -9,7 +9,9 @@ missing files, impossible arenas) print one clear line and exit with code 2.
 from __future__ import annotations
 
 import json
+import os
 import sys
+import warnings
 from collections.abc import Callable
 from functools import wraps
 from pathlib import Path
@@ -38,7 +40,10 @@ def _usage_errors() -> tuple[type[BaseException], ...]:
 
 
 def usage_guard(func: Callable[..., Any]) -> Callable[..., Any]:
-    """Turn usage errors into one line on stderr and exit code 2."""
+    """Turn usage errors into one line on stderr and exit code 2.
+
+    Set ``SWARMEVO_DEBUG=1`` to get the full traceback instead.
+    """
 
     @wraps(func)
     def wrapper(*args: Any, **kwargs: Any) -> Any:
@@ -51,6 +56,8 @@ def usage_guard(func: Callable[..., Any]) -> Callable[..., Any]:
                        err=True)
             raise typer.Exit(130) from None
         except _usage_errors() as exc:
+            if os.environ.get("SWARMEVO_DEBUG"):  # developers: the whole traceback
+                raise
             message = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
             if isinstance(exc, KeyError):
                 message = f"unknown name: {exc.args[0] if exc.args else exc}"
@@ -119,7 +126,11 @@ def report(
     from swarmevo.analysis.report import make_report
 
     formats = tuple(f.strip().lower() for f in format.split(",") if f.strip())
-    folder = make_report(results, formats=formats, out_dir=out)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        folder = make_report(results, formats=formats, out_dir=out)
+    for w in caught:  # one plain line each; report.md lists them too
+        typer.echo(f"swarmevo: warning: {w.message}", err=True)
     typer.echo(f"report written to {folder}")
 
 
