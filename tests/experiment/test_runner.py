@@ -112,3 +112,31 @@ def test_unusable_checkpoint_is_a_clear_error(tiny, tmp_path):
     (out / "checkpoints" / "main-0000.pkl").write_bytes(b"not a pickle")
     with pytest.raises(OutputDirError, match="main-0000.pkl cannot be used"):
         run_experiment(exp, out, workers=1, quiet=True)
+
+
+def test_crash_between_manifest_and_combine_of_the_last_batch(tiny, tmp_path, monkeypatch):
+    """A kill after the last batch finished but before the combined files are
+    rewritten must not leave windows/evaluations.parquet without that batch's
+    runs while the manifest says the experiment is complete."""
+    from swarmevo.experiment.storage import ResultsDir
+
+    exp, ref = tiny
+    out = tmp_path / "crash-combine"
+    real = ResultsDir.combine
+    calls = []
+
+    class Killed(BaseException):
+        pass
+
+    def combine(self, order):
+        calls.append(len(order))
+        if len(calls) == 2:  # the last batch's merge: die before writing anything
+            raise Killed
+        return real(self, order)
+
+    monkeypatch.setattr(ResultsDir, "combine", combine)
+    with pytest.raises(Killed):
+        run_experiment(exp, out, workers=1, quiet=True, batch_size=3)
+    monkeypatch.setattr(ResultsDir, "combine", real)
+    run_experiment(exp, out, workers=1, quiet=True)
+    assert_same_results(ref, out)

@@ -236,8 +236,11 @@ def _run_stage(st: _Stage, summary: RunSummary, workers: int, scheduler, quiet: 
         new = [(r.treatment, r.replicate) for r in batch.runs]
         finished.update(new)
         kept = [o for o in order if o in finished]
-        results.write_manifest(exp.name, kept, len(order))
+        # Combined files first, manifest second: a kill in between leaves the
+        # batch unlisted (it is redone from its checkpoint), never listed as
+        # finished while the combined files lack its runs.
         results.combine(kept)
+        results.write_manifest(exp.name, kept, len(order))
         results.checkpoint(batch.batch_id).unlink(missing_ok=True)
         summary.finished += len(new)
         summary.ran_now += len(new)
@@ -262,8 +265,8 @@ def _run_stage(st: _Stage, summary: RunSummary, workers: int, scheduler, quiet: 
         progress.close()
     kept = [o for o in order if o in finished]
     if not results.manifest.exists() or not results.windows.exists():
-        results.write_manifest(exp.name, kept, len(order))
         results.combine(kept)
+        results.write_manifest(exp.name, kept, len(order))
     if len(kept) == len(order) and exp.select_prepared:
         summary.prepared.update(select_prepared(results, exp.treatments, order))
 
