@@ -78,3 +78,28 @@ def test_written_files_follow_the_umask(tmp_path):
     target = tmp_path / "r.json"
     storage.atomic_write_json(target, [1])
     assert target.stat().st_mode & 0o777 == 0o666 & ~storage._UMASK
+
+
+def test_prepared_selection_ignores_a_partial_last_window(tmp_path):
+    """SPEC 5: the kept run is the best in its last window (of window_ticks); a run
+    whose length is not a whole number of windows ends with a partial window, which
+    is no window of the performance measure and must not decide the selection."""
+    import json
+
+    import pandas as pd
+
+    from swarmevo.experiment.config import Treatment
+    from swarmevo.experiment.populations import select_prepared
+
+    results = storage.ResultsDir(tmp_path)
+    rows = []
+    # run 0: last full window 10, partial tail 50; run 1: last full window 20, tail 5
+    for rep, (full, tail) in enumerate([(10, 50), (20, 5)]):
+        rows += [("H", rep, 0, 0, 999, full), ("H", rep, 1, 1000, 1499, tail)]
+        storage.atomic_write_json(results.population("H", rep), {"rep": rep})
+    df = pd.DataFrame(rows, columns=list(storage.WINDOW_DTYPES))
+    storage.atomic_write_parquet(results.windows, storage.frame(df, storage.WINDOW_DTYPES))
+    chosen = select_prepared(results, [Treatment(name="H", network="H")], [("H", 0), ("H", 1)],
+                             window_ticks=1000)
+    assert chosen["H"]["replicate"] == 1 and chosen["H"]["last_window_performance"] == 20
+    assert json.loads((tmp_path / "prepared" / "H.json").read_text())["rep"] == 1

@@ -71,9 +71,15 @@ def check_prepared(prepared_root: Path, networks: set[str], scale: float,
     )
 
 
-def select_prepared(results: ResultsDir, treatments, order: list[tuple[str, int]]) -> dict:
+def select_prepared(results: ResultsDir, treatments, order: list[tuple[str, int]],
+                    window_ticks: int | None = None) -> dict:
     """Keep, per network type, the run with the highest performance in its last
-    window (SPEC 5; ties: the first in plan order) as ``prepared/<network>.json``."""
+    window (SPEC 5; ties: the first in plan order) as ``prepared/<network>.json``.
+
+    With ``window_ticks``, only full windows count: a run whose length is not a
+    whole number of windows ends with a shorter one, which is left out (as the
+    analysis does); a run with no full window at all falls back to its last one.
+    """
     network = {t.name: t.network for t in treatments}
     windows = pd.read_parquet(results.windows)
     best: dict[str, tuple[int, str, int]] = {}
@@ -81,6 +87,9 @@ def select_prepared(results: ResultsDir, treatments, order: list[tuple[str, int]
         w = windows[(windows["treatment"] == t) & (windows["replicate"] == r)]
         if w.empty:
             continue
+        if window_ticks is not None:
+            full = w[w["tick_last"] - w["tick_first"] + 1 == window_ticks]
+            w = full if not full.empty else w
         last = int(w.sort_values("window")["performance"].iloc[-1])
         net = network[t]
         if net not in best or last > best[net][0]:

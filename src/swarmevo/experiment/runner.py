@@ -268,7 +268,8 @@ def _run_stage(st: _Stage, summary: RunSummary, workers: int, scheduler, quiet: 
         results.combine(kept)
         results.write_manifest(exp.name, kept, len(order))
     if len(kept) == len(order) and exp.select_prepared:
-        summary.prepared.update(select_prepared(results, exp.treatments, order))
+        summary.prepared.update(select_prepared(results, exp.treatments, order,
+                                                   exp.window_ticks))
 
 
 def dry_run(config: Experiment, workers: int | None = None, measure_speed: bool = True,
