@@ -166,3 +166,32 @@ def test_island_checkpoint_errors_are_format_errors():
                    {**d, "members": d["members"][:2]}, {**d, "next_serial": 0}):
         with pytest.raises(GenomeFormatError):
             Island.from_dict(broken)
+
+
+def test_a_write_failing_after_the_temporary_file_leaves_the_old_file(tmp_path, monkeypatch):
+    import swarmevo.io as io
+
+    path = tmp_path / "p.json"
+    save_population(path, [[(small_genome(), FitnessRecord(1.0))]])
+    before = path.read_bytes()
+
+    def broken_replace(src, dst):
+        raise OSError("disk gone")
+
+    monkeypatch.setattr(io.os, "replace", broken_replace)
+    with pytest.raises(OSError, match="disk gone"):
+        save_population(path, [[(small_genome(), FitnessRecord(2.0))]])
+    assert path.read_bytes() == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["p.json"]
+
+
+def test_written_files_follow_the_umask(tmp_path):
+    import os
+
+    umask = os.umask(0o022)
+    os.umask(umask)
+    for save, value in ((save_genome, small_genome()),
+                        (save_population, [[(small_genome(), FitnessRecord(1.0))]])):
+        path = tmp_path / f"{save.__name__}.json"
+        save(path, value)
+        assert path.stat().st_mode & 0o777 == 0o666 & ~umask

@@ -51,6 +51,9 @@ GENOME_FORMAT = "swarmevo-genome"
 POPULATION_FORMAT = "swarmevo-population"
 VERSION = 1
 _MAX_ID = 2**31 - 1
+# mkstemp makes private (0600) files; saved files get the usual umask permissions.
+_UMASK = os.umask(0o022)
+os.umask(_UMASK)
 
 
 class GenomeFormatError(ValueError):
@@ -187,6 +190,7 @@ def _write_json(path: str | os.PathLike, data: Any) -> None:
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
         with os.fdopen(fd, "w", encoding="utf-8") as f:
+            os.fchmod(f.fileno(), 0o666 & ~_UMASK)
             f.write(text)
             f.flush()
             os.fsync(f.fileno())
