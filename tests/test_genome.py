@@ -274,3 +274,34 @@ def test_mutation_params_validation_and_alias():
                 {"point_range": -0.1}):
         with pytest.raises(ValueError):
             MutationParams(**bad)
+
+
+def test_new_genes_join_existing_neurons_with_initial_value_ranges():
+    # SPEC 1: a new link gets src, dst among the neurons that exist in the
+    # network (dst never an input) and weight U(-r, r); a new node bias U(-r, r).
+    rng = np.random.default_rng(19)
+    hidden = [3, 500, 998]
+    ghost = 77  # a dangling end: no neuron, so never a new link's end
+    g = Genome([NodeGene(i, 0.0) for i in hidden],
+               [LinkGene(1000, 3, 0.0), LinkGene(ghost, 1012, 0.0)])
+    params = MutationParams(point_rate=0.0, structural_rate=1.0, delete_fraction=0.0,
+                            init_weight_range=0.5, init_bias_range=0.25)
+    neurons = list(INPUTS) + list(OUTPUTS) + hidden
+    srcs, dsts, weights, biases = [], [], [], []
+    for _ in range(3000):
+        m = mutate(g, rng, params)
+        new_nodes = dict(m.nodes)
+        biases.extend(b for i, b in new_nodes.items() if i not in hidden)
+        for s, d, w in m.links:
+            if w != 0.0:  # the parent's two links (one reconnected) keep weight 0
+                srcs.append(s)
+                dsts.append(d)
+                weights.append(w)
+    assert set(srcs) == set(neurons)
+    assert set(dsts) == set(OUTPUTS) | set(hidden)
+    src_counts = np.array([srcs.count(i) for i in neurons])
+    dst_counts = np.array([dsts.count(i) for i in list(OUTPUTS) + hidden])
+    assert stats.chisquare(src_counts).pvalue > 0.001
+    assert stats.chisquare(dst_counts).pvalue > 0.001
+    assert stats.kstest(weights, stats.uniform(-0.5, 1.0).cdf).pvalue > 0.001
+    assert stats.kstest(biases, stats.uniform(-0.25, 0.5).cdf).pvalue > 0.001
