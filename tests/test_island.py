@@ -257,3 +257,49 @@ def test_generator_kinds_and_misuse():
     with pytest.raises(ValueError):
         IslandParams(similarity_window=(0.9, 0.5))
     assert FitnessRecord(3.0, 1.0, 2.0).fitness == pytest.approx(8 / 3)
+
+
+def test_offspring_is_the_mutated_clone_or_recombinant_with_the_island_params():
+    # SPEC 3 step 3: offspring = recombinant of parent and mate, or a clone,
+    # then mutated with the island's own mutation settings (draw order as documented).
+    from swarmevo.genome import mutate, recombine
+
+    pop = [links(PAIRS[:60] + PAIRS[100 + 10 * k: 110 + 10 * k]) for k in range(3)]
+    pop.append(links(PAIRS[2000:2030]))  # similarity 0 to the others: never a mate
+    mutation = MutationParams(point_rate=0.5, structural_rate=0.3, init_weight_range=0.1)
+    for recombination in (True, False):
+        params = IslandParams(mu=4, recombination=recombination, mutation=mutation)
+        island = Island(pop, params, 21)
+        twin = np.random.default_rng(21)
+        kinds = set()
+        for _ in range(30):
+            child = island.next_offspring()
+            info = island.last_offspring
+            i = int(twin.integers(4))
+            assert info.parent == i
+            cands = [j for j in range(4) if j != i
+                     and 0.5 <= similarity(pop[i], pop[j]) <= 0.98] if recombination else []
+            if cands:
+                mate = cands[int(twin.integers(len(cands)))]
+                assert info.mate == mate
+                expect = recombine(pop[i], pop[mate], twin)
+            else:
+                assert info.mate is None and not info.recombinant
+                expect = pop[i]
+            expect = mutate(expect, twin, mutation, params.layout)
+            assert child == expect and child != pop[i]
+            kinds.add(info.recombinant)
+            island.report(-1.0)  # never survives: the population stays pop
+        assert kinds == ({True, False} if recombination else {False})
+
+
+def test_emigrant_is_a_uniform_member_with_its_record():
+    pop = [links(PAIRS[10 * k: 10 * k + 10]) for k in range(5)]
+    records = [FitnessRecord(float(k), 0.5, 1.0) for k in range(5)]
+    island = Island(pop, IslandParams(mu=5, recombination=False), 22, records=records)
+    counts = np.zeros(5, int)
+    for _ in range(1000):
+        ticket = island.emigrant()
+        assert ticket.genome is pop[ticket.slot] and ticket.record == records[ticket.slot]
+        counts[ticket.slot] += 1
+    assert stats.chisquare(counts).pvalue > 0.001
