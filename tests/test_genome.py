@@ -274,6 +274,12 @@ def test_mutation_params_validation_and_alias():
                 {"point_range": -0.1}):
         with pytest.raises(ValueError):
             MutationParams(**bad)
+    # an integral float is accepted, so it must work as a count too
+    whole = MutationParams(max_redraws=3.0, structural_rate=1.0)
+    assert whole.max_redraws == 3 and isinstance(whole.max_redraws, int)
+    assert mutate(Genome.random(np.random.default_rng(0)), np.random.default_rng(1), whole) == \
+        mutate(Genome.random(np.random.default_rng(0)), np.random.default_rng(1),
+               MutationParams(max_redraws=3, structural_rate=1.0))
 
 
 def test_new_genes_join_existing_neurons_with_initial_value_ranges():

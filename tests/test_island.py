@@ -256,6 +256,7 @@ def test_generator_kinds_and_misuse():
         island.report(float("nan"))
     with pytest.raises(ValueError):
         IslandParams(similarity_window=(0.9, 0.5))
+    assert len(Island.random(IslandParams(mu=3.0), 1).population) == 3  # integral float mu
     assert FitnessRecord(3.0, 1.0, 2.0).fitness == pytest.approx(8 / 3)
 
 

@@ -418,6 +418,7 @@ class MutationParams:
             raise ValueError(f"MutationParams.network must be 'H' or 'P', got {self.network!r}")
         if int(self.max_redraws) != self.max_redraws or self.max_redraws < 0:
             raise ValueError("MutationParams.max_redraws must be an integer >= 0")
+        object.__setattr__(self, "max_redraws", int(self.max_redraws))  # 3.0 -> 3
 
     @property
     def delete_probability(self) -> float:

@@ -84,6 +84,7 @@ class IslandParams:
     def __post_init__(self) -> None:
         if int(self.mu) != self.mu or self.mu < 1:
             raise ValueError("IslandParams.mu must be an integer >= 1")
+        object.__setattr__(self, "mu", int(self.mu))  # 3.0 -> 3
         lo, hi = self.similarity_window
         object.__setattr__(self, "similarity_window", (float(lo), float(hi)))
         if not 0.0 <= lo <= hi <= 1.0:
