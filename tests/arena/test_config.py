@@ -47,6 +47,7 @@ def test_frozen_extra_forbid_and_round_trip():
     ({"n_robots": 0}, "n_robots must be at least 1"),
     ({"boxes": [{"x": 1.9, "y": 0.0}]}, "box 0 .* outside"),
     ({"boxes": [{"x": 0.1, "y": 0.1, "width": -0.3}]}, "must be positive"),
+    ({"boxes": [{"x": float("nan"), "y": 0.5}]}, r"boxes\.0\.x\n.*finite number"),
     ({"n_stations": 80}, "could not place 80 stations"),
     ({"n_robots": 2000}, "could not place 2000 robots"),
     ({"blink_black_ticks": 11}, "exceeds blink_period"),

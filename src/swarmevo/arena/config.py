@@ -33,8 +33,8 @@ def _check_color(value: Color) -> Color:
 class Box(_Frozen):
     """An axis-aligned rectangular obstacle (SPEC 4 "obstacles")."""
 
-    x: float = Field(description="lower-left corner x (m)")
-    y: float = Field(description="lower-left corner y (m)")
+    x: float = Field(description="lower-left corner x (m)", allow_inf_nan=False)
+    y: float = Field(description="lower-left corner y (m)", allow_inf_nan=False)
     width: float = 0.3
     height: float = 0.3
     color: Color = (0.0, 0.35, 0.0)
