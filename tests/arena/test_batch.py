@@ -149,3 +149,38 @@ def test_bad_arguments():
         b.step_actions(np.zeros((2, 3, 2)))
     with pytest.raises(ValueError, match="schedules"):
         ArenaBatch(CONFIG, [1, 2], [[], [], []])
+
+
+def _placed(cfg, pose, stations=None):
+    """A one-arena batch with robots (and stations) put where a test wants them."""
+    d = ArenaBatch(cfg, [1]).state_dict()
+    d["state"]["pose"][0] = pose
+    if stations is not None:
+        d["state"]["stations"][0] = stations
+    return ArenaBatch.from_state_dict(d)
+
+
+def test_batch_charges_exactly_within_charge_range():
+    """SPEC 4: centre within station radius + robot radius + 0.03 m (0.11 m) charges."""
+    cfg = ArenaConfig(boxes=(), n_stations=2, n_robots=2)
+    stations = np.array([[0.6, 1.0], [1.4, 1.0]])
+    pose = np.array([[0.6 + 0.1099, 1.0, 0.0], [1.4 + 0.1101, 1.0, 0.0]])
+    b = _placed(cfg, pose, stations)
+    for _ in range(25):
+        b.step_actions(np.zeros((1, 2, 2)))
+    assert b.scores.tolist() == [[1, 0]]
+    assert b.array("occupant").tolist() == [[0, -1]]
+
+
+def test_encounter_range_and_grace_boundaries():
+    """SPEC 3: within 0.25 m centre to centre; again once 2500 ticks have passed."""
+    cfg = ArenaConfig(boxes=(), n_stations=0, n_robots=4)
+    pose = np.array([[0.5, 0.5, 0.0], [0.7499, 0.5, 0.0], [1.5, 1.4, 0.0], [1.5, 1.6501, 0.0]])
+    b = _placed(cfg, pose)
+    ticks, pairs = [], []
+    for _ in range(5001):
+        e = b.step_actions(np.zeros((1, 4, 2)))
+        ticks += e.tick.tolist()
+        pairs += list(zip(e.robot_a.tolist(), e.robot_b.tolist(), strict=True))
+    assert ticks == [0, 2500, 5000]
+    assert pairs == [(0, 1)] * 3  # robots 2 and 3 are 0.2501 m apart: never
