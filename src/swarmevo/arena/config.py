@@ -102,6 +102,11 @@ class ArenaConfig(_Frozen):
 
     # sensors (SPEC 4 "Sensors")
     vision_fov_deg: float = 72.0
+    # The pixel count cannot change the sensor values: vision is computed
+    # exactly, and the mean of three equal groups of equal-width pixel means
+    # is the mean over each group's angle. It is kept (validated as a
+    # multiple of 3) so that configs and scene descriptions state the
+    # paper's sensor, and for pixel-level drawing (vision.vision_bins).
     vision_pixels: int = 9
     proximity_angles_deg: tuple[float, float, float] = (24.0, 0.0, -24.0)
     proximity_range: float = 0.1
@@ -110,7 +115,9 @@ class ArenaConfig(_Frozen):
     migration_range: float = 0.25
     migration_grace: int = 2500
 
-    # physics
+    # physics: overlap_tolerance is the promise the collision tests check
+    # (SPEC 4: at most 1 mm after a tick); the resolution itself is far
+    # stricter (physics.SLACK, 1e-7 m), so any positive value is kept.
     overlap_tolerance: float = 0.001
     placement_attempts: int = 200
 
