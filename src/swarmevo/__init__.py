@@ -9,11 +9,11 @@ does not compile any Numba kernel until one is used.
 from __future__ import annotations
 
 import hashlib
-import importlib
 import os
 import sys
 from pathlib import Path
-from typing import Any
+
+from swarmevo._lazy import lazy_exports
 
 __version__ = "0.1.0"
 
@@ -69,17 +69,5 @@ _EXPORTS = {
     "OffspringInfo": "swarmevo.island",
 }
 
-__all__ = sorted(_EXPORTS) + ["__version__"]
-
-
-def __getattr__(name: str) -> Any:
-    module = _EXPORTS.get(name)
-    if module is None:
-        raise AttributeError(f"module 'swarmevo' has no attribute {name!r}")
-    value = getattr(importlib.import_module(module), name)
-    globals()[name] = value  # later look-ups skip this function
-    return value
-
-
-def __dir__() -> list[str]:
-    return __all__
+__getattr__, __dir__, _names = lazy_exports(__name__, globals(), _EXPORTS)
+__all__ = [*_names, "__version__"]

@@ -12,8 +12,7 @@ Names are loaded lazily, so importing this package compiles nothing.
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from swarmevo._lazy import lazy_exports
 
 _EXPORTS = {
     "arena_server": "swarmevo.distributed.api",
@@ -21,11 +20,4 @@ _EXPORTS = {
     "swarm": "swarmevo.distributed.launcher",
 }
 
-__all__ = sorted(_EXPORTS)
-
-
-def __getattr__(name: str) -> Any:
-    module = _EXPORTS.get(name)
-    if module is None:
-        raise AttributeError(f"module 'swarmevo.distributed' has no attribute {name!r}")
-    return getattr(importlib.import_module(module), name)
+__getattr__, __dir__, __all__ = lazy_exports(__name__, globals(), _EXPORTS)

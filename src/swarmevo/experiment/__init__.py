@@ -16,8 +16,7 @@ Names load lazily so that importing this package stays cheap.
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from swarmevo._lazy import lazy_exports
 
 _EXPORTS = {
     "Experiment": "swarmevo.experiment.config",
@@ -33,17 +32,4 @@ _EXPORTS = {
     "ExperimentInterrupted": "swarmevo.experiment.errors",
 }
 
-__all__ = sorted(_EXPORTS)
-
-
-def __getattr__(name: str) -> Any:
-    module = _EXPORTS.get(name)
-    if module is None:
-        raise AttributeError(f"module 'swarmevo.experiment' has no attribute {name!r}")
-    value = getattr(importlib.import_module(module), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return __all__
+__getattr__, __dir__, __all__ = lazy_exports(__name__, globals(), _EXPORTS)

@@ -13,8 +13,7 @@ until a drawing is made.
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from swarmevo._lazy import lazy_exports
 
 _EXPORTS = {
     "draw_scene": "swarmevo.viz.scene",
@@ -28,18 +27,5 @@ _EXPORTS = {
     "UsageError": "swarmevo.viz.commands",
 }
 
-__all__ = sorted(_EXPORTS)
-
-
-def __getattr__(name: str) -> Any:
-    module = _EXPORTS.get(name)
-    if module is None:
-        raise AttributeError(f"module 'swarmevo.viz' has no attribute {name!r}")
-    value = getattr(importlib.import_module(module), name)
-    if name != "animate":  # keep the submodule ``swarmevo.viz.clips`` importable by name
-        globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return __all__
+__getattr__, __dir__, __all__ = lazy_exports(__name__, globals(), _EXPORTS,
+                                                   keep_module_names=frozenset({"animate"}))
