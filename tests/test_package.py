@@ -41,3 +41,16 @@ def test_cli_help_lists_the_commands():
 def test_cli_unknown_option_exits_2():
     result = _cli("run", "quick", "--no-such-option")
     assert result.returncode == 2
+
+
+def test_ruff_is_clean():
+    """The style rules in pyproject.toml hold for the whole tree (ruff is a test dependency)."""
+    import shutil
+    from pathlib import Path
+
+    ruff = shutil.which("ruff", path=str(Path(sys.executable).parent)) or shutil.which("ruff")
+    assert ruff, "ruff is installed with the test extra"
+    root = Path(__file__).resolve().parents[1]
+    result = subprocess.run([ruff, "check", "src", "tests"], cwd=root,
+                            capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stdout + result.stderr
