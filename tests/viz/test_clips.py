@@ -71,3 +71,11 @@ def test_unknown_format_and_missing_ffmpeg(tmp_path):
     if not mp4_available():
         with pytest.raises(AnimationError, match="ffmpeg"):
             animate(FakeBatch(), 2, tmp_path / "x.mp4")
+
+
+@pytest.mark.skipif(not mp4_available(), reason="no ffmpeg (install the video extra)")
+def test_mp4_clip_has_the_frames(tmp_path):
+    out = tmp_path / "x.mp4"
+    assert animate(FakeBatch(), 6, out, stride=2) == 3
+    data = out.read_bytes()
+    assert len(data) > 1000 and data[4:8] == b"ftyp"  # an MP4 container

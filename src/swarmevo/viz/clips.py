@@ -64,8 +64,9 @@ def _writer(out: Path, fps: float) -> animation.AbstractMovieWriter:
     if suffix == ".gif":
         return animation.PillowWriter(fps=fps)
     if suffix == ".mp4":
-        if not animation.writers.is_available("ffmpeg"):
-            raise AnimationError("MP4 needs the ffmpeg program, which was not found; "
+        if not mp4_available():
+            raise AnimationError("MP4 needs the ffmpeg program, which was not found "
+                                 "(pip install 'swarmevo[video]' brings one); "
                                  "write a .gif instead")
         return animation.FFMpegWriter(fps=fps, codec="libx264",
                                       extra_args=["-pix_fmt", "yuv420p"])
@@ -73,7 +74,25 @@ def _writer(out: Path, fps: float) -> animation.AbstractMovieWriter:
 
 
 def mp4_available() -> bool:
-    """Whether MP4 clips can be written here (matplotlib finds ffmpeg)."""
+    """Whether MP4 clips can be written here.
+
+    An ffmpeg on the PATH (or in matplotlib's ``animation.ffmpeg_path``) is
+    used first; otherwise the binary that the ``imageio-ffmpeg`` package
+    ships (the ``video`` extra) is handed to matplotlib.
+    """
+    if animation.writers.is_available("ffmpeg"):
+        return True
+    try:
+        import imageio_ffmpeg
+    except ImportError:
+        return False
+    try:
+        exe = imageio_ffmpeg.get_ffmpeg_exe()
+    except RuntimeError:  # the package is there but its binary is not
+        return False
+    import matplotlib
+
+    matplotlib.rcParams["animation.ffmpeg_path"] = exe
     return bool(animation.writers.is_available("ffmpeg"))
 
 
