@@ -72,7 +72,11 @@ def test_run_in_pieces_equals_one_call():
 
 
 def test_still_networks_before_set_genomes():
-    b = ArenaBatch(ArenaConfig(), [5])
+    b = ArenaBatch(ArenaConfig(actuator_noise=0.0), [5])
     pose = b.array("pose")
     b.run(100)
     assert np.array_equal(pose, b.array("pose"))  # zero net input: motors 0 (SPEC 2)
+    # with the default actuator noise the same robots drift (docs/spec.md §4.3)
+    b = ArenaBatch(ArenaConfig(), [5])
+    b.run(100)
+    assert not np.array_equal(pose, b.array("pose"))

@@ -19,6 +19,8 @@ from swarmevo.arena.config import ArenaConfig
 from swarmevo.arena.layout import box_arrays, place_robots, place_stations
 from swarmevo.arena.physics import move_robots, substeps
 
+NO_KEY = np.uint64(0)  # noise key; unused with noise sd 0
+
 TOL = 1e-3  # SPEC 4: no overlap by more than 1 mm
 
 
@@ -69,7 +71,8 @@ def _run(pose, n_ticks, controller, rand, vmax, axle, dt, n_sub, r, w, h, rects,
                                                     w / 2, h / 2)
             old[i, 0] = pose[i, 0]
             old[i, 1] = pose[i, 1]
-        move_robots(pose, motors, vmax, axle, dt, n_sub, r, w, h, rects, stations, sr)
+        move_robots(pose, motors, vmax, axle, dt, n_sub, r, w, h, rects, stations, sr,
+                    0.0, NO_KEY, 0)
         for i in range(n):
             x, y = pose[i, 0], pose[i, 1]
             step = math.sqrt((x - old[i, 0]) ** 2 + (y - old[i, 1]) ** 2)
@@ -142,19 +145,19 @@ def test_drive_kinematics():
     none = np.zeros((0, 2))
     rects = np.zeros((0, 4))
     move_robots(pose, np.array([[1.0, 1.0]]), 0.1, 0.05, 0.02, 1, 0.03, 2.0, 2.0, rects,
-                none, 0.05)
+                none, 0.05, 0.0, NO_KEY, 0)
     assert pose[0, 0] == pytest.approx(1.002) and pose[0, 1] == pytest.approx(1.0)
     # right wheel faster: turns left (counter-clockwise), omega = (vr - vl) / axle
     move_robots(pose, np.array([[0.0, 1.0]]), 0.1, 0.05, 0.02, 1, 0.03, 2.0, 2.0, rects,
-                none, 0.05)
+                none, 0.05, 0.0, NO_KEY, 0)
     assert pose[0, 2] == pytest.approx(0.1 / 0.05 * 0.02)
     # out-of-range and NaN commands are clipped / ignored
     p2 = pose.copy()
     move_robots(pose, np.array([[5.0, 5.0]]), 0.1, 0.05, 0.02, 1, 0.03, 2.0, 2.0, rects,
-                none, 0.05)
+                none, 0.05, 0.0, NO_KEY, 0)
     assert math.hypot(*(pose[0, :2] - p2[0, :2])) == pytest.approx(0.002)
     p2 = pose.copy()
     move_robots(pose, np.array([[np.nan, np.nan]]), 0.1, 0.05, 0.02, 1, 0.03, 2.0, 2.0, rects,
-                none, 0.05)
+                none, 0.05, 0.0, NO_KEY, 0)
     assert np.array_equal(pose, p2)
     del cfg

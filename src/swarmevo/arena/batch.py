@@ -19,15 +19,16 @@ import numpy as np
 from swarmevo.arena import kernel as K
 from swarmevo.arena.config import ArenaConfig
 from swarmevo.arena.layout import box_arrays, place_robots, place_stations
+from swarmevo.arena.noise import noise_key
 from swarmevo.arena.physics import substeps
 from swarmevo.arena.proximity import proximity_dirs
 from swarmevo.arena.schedule import blink_phases, expand
 from swarmevo.arena.sensors import sensor_scratch_size
-from swarmevo.arena.stations import palette
+from swarmevo.arena.stations import RECHARGE_RULES, palette
 
 # Names of the per-arena state arrays, in snapshot order.
 _STATE = ("stations", "pose", "supply", "occupant", "since", "charge", "recharge", "mode",
-          "phase", "score", "dispensed", "last_mig", "ev_ptr")
+          "phase", "score", "dispensed", "last_mig", "ev_ptr", "noise_key")
 _EVENTS = ("ev_start", "ev_tick", "ev_station", "ev_mode")
 _NET = ("node_start", "bias", "act", "row_start", "link_src", "link_w")
 _PARALLEL_WORK = 4096  # robot-ticks per call from which threads pay off
@@ -96,7 +97,7 @@ class ArenaBatch:
         S, R = c.n_stations, c.n_robots
         st: dict[str, np.ndarray] = {
             "stations": np.zeros((n_a, S, 2)), "pose": np.zeros((n_a, R, 3)),
-            "phase": np.zeros((n_a, S), np.int64)}
+            "phase": np.zeros((n_a, S), np.int64), "noise_key": np.zeros(n_a, np.uint64)}
         expanded = []
         for a, seed in enumerate(seeds):
             ss = _seed_sequence(seed)
@@ -105,6 +106,9 @@ class ArenaBatch:
             st["pose"][a] = place_robots(c, layout_rng, st["stations"][a])
             st["phase"][a] = blink_phases(S, c.blink_period, _child(ss, 1))
             expanded.append(expand(schedules[a], S, _child(ss, 2)))
+            # its own stream (child 3): drawn even when the noise is off, so
+            # switching noise on changes nothing else of the arena
+            st["noise_key"][a] = noise_key(_child(ss, 3))
         st["supply"] = np.full((n_a, S), c.max_supply, np.int64)
         st["occupant"] = np.full((n_a, S), -1, np.int64)
         st["since"] = np.full((n_a, S, R), -1, np.int64)
@@ -134,17 +138,19 @@ class ArenaBatch:
         self.n_arenas, self.n_robots, self.n_stations = n_a, R, S
         fp = np.zeros(K.N_FPARAMS)
         fp[[K.F_WIDTH, K.F_HEIGHT, K.F_STRIPE, K.F_ROBOT_R, K.F_STATION_R, K.F_VMAX,
-            K.F_AXLE, K.F_DT, K.F_CHARGE_RANGE, K.F_FOV, K.F_PROX_RANGE, K.F_MIG_RANGE]] = (
+            K.F_AXLE, K.F_DT, K.F_CHARGE_RANGE, K.F_FOV, K.F_PROX_RANGE, K.F_MIG_RANGE,
+            K.F_ACT_NOISE, K.F_SENSOR_NOISE]] = (
             c.width, c.height, c.stripe_length, c.robot_radius, c.station_radius,
             c.max_wheel_speed, c.axle_length, c.dt, c.charge_range, c.vision_fov,
-            c.proximity_range, c.migration_range)
+            c.proximity_range, c.migration_range, c.actuator_noise, c.sensor_noise)
         self._prox_dirs = proximity_dirs(c.proximity_angles)
         self._fp = fp
         self._ip = np.zeros(K.N_IPARAMS, np.int64)
         self._ip[[K.I_SUBSTEPS, K.I_MAX_SUPPLY, K.I_CHARGE, K.I_RECHARGE, K.I_BLINK,
-                  K.I_BLACK, K.I_GRACE]] = (
+                  K.I_BLACK, K.I_GRACE, K.I_SINGLE_STATION, K.I_RECHARGE_RULE]] = (
             substeps(c.max_wheel_speed, c.dt, c.robot_radius), c.max_supply, c.charge_ticks,
-            c.recharge_ticks, c.blink_period, c.blink_black_ticks, c.migration_grace)
+            c.recharge_ticks, c.blink_period, c.blink_black_ticks, c.migration_grace,
+            int(c.single_station), RECHARGE_RULES.index(c.recharge_rule))
         self._wall_col = np.array(c.stripe_colors, dtype=np.float64)
         self._boxes, self._box_col = box_arrays(c)
         self._palette = palette(c)
@@ -206,7 +212,7 @@ class ArenaBatch:
             st["recharge"], st["mode"], st["phase"], st["score"], st["dispensed"],
             st["last_mig"], st["ev_ptr"], ev["ev_start"], ev["ev_tick"], ev["ev_station"],
             ev["ev_mode"], *(net[name] for name in _NET), self._inputs, self._motors,
-            self._scratch, enc, enc_n, enc_lost)
+            self._scratch, enc, enc_n, enc_lost, st["noise_key"])
         self._tick += n_ticks
         if enc_lost.any():
             raise RuntimeError(
@@ -245,7 +251,7 @@ class ArenaBatch:
         sense(self._tick, self._fp, self._ip, self._wall_col, self._boxes, self._box_col,
                     self._palette, self._prox_dirs, self._st["pose"], self._discs, self._disc_col,
                     self._st["supply"], self._st["mode"], self._st["phase"], self._inputs,
-                    self._scratch)
+                    self._scratch, self._st["noise_key"])
         return self._inputs.copy()
 
     # ----------------------------------------------------------------- views
@@ -294,7 +300,10 @@ class ArenaBatch:
         config = ArenaConfig.model_validate(d["config"])
         # explicit dtypes: a snapshot that went through JSON/msgpack comes back as lists
         floats = {"stations", "pose", "bias", "act", "link_w"}
-        st = {k: np.array(d["state"][k], dtype=np.float64 if k in floats else np.int64)
+        state = dict(d["state"])
+        state.setdefault("noise_key", np.zeros(len(state["pose"]), np.uint64))  # older snapshots
+        st = {k: np.array(state[k], dtype=np.float64 if k in floats else
+                          (np.uint64 if k == "noise_key" else np.int64))
               for k in _STATE}
         ev = {k: np.array(d["events"][k], dtype=np.int64) for k in _EVENTS}
         net = {k: np.array(d["networks"][k], dtype=np.float64 if k in floats else

@@ -100,6 +100,17 @@ class ArenaConfig(_Frozen):
     blue: Color = (0.0, 0.0, 1.0)
     black: Color = (0.0, 0.0, 0.0)
 
+    # noise (docs/spec.md §4.3): actuator noise sd as a fraction of the
+    # max wheel speed per wheel per tick (0 = noise-free, the v1 setting);
+    # sensor noise sd per input, clipped to [0, 1]
+    actuator_noise: float = 0.05
+    sensor_noise: float = 0.0
+
+    # start and occupancy (docs/spec.md §4.1, §4.4)
+    start_outside_charge_range: bool = True
+    single_station: bool = True
+    recharge_rule: Literal["nobody_in_range", "nobody_charging"] = "nobody_in_range"
+
     # sensors (SPEC 4 "Sensors")
     vision_fov_deg: float = 72.0
     # The pixel count cannot change the sensor values: vision is computed
@@ -133,7 +144,7 @@ class ArenaConfig(_Frozen):
 
     @field_validator(
         "station_min_spacing", "station_clearance", "robot_start_clearance",
-        "charge_range_extra", "migration_range",
+        "charge_range_extra", "migration_range", "actuator_noise", "sensor_noise",
     )
     @classmethod
     def _non_negative(cls, v: float, info) -> float:

@@ -34,6 +34,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
+from swarmevo.arena.noise import add_sensor_noise
 from swarmevo.arena.physics import move_robots
 from swarmevo.arena.sensors import sensors
 from swarmevo.arena.stations import fill_station_colors, update_stations
@@ -41,11 +42,12 @@ from swarmevo.network import net_step
 
 # float parameters
 F_WIDTH, F_HEIGHT, F_STRIPE, F_ROBOT_R, F_STATION_R, F_VMAX, F_AXLE, F_DT = range(8)
-F_CHARGE_RANGE, F_FOV, F_PROX_RANGE, F_MIG_RANGE = range(8, 12)
-N_FPARAMS = 12
+F_CHARGE_RANGE, F_FOV, F_PROX_RANGE, F_MIG_RANGE, F_ACT_NOISE, F_SENSOR_NOISE = range(8, 14)
+N_FPARAMS = 14
 # int parameters
 I_SUBSTEPS, I_MAX_SUPPLY, I_CHARGE, I_RECHARGE, I_BLINK, I_BLACK, I_GRACE, I_NET_SCRATCH = range(8)
-N_IPARAMS = 8
+I_SINGLE_STATION, I_RECHARGE_RULE = range(8, 10)
+N_IPARAMS = 10
 
 NEVER = -(1 << 62)  # last migration tick of a robot that never migrated
 
@@ -74,8 +76,9 @@ def _refresh_discs(a, t, fp, ip, palette, pose, discs, disc_col, supply, mode, p
 
 @njit(cache=True)
 def sense_arena(a, t, fp, ip, wall_col, boxes, box_col, palette, prox_dirs, pose, discs, disc_col,
-                supply, mode, phase, inputs, scratch):
-    """Fill ``inputs[a]`` with the 12 sensor values of every robot at tick t."""
+                supply, mode, phase, inputs, scratch, noise_key):
+    """Fill ``inputs[a]`` with the 12 sensor values of every robot at tick t
+    (with sensor noise when its sd is positive, docs/spec.md §4.3)."""
     _refresh_discs(a, t, fp, ip, palette, pose, discs, disc_col, supply, mode, phase)
     n_st = supply.shape[1]
     vis_scratch = scratch[a, ip[I_NET_SCRATCH]:]
@@ -84,6 +87,8 @@ def sense_arena(a, t, fp, ip, wall_col, boxes, box_col, palette, prox_dirs, pose
                 fp[F_WIDTH], fp[F_HEIGHT], fp[F_STRIPE], wall_col, boxes, box_col,
                 discs[a], disc_col[a], fp[F_FOV], prox_dirs, fp[F_PROX_RANGE], inputs[a, r],
                 vis_scratch)
+        if fp[F_SENSOR_NOISE] > 0.0:
+            add_sensor_noise(noise_key[a], t, r, pose.shape[1], fp[F_SENSOR_NOISE], inputs[a, r])
 
 
 @njit(cache=True)
@@ -115,7 +120,7 @@ def arena_ticks(a, n_ticks, t0, use_networks, actions, fp, ip, wall_col, boxes, 
                 palette, prox_dirs, stations, pose, discs, disc_col, supply, occupant, since,
                 charge, recharge, mode, phase, score, dispensed, last_mig, ev_ptr, ev_start,
                 ev_tick, ev_station, ev_mode, node_start, bias, act, row_start, link_src,
-                link_w, inputs, motors, scratch, enc, enc_n, enc_lost):
+                link_w, inputs, motors, scratch, enc, enc_n, enc_lost, noise_key):
     """Advance arena ``a`` by ``n_ticks`` ticks starting at tick ``t0``.
 
     ``use_networks``: motors from the packed networks (steps 1-2); otherwise
@@ -128,7 +133,7 @@ def arena_ticks(a, n_ticks, t0, use_networks, actions, fp, ip, wall_col, boxes, 
         t = t0 + k
         if use_networks:
             sense_arena(a, t, fp, ip, wall_col, boxes, box_col, palette, prox_dirs, pose,
-                        discs, disc_col, supply, mode, phase, inputs, scratch)
+                        discs, disc_col, supply, mode, phase, inputs, scratch, noise_key)
             for r in range(n_robots):
                 net_step(a * n_robots + r, inputs[a, r], motors[a, r], node_start, bias,
                          act, row_start, link_src, link_w, net_scratch)
@@ -137,11 +142,11 @@ def arena_ticks(a, n_ticks, t0, use_networks, actions, fp, ip, wall_col, boxes, 
             m = actions[a]
         move_robots(pose[a], m, fp[F_VMAX], fp[F_AXLE], fp[F_DT], ip[I_SUBSTEPS],
                     fp[F_ROBOT_R], fp[F_WIDTH], fp[F_HEIGHT], boxes, stations[a],
-                    fp[F_STATION_R])
+                    fp[F_STATION_R], fp[F_ACT_NOISE], noise_key[a], t)
         dispensed[a] += update_stations(
             pose[a], stations[a], fp[F_CHARGE_RANGE], supply[a], occupant[a], since[a],
             charge[a], recharge[a], score[a], t, ip[I_MAX_SUPPLY], ip[I_CHARGE],
-            ip[I_RECHARGE])
+            ip[I_RECHARGE], ip[I_SINGLE_STATION] != 0, ip[I_RECHARGE_RULE])
         _encounters(a, t, pose, last_mig, fp[F_MIG_RANGE], ip[I_GRACE], enc, enc_n, enc_lost)
         _apply_events(a, t + 1, mode, ev_start, ev_tick, ev_station, ev_mode, ev_ptr)
 
@@ -167,20 +172,20 @@ def run_ticks_serial(n_ticks, t0, use_networks, actions, fp, ip, wall_col, boxes
 
 @njit(cache=True, parallel=True)
 def sense_all(t, fp, ip, wall_col, boxes, box_col, palette, prox_dirs, pose, discs, disc_col,
-              supply, mode, phase, inputs, scratch):
+              supply, mode, phase, inputs, scratch, noise_key):
     """Sensors of every robot of every arena at tick t (no state change but buffers)."""
     for a in prange(pose.shape[0]):
         sense_arena(a, t, fp, ip, wall_col, boxes, box_col, palette, prox_dirs, pose, discs,
-                    disc_col, supply, mode, phase, inputs, scratch)
+                    disc_col, supply, mode, phase, inputs, scratch, noise_key)
 
 
 @njit(cache=True)
 def sense_all_serial(t, fp, ip, wall_col, boxes, box_col, palette, prox_dirs, pose, discs,
-                     disc_col, supply, mode, phase, inputs, scratch):
+                     disc_col, supply, mode, phase, inputs, scratch, noise_key):
     """:func:`sense_all` on the calling thread."""
     for a in range(pose.shape[0]):
         sense_arena(a, t, fp, ip, wall_col, boxes, box_col, palette, prox_dirs, pose, discs,
-                    disc_col, supply, mode, phase, inputs, scratch)
+                    disc_col, supply, mode, phase, inputs, scratch, noise_key)
 
 
 def init_events(mode: np.ndarray, ev_start, ev_tick, ev_station, ev_mode, ev_ptr, t: int) -> None:

@@ -156,13 +156,19 @@ def place_robots(
     """Random robot poses ``(n_robots, 3) = x, y, heading`` (SPEC 4 "start").
 
     Every robot at least ``robot_start_clearance`` clear of walls, boxes,
-    stations and the other robots; headings uniform in [-pi, pi).
+    stations and the other robots and, with ``start_outside_charge_range``,
+    outside every station's charging range (docs/spec.md §4.1); headings
+    uniform in [-pi, pi).
     """
     r = config.robot_radius
     c = config.robot_start_clearance
+    station_gap = config.station_radius + r + c
+    if config.start_outside_charge_range:
+        # charging needs distance <= charge_range: start strictly beyond it
+        station_gap = max(station_gap, config.charge_range * (1.0 + 1e-9))
     for _ in range(_RESTARTS):
         out = _place_discs(rng, config.n_robots, r + c, config, r + c, stations,
-                           config.station_radius + r + c, 2 * r + c)
+                           station_gap, 2 * r + c)
         if out is not None:
             heading = rng.uniform(-np.pi, np.pi, config.n_robots)
             return np.column_stack([out, heading])

@@ -18,6 +18,8 @@ import math
 
 from numba import njit
 
+from swarmevo.arena.noise import ACTUATOR_SLOT, normal_pair
+
 # Push-out passes per sub-step; a robot in a corner touching two things needs 2-3.
 _PASSES = 4
 # Overlap accepted after resolution (m). Far below SPEC 4's 1 mm so rounding
@@ -130,21 +132,34 @@ def _resolve(px, py, ox, oy, i, pose, r, width, height, rects, stations, station
 
 
 @njit(cache=True)
-def move_robots(pose, motors, vmax, axle, dt, n_sub, r, width, height, rects, stations, station_r):
+def move_robots(pose, motors, vmax, axle, dt, n_sub, r, width, height, rects, stations, station_r,
+                noise_sd, noise_key, t):
     """Move every robot of one arena by one tick (in place).
 
     ``pose[n, 3]`` = x, y, heading; ``motors[n, 2]`` = left, right commands in
-    [-1, 1] (clipped; NaN counts as 0), times ``vmax`` = wheel speeds (SPEC 4
-    drive). The pose integrates the unicycle with the mid-step heading.
+    [-1, 1] (clipped; NaN counts as 0), times ``vmax`` = wheel speeds (docs/spec.md
+    §4.1 drive). With ``noise_sd > 0`` each wheel's speed gets Gaussian noise of
+    sd ``noise_sd * vmax`` from the arena's stream (``noise_key``, tick ``t``),
+    clipped to [-vmax, vmax] (§4.3 actuator noise). The pose integrates the
+    unicycle with the mid-step heading.
     """
     h_dt = dt / n_sub
-    for i in range(pose.shape[0]):
+    n = pose.shape[0]
+    for i in range(n):
         ml = motors[i, 0]
         mr = motors[i, 1]
         ml = 0.0 if ml != ml else min(max(ml, -1.0), 1.0)
         mr = 0.0 if mr != mr else min(max(mr, -1.0), 1.0)
-        v = 0.5 * vmax * (ml + mr)
-        w = vmax * (mr - ml) / axle
+        if noise_sd > 0.0:
+            z0, z1 = normal_pair(noise_key, t, i, n, ACTUATOR_SLOT)
+            vl = min(max((ml + noise_sd * z0) * vmax, -vmax), vmax)
+            vr = min(max((mr + noise_sd * z1) * vmax, -vmax), vmax)
+            v = 0.5 * (vl + vr)
+            w = (vr - vl) / axle
+        else:
+            # Noise-free: the original expressions, so results stay bit for bit.
+            v = 0.5 * vmax * (ml + mr)
+            w = vmax * (mr - ml) / axle
         for _ in range(n_sub):
             h = pose[i, 2]
             hm = h + 0.5 * w * h_dt

@@ -17,63 +17,144 @@ from numba import njit
 BLACK, RED, BLUE = 0, 1, 2
 
 
+#: ``recharge_rule`` codes (docs/spec.md §4.4): the paper's rule, and the alternative.
+RECHARGE_NOBODY_IN_RANGE, RECHARGE_NOBODY_CHARGING = 0, 1
+RECHARGE_RULES = ("nobody_in_range", "nobody_charging")
+
+
+@njit(cache=True)
+def _in_range(pose, stations, s, cr2, since, t):
+    """Update the arrival ticks of station s; True when any robot is in range."""
+    anyone = False
+    for r in range(pose.shape[0]):
+        dx = pose[r, 0] - stations[s, 0]
+        dy = pose[r, 1] - stations[s, 1]
+        if dx * dx + dy * dy <= cr2:
+            anyone = True
+            if since[s, r] < 0:
+                since[s, r] = t
+        else:
+            since[s, r] = -1
+    return anyone
+
+
+@njit(cache=True)
+def _charge(s, occ, anyone, supply, charge_count, recharge_count, score, max_supply,
+            charge_ticks, recharge_ticks, recharge_rule):
+    """Charging by the occupant ``occ`` and recharging of station s; points dispensed."""
+    dispensed = 0
+    charging = occ >= 0 and supply[s] > 0
+    if charging:
+        charge_count[s] += 1
+        if charge_count[s] >= charge_ticks:
+            charge_count[s] = 0
+            supply[s] -= 1
+            score[occ] += 1
+            dispensed = 1
+    else:
+        charge_count[s] = 0
+    busy = anyone if recharge_rule == RECHARGE_NOBODY_IN_RANGE else charging
+    if not busy and supply[s] < max_supply:
+        recharge_count[s] += 1
+        if recharge_count[s] >= recharge_ticks:
+            recharge_count[s] = 0
+            supply[s] += 1
+    else:
+        recharge_count[s] = 0
+    return dispensed
+
+
+@njit(cache=True)
+def _occupies_any(occupant, r):
+    for s in range(occupant.shape[0]):
+        if occupant[s] == r:
+            return True
+    return False
+
+
+@njit(cache=True)
+def _preferred(pose, stations, since, occupant, r):
+    """The nearest free station that has robot r in range (ties: lowest index), or -1."""
+    best, best_d2 = -1, 0.0
+    for s in range(stations.shape[0]):
+        if since[s, r] >= 0 and occupant[s] < 0:
+            dx = pose[r, 0] - stations[s, 0]
+            dy = pose[r, 1] - stations[s, 1]
+            d2 = dx * dx + dy * dy
+            if best < 0 or d2 < best_d2:
+                best, best_d2 = s, d2
+    return best
+
+
 @njit(cache=True)
 def update_stations(
     pose, stations, charge_range, supply, occupant, since, charge_count,
     recharge_count, score, t, max_supply, charge_ticks, recharge_ticks,
+    single_station=False, recharge_rule=RECHARGE_NOBODY_IN_RANGE,
 ):
     """Apply one tick of the station rules after motion; return points dispensed.
 
-    Order within a station (SPEC 4): who is in range (arrival ticks), who
-    occupies (the occupant keeps the station until it leaves range; a free
+    Order within a station (docs/spec.md §4.4): who is in range (arrival ticks),
+    who occupies (the occupant keeps the station until it leaves range; a free
     station goes to the in-range robot that arrived earliest, ties to the lowest
     index), charging (1 point and 1 supply per ``charge_ticks`` continuous
     ticks while supply > 0), recharging (1 supply per ``recharge_ticks`` ticks
-    with nobody in range, up to ``max_supply``). A counter restarts whenever
-    its condition breaks.
+    with nobody in range, or with ``recharge_rule`` 1 with nobody charging, up
+    to ``max_supply``). A counter restarts whenever its condition breaks.
+
+    ``single_station``: a robot occupies at most one station. Then every
+    station first updates its ranges and releases an occupant that left; a
+    free station goes to the earliest arrival among the in-range robots that
+    occupy no station and for which it is the nearest free station in range
+    (a robot that loses its nearest one to an earlier arrival tries again the
+    next tick). Without it (the v1 rule) a robot can occupy several stations.
     """
-    n_robots = pose.shape[0]
     cr2 = charge_range * charge_range
     dispensed = 0
+    if not single_station:
+        for s in range(stations.shape[0]):
+            anyone = _in_range(pose, stations, s, cr2, since, t)
+            occ = occupant[s]
+            if occ >= 0 and since[s, occ] < 0:
+                occ = -1  # the occupant left range
+            if occ < 0:
+                occ = _earliest(since, s, occupant, pose, stations, False)
+                charge_count[s] = 0  # a new occupant (or none) starts from zero
+            occupant[s] = occ
+            dispensed += _charge(s, occ, anyone, supply, charge_count, recharge_count, score,
+                                 max_supply, charge_ticks, recharge_ticks, recharge_rule)
+        return dispensed
     for s in range(stations.shape[0]):
-        anyone = False
-        for r in range(n_robots):
-            dx = pose[r, 0] - stations[s, 0]
-            dy = pose[r, 1] - stations[s, 1]
-            if dx * dx + dy * dy <= cr2:
-                anyone = True
-                if since[s, r] < 0:
-                    since[s, r] = t
-            else:
-                since[s, r] = -1
+        _in_range(pose, stations, s, cr2, since, t)
         occ = occupant[s]
         if occ >= 0 and since[s, occ] < 0:
-            occ = -1  # the occupant left range
-        if occ < 0:
-            best = -1
-            for r in range(n_robots):
-                if since[s, r] >= 0 and (best < 0 or since[s, r] < since[s, best]):
-                    best = r
-            occ = best
-            charge_count[s] = 0  # a new occupant (or none) starts from zero
-        occupant[s] = occ
-        if occ >= 0 and supply[s] > 0:
-            charge_count[s] += 1
-            if charge_count[s] >= charge_ticks:
-                charge_count[s] = 0
-                supply[s] -= 1
-                score[occ] += 1
-                dispensed += 1
-        else:
+            occupant[s] = -1
+    for s in range(stations.shape[0]):
+        if occupant[s] < 0:
+            occupant[s] = _earliest(since, s, occupant, pose, stations, True)
             charge_count[s] = 0
-        if not anyone and supply[s] < max_supply:
-            recharge_count[s] += 1
-            if recharge_count[s] >= recharge_ticks:
-                recharge_count[s] = 0
-                supply[s] += 1
-        else:
-            recharge_count[s] = 0
+    for s in range(stations.shape[0]):
+        anyone = False
+        for r in range(pose.shape[0]):
+            anyone |= since[s, r] >= 0
+        dispensed += _charge(s, occupant[s], anyone, supply, charge_count, recharge_count, score,
+                             max_supply, charge_ticks, recharge_ticks, recharge_rule)
     return dispensed
+
+
+@njit(cache=True)
+def _earliest(since, s, occupant, pose, stations, single_station):
+    """The in-range robot that arrived first at station s (ties: lowest index), or -1;
+    with ``single_station`` only robots free to take s (see update_stations)."""
+    best = -1
+    for r in range(since.shape[1]):
+        if since[s, r] < 0 or (best >= 0 and since[s, r] >= since[s, best]):
+            continue
+        if single_station and (_occupies_any(occupant, r)
+                               or _preferred(pose, stations, since, occupant, r) != s):
+            continue
+        best = r
+    return best
 
 
 @njit(cache=True)
