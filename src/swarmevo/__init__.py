@@ -67,6 +67,9 @@ _EXPORTS = {
     "FitnessRecord": "swarmevo.island",
     "Emigrant": "swarmevo.island",
     "OffspringInfo": "swarmevo.island",
+    "evolve": "swarmevo.online",
+    "random_controllers": "swarmevo.online",
+    "OnlineResult": "swarmevo.online",
 }
 
 __getattr__, __dir__, _names = lazy_exports(__name__, globals(), _EXPORTS)

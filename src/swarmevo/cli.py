@@ -203,6 +203,42 @@ def network(
     typer.echo(f"wrote {do(file, out=out, index=index)}")
 
 
+@app.command()
+@usage_guard
+def evolve(
+    env: Annotated[str, typer.Option(help="MODULE:FACTORY making a PettingZoo ParallelEnv with Box spaces")],
+    evaluation_steps: Annotated[int, typer.Option(min=1, help="env steps per evaluation period")],
+    evaluations: Annotated[int, typer.Option(min=1, help="evaluation periods to run")],
+    seed: Annotated[int, typer.Option(min=0, help="seed of everything (genomes, islands, env resets)")],
+    out: Annotated[Path, typer.Option(help="folder for evaluations.parquet, populations.json, settings.json")],
+    kwargs: Annotated[str | None, typer.Option(help="JSON object of keyword arguments for FACTORY")] = None,
+    mu: Annotated[int, typer.Option(min=1, help="population size of each island")] = 10,
+    network: Annotated[str, typer.Option(help="network type of random genomes: H or P")] = "H",
+    hidden: Annotated[int, typer.Option(min=0, help="hidden neurons of random H genomes")] = 5,
+    structural: Annotated[bool, typer.Option(help="structural mutation on/off")] = True,
+    recombination: Annotated[bool, typer.Option(help="recombination on/off")] = True,
+    encounter: Annotated[str | None, typer.Option(help="MODULE:FUNCTION(env, infos) -> agent pairs that may migrate")] = None,
+    grace: Annotated[int | None, typer.Option(min=0, help="steps after a migration before the next (default: one period)")] = None,
+    initial_score: Annotated[float | None, typer.Option(help="score of unevaluated initial members (default: evaluate each once)")] = None,
+    quiet: Annotated[bool, typer.Option("--quiet", help="no progress display")] = False,
+) -> None:
+    """Online evolution on any PettingZoo ParallelEnv: one island per agent."""
+    from swarmevo.genome import MutationParams
+    from swarmevo.island import IslandParams
+    from swarmevo.online import evolve_to_folder
+
+    if network not in ("H", "P"):
+        raise ValueError(f"--network must be H or P, got {network!r}")
+    params = IslandParams(mu=mu, recombination=recombination,
+                          mutation=MutationParams(network=network, structural=structural))
+    summary = evolve_to_folder(env, out, evaluation_steps=evaluation_steps,
+                               evaluations=evaluations, seed=seed, kwargs=kwargs, params=params,
+                               hidden=hidden, encounter=encounter, grace=grace,
+                               initial_score=initial_score, quiet=quiet)
+    if not quiet:
+        typer.echo(json.dumps(summary))
+
+
 @app.command("arena-server")
 @usage_guard
 def arena_server_cmd(
