@@ -16,6 +16,7 @@ from swarmevo.genome import (
     recombine,
     similarity,
 )
+from swarmevo.io import genome_to_dict
 
 LAYOUT = NeuronLayout()
 INPUTS = LAYOUT.input_ids
@@ -261,15 +262,14 @@ def test_structural_off_and_perceptron_restrictions():
 
 def test_mutation_is_reproducible_and_leaves_the_parent_alone():
     g = Genome.random(np.random.default_rng(18))
-    before = g.to_dict()
+    before = genome_to_dict(g)
     a = mutate(g, np.random.default_rng(5))
     b = mutate(g, np.random.default_rng(5))
-    assert a == b and a != g and g.to_dict() == before
+    assert a == b and a != g and genome_to_dict(g) == before
     assert mutate(g, np.random.default_rng(6)) != a
 
 
 def test_mutation_params_validation_and_alias():
-    assert MutationParams().delete_probability == 0.5
     for bad in ({"point_rate": 1.5}, {"network": "Q"}, {"max_redraws": -1},
                 {"point_range": -0.1}):
         with pytest.raises(ValueError):

@@ -19,6 +19,7 @@ from swarmevo.genome import (
     recombine,
     similarity,
 )
+from swarmevo.io import genome_from_dict, genome_to_dict
 
 LAYOUT = NeuronLayout()
 INPUTS = list(LAYOUT.input_ids)
@@ -114,6 +115,6 @@ def test_perceptrons_never_gain_a_node_gene(pool, seed, steps):
 @settings(max_examples=60, derandomize=True)
 @given(genomes())
 def test_serialisation_round_trips_exactly(g):
-    back = Genome.from_dict(json.loads(json.dumps(g.to_dict())))
+    back = genome_from_dict(json.loads(json.dumps(genome_to_dict(g))))
     assert back == g and snapshot(back) == snapshot(g)
     assert pickle.loads(pickle.dumps(g)) == g

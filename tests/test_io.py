@@ -12,6 +12,9 @@ from swarmevo.io import (
     GenomeFormatError,
     Population,
     genome_from_dict,
+    genome_to_dict,
+    island_state_from_dict,
+    island_state_to_dict,
     load_genome,
     load_population,
     population_from_dict,
@@ -40,7 +43,7 @@ def test_genome_file_round_trip(tmp_path):
     data = json.loads(path.read_text())
     assert data["format"] == "swarmevo-genome" and data["version"] == 1
     assert load_genome(path) == g
-    assert small_genome().to_dict()["nodes"] == [[3, 0.25]]
+    assert genome_to_dict(small_genome())["nodes"] == [[3, 0.25]]
 
 
 def test_population_file_round_trip(tmp_path):
@@ -109,7 +112,7 @@ def test_malformed_population_raises_naming_the_place(tmp_path, mutator, message
 
 
 def test_duplicate_genes_in_a_file_are_rejected():
-    d = small_genome().to_dict()
+    d = genome_to_dict(small_genome())
     d["nodes"].append([3, 0.5])
     with pytest.raises(GenomeFormatError, match="duplicate node id 3"):
         genome_from_dict(d)
@@ -137,8 +140,8 @@ def test_layout_is_checked(tmp_path):
         load_population(path, layout=NeuronLayout(n_inputs=1, n_outputs=1))
     g = Genome([], [LinkGene(50, 51, 1.0)], layout=NeuronLayout(1, 1, 50))
     with pytest.raises(GenomeFormatError, match="not a neuron id|is an input|outside"):
-        genome_from_dict({**g.to_dict(), "nodes": [[60, 0.0]]}, NeuronLayout(1, 1, 50))
-    assert genome_from_dict(g.to_dict(), NeuronLayout(1, 1, 50)) == g
+        genome_from_dict({**genome_to_dict(g), "nodes": [[60, 0.0]]}, NeuronLayout(1, 1, 50))
+    assert genome_from_dict(genome_to_dict(g), NeuronLayout(1, 1, 50)) == g
 
 
 def test_failed_write_leaves_the_old_file(tmp_path):
@@ -161,11 +164,11 @@ def test_in_memory_documents():
 
 def test_island_checkpoint_errors_are_format_errors():
     island = Island.random(IslandParams(mu=3), 1)
-    d = island.to_dict()
+    d = island_state_to_dict(island)
     for broken in ({**d, "version": 9}, {**d, "generator": {"bit_generator": "Nope"}},
                    {**d, "members": d["members"][:2]}, {**d, "next_serial": 0}):
         with pytest.raises(GenomeFormatError):
-            Island.from_dict(broken)
+            island_state_from_dict(broken)
 
 
 def test_a_write_failing_after_the_temporary_file_leaves_the_old_file(tmp_path, monkeypatch):

@@ -10,6 +10,7 @@ import pytest
 from scipy import stats
 
 from swarmevo.genome import Genome, LinkGene, MutationParams, similarity
+from swarmevo.io import island_state_from_dict, island_state_to_dict
 from swarmevo.island import FitnessRecord, Island, IslandParams
 
 # Distinct links from inputs to (dangling) hidden ids: genomes of any size and
@@ -211,12 +212,12 @@ def test_checkpoint_continues_bit_identically():
     peer = Island.random(params, 13)
     run(island, peer, 20, np.random.default_rng(0))
     assert island.active is not None  # a pending offspring is captured too
-    restored = Island.from_dict(json.loads(json.dumps(island.to_dict())))
-    peer_copy = Island.from_dict(peer.to_dict())
-    assert restored.to_dict() == island.to_dict()
+    restored = island_state_from_dict(json.loads(json.dumps(island_state_to_dict(island))))
+    peer_copy = island_state_from_dict(island_state_to_dict(peer))
+    assert island_state_to_dict(restored) == island_state_to_dict(island)
     a = run(island, peer, 20, np.random.default_rng(1))
     b = run(restored, peer_copy, 20, np.random.default_rng(1))
-    assert a == b and island.to_dict() == restored.to_dict()
+    assert a == b and island_state_to_dict(island) == island_state_to_dict(restored)
     assert restored.migrations == island.migrations > 0
 
 

@@ -34,6 +34,10 @@ _NETWORKS = ("H", "P")
 # exactly like (src, dst) pairs.
 _SHIFT = 32
 _MAX_ID = 2**31 - 1
+# Ranked keys of parallel links (see _ranked): the rank of a gene among the
+# genes of its pair goes in the low bits, so at most 2**8 copies of one pair
+# and keys below 2**55 (src ids below 2**23) can be ranked.
+_RANK_BITS = 8
 
 
 @dataclass(frozen=True)
@@ -159,9 +163,14 @@ class Genome:
 
     @classmethod
     def from_arrays(
-        cls, node_ids, node_bias, link_src, link_dst, link_weight, *, layout=None
+        cls, node_ids, node_bias, link_src, link_dst, link_weight, *, layout=None,
+        parallel_links: bool = False,
     ) -> Genome:
-        """Validated construction from arrays (copied, then frozen)."""
+        """Validated construction from arrays (copied, then frozen).
+
+        ``parallel_links``: accept several link genes with one ``(src, dst)``
+        pair (docs/spec.md §1, the ``link_pairs = "parallel"`` setting).
+        """
         layout = _DEFAULT_LAYOUT if layout is None else layout
         ids = _int_array(node_ids, "node_ids")
         bias = _float_array(node_bias, "node_bias")
@@ -188,7 +197,7 @@ class Genome:
         if dup.size:
             raise ValueError(f"duplicate node id {genome.node_ids[dup[0]]}")
         dup = np.flatnonzero(np.diff(genome._keys) == 0)
-        if dup.size:
+        if dup.size and not parallel_links:
             i = dup[0]
             raise ValueError(f"duplicate link {genome.link_src[i]} -> {genome.link_dst[i]}")
         return genome
@@ -226,12 +235,15 @@ class Genome:
         *,
         weight_range: float = 1.0,
         bias_range: float = 1.0,
+        output_links: bool = False,
     ) -> Genome:
-        """A random initial genome (SPEC 2 last bullet, SPEC 1 initial values).
+        """A random initial genome (docs/spec.md §2 initial networks, §1 initial values).
 
         ``"H"``: ``hidden`` distinct random hidden ids and every link from every
         neuron to every hidden and output neuron (19 x 7 = 133 by default).
-        ``"P"``: every input-to-output link, no node genes (``hidden`` ignored).
+        ``"P"``: every input-to-output link, no node genes (``hidden`` ignored);
+        with ``output_links`` (``perceptron_links = "output_output"``) also
+        every output-to-output link (14 x 2 = 28 by default).
         Draw order: hidden ids, biases U(-bias_range, bias_range), then weights
         U(-weight_range, weight_range) in (src, dst) generation order.
         """
@@ -245,7 +257,8 @@ class Genome:
             dst_pool = np.concatenate((outputs, ids))
         elif network == "P":
             ids, bias = np.empty(0, np.int64), np.empty(0)
-            src_pool, dst_pool = inputs, outputs
+            src_pool = np.concatenate((inputs, outputs)) if output_links else inputs
+            dst_pool = outputs
         else:
             raise ValueError(f"network must be 'H' or 'P', got {network!r}")
         src = np.repeat(src_pool, len(dst_pool))
@@ -308,19 +321,6 @@ class Genome:
         return (_rebuild, (self.node_ids, self.node_bias, self.link_src, self.link_dst,
                            self.link_weight))
 
-    def to_dict(self) -> dict[str, Any]:
-        """Versioned plain-data form (format ``swarmevo-genome``, version 1); see io.py."""
-        from swarmevo.io import genome_to_dict
-
-        return genome_to_dict(self)
-
-    @classmethod
-    def from_dict(cls, data: Any, layout: NeuronLayout | None = None) -> Genome:
-        """Inverse of ``to_dict``; raises ``swarmevo.io.GenomeFormatError``."""
-        from swarmevo.io import genome_from_dict
-
-        return genome_from_dict(data, layout=layout)
-
 
 def _rebuild(ids, bias, src, dst, weight) -> Genome:
     return Genome._make(*(np.array(x) for x in (ids, bias, src, dst, weight)), sort=False)
@@ -344,6 +344,28 @@ def _member(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     return y[np.minimum(np.searchsorted(y, x), len(y) - 1)] == x
 
 
+def _ranked(keys: np.ndarray) -> np.ndarray:
+    """Sorted link keys made unique by their rank among equal keys.
+
+    With parallel links (docs/spec.md §1) similar genes are matched as
+    multisets: the k-th gene of a pair in one genome is similar to the k-th
+    gene of that pair in the other. Without duplicates the keys come back
+    unchanged, so unique-pair genomes compute exactly what they always did.
+    """
+    if len(keys) < 2:
+        return keys
+    same = keys[1:] == keys[:-1]
+    if not same.any():
+        return keys
+    idx = np.arange(len(keys))
+    start = np.maximum.accumulate(np.where(np.concatenate(([True], ~same)), idx, 0))
+    rank = idx - start
+    if rank.max() >= 1 << _RANK_BITS or keys[-1] >> (63 - _RANK_BITS):
+        raise ValueError(f"more than {1 << _RANK_BITS} parallel links of one pair, or ids too "
+                         "large for parallel links")
+    return (keys << _RANK_BITS) | rank
+
+
 def similarity(a: Genome, b: Genome) -> float:
     """Formula 3: ``2 n_s / (n(A) + n(B))``; similar = same node id or same (src, dst).
 
@@ -353,7 +375,7 @@ def similarity(a: Genome, b: Genome) -> float:
     if n == 0:
         return 1.0
     common = int(np.count_nonzero(_match(a.node_ids, b.node_ids)[0]))
-    common += int(np.count_nonzero(_match(a._keys, b._keys)[0]))
+    common += int(np.count_nonzero(_match(_ranked(a._keys), _ranked(b._keys))[0]))
     return 2.0 * common / n
 
 
@@ -381,8 +403,8 @@ def recombine(a: Genome, b: Genome, rng: np.random.Generator) -> Genome:
                                   ua_nodes, ub_nodes)
     ids = np.concatenate((a.node_ids[keep_a], b.node_ids[keep_b]))
     bias = np.concatenate((bias_a, b.node_bias[keep_b]))
-    lkeep_a, w_a, lkeep_b = pick(a._keys, b._keys, a.link_weight, b.link_weight,
-                                 ua_links, ub_links)
+    lkeep_a, w_a, lkeep_b = pick(_ranked(a._keys), _ranked(b._keys), a.link_weight,
+                                 b.link_weight, ua_links, ub_links)
     src = np.concatenate((a.link_src[lkeep_a], b.link_src[lkeep_b]))
     dst = np.concatenate((a.link_dst[lkeep_a], b.link_dst[lkeep_b]))
     weight = np.concatenate((w_a, b.link_weight[lkeep_b]))
@@ -406,6 +428,11 @@ class MutationParams:
     structural: bool = True
     network: NetworkType = "H"
     max_redraws: int = 10
+    #: "unique": one link gene per (src, dst) pair, an add that duplicates redraws;
+    #: "parallel": duplicates allowed, all contribute (docs/spec.md §1, §6)
+    link_pairs: Literal["unique", "parallel"] = "unique"
+    #: network P link sources: inputs only, or inputs and outputs (docs/spec.md §1, §6)
+    perceptron_links: Literal["input_output", "output_output"] = "input_output"
 
     def __post_init__(self) -> None:
         for name in ("point_rate", "structural_rate", "delete_fraction"):
@@ -419,12 +446,15 @@ class MutationParams:
         if int(self.max_redraws) != self.max_redraws or self.max_redraws < 0:
             raise ValueError("MutationParams.max_redraws must be an integer >= 0")
         object.__setattr__(self, "max_redraws", int(self.max_redraws))  # 3.0 -> 3
+        if self.link_pairs not in ("unique", "parallel"):
+            raise ValueError("MutationParams.link_pairs must be 'unique' or 'parallel'")
+        if self.perceptron_links not in ("input_output", "output_output"):
+            raise ValueError(
+                "MutationParams.perceptron_links must be 'input_output' or 'output_output'")
 
     @property
-    def delete_probability(self) -> float:
-        """Alias of ``delete_fraction`` (the name used in issue 2)."""
-        return self.delete_fraction
-
+    def parallel_links(self) -> bool:
+        return self.link_pairs == "parallel"
 
 
 _DEFAULT_MUTATION = MutationParams()
@@ -482,11 +512,13 @@ def mutate(
     4. Link events (reconnections and additions, in link order) the same way:
        ``rng.random((e, 1 + max_redraws, 2))`` picks src = floor(u0 * len(src
        pool)) among existing neurons and dst = floor(u1 * len(dst pool)) among
-       existing non-input neurons (network P: inputs and outputs only). A
-       reconnection keeps its existing end and replaces only the missing one(s).
-       A pair must not be a pair of ``genome`` (deleted ones included) nor taken
-       by an earlier row; none: skipped (a reconnection then leaves the link as
-       it was). Then ``rng.uniform(-init_weight_range, init_weight_range)`` per
+       existing non-input neurons (network P: src among the inputs, or with
+       ``perceptron_links = "output_output"`` the inputs and outputs; dst among
+       the outputs). A reconnection keeps its existing end and replaces only
+       the missing one(s). A pair must not be a pair of ``genome`` (deleted
+       ones included) nor taken by an earlier row; none: skipped (a
+       reconnection then leaves the link as it was). With ``link_pairs =
+       "parallel"`` every pair is free, so each row takes its first draw. Then ``rng.uniform(-init_weight_range, init_weight_range)`` per
        added link.
     5. Deletions are applied; deleting a node keeps its links (they dangle).
        The point mutation of a deleted gene is lost; a reconnected link keeps it.
@@ -541,7 +573,8 @@ def mutate(
         # Inputs then outputs are one range of ids, so a pool is a slice.
         io = np.arange(layout.id_space, layout.n_ids, dtype=np.int64)
         pool = io if perceptron else np.concatenate((io, ids))
-        src_pool = pool[: layout.n_inputs] if perceptron else pool
+        p_inputs_only = perceptron and params.perceptron_links == "input_output"
+        src_pool = pool[: layout.n_inputs] if p_inputs_only else pool
         dst_pool = pool[layout.n_inputs:]
         u = rng.random((len(events), attempts, 2))
         cs = src_pool[(u[:, :, 0] * len(src_pool)).astype(np.int64)]
@@ -550,7 +583,10 @@ def mutate(
             cs = np.where((is_re & src_ok)[:, None], ev_src[:, None], cs)
             cd = np.where((is_re & dst_ok)[:, None], ev_dst[:, None], cd)
         cand = (cs << _SHIFT) | cd
-        done, pairs = _first_free(cand, ~_member(cand.ravel(), keys).reshape(cand.shape))
+        if params.parallel_links:  # every pair is free: the first draw of each row
+            done, pairs = list(range(len(cand))), cand[:, 0].tolist()
+        else:
+            done, pairs = _first_free(cand, ~_member(cand.ravel(), keys).reshape(cand.shape))
         if done:
             src, dst, sort = src.copy(), dst.copy(), True
             low = (1 << _SHIFT) - 1

@@ -18,10 +18,8 @@ import numpy as np
 
 from swarmevo.genome import Genome, MutationParams, NeuronLayout, mutate, recombine, similarity
 
-__all__ = ["Emigrant", "FitnessRecord", "Island", "IslandParams", "OffspringInfo"]
-
-ISLAND_FORMAT = "swarmevo-island"
-ISLAND_VERSION = 1
+__all__ = ["Emigrant", "FitnessRecord", "Island", "IslandParams", "IslandState", "OffspringInfo",
+           "PendingOffspring"]
 
 
 def _finite(value: Any, what: str) -> float:
@@ -80,6 +78,9 @@ class IslandParams:
     recombinant_weight: float = 0.5
     mutation: MutationParams = field(default_factory=MutationParams)
     layout: NeuronLayout = field(default_factory=NeuronLayout)
+    #: survivor selection when the offspring's score equals the lowest fitness:
+    #: "discard" the offspring or "replace" that member (docs/spec.md §3, §6)
+    survivor_ties: str = "discard"
 
     def __post_init__(self) -> None:
         if int(self.mu) != self.mu or self.mu < 1:
@@ -93,6 +94,8 @@ class IslandParams:
             raise ValueError("IslandParams.own_weight must be > 0")
         if not (self.clone_weight >= 0 and self.recombinant_weight >= 0):
             raise ValueError("IslandParams offspring weights must be >= 0")
+        if self.survivor_ties not in ("discard", "replace"):
+            raise ValueError("IslandParams.survivor_ties must be 'discard' or 'replace'")
 
     def to_dict(self) -> dict[str, Any]:
         d = dataclasses.asdict(self)
@@ -283,7 +286,8 @@ class Island:
         migration) is not updated. Then, if ``score`` exceeds the lowest fitness,
         the offspring with ``FitnessRecord(score)`` replaces that member; if
         several share the lowest fitness, the lowest index is replaced (ours).
-        A tie with the lowest fitness discards. Returns the replaced index or None.
+        A tie with the lowest fitness discards (``survivor_ties = "replace"``: replaces).
+        Returns the replaced index or None.
         """
         if self._pending is None:
             raise RuntimeError("no active offspring: call next_offspring() first")
@@ -296,7 +300,7 @@ class Island:
         fitness = self.fitness
         lowest = min(fitness)
         replaced = None
-        if score > lowest:
+        if score > lowest or (score == lowest and self._params.survivor_ties == "replace"):
             replaced = fitness.index(lowest)
             self._put(replaced, pending.genome, FitnessRecord(score))
         self._last = dataclasses.replace(pending.info, score=score, replaced=replaced)
@@ -339,85 +343,91 @@ class Island:
         return True
 
     # -- checkpoints ---------------------------------------------------------
-    def to_dict(self) -> dict[str, Any]:
-        """Everything, generator state and pending offspring included (format
-        ``swarmevo-island``, version 1): ``from_dict`` continues bit-identically."""
-        from swarmevo.io import genome_to_dict, record_to_dict
+    def state(self) -> IslandState:
+        """Everything the island is, generator state and pending offspring included.
 
+        ``Island.from_state(island.state())`` continues bit-identically. The
+        file form (format ``swarmevo-island``) is :func:`swarmevo.io.island_state_to_dict`;
+        this module knows no file format.
+        """
         pending = self._pending
-        return {
-            "format": ISLAND_FORMAT,
-            "version": ISLAND_VERSION,
-            "params": self._params.to_dict(),
-            "members": [{"genome": genome_to_dict(g), "record": record_to_dict(r), "serial": s}
-                        for g, r, s in zip(self._genomes, self._records, self._serials,
-                                           strict=True)],
-            "next_serial": self._next_serial,
-            "generator": _plain(self._rng.bit_generator.state),
-            "pending": None if pending is None else {
-                "genome": genome_to_dict(pending.genome),
-                "parent_serials": list(pending.parent_serials),
-                "weight": pending.weight,
-                "info": dataclasses.asdict(pending.info),
-            },
-            "last": None if self._last is None else dataclasses.asdict(self._last),
-            "migrations": self._migrations,
-            "evaluations": self._evaluations,
-        }
+        return IslandState(
+            params=self._params,
+            members=tuple(zip(self._genomes, self._records, self._serials, strict=True)),
+            next_serial=self._next_serial,
+            generator=self._rng.bit_generator.state,
+            pending=None if pending is None else PendingOffspring(
+                pending.genome, pending.parent_serials, pending.weight, pending.info),
+            last=self._last, migrations=self._migrations, evaluations=self._evaluations)
 
     @classmethod
-    def from_dict(cls, data: Any) -> Island:
-        """Inverse of ``to_dict``; raises ``swarmevo.io.GenomeFormatError``."""
-        from swarmevo.io import GenomeFormatError, _header, genome_from_dict, record_from_dict
-
-        d = _header(data, ISLAND_FORMAT, "island")
-        try:
-            params = IslandParams.from_dict(d["params"])
-            members = d["members"]
-            genomes = [genome_from_dict(m["genome"], params.layout, f"island: member {k}")
-                       for k, m in enumerate(members)]
-            records = [record_from_dict(m["record"], f"island: member {k} record")
-                       for k, m in enumerate(members)]
-            island = cls(genomes, params, 0, records)
-            island._serials = [int(m["serial"]) for m in members]
-            island._next_serial = int(d["next_serial"])
-            island._rng = _generator(d["generator"])
-            pend = d["pending"]
-            if pend is not None:
-                island._pending = _Pending(
-                    genome_from_dict(pend["genome"], params.layout, "island: pending"),
-                    tuple(int(s) for s in pend["parent_serials"]),
-                    _finite(pend["weight"], "pending weight"), OffspringInfo(**pend["info"]))
-            island._last = None if d["last"] is None else OffspringInfo(**d["last"])
-            island._migrations = int(d["migrations"])
-            island._evaluations = int(d["evaluations"])
-        except GenomeFormatError:
-            raise
-        except (KeyError, TypeError, ValueError, AttributeError) as e:
-            raise GenomeFormatError(f"island: malformed checkpoint ({type(e).__name__}: {e})"
-                                    ) from None
-        if len(set(island._serials)) != len(island._serials) or (
-                max(island._serials) >= island._next_serial):
-            raise GenomeFormatError("island: member serials are not unique or not below next_serial")
+    def from_state(cls, state: IslandState) -> Island:
+        """Inverse of :meth:`state`; raises ``ValueError``/``TypeError`` for an
+        inconsistent state (the codec turns them into its own error)."""
+        members = list(state.members)
+        island = cls([m[0] for m in members], state.params, 0, [m[1] for m in members])
+        serials = [_count(m[2], "member serial") for m in members]
+        next_serial = _count(state.next_serial, "next_serial")
+        if len(set(serials)) != len(serials) or max(serials) >= next_serial:
+            raise ValueError("member serials are not unique or not below next_serial")
+        island._serials = serials
+        island._next_serial = next_serial
+        island._rng = _generator(state.generator)
+        pend = state.pending
+        if pend is not None:
+            if not isinstance(pend.genome, Genome) or not isinstance(pend.info, OffspringInfo):
+                raise TypeError("pending offspring needs a Genome and an OffspringInfo")
+            island._pending = _Pending(pend.genome,
+                                       tuple(_count(s, "parent serial") for s in pend.parent_serials),
+                                       _finite(pend.weight, "pending weight"), pend.info)
+        if state.last is not None and not isinstance(state.last, OffspringInfo):
+            raise TypeError("last offspring is not an OffspringInfo")
+        island._last = state.last
+        island._migrations = _count(state.migrations, "migrations")
+        island._evaluations = _count(state.evaluations, "evaluations")
         return island
+
+
+@dataclass(frozen=True)
+class PendingOffspring:
+    """The offspring under evaluation: its genome, its parents' serials, its
+    weight in Formula 2 and its info (part of :class:`IslandState`)."""
+
+    genome: Genome
+    parent_serials: tuple[int, ...]
+    weight: float
+    info: OffspringInfo
+
+
+@dataclass(frozen=True)
+class IslandState:
+    """An island as plain values (:meth:`Island.state`): ``members`` are
+    ``(genome, record, serial)``; ``generator`` is ``bit_generator.state``."""
+
+    params: IslandParams
+    members: tuple[tuple[Genome, FitnessRecord, int], ...]
+    next_serial: int
+    generator: dict[str, Any]
+    pending: PendingOffspring | None
+    last: OffspringInfo | None
+    migrations: int
+    evaluations: int
+
+
+def _count(value: Any, what: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
+        raise ValueError(f"{what} is not a non-negative integer: {value!r}")
+    return int(value)
 
 
 _BIT_GENERATORS = ("PCG64", "PCG64DXSM", "Philox", "SFC64", "MT19937")
 
 
-def _plain(value: Any) -> Any:
-    """Generator state as JSON-able data (arrays become lists)."""
-    if isinstance(value, dict):
-        return {k: _plain(v) for k, v in value.items()}
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    if isinstance(value, np.integer):
-        return int(value)
-    return value
-
-
-def _generator(state: dict[str, Any]) -> np.random.Generator:
-    name = state["bit_generator"]
+def _generator(state: Any) -> np.random.Generator:
+    """A Generator continuing from ``bit_generator.state`` (lists accepted for arrays)."""
+    if not isinstance(state, dict):
+        raise TypeError("generator state is not a dict")
+    name = state.get("bit_generator")
     if name not in _BIT_GENERATORS:
         raise ValueError(f"unknown bit generator {name!r}")
     bit_generator = getattr(np.random, name)()

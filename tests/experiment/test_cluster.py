@@ -47,7 +47,7 @@ def test_lost_worker_batch_resumes_from_checkpoint(cluster, tmp_path):
 
     thread = threading.Thread(target=run)
     thread.start()
-    ckpt = out / "checkpoints" / "main-0000.pkl"
+    ckpt = out / "checkpoints" / "main-0000.npz"
     deadline = time.monotonic() + 120
     while not ckpt.exists() and thread.is_alive() and time.monotonic() < deadline:
         time.sleep(0.01)

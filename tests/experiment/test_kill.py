@@ -33,13 +33,15 @@ def main():
 
 
 def patch():
-    real = storage._replace
+    import swarmevo.io as sio
+
+    real = sio._replace
     def replace(src, dst):
         # die after the temporary is complete, before the rename: the worst moment
         if Path(dst).name == "windows.parquet":
             os.kill(os.getpid(), signal.SIGKILL)
         real(src, dst)
-    storage._replace = replace
+    sio._replace = replace
 
 
 if __name__ == "__main__":  # worker processes are spawned and import this file
@@ -84,14 +86,14 @@ def test_sigkill_during_run_then_resume(setup, tmp_path):
     proc = _start(setup, out, "run")
     # the first batch finished and the second has a checkpoint: kill in the middle
     _wait_for(proc, lambda: (out / "manifest.json").exists()
-              and (out / "checkpoints" / "main-0001.pkl").exists())
+              and (out / "checkpoints" / "main-0001.npz").exists())
     proc.send_signal(signal.SIGKILL)
     proc.wait()
     assert proc.returncode == -signal.SIGKILL
     summary = run_experiment(load_experiment(setup[1]), out, workers=1, quiet=True)
     assert 0 < summary.ran_now < summary.runs  # finished runs were skipped
     assert_same_results(setup[3], out)
-    assert not list((out / "checkpoints").glob("*.pkl"))
+    assert not list((out / "checkpoints").glob("*.npz"))
 
 
 def test_sigkill_during_result_write_then_resume(setup, tmp_path):
@@ -130,7 +132,7 @@ def _alive(pid: int) -> bool:
 def test_sigkill_of_the_parent_leaves_no_worker_behind(setup, tmp_path):
     out = tmp_path / "orphans"
     proc = _start(setup, out, "run", workers=2)
-    _wait_for(proc, lambda: (out / "checkpoints" / "main-0000.pkl").exists())
+    _wait_for(proc, lambda: (out / "checkpoints" / "main-0000.npz").exists())
     children = _children(proc.pid)
     assert children
     proc.send_signal(signal.SIGKILL)
@@ -148,10 +150,10 @@ def test_ctrl_c_stops_cleanly_then_resume(setup, tmp_path, workers):
     out = tmp_path / "interrupted"
     proc = _start(setup, out, "run", workers=workers)
     # the first batch's first checkpoint: at least 15 evaluation periods are left
-    _wait_for(proc, lambda: (out / "checkpoints" / "main-0000.pkl").exists())
+    _wait_for(proc, lambda: (out / "checkpoints" / "main-0000.npz").exists())
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode != 0 and "stopped" in err and "resume" in err
-    assert list((out / "checkpoints").glob("*.pkl"))
+    assert list((out / "checkpoints").glob("*.npz"))
     run_experiment(load_experiment(setup[1]), out, workers=workers, quiet=True)
     assert_same_results(setup[3], out)

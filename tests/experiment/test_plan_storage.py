@@ -45,7 +45,7 @@ def test_atomic_write_keeps_old_file_on_failure(tmp_path, monkeypatch):
     def boom(src, dst):
         raise OSError("disk gone")
 
-    monkeypatch.setattr(storage, "_replace", boom)
+    monkeypatch.setattr("swarmevo.io._replace", boom)
     with pytest.raises(OSError):
         storage.atomic_write_json(target, {"v": 2})
     assert target.read_text().strip().replace(" ", "").replace("\n", "") == '{"v":1}'
@@ -74,10 +74,16 @@ def test_frames_have_the_documented_dtypes():
         "parts/T/3.windows.parquet")
 
 
+def _process_umask() -> int:
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
 def test_written_files_follow_the_umask(tmp_path):
     target = tmp_path / "r.json"
     storage.atomic_write_json(target, [1])
-    assert target.stat().st_mode & 0o777 == 0o666 & ~storage._UMASK
+    assert target.stat().st_mode & 0o777 == 0o666 & ~_process_umask()
 
 
 def test_prepared_selection_ignores_a_partial_last_window(tmp_path):

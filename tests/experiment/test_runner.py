@@ -109,8 +109,8 @@ def test_unusable_checkpoint_is_a_clear_error(tiny, tmp_path):
     run_experiment(exp, out, workers=1, quiet=True, batch_size=3, checkpoint_seconds=0)
     (out / "manifest.json").unlink()  # pretend batch 0 never finished
     (out / "checkpoints").mkdir(exist_ok=True)
-    (out / "checkpoints" / "main-0000.pkl").write_bytes(b"not a pickle")
-    with pytest.raises(OutputDirError, match="main-0000.pkl cannot be used"):
+    (out / "checkpoints" / "main-0000.npz").write_bytes(b"not a pickle")
+    with pytest.raises(OutputDirError, match="main-0000.npz cannot be used"):
         run_experiment(exp, out, workers=1, quiet=True)
 
 

@@ -13,7 +13,7 @@ windows.parquet        all finished runs            evaluations.parquet
 populations/<treatment>/<replicate>.json            final populations (4 islands)
 prepared/P.json, H.json, selection.json             only if select_prepared
 parts/<treatment>/<replicate>.{windows,evaluations}.parquet   per finished run
-checkpoints/<batch>.pkl                             unfinished batches (pickle)
+checkpoints/<batch>.npz                             unfinished batches (data only)
 plan.json                                           the batches (kept for resume)
 .lock                                               held (flock) while a run uses the folder
 preparation/                                        an embedded [preparation], same layout
@@ -21,20 +21,31 @@ preparation/                                        an embedded [preparation], s
 
 Population files are ``swarmevo-population`` files of :mod:`swarmevo.io`
 (island ``i`` = robot ``i``; metadata: experiment, treatment, replicate,
-network, tick). Checkpoints are internal (pickles of one swarmevo version).
+network, tick).
+
+Checkpoints are data only, never pickles: a pickle runs code when it is read,
+so a results folder someone hands you could run anything. A checkpoint is a
+NumPy ``.npz`` archive read with ``allow_pickle=False``: entry ``header`` is
+UTF-8 JSON (format ``swarmevo-batch-checkpoint``, its version, SHA-256
+fingerprints of the resolved experiment and of the batch, and the document
+with every array replaced by ``{"$array": "a<k>"}``) and entries ``a<k>`` are
+the arrays (:func:`write_checkpoint`, :func:`read_checkpoint`).
 """
 
 from __future__ import annotations
 
 import io
 import json
-import os
-import pickle
-import tempfile
+import zipfile
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pandas as pd
+
+from swarmevo.io import TMP_MARK, atomic_write_bytes
+
+__all__ = ["TMP_MARK", "atomic_write_bytes"]  # (re-exported: the package's one writer)
 
 WINDOW_DTYPES = {
     "treatment": "object", "replicate": "int64", "window": "int64",
@@ -45,51 +56,6 @@ EVALUATION_DTYPES = {
     "score": "float64", "genome_size": "int64", "hidden": "int64", "recombinant": "bool",
     "mate_similarity": "float64", "migrations": "int64",
 }
-TMP_MARK = ".tmp-"
-# mkstemp makes private (0600) files; results get the usual umask permissions.
-_UMASK = os.umask(0o022)
-os.umask(_UMASK)
-
-
-def _replace(src: str, dst: Path) -> None:
-    """The commit point of every write (a seam the kill-during-write test uses)."""
-    os.replace(src, dst)
-
-
-def atomic_write_bytes(path: Path, data: bytes) -> None:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}{TMP_MARK}", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            os.fchmod(fh.fileno(), 0o666 & ~_UMASK)
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        _replace(tmp, path)
-        _sync_dir(path.parent)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
-
-
-def _sync_dir(folder: Path) -> None:
-    # The rename itself survives a power cut only once the folder is on disk.
-    try:
-        fd = os.open(folder, os.O_RDONLY)
-    except OSError:  # not possible everywhere (Windows): the rename is still atomic
-        return
-    try:
-        os.fsync(fd)
-    except OSError:
-        pass
-    finally:
-        os.close(fd)
-
-
 def atomic_write_text(path: Path, text: str) -> None:
     atomic_write_bytes(path, text.encode("utf-8"))
 
@@ -117,13 +83,114 @@ def atomic_write_parquet(path: Path, df: pd.DataFrame) -> None:
     atomic_write_bytes(path, buf.getvalue())
 
 
-def atomic_pickle(path: Path, obj: Any) -> None:
-    atomic_write_bytes(path, pickle.dumps(obj, protocol=pickle.HIGHEST_PROTOCOL))
+CHECKPOINT_FORMAT = "swarmevo-batch-checkpoint"
+CHECKPOINT_VERSION = 2  # version 1 was a pickle; it is never read
+_ARRAY = "$array"
 
 
-def read_pickle(path: Path) -> Any:
-    with open(path, "rb") as fh:
-        return pickle.load(fh)
+class CheckpointError(ValueError):
+    """A checkpoint file is not one this version can use (the message says why)."""
+
+
+def _split_arrays(value: Any, arrays: dict[str, np.ndarray]) -> Any:
+    """The document with every array (and NumPy scalar) moved into ``arrays``."""
+    if isinstance(value, dict):
+        if _ARRAY in value:
+            raise ValueError(f"checkpoint documents cannot have a {_ARRAY!r} key")
+        return {str(k): _split_arrays(v, arrays) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_split_arrays(v, arrays) for v in value]
+    if isinstance(value, np.ndarray | np.generic):
+        a = np.asarray(value)
+        if a.dtype.hasobject:
+            raise TypeError("checkpoint arrays cannot hold Python objects")
+        name = f"a{len(arrays)}"
+        arrays[name] = a
+        return {_ARRAY: name, "scalar": True} if isinstance(value, np.generic) else {_ARRAY: name}
+    if value is None or isinstance(value, bool | int | float | str):
+        return value
+    raise TypeError(f"a checkpoint cannot hold a {type(value).__name__}")
+
+
+def _join_arrays(value: Any, arrays: Any, used: set) -> Any:
+    if isinstance(value, dict):
+        if _ARRAY in value:
+            name = value[_ARRAY]
+            if not isinstance(name, str) or name not in arrays.files or name == "header":
+                raise CheckpointError(f"names a missing array {name!r}")
+            used.add(name)
+            a = arrays[name]
+            return a[()] if value.get("scalar") else a
+        return {k: _join_arrays(v, arrays, used) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_join_arrays(v, arrays, used) for v in value]
+    return value
+
+
+def write_checkpoint(path: Path, document: dict, fingerprints: dict[str, str]) -> None:
+    """Save ``document`` (JSON-able data and NumPy arrays, nested in dicts and
+    lists) atomically as a data-only checkpoint; see the module docstring."""
+    arrays: dict[str, np.ndarray] = {}
+    header = {"format": CHECKPOINT_FORMAT, "version": CHECKPOINT_VERSION,
+              "fingerprints": dict(fingerprints), "document": _split_arrays(document, arrays)}
+    text = json.dumps(header, separators=(",", ":"))
+    buf = io.BytesIO()
+    np.savez(buf, header=np.frombuffer(text.encode("utf-8"), np.uint8), **arrays)
+    atomic_write_bytes(path, buf.getvalue())
+
+
+def read_checkpoint(path: Path, fingerprints: dict[str, str]) -> dict:
+    """The document of a checkpoint written with the same ``fingerprints``.
+
+    Never runs code (``allow_pickle=False``: an object array is an error).
+    Raises :class:`CheckpointError` naming the problem: not a checkpoint,
+    another version, or written for another experiment or batch (the key of
+    the first fingerprint that differs).
+    """
+    try:
+        with open(path, "rb") as fh:
+            if fh.read(4) != b"PK\x03\x04":  # an .npz is a zip archive
+                raise CheckpointError("not a swarmevo checkpoint (not an .npz archive)")
+            fh.seek(0)
+            with np.load(fh, allow_pickle=False) as arrays:
+                if "header" not in arrays.files:
+                    raise CheckpointError("not a swarmevo checkpoint (no header)")
+                raw = arrays["header"]
+                if raw.dtype != np.uint8 or raw.ndim != 1:
+                    raise CheckpointError("not a swarmevo checkpoint (bad header)")
+                try:
+                    header = json.loads(raw.tobytes().decode("utf-8"))
+                except (ValueError, RecursionError) as err:
+                    raise CheckpointError(f"unreadable header ({type(err).__name__})") from None
+                if not isinstance(header, dict) or header.get("format") != CHECKPOINT_FORMAT:
+                    raise CheckpointError("not a swarmevo batch checkpoint")
+                if header.get("version") != CHECKPOINT_VERSION:
+                    raise CheckpointError(f"checkpoint version {header.get('version')!r}, this "
+                                          f"swarmevo reads version {CHECKPOINT_VERSION}")
+                found = header.get("fingerprints")
+                if not isinstance(found, dict):
+                    raise CheckpointError("no fingerprints")
+                for key, value in fingerprints.items():
+                    if found.get(key) != value:
+                        raise CheckpointError(f"written for another {key}")
+                document = _join_arrays(header.get("document"), arrays, set())
+    except CheckpointError:
+        raise
+    except (OSError, ValueError, TypeError, EOFError, KeyError, zipfile.BadZipFile,
+            RecursionError) as err:
+        raise CheckpointError(f"not a readable checkpoint ({type(err).__name__}: {err})"
+                              ) from None
+    if not isinstance(document, dict):
+        raise CheckpointError("not a swarmevo batch checkpoint (no document)")
+    return document
+
+
+def fingerprint(data: Any) -> str:
+    """SHA-256 of canonical JSON of ``data`` (sorted keys)."""
+    import hashlib
+
+    text = json.dumps(data, sort_keys=True, separators=(",", ":"), default=str)
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
 
 def clean_temporaries(root: Path) -> int:
@@ -160,7 +227,7 @@ class ResultsDir:
         return self.root / "parts" / treatment / f"{replicate}.{what}.parquet"
 
     def checkpoint(self, batch_id: str) -> Path:
-        return self.root / "checkpoints" / f"{batch_id}.pkl"
+        return self.root / "checkpoints" / f"{batch_id}.npz"
 
     # -- manifest -----------------------------------------------------------------
 

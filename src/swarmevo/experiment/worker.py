@@ -13,6 +13,9 @@ The loop, for a batch whose runs all have the same length and evaluation period:
 4. between periods, when ``checkpoint_seconds`` have passed (or a stop was
    asked for), everything is saved: islands (with their generators), the arena
    state, counters and the rows so far. A restored batch continues exactly.
+   Checkpoints are data only (``storage.write_checkpoint``: JSON and arrays,
+   never a pickle) and carry fingerprints of the experiment and the batch, so
+   one copied in from another experiment, seed or batch is refused.
 
 A last, partial evaluation (run length not a multiple of the period) counts in
 the windows but is not reported to the islands: it was not a full evaluation.
@@ -35,13 +38,14 @@ from swarmevo.experiment.populations import Populations, islands_to_dict, read_p
 from swarmevo.experiment.storage import (
     EVALUATION_DTYPES,
     WINDOW_DTYPES,
+    CheckpointError,
     ResultsDir,
-    atomic_pickle,
+    fingerprint,
     frame,
-    read_pickle,
+    read_checkpoint,
+    write_checkpoint,
 )
 
-CHECKPOINT_FORMAT = "swarmevo-batch-checkpoint"
 ProgressFn = Callable[[str, int], None]  # (batch_id, ticks done in this batch)
 
 
@@ -127,10 +131,43 @@ def build_islands(exp: Experiment, t: Treatment, spec: RunSpec, n_robots: int,
 
 @dataclass
 class _Rows:
-    """Result rows of one run so far (plain lists: cheap to append and to pickle)."""
+    """Result rows of one run so far (plain lists: cheap to append; saved as arrays)."""
 
     windows: dict = field(default_factory=lambda: {k: [] for k in WINDOW_DTYPES})
     evals: dict = field(default_factory=lambda: {k: [] for k in EVALUATION_DTYPES})
+
+
+def _column(values: list, dtype: str) -> np.ndarray:
+    return np.array(values, dtype=str if dtype == "object" else dtype)
+
+
+def _rows_to_arrays(rows: _Rows) -> dict:
+    return {"windows": {k: _column(rows.windows[k], t) for k, t in WINDOW_DTYPES.items()},
+            "evals": {k: _column(rows.evals[k], t) for k, t in EVALUATION_DTYPES.items()}}
+
+
+def _list(value, what: str) -> list:
+    if not isinstance(value, list):
+        raise CheckpointError(f"{what} is not a list")
+    return value
+
+
+def _rows_from_arrays(d) -> _Rows:
+    out = _Rows()
+    for part, dtypes, target in (("windows", WINDOW_DTYPES, out.windows),
+                                 ("evals", EVALUATION_DTYPES, out.evals)):
+        cols = d[part]
+        lengths = set()
+        for k, t in dtypes.items():
+            a = cols[k]
+            if not isinstance(a, np.ndarray) or a.ndim != 1 or (
+                    a.size and a.dtype.kind != ("U" if t == "object" else np.dtype(t).kind)):
+                raise CheckpointError(f"result column {part}.{k} is not a column of {t}")
+            lengths.add(len(a))
+            target[k] = a.tolist()
+        if len(lengths) > 1:
+            raise CheckpointError(f"result columns of {part} differ in length")
+    return out
 
 
 class BatchRunner:
@@ -143,13 +180,7 @@ class BatchRunner:
         treatments = {t.name: t for t in exp.treatments}
         self.treatments = [treatments[r.treatment] for r in batch.runs]
         if self.ckpt_path.exists():
-            try:
-                self._restore(read_pickle(self.ckpt_path))
-            except Exception as err:  # noqa: BLE001 - any unreadable checkpoint, one message
-                raise OutputDirError(
-                    f"checkpoint {self.ckpt_path} cannot be used ({type(err).__name__}: {err}); "
-                    "it may come from another swarmevo version: delete it to redo that batch"
-                ) from None
+            self._restore()
         else:
             self._fresh(prepared_root)
 
@@ -169,23 +200,56 @@ class BatchRunner:
         self.window_start = 0
         self.window_dispensed = np.zeros(len(runs), np.int64)
 
-    def _restore(self, ck: dict) -> None:
-        from swarmevo.arena.batch import ArenaBatch
+    def _fingerprints(self) -> dict[str, str]:
+        """SHA-256 of the resolved experiment (a reworded description is the same
+        experiment, as for the results folder) and of the batch."""
+        return {"experiment": fingerprint({**self.exp.resolved(), "description": ""}),
+                "batch": fingerprint(self.batch.to_dict())}
 
-        if ck.get("format") != CHECKPOINT_FORMAT or ck.get("batch") != self.batch.to_dict():
-            raise ValueError(f"{self.ckpt_path}: checkpoint of another batch")
-        self.arena = ArenaBatch.from_state_dict(ck["arena"])
-        self.islands = ck["islands"]
-        self.rows = ck["rows"]
-        self.window_start = ck["window_start"]
-        self.window_dispensed = ck["window_dispensed"]
+    def _restore(self) -> None:
+        from swarmevo.arena.batch import ArenaBatch
+        from swarmevo.io import GenomeFormatError, island_state_from_dict
+
+        path = self.ckpt_path
+        try:
+            ck = read_checkpoint(path, self._fingerprints())
+            n = len(self.batch.runs)
+            islands, rows = ck["islands"], ck["rows"]
+            if not (isinstance(islands, list) and isinstance(rows, list)
+                    and len(islands) == len(rows) == n):
+                raise CheckpointError(f"does not hold {n} runs")
+            self.arena = ArenaBatch.from_state_dict(ck["arena"])
+            if self.arena.n_arenas != n:
+                raise CheckpointError(f"its arena state does not hold {n} arenas")
+            self.islands = [[island_state_from_dict(d, f"run {a} island {r}")
+                             for r, d in enumerate(_list(run, "islands"))]
+                            for a, run in enumerate(islands)]
+            if any(len(run) != self.arena.n_robots for run in self.islands):
+                raise CheckpointError(f"does not hold {self.arena.n_robots} islands per run")
+            self.rows = [_rows_from_arrays(r) for r in rows]
+            self.window_start = int(ck["window_start"])
+            self.window_dispensed = np.asarray(ck["window_dispensed"], np.int64)
+            if self.window_dispensed.shape != (n,):
+                raise CheckpointError("window counters of the wrong shape")
+        except (CheckpointError, GenomeFormatError, KeyError, TypeError, ValueError,
+                IndexError, AttributeError) as err:
+            reason = str(err).splitlines()[0] if str(err).strip() else type(err).__name__
+            if not isinstance(err, CheckpointError | GenomeFormatError):
+                reason = f"{type(err).__name__}: {reason}"
+            raise OutputDirError(
+                f"checkpoint {path} cannot be used ({reason}); delete it to redo that "
+                "batch from its start") from None
 
     def checkpoint(self) -> None:
-        atomic_pickle(self.ckpt_path, {
-            "format": CHECKPOINT_FORMAT, "version": 1, "batch": self.batch.to_dict(),
-            "tick": self.arena.tick, "arena": self.arena.state_dict(), "islands": self.islands,
-            "rows": self.rows, "window_start": self.window_start,
-            "window_dispensed": self.window_dispensed})
+        from swarmevo.io import island_state_to_dict
+
+        write_checkpoint(self.ckpt_path, {
+            "tick": self.arena.tick, "arena": self.arena.state_dict(),
+            "islands": [[island_state_to_dict(isl) for isl in run] for run in self.islands],
+            "rows": [_rows_to_arrays(r) for r in self.rows],
+            "window_start": int(self.window_start),
+            "window_dispensed": np.asarray(self.window_dispensed, np.int64)},
+            self._fingerprints())
 
     @property
     def tick(self) -> int:

@@ -1,0 +1,147 @@
+"""Checkpoints are data only: a results folder never runs code, and a checkpoint
+of another experiment, seed or batch is refused with one line."""
+
+from __future__ import annotations
+
+import io
+import pickle
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from swarmevo.experiment import OutputDirError, load_experiment, run_experiment
+from swarmevo.experiment.plan import make_batches, plan_runs
+from swarmevo.experiment.storage import ResultsDir, read_checkpoint, write_checkpoint
+from swarmevo.experiment.worker import BatchRunner
+
+from .helpers import assert_same_results, write_tiny
+
+SRC = Path(__file__).resolve().parents[2] / "src" / "swarmevo"
+
+
+class _Evil:
+    """A pickle that, when loaded, creates the file ``self.marker``."""
+
+    def __init__(self, marker: Path) -> None:
+        self.marker = marker
+
+    def __reduce__(self):
+        return (Path.touch, (self.marker,))
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("ckpt")
+    exp = load_experiment(write_tiny(folder, ticks=5000))
+    ref = folder / "ref"
+    run_experiment(exp, ref, workers=1, quiet=True, batch_size=3)
+    return exp, ref, folder
+
+
+def _stopped(exp, out: Path) -> tuple[ResultsDir, list]:
+    """A folder whose first batch stopped after one evaluation (a checkpoint)."""
+    results = ResultsDir(out)
+    batches = make_batches(plan_runs(exp), 3, "main")
+    run_experiment(exp, out, workers=1, quiet=True, batch_size=3)  # plan + config
+    (out / "manifest.json").unlink()
+    for name in ("windows.parquet", "evaluations.parquet"):
+        (out / name).unlink()
+    shutil.rmtree(out / "parts")
+    shutil.rmtree(out / "populations")
+    assert not BatchRunner(exp, batches[0], results).run(should_stop=lambda: True)
+    assert results.checkpoint(batches[0].batch_id).exists()
+    return results, batches
+
+
+def test_no_pickle_in_the_package():
+    for path in SRC.rglob("*.py"):
+        code = [line for line in path.read_text().splitlines()
+                if not line.lstrip().startswith("#")]
+        assert not any("import pickle" in line or "pickle." in line for line in code), path
+
+
+def test_a_pickle_in_the_results_folder_never_runs(tiny, tmp_path):
+    exp, ref, _ = tiny
+    out = tmp_path / "evil"
+    results, batches = _stopped(exp, out)
+    marker = tmp_path / "pwned"
+    evil = pickle.dumps({"format": "swarmevo-batch-checkpoint", "x": _Evil(marker)})
+    ck = results.checkpoint(batches[0].batch_id)
+    # the old name: never read at all, the batch simply continues from its checkpoint
+    (ck.parent / f"{batches[1].batch_id}.pkl").write_bytes(evil)
+    (ck.parent / f"{batches[0].batch_id}.pkl").write_bytes(evil)
+    # the new name holding a pickle: refused without loading it
+    good = ck.read_bytes()
+    ck.write_bytes(evil)
+    with pytest.raises(OutputDirError, match=r"main-0000\.npz cannot be used.*delete it"):
+        run_experiment(exp, out, workers=1, quiet=True)
+    assert not marker.exists()
+    # an .npz whose entry is a pickled object array: refused too
+    buf = io.BytesIO()
+    np.savez(buf, header=np.frombuffer(b"{}", np.uint8),
+             a0=np.array([_Evil(marker)], dtype=object))
+    ck.write_bytes(buf.getvalue())
+    with pytest.raises(OutputDirError, match=r"main-0000\.npz cannot be used"):
+        run_experiment(exp, out, workers=1, quiet=True)
+    assert not marker.exists()
+    ck.write_bytes(good)
+    run_experiment(exp, out, workers=1, quiet=True)
+    assert not marker.exists()
+    assert_same_results(out, ref)
+
+
+def test_checkpoint_of_another_seed_or_batch_is_refused(tiny, tmp_path):
+    exp, ref, folder = tiny
+    out = tmp_path / "a"
+    results, batches = _stopped(exp, out)
+    ck = results.checkpoint(batches[0].batch_id)
+    # a checkpoint copied in from a run with another seed
+    other = exp.model_copy(update={"seed": exp.seed + 1})
+    other_results, _ = _stopped(other, tmp_path / "b")
+    good = ck.read_bytes()
+    shutil.copy(other_results.checkpoint(batches[0].batch_id), ck)
+    with pytest.raises(OutputDirError, match=r"main-0000\.npz cannot be used \(written for "
+                                             r"another experiment\); delete it"):
+        run_experiment(exp, out, workers=1, quiet=True)
+    # the checkpoint of batch 0 copied over batch 1's
+    ck.write_bytes(good)
+    shutil.copy(ck, results.checkpoint(batches[1].batch_id))
+    with pytest.raises(OutputDirError, match=r"main-0001\.npz cannot be used \(written for "
+                                             r"another batch\)"):
+        run_experiment(exp, out, workers=1, quiet=True)
+    results.checkpoint(batches[1].batch_id).unlink()
+    run_experiment(exp, out, workers=1, quiet=True)
+    assert_same_results(out, ref)
+
+
+def test_damaged_checkpoints_are_one_line(tiny, tmp_path):
+    exp, _, _ = tiny
+    results, batches = _stopped(exp, tmp_path / "d")
+    ck = results.checkpoint(batches[0].batch_id)
+    good = ck.read_bytes()
+    for damaged in (good[: len(good) // 2], b"", b"PK\x03\x04garbage", good[:100]):
+        ck.write_bytes(damaged)
+        with pytest.raises(OutputDirError, match=r"main-0000\.npz cannot be used") as err:
+            BatchRunner(exp, batches[0], results)
+        assert "\n" not in str(err.value)
+
+
+def test_codec_round_trips_nested_arrays_and_refuses_other_fingerprints(tmp_path):
+    path = tmp_path / "c.npz"
+    doc = {"a": np.arange(5, dtype=np.int32), "b": [{"c": np.float64(2.5)}, 3, "x", None],
+           "d": {"e": np.zeros((2, 3), np.uint64), "f": np.array(["p", "q"])}}
+    write_checkpoint(path, doc, {"experiment": "1", "batch": "2"})
+    back = read_checkpoint(path, {"experiment": "1", "batch": "2"})
+    assert back["a"].dtype == np.int32 and back["a"].tolist() == [0, 1, 2, 3, 4]
+    assert isinstance(back["b"][0]["c"], np.float64) and back["b"][1:] == [3, "x", None]
+    assert back["d"]["e"].shape == (2, 3) and back["d"]["e"].dtype == np.uint64
+    assert back["d"]["f"].tolist() == ["p", "q"]
+    from swarmevo.experiment.storage import CheckpointError
+
+    with pytest.raises(CheckpointError, match="another batch"):
+        read_checkpoint(path, {"experiment": "1", "batch": "3"})
+    with pytest.raises(TypeError):
+        write_checkpoint(path, {"x": object()}, {})
+
