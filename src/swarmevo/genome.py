@@ -344,26 +344,34 @@ def _member(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     return y[np.minimum(np.searchsorted(y, x), len(y) - 1)] == x
 
 
-def _ranked(keys: np.ndarray) -> np.ndarray:
-    """Sorted link keys made unique by their rank among equal keys.
+def _has_repeats(keys: np.ndarray) -> bool:
+    return len(keys) > 1 and bool((keys[1:] == keys[:-1]).any())
 
-    With parallel links (docs/spec.md §1) similar genes are matched as
-    multisets: the k-th gene of a pair in one genome is similar to the k-th
-    gene of that pair in the other. Without duplicates the keys come back
-    unchanged, so unique-pair genomes compute exactly what they always did.
-    """
-    if len(keys) < 2:
+
+def _rank(keys: np.ndarray) -> np.ndarray:
+    """Sorted keys made unique by their rank among equal keys (see _ranked)."""
+    if len(keys) == 0:
         return keys
-    same = keys[1:] == keys[:-1]
-    if not same.any():
-        return keys
+    same = np.concatenate(([False], keys[1:] == keys[:-1]))
     idx = np.arange(len(keys))
-    start = np.maximum.accumulate(np.where(np.concatenate(([True], ~same)), idx, 0))
-    rank = idx - start
+    rank = idx - np.maximum.accumulate(np.where(same, 0, idx))
     if rank.max() >= 1 << _RANK_BITS or keys[-1] >> (63 - _RANK_BITS):
         raise ValueError(f"more than {1 << _RANK_BITS} parallel links of one pair, or ids too "
                          "large for parallel links")
     return (keys << _RANK_BITS) | rank
+
+
+def _ranked(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Link keys of two genomes, matched as multisets when either repeats a pair.
+
+    With parallel links (docs/spec.md §1) the k-th gene of a pair in one genome
+    is similar to the k-th gene of that pair in the other. Without repeats the
+    keys come back unchanged, so unique-pair genomes compute exactly what they
+    always did.
+    """
+    if not (_has_repeats(a) or _has_repeats(b)):
+        return a, b
+    return _rank(a), _rank(b)
 
 
 def similarity(a: Genome, b: Genome) -> float:
@@ -375,7 +383,7 @@ def similarity(a: Genome, b: Genome) -> float:
     if n == 0:
         return 1.0
     common = int(np.count_nonzero(_match(a.node_ids, b.node_ids)[0]))
-    common += int(np.count_nonzero(_match(_ranked(a._keys), _ranked(b._keys))[0]))
+    common += int(np.count_nonzero(_match(*_ranked(a._keys, b._keys))[0]))
     return 2.0 * common / n
 
 
@@ -403,8 +411,8 @@ def recombine(a: Genome, b: Genome, rng: np.random.Generator) -> Genome:
                                   ua_nodes, ub_nodes)
     ids = np.concatenate((a.node_ids[keep_a], b.node_ids[keep_b]))
     bias = np.concatenate((bias_a, b.node_bias[keep_b]))
-    lkeep_a, w_a, lkeep_b = pick(_ranked(a._keys), _ranked(b._keys), a.link_weight,
-                                 b.link_weight, ua_links, ub_links)
+    lkeep_a, w_a, lkeep_b = pick(*_ranked(a._keys, b._keys), a.link_weight, b.link_weight,
+                                 ua_links, ub_links)
     src = np.concatenate((a.link_src[lkeep_a], b.link_src[lkeep_b]))
     dst = np.concatenate((a.link_dst[lkeep_a], b.link_dst[lkeep_b]))
     weight = np.concatenate((w_a, b.link_weight[lkeep_b]))

@@ -32,6 +32,7 @@ import json
 import math
 import os
 import re
+import reprlib
 import tempfile
 import threading
 from collections.abc import Sequence
@@ -72,6 +73,7 @@ __all__ = [
     "load_population",
     "population_from_dict",
     "population_to_dict",
+    "read_document",
     "record_from_dict",
     "record_to_dict",
     "save_genome",
@@ -99,6 +101,16 @@ class GenomeFormatError(ValueError):
     """A genome, population or island document is malformed, truncated or of a wrong version."""
 
 
+_REPR = reprlib.Repr()
+_REPR.maxlevel, _REPR.maxstring, _REPR.maxother, _REPR.maxlong = 2, 40, 40, 40
+_REPR.maxlist = _REPR.maxdict = 4
+
+
+def _short(value: Any) -> str:
+    """A bounded repr for messages (a hostile value may be huge or deeply nested)."""
+    return _REPR.repr(value)
+
+
 def _fail(where: str, message: str) -> GenomeFormatError:
     return GenomeFormatError(f"{where}: {message}" if where else message)
 
@@ -112,7 +124,7 @@ def _dict(value: Any, where: str, required: Sequence[str]) -> dict:
         raise _fail(where, f"expected an object, got {type(value).__name__}")
     missing = [k for k in required if k not in value]
     if missing:
-        raise _fail(where, f"missing field {missing[0]!r}")
+        raise _fail(where, f"missing field {_short(missing[0])}")
     return value
 
 
@@ -125,10 +137,10 @@ def _list(value: Any, where: str) -> list:
 def _header(d: Any, fmt: str, where: str) -> dict:
     d = _dict(d, where, ("format", "version"))
     if d["format"] != fmt:
-        raise _fail(where, f"format is {d['format']!r}, expected {fmt!r}")
+        raise _fail(where, f"format is {_short(d['format'])}, expected {fmt!r}")
     version = d["version"]
     if isinstance(version, bool) or not isinstance(version, int):
-        raise _fail(where, f"version {version!r} is not an integer")
+        raise _fail(where, f"version {_short(version)} is not an integer")
     if version != VERSION:
         raise _fail(where, f"version {version} is not supported (this reads version {VERSION})")
     return d
@@ -136,15 +148,15 @@ def _header(d: Any, fmt: str, where: str) -> dict:
 
 def _int(value: Any, where: str, what: str) -> int:
     if isinstance(value, bool) or not isinstance(value, int):
-        raise _fail(where, f"{what} is not an integer: {value!r}")
+        raise _fail(where, f"{what} is not an integer: {_short(value)}")
     if not 0 <= value <= _MAX_ID:
-        raise _fail(where, f"{what} {value} is out of range")
+        raise _fail(where, f"{what} {_short(value)} is out of range")
     return value
 
 
 def _num(value: Any, where: str, what: str) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise _fail(where, f"{what} is not a number: {value!r}")
+        raise _fail(where, f"{what} is not a number: {_short(value)}")
     try:
         value = float(value)
     except OverflowError:  # an integer of hundreds of digits
@@ -171,8 +183,10 @@ def genome_to_dict(genome: Genome) -> dict[str, Any]:
     }
 
 
-def genome_from_dict(data: Any, layout: NeuronLayout | None = None, where: str = "") -> Genome:
-    """Validated inverse of ``genome_to_dict`` (ids, values, uniqueness, layout)."""
+def genome_from_dict(data: Any, layout: NeuronLayout | None = None, where: str = "",
+                     parallel_links: bool = False) -> Genome:
+    """Validated inverse of ``genome_to_dict`` (ids, values, uniqueness, layout);
+    ``parallel_links`` accepts repeated link pairs (docs/spec.md §1)."""
     d = _header(data, GENOME_FORMAT, where)
     d = _dict(d, where, ("nodes", "links"))
     nodes = _bounded(_list(d["nodes"], _join(where, "nodes")), MAX_NODES, where, "node genes")
@@ -194,7 +208,8 @@ def genome_from_dict(data: Any, layout: NeuronLayout | None = None, where: str =
         dst[i] = _int(gene[1], w, "dst")
         weight[i] = _num(gene[2], w, "weight")
     try:
-        return Genome.from_arrays(ids, bias, src, dst, weight, layout=layout)
+        return Genome.from_arrays(ids, bias, src, dst, weight, layout=layout,
+                                  parallel_links=parallel_links)
     except ValueError as e:
         raise _fail(where, str(e)) from None
 
@@ -280,7 +295,7 @@ def _info(data: Any, where: str) -> OffspringInfo:
     d = _dict(data, where, names[:4])
     unknown = [k for k in d if k not in names]
     if unknown:
-        raise _fail(where, f"unknown field {unknown[0]!r}")
+        raise _fail(where, f"unknown field {_short(unknown[0])}")
     return OffspringInfo(**d)
 
 
@@ -414,7 +429,9 @@ def parse_json(text: str, where: str) -> Any:
         raise _fail(where, f"not readable JSON: {e}") from None
 
 
-def _read_json(path: str | os.PathLike, where: str) -> Any:
+def read_document(path: str | os.PathLike, where: str) -> Any:
+    """The JSON document in ``path``; fails only with ``GenomeFormatError``
+    (missing, unreadable, too large, not UTF-8, not JSON, nested too deeply)."""
     try:
         with open(path, "rb") as fh:
             raw = fh.read(MAX_FILE_BYTES + 1)
@@ -439,7 +456,7 @@ def save_genome(path: str | os.PathLike, genome: Genome) -> None:
 
 def load_genome(path: str | os.PathLike, layout: NeuronLayout | None = None) -> Genome:
     where = f"genome file {path}"
-    return genome_from_dict(_read_json(path, where), layout, where)
+    return genome_from_dict(read_document(path, where), layout, where)
 
 
 # -- populations ------------------------------------------------------------
@@ -489,8 +506,9 @@ def population_to_dict(islands: Sequence[IslandLike], metadata: dict[str, Any] |
 
 
 def population_from_dict(data: Any, layout: NeuronLayout | None = None,
-                         where: str = "") -> Population:
-    """Validated inverse of ``population_to_dict``; ``layout``, if given, must match."""
+                         where: str = "", parallel_links: bool = False) -> Population:
+    """Validated inverse of ``population_to_dict``; ``layout``, if given, must match;
+    ``parallel_links`` accepts repeated link pairs (docs/spec.md §1)."""
     d = _header(data, POPULATION_FORMAT, where)
     d = _dict(d, where, ("layout", "islands"))
     file_layout = layout_from_dict(d["layout"], _join(where, "layout"))
@@ -505,7 +523,7 @@ def population_from_dict(data: Any, layout: NeuronLayout | None = None,
         for k, m in enumerate(_list(island, _join(where, f"island {i}"))):
             w = _join(where, f"island {i} member {k}")
             m = _dict(m, w, ("genome", "record"))
-            members.append(Member(genome_from_dict(m["genome"], file_layout, w),
+            members.append(Member(genome_from_dict(m["genome"], file_layout, w, parallel_links),
                                   record_from_dict(m["record"], _join(w, "record"))))
         islands.append(tuple(members))
     return Population(tuple(islands), file_layout, metadata)
@@ -519,4 +537,4 @@ def save_population(path: str | os.PathLike, islands: Sequence[IslandLike],
 
 def load_population(path: str | os.PathLike, layout: NeuronLayout | None = None) -> Population:
     where = f"population file {path}"
-    return population_from_dict(_read_json(path, where), layout, where)
+    return population_from_dict(read_document(path, where), layout, where)

@@ -77,6 +77,7 @@ class Network:
         id_space: int = 1000,
         *,
         layout: Any = None,
+        output_bias: float = OUTPUT_BIAS,
     ) -> None:
         n_in, n_out, id_space = _sizes(layout, inputs, outputs, id_space)
         self.n_inputs, self.n_outputs, self.id_space = n_in, n_out, id_space
@@ -90,7 +91,7 @@ class Network:
             raise ValueError("a node gene uses an input/output id (SPEC 1)")
         self.neuron_ids: tuple[int, ...] = self.input_ids + self.output_ids + self.hidden_ids
         # bias of every non-input neuron; the computed neurons are exactly these keys
-        self.bias: dict[int, float] = {i: OUTPUT_BIAS for i in self.output_ids}
+        self.bias: dict[int, float] = {i: float(output_bias) for i in self.output_ids}
         self.bias.update(zip(self.hidden_ids, (float(b) for b in genome.node_bias), strict=True))
         # Only links between existing neurons and not into an input act (SPEC 2);
         # genome order is kept because it fixes the summation order.
@@ -287,8 +288,12 @@ def pack(
     inputs: int = 12,
     outputs: int = 2,
     id_space: int = 1000,
+    output_bias: float = OUTPUT_BIAS,
 ) -> PackedNetworks:
     """Pack genomes into one :class:`PackedNetworks`, activations 0 (SPEC 2).
+
+    ``output_bias``: the fixed bias of the output neurons (docs/spec.md §2;
+    the ``output_bias`` setting).
 
     Vectorised: ids are looked up by sorted search, not per gene in Python.
     Dangling links and links into inputs are dropped (they have no effect).
@@ -321,7 +326,7 @@ def pack(
 
     bias = np.zeros(total, np.float64)
     fixed_base = node_start[:-1, None]
-    bias[(fixed_base + n_in + np.arange(n_out)).ravel()] = OUTPUT_BIAS
+    bias[(fixed_base + n_in + np.arange(n_out)).ravel()] = output_bias
     bias[node_pos] = node_bias
     neuron_ids = np.empty(total, np.int64)
     neuron_ids[(fixed_base + np.arange(n_fixed)).ravel()] = np.tile(

@@ -174,14 +174,15 @@ class ArenaBatch:
         self._scratch = np.zeros((self.n_arenas, n_net + n_vis))
 
     # ---------------------------------------------------------------- genomes
-    def set_genomes(self, genomes: Sequence[Sequence[Any]]) -> None:
-        """Pack ``genomes[a][r]`` into the robots' networks, activations 0 (SPEC 2)."""
+    def set_genomes(self, genomes: Sequence[Sequence[Any]], output_bias: float = -0.5) -> None:
+        """Pack ``genomes[a][r]`` into the robots' networks, activations 0 (SPEC 2);
+        ``output_bias`` is the outputs' fixed bias (docs/spec.md §2)."""
         from swarmevo.network import pack
 
         if len(genomes) != self.n_arenas or any(len(g) != self.n_robots for g in genomes):
             raise ValueError(
                 f"set_genomes needs {self.n_arenas} lists of {self.n_robots} genomes")
-        self.set_networks(pack([g for row in genomes for g in row]))
+        self.set_networks(pack([g for row in genomes for g in row], output_bias=output_bias))
 
     def set_networks(self, packed: Any) -> None:
         """Use an already packed set (network a*n_robots + r drives robot r of arena a)."""

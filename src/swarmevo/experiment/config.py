@@ -84,6 +84,12 @@ class EASettings(_Strict):
     init_weight_range: SFloat = Field(default=1.0, ge=0.0)
     init_bias_range: SFloat = Field(default=1.0, ge=0.0)
     max_redraws: SInt = Field(default=10, ge=0)
+    # the assumptions the paper leaves open (docs/spec.md §6)
+    survivor_ties: Literal["discard", "replace"] = "discard"
+    link_pairs: Literal["unique", "parallel"] = "unique"
+    perceptron_links: Literal["input_output", "output_output"] = "input_output"
+    output_bias: SFloat = Field(default=-0.5, ge=-10.0, le=10.0)
+    migration_timing: Literal["encounter", "period_end"] = "encounter"
 
     @model_validator(mode="after")
     def _window(self) -> EASettings:
@@ -132,11 +138,53 @@ class Analysis(_Strict):
     endpoints: tuple[Endpoint, ...] = ()
 
 
+#: Named sets of defaults (docs/spec.md §6 "Presets"): ``defaults = "v1"`` gives
+#: every setting the value it had in swarmevo's first release, so results
+#: published with it are reproduced bit for bit; keys given in the file win.
+PRESETS: dict[str, dict[str, Any]] = {
+    "v2": {},
+    "v1": {
+        "arena": {"actuator_noise": 0.0, "start_outside_charge_range": False,
+                  "single_station": False},
+        "selection": "best_last_window",
+    },
+}
+
+
+def apply_preset(data: dict[str, Any], defaults: str | None = None) -> dict[str, Any]:
+    """``data`` with the preset named by its ``defaults`` key (or ``defaults``)
+    filled in under the keys it gives, its ``[preparation]`` included."""
+    data = dict(data)
+    if defaults is not None:
+        data["defaults"] = defaults
+    name = data.get("defaults", "v2")
+    if not isinstance(name, str) or name not in PRESETS:
+        return data  # validation names the problem
+    for key, value in PRESETS[name].items():
+        if isinstance(value, dict):
+            given = data.get(key, {})
+            if isinstance(given, dict):
+                data[key] = {**value, **given}
+        else:
+            data.setdefault(key, value)
+    prep = data.get("preparation")
+    if isinstance(prep, dict):
+        prep = dict(prep)
+        prep.setdefault("defaults", name)
+        data["preparation"] = apply_preset(prep)
+    return data
+
+
 class Experiment(_Strict):
     """A whole experiment file. ``arena`` is validated by :class:`ArenaConfig`."""
 
     name: SStr
     description: SStr = ""
+    #: the preset of defaults the file builds on (see PRESETS)
+    defaults: Literal["v1", "v2"] = "v2"
+    #: how select_prepared picks the prepared populations (docs/spec.md §5):
+    #: a matched (P, H) pair, or (v1) the best last window of each type
+    selection: Literal["matched_pair", "best_last_window"] = "matched_pair"
     seed: SInt = Field(default=0, ge=0)
     replicates: SInt = Field(default=1, ge=1)
     ticks: SInt = Field(ge=1)
@@ -243,14 +291,16 @@ def _loc(loc: tuple) -> str:
     return out
 
 
-def parse_experiment(data: dict[str, Any], source: str, base: Path | None = None) -> Experiment:
+def parse_experiment(data: dict[str, Any], source: str, base: Path | None = None,
+                     defaults: str | None = None) -> Experiment:
     """Validate a parsed TOML table; ``source`` names the file in messages.
 
-    Population file paths are resolved against ``base`` (the file's folder) and
-    must exist (issue 4: a missing population file is a config error).
+    ``defaults`` (or the table's own ``defaults`` key) names the preset of
+    defaults to build on (:data:`PRESETS`). Population file paths are resolved
+    against ``base`` (the file's folder) and must exist.
     """
     try:
-        exp = Experiment.model_validate(data)
+        exp = Experiment.model_validate(apply_preset(data, defaults))
     except ValidationError as err:
         raise ConfigError(f"{source}: {format_validation_error(err)}") from None
     try:
@@ -304,7 +354,7 @@ def _resolve_paths(exp: Experiment, source: str, base: Path | None) -> Experimen
 
 
 def read_experiment_file(path: Path, source: str | None = None,
-                         base: Path | None = None) -> Experiment:
+                         base: Path | None = None, defaults: str | None = None) -> Experiment:
     """Read and validate one TOML file, with every problem as a :class:`ConfigError`."""
     source = source or str(path)
     try:
@@ -319,11 +369,12 @@ def read_experiment_file(path: Path, source: str | None = None,
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         raise ConfigError(f"{source}: not valid TOML: {err}") from None
-    return parse_experiment(data, source, base if base is not None else path.parent)
+    return parse_experiment(data, source, base if base is not None else path.parent, defaults)
 
 
-def load_experiment(name_or_path, scale=None, replicates=None, seed=None) -> Experiment:
+def load_experiment(name_or_path, scale=None, replicates=None, seed=None,
+                    defaults=None) -> Experiment:
     """See :func:`swarmevo.experiment.registry.load_experiment` (re-exported here)."""
     from swarmevo.experiment.registry import load_experiment as _load
 
-    return _load(name_or_path, scale=scale, replicates=replicates, seed=seed)
+    return _load(name_or_path, scale=scale, replicates=replicates, seed=seed, defaults=defaults)

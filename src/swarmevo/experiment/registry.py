@@ -36,13 +36,14 @@ def builtin_names() -> list[str]:
     return [n for n in BUILTIN_ORDER if n in found] + sorted(found - set(BUILTIN_ORDER))
 
 
-def _read_builtin(name: str) -> Experiment:
+def _read_builtin(name: str, defaults: str | None = None) -> Experiment:
     import tomllib
 
     text = resources.files(__package__).joinpath("builtin", f"{name}.toml").read_text("utf-8")
     # Built-ins name no files, so relative paths (prepared_dir) are taken from
     # the current folder, where `swarmevo run prepare` writes by default.
-    return parse_experiment(tomllib.loads(text), f"built-in experiment {name!r}", Path.cwd())
+    return parse_experiment(tomllib.loads(text), f"built-in experiment {name!r}", Path.cwd(),
+                            defaults)
 
 
 def list_experiments() -> list[dict]:
@@ -57,7 +58,8 @@ def list_experiments() -> list[dict]:
 
 
 def load_experiment(name_or_path: str | Path, scale: float | None = None,
-                    replicates: int | None = None, seed: int | None = None) -> Experiment:
+                    replicates: int | None = None, seed: int | None = None,
+                    defaults: str | None = None) -> Experiment:
     """A built-in experiment by name, or a TOML file by path, with overrides applied.
 
     ``replicates`` overrides the main experiment's replicates (not those of an
@@ -67,9 +69,9 @@ def load_experiment(name_or_path: str | Path, scale: float | None = None,
     text = str(name_or_path)
     path = Path(text).expanduser()
     if text in builtin_names() and not path.suffix:
-        exp = _read_builtin(text)
+        exp = _read_builtin(text, defaults)
     elif path.suffix == ".toml" or path.is_file() or "/" in text:
-        exp = read_experiment_file(path, str(name_or_path))
+        exp = read_experiment_file(path, str(name_or_path), defaults=defaults)
     else:
         raise ConfigError(
             f"unknown experiment {text!r}: built-in experiments are "

@@ -59,10 +59,11 @@ def island_params(exp: Experiment, t: Treatment):
         point_rate=ea.point_rate, point_range=ea.point_range, structural_rate=ea.structural_rate,
         delete_fraction=ea.delete_fraction, init_weight_range=ea.init_weight_range,
         init_bias_range=ea.init_bias_range, structural=t.structural, network=t.network,
-        max_redraws=ea.max_redraws)
+        max_redraws=ea.max_redraws, link_pairs=ea.link_pairs,
+        perceptron_links=ea.perceptron_links)
     return IslandParams(mu=ea.mu, recombination=t.recombination,
                         similarity_window=tuple(ea.similarity_window), mutation=mutation,
-                        layout=NeuronLayout())
+                        layout=NeuronLayout(), survivor_ties=ea.survivor_ties)
 
 
 def arena_schedule(t: Treatment) -> list:
@@ -85,7 +86,8 @@ def starting_populations(exp: Experiment, t: Treatment, prepared_root: Path | No
     else:
         path = Path(t.population)
     if path not in cache:
-        cache[path] = read_populations(path, f"treatment {t.name}")
+        cache[path] = read_populations(path, f"treatment {t.name}",
+                                       exp.ea.link_pairs == "parallel")
     return cache[path]
 
 
@@ -120,7 +122,9 @@ def build_islands(exp: Experiment, t: Treatment, spec: RunSpec, n_robots: int,
             prng = spec.rng(exp.seed, POPULATION, r)
             genomes = [Genome.random(prng, t.network, exp.ea.initial_hidden, params.layout,
                                      weight_range=m.init_weight_range,
-                                     bias_range=m.init_bias_range) for _ in range(exp.ea.mu)]
+                                     bias_range=m.init_bias_range,
+                                     output_links=m.perceptron_links == "output_output")
+                       for _ in range(exp.ea.mu)]
             records = None
         else:
             genomes, records = start[r % len(start)]
@@ -272,7 +276,7 @@ class BatchRunner:
             active = [[isl.next_offspring() for isl in run] for run in self.islands] \
                 if full else None
             if active is not None:
-                arena.set_genomes(active)
+                arena.set_genomes(active, exp.ea.output_bias)
             encounters = []
             while arena.tick < t_end:
                 stop = min(t_end, (arena.tick // W + 1) * W)
@@ -309,8 +313,8 @@ class BatchRunner:
         self.window_start = t
         self.window_dispensed = dispensed
 
-    def _finish_evaluation(self, t0: int, active, encounters) -> None:
-        # Migrations of the period, in tick order, before report (design.md).
+    def _migrate(self, encounters) -> None:
+        """Apply the period's migration encounters in tick order (docs/spec.md §3)."""
         for enc in encounters:
             for a, i, j in zip(enc.arena.tolist(), enc.robot_a.tolist(), enc.robot_b.tolist(),
                                strict=True):
@@ -318,6 +322,15 @@ class BatchRunner:
                 ti, tj = isl_i.emigrant(), isl_j.emigrant()
                 isl_i.immigrate(tj.genome, tj.record, ti)
                 isl_j.immigrate(ti.genome, ti.record, tj)
+
+    def _finish_evaluation(self, t0: int, active, encounters) -> None:
+        # migration_timing "encounter": before report. An island does nothing
+        # between choosing its offspring and report, so this is exactly what
+        # applying each migration at its encounter tick gives. "period_end":
+        # after survivor selection (docs/spec.md §6).
+        at_encounter = self.exp.ea.migration_timing == "encounter"
+        if at_encounter:
+            self._migrate(encounters)
         scores = self.arena.scores
         for a, (spec, run) in enumerate(zip(self.batch.runs, self.islands, strict=True)):
             ev = self.rows[a].evals
@@ -337,6 +350,8 @@ class BatchRunner:
                 sim = info.mate_similarity
                 ev["mate_similarity"].append(math.nan if sim is None else float(sim))
                 ev["migrations"].append(isl.migrations)
+        if not at_encounter:
+            self._migrate(encounters)
 
     def _write_results(self) -> None:
         for spec, t, rows, run in zip(self.batch.runs, self.treatments, self.rows, self.islands,
