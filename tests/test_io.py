@@ -198,3 +198,18 @@ def test_written_files_follow_the_umask(tmp_path):
         path = tmp_path / f"{save.__name__}.json"
         save(path, value)
         assert path.stat().st_mode & 0o777 == 0o666 & ~umask
+
+
+def test_island_state_keeps_parallel_links():
+    """An island whose genomes repeat a link pair (link_pairs = "parallel") restores."""
+    from swarmevo.genome import MutationParams
+
+    g = Genome.from_arrays([3], [0.1], [1000, 1000, 3], [3, 3, 1012], [0.5, -0.5, 1.0],
+                           parallel_links=True)
+    params = IslandParams(mu=2, mutation=MutationParams(link_pairs="parallel"))
+    island = Island([g, g], params, 5)
+    island.next_offspring()
+    d = json.loads(json.dumps(island_state_to_dict(island)))
+    back = island_state_from_dict(d)
+    assert island_state_to_dict(back) == island_state_to_dict(island)
+    assert back.population[0] == g and back.next_offspring is not None

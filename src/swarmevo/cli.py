@@ -3,7 +3,9 @@
 Each command is a thin layer over a library function; the modules are
 imported inside the commands so that ``swarmevo --help`` is instant and no
 Numba kernel compiles before it is needed. Usage errors (bad config keys,
-missing files, impossible arenas) print one clear line and exit with code 2.
+missing or malformed files, impossible arenas, unwritable outputs) print one
+clear line and exit with code 2; anything else is a bug and prints one
+"internal error" line and exits with code 1 (``SWARMEVO_DEBUG=1``: tracebacks).
 """
 
 from __future__ import annotations
@@ -19,6 +21,8 @@ from typing import Annotated, Any
 
 import typer
 
+from swarmevo.experiment.errors import UsageError
+
 app = typer.Typer(
     name="swarmevo",
     help="Online, distributed evolution of neural-network controllers in robot swarms.",
@@ -28,22 +32,37 @@ app = typer.Typer(
 )
 
 USAGE_EXIT = 2
+BUG_EXIT = 1
+
+# Commands whose library (swarmevo.distributed) still reports user errors as a
+# plain ValueError; for them a ValueError stays a usage error until it raises
+# swarmevo.experiment.errors.UsageError. Everywhere else a ValueError is a bug.
+_VALUE_ERROR_IS_USAGE = frozenset({"arena_server_cmd", "robot", "swarm", "keys"})
 
 
 def _usage_errors() -> tuple[type[BaseException], ...]:
-    """Exception types that mean 'the user asked for something impossible'.
+    """Exception types that mean 'the input is at fault': :class:`UsageError`
+    (config, output-folder, viz and online errors subclass it) and
+    :class:`GenomeFormatError` (a malformed genome or population file)."""
+    from swarmevo.io import GenomeFormatError
 
-    All of them subclass ValueError (config errors, genome-file errors,
-    impossible arenas, viz usage errors), plus missing files.
-    """
-    return (ValueError, FileNotFoundError, KeyError)
+    return (UsageError, GenomeFormatError)
+
+
+def _first_line(exc: BaseException) -> str:
+    text = str(exc).strip()
+    return text.splitlines()[0] if text else type(exc).__name__
 
 
 def usage_guard(func: Callable[..., Any]) -> Callable[..., Any]:
-    """Turn usage errors into one line on stderr and exit code 2.
+    """One line on stderr instead of a traceback.
 
-    Set ``SWARMEVO_DEBUG=1`` to get the full traceback instead.
+    Usage errors (see :func:`_usage_errors`) and files or folders that cannot
+    be used (``OSError``: missing, read-only, under a file) exit with code 2.
+    Anything else is a bug in swarmevo and exits with code 1 and a one-line
+    "internal error". Set ``SWARMEVO_DEBUG=1`` to get the full traceback instead.
     """
+    value_error_is_usage = func.__name__ in _VALUE_ERROR_IS_USAGE
 
     @wraps(func)
     def wrapper(*args: Any, **kwargs: Any) -> Any:
@@ -55,14 +74,22 @@ def usage_guard(func: Callable[..., Any]) -> Callable[..., Any]:
             typer.echo("interrupted; checkpoints are kept, run the same command to resume",
                        err=True)
             raise typer.Exit(130) from None
-        except _usage_errors() as exc:
+        except Exception as exc:
             if os.environ.get("SWARMEVO_DEBUG"):  # developers: the whole traceback
                 raise
-            message = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-            if isinstance(exc, KeyError):
-                message = f"unknown name: {exc.args[0] if exc.args else exc}"
-            typer.echo(f"swarmevo: error: {message}", err=True)
-            raise typer.Exit(USAGE_EXIT) from None
+            if isinstance(exc, _usage_errors()) or (value_error_is_usage
+                                                    and isinstance(exc, ValueError)):
+                typer.echo(f"swarmevo: error: {_first_line(exc)}", err=True)
+                raise typer.Exit(USAGE_EXIT) from None
+            if isinstance(exc, OSError):
+                where = f"{exc.filename}: " if exc.filename else ""
+                typer.echo(f"swarmevo: error: {where}{exc.strerror or _first_line(exc)}",
+                           err=True)
+                raise typer.Exit(USAGE_EXIT) from None
+            typer.echo(f"swarmevo: internal error (a bug in swarmevo): {type(exc).__name__}: "
+                       f"{_first_line(exc)}; run again with SWARMEVO_DEBUG=1 to see the "
+                       "traceback", err=True)
+            raise typer.Exit(BUG_EXIT) from None
 
     return wrapper
 
@@ -228,7 +255,7 @@ def evolve(
     from swarmevo.online import evolve_to_folder
 
     if network not in ("H", "P"):
-        raise ValueError(f"--network must be H or P, got {network!r}")
+        raise UsageError(f"--network must be H or P, got {network!r}")
     params = IslandParams(mu=mu, recombination=recombination,
                           mutation=MutationParams(network=network, structural=structural))
     summary = evolve_to_folder(env, out, evaluation_steps=evaluation_steps,
@@ -281,7 +308,7 @@ def robot(
     from swarmevo.distributed import robot as run_robot
 
     if network not in ("H", "P"):
-        raise ValueError(f"--network must be H or P, got {network!r}")
+        raise UsageError(f"--network must be H or P, got {network!r}")
     result = run_robot(connect=connect, population=population, seed=seed, checkpoint=checkpoint,
                        slot=slot, eval_ticks=eval_ticks, network=network, structural=structural,
                        recombination=recombination, log_path=log_path,

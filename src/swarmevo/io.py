@@ -312,11 +312,12 @@ def island_state_from_dict(data: Any, where: str = "island") -> Island:
                                          "mutation": dict(mutation)})
         if not isinstance(params.mutation, MutationParams):
             raise TypeError("mutation is not MutationParams")
+        parallel = bool(getattr(params.mutation, "parallel_links", False))
         members = []
         for k, m in enumerate(_list(d["members"], _join(where, "members"))):
             w = _join(where, f"member {k}")
             m = _dict(m, w, ("genome", "record", "serial"))
-            members.append((genome_from_dict(m["genome"], params.layout, w),
+            members.append((genome_from_dict(m["genome"], params.layout, w, parallel),
                             record_from_dict(m["record"], _join(w, "record")), m["serial"]))
         pend = d["pending"]
         pending = None
@@ -324,7 +325,7 @@ def island_state_from_dict(data: Any, where: str = "island") -> Island:
             w = _join(where, "pending")
             pend = _dict(pend, w, ("genome", "parent_serials", "weight", "info"))
             pending = PendingOffspring(
-                genome_from_dict(pend["genome"], params.layout, w),
+                genome_from_dict(pend["genome"], params.layout, w, parallel),
                 tuple(_list(pend["parent_serials"], _join(w, "parent_serials"))),
                 pend["weight"], _info(pend["info"], _join(w, "info")))
         last = None if d["last"] is None else _info(d["last"], _join(where, "last"))

@@ -22,6 +22,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from swarmevo.experiment.errors import UsageError
+
 WINDOW_COLUMNS = ("treatment", "replicate", "window", "tick_first", "tick_last", "performance")
 EVALUATION_COLUMNS = (
     "treatment", "replicate", "robot", "tick", "score", "genome_size", "hidden",
@@ -29,8 +31,8 @@ EVALUATION_COLUMNS = (
 )
 
 
-class ResultsError(ValueError):
-    """The results directory cannot be analysed (the message says why)."""
+class ResultsError(UsageError):
+    """The results directory cannot be analysed (the message says why; a usage error)."""
 
 
 class AnalysisWarning(UserWarning):

@@ -31,6 +31,7 @@ from swarmevo.analysis.curves import evolution_curves, performance_curves
 from swarmevo.analysis.load import AnalysisWarning, Results, endpoint_values, load_results
 from swarmevo.analysis.model import factorial_cells, fit_table_ii
 from swarmevo.analysis.stats import RankSum, endpoint_kruskal, pairwise_rank_sums, summarise
+from swarmevo.experiment.errors import UsageError
 
 FORMATS = ("png", "svg", "pdf")
 
@@ -93,7 +94,7 @@ def make_report(results_dir: str | Path, formats: tuple[str, ...] | list[str] = 
     formats = tuple(dict.fromkeys(f.lower().lstrip(".") for f in formats))
     bad = [f for f in formats if f not in FORMATS]
     if bad or not formats:
-        raise ValueError(f"unknown figure format(s) {bad or formats}; choose from {FORMATS}")
+        raise UsageError(f"unknown figure format(s) {bad or formats}; choose from {FORMATS}")
     res = load_results(results_dir)
     out = Path(out_dir) if out_dir is not None else Path(results_dir) / "report"
     out.mkdir(parents=True, exist_ok=True)

@@ -17,6 +17,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from swarmevo.experiment.config import Experiment
+from swarmevo.experiment.errors import ConfigError
 
 STAGES = ("main", "preparation")
 
@@ -72,7 +73,7 @@ def plan_runs(exp: Experiment, stage: str = "main") -> list[RunSpec]:
     """All runs of one stage, replicate-major so that early results cover every treatment."""
     keys = [treatment_key(t.name) for t in exp.treatments]
     if len(set(keys)) != len(keys):  # 1 in ~10^8 for a handful of names; still, be sure
-        raise ValueError("two treatment names hash to the same seed key; rename one")
+        raise ConfigError("two treatment names hash to the same seed key; rename one")
     return [RunSpec(stage, t.name, k) for k in range(exp.replicates) for t in exp.treatments]
 
 

@@ -3,9 +3,10 @@
 ``swarmevo.cli`` is a thin typer layer over these: each keyword argument is one
 command-line option. Everything the user can get wrong (a missing or malformed
 file, an index out of range, a treatment the experiment does not have, a
-stride that hides blinking, MP4 without ffmpeg) raises :class:`UsageError`, a
-``ValueError`` with a one-line message, which the CLI prints before exiting
-with code 2.
+stride that hides blinking, MP4 without ffmpeg, an ``--out`` that cannot be
+written, a genome too large to draw) raises :class:`UsageError` (a
+:class:`swarmevo.experiment.errors.UsageError`) with a one-line message, which
+the CLI prints before exiting with code 2.
 
 Controllers (SPEC 5 "Preparation": robot i starts from island i): with a
 population file, robot i runs the fittest member (Formula 2 fitness) of island
@@ -21,15 +22,22 @@ preparation schedule, SPEC 5).
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from swarmevo.experiment.errors import UsageError as _UsageError
 
-class UsageError(ValueError):
+# Drawing bounds of ``swarmevo network`` (docs/spec.md "Genome files"): evolved
+# genomes have tens of hidden neurons and hundreds of links; a drawing of these
+# many takes seconds, a drawing of the largest loadable genome would take hours.
+MAX_DRAWN_HIDDEN = 1000
+MAX_DRAWN_LINKS = 10_000
+
+
+class UsageError(_UsageError):
     """A viz command cannot do what was asked; the message (one line) says why."""
 
 
@@ -61,12 +69,9 @@ def read_entries(path: str | Path) -> list[list[Entry]]:
     if not path.is_file():
         raise UsageError(f"{path}: no such file")
     try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except UnicodeDecodeError:
-        raise UsageError(f"{path}: not a genome or population file (not UTF-8 text)") from None
-    except json.JSONDecodeError as err:
-        raise UsageError(f"{path}: not a genome or population file (not valid JSON: "
-                         f"{err})") from None
+        data = io.read_document(path, f"{path}: not a genome or population file")
+    except io.GenomeFormatError as err:
+        raise UsageError(_first_line(err)) from None
     kind = data.get("format") if isinstance(data, dict) else None
     try:
         if kind == io.POPULATION_FORMAT:
@@ -76,7 +81,7 @@ def read_entries(path: str | Path) -> list[list[Entry]]:
         # anything else is read as a genome file, so io names what is wrong with it
         genome = io.genome_from_dict(data, where=f"genome file {path}")
         return [[Entry(genome, None, None, 0, NeuronLayout())]]
-    except ValueError as err:  # io.GenomeFormatError
+    except io.GenomeFormatError as err:
         raise UsageError(_first_line(err)) from None
 
 
@@ -222,7 +227,21 @@ def _check_out(out: str | Path, suffixes: tuple[str, ...]) -> Path:
         raise UsageError(f"--out {out}: use one of {', '.join(suffixes)}")
     if out.exists() and out.is_dir():
         raise UsageError(f"--out {out} is a folder, give a file name")
+    for parent in out.parents:  # the first one that exists must be a folder
+        if parent.exists():
+            if not parent.is_dir():
+                raise UsageError(f"--out {out}: {parent} is a file, not a folder")
+            break
     return out
+
+
+def _save(fig: Any, out: Path, **kwargs: Any) -> None:
+    """``fig.savefig`` into ``out``, folders made; an unwritable place is a usage error."""
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        fig.savefig(out, **kwargs)
+    except OSError as err:
+        raise UsageError(f"--out {out}: cannot write it ({err.strerror or err})") from None
 
 
 # -- the three commands ---------------------------------------------------------------
@@ -246,8 +265,7 @@ def render(*, out: str | Path, experiment: str | None = None, treatment: str | N
     scene["scores"] = [float(s) for s in np.asarray(batch.scores)[0]]
     scene["dispensed"] = float(np.asarray(batch.dispensed)[0])
     fig = draw_scene(scene, px_per_m=px_per_m or PX_PER_M, title=setup.label)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=fig.dpi)
+    _save(fig, out, dpi=fig.dpi)
     return out
 
 
@@ -274,6 +292,8 @@ def animate(*, out: str | Path, ticks: int, experiment: str | None = None,
                      blink_period=int(setup.config.blink_period))
     except anim.AnimationError as err:
         raise UsageError(_first_line(err)) from None
+    except OSError as err:
+        raise UsageError(f"--out {out}: cannot write it ({err.strerror or err})") from None
     return out
 
 
@@ -288,9 +308,13 @@ def network(file: str | Path, *, out: str | Path, index: int | None = None,
 
     out = _check_out(out, (".png", ".svg", ".pdf", ".jpg"))
     member = pick_entry(read_entries(file), index)
+    g = member.genome
+    if g.n_nodes > MAX_DRAWN_HIDDEN or g.n_links > MAX_DRAWN_LINKS:
+        raise UsageError(f"{file}: the genome has {g.n_nodes} hidden neurons and {g.n_links} "
+                         f"links, too many to draw (at most {MAX_DRAWN_HIDDEN} and "
+                         f"{MAX_DRAWN_LINKS})")
     where = "" if member.island is None else f"island {member.island}, member {member.position}"
     fit = "" if member.fitness is None else f", fitness {member.fitness:g}"
     fig = draw_network(member.genome, member.layout, title=f"{Path(file).name} {where}{fit}".strip())
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=dpi)  # 80 dpi keeps a 130-link drawing under 200 KB
+    _save(fig, out, dpi=dpi)  # 80 dpi keeps a 130-link drawing under 200 KB
     return out

@@ -271,7 +271,8 @@ def draw_network(genome: Any, layout: Any = None, ax: Any = None, *,
         grp["lines"].append(pts)
         grp["heads"].append(_arrow_head(pts))
         grp["colors"].append(DANGLING if bad else (POSITIVE if w >= 0 else NEGATIVE))
-        grp["widths"].append(0.6 if bad else thin * (0.3 + 2.2 * abs(w) / w_max))
+        # |w| / w_max first: 2.2 * 1e308 would overflow to an infinite width
+        grp["widths"].append(0.6 if bad else thin * (0.3 + 2.2 * (abs(w) / w_max)))
     for bad, grp in groups.items():
         if not grp["lines"]:
             continue
