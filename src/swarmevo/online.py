@@ -482,13 +482,12 @@ def positions_encounter(positions: Callable[[Any], Sequence], distance: float) -
 
     def encounter(env: Any, infos: dict) -> list[tuple[str, str]]:
         p = np.asarray(positions(env), np.float64)
+        diff = p[:, None, :] - p[None, :, :]
+        near = np.triu(np.einsum("ijk,ijk->ij", diff, diff) <= d2, k=1)
+        if not near.any():
+            return []
         names = env.possible_agents
-        out = []
-        for i in range(len(names)):
-            for j in range(i + 1, len(names)):
-                if float(np.sum((p[i] - p[j]) ** 2)) <= d2:
-                    out.append((names[i], names[j]))
-        return out
+        return [(names[i], names[j]) for i, j in zip(*np.nonzero(near), strict=True)]
 
     return encounter
 
