@@ -5,7 +5,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from swarmevo.genome import Genome, LinkGene, MutationParams, NodeGene, mutate, recombine, similarity
+from swarmevo.genome import (
+    Genome,
+    LinkGene,
+    MutationParams,
+    NodeGene,
+    mutate,
+    recombine,
+    similarity,
+)
 from swarmevo.island import FitnessRecord, Island, IslandParams
 from swarmevo.network import Network, pack
 

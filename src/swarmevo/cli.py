@@ -124,13 +124,15 @@ def run(
     quiet: Annotated[bool, typer.Option("--quiet", help="no progress display")] = False,
     dry_run: Annotated[bool, typer.Option("--dry-run", help="estimate size and time, run nothing")] = False,
     checkpoint_seconds: Annotated[float | None, typer.Option(min=1.0, help="seconds of work between checkpoints")] = None,
+    defaults: Annotated[str | None, typer.Option(help="preset of defaults: v2 (current) or v1 (reproduces the first release)")] = None,
 ) -> None:
     """Run (or resume) an experiment; results go to --out."""
     from swarmevo.experiment.config import load_experiment
     from swarmevo.experiment.runner import dry_run as estimate
     from swarmevo.experiment.runner import run_experiment
 
-    config = load_experiment(experiment, scale=scale, replicates=replicates, seed=seed)
+    config = load_experiment(experiment, scale=scale, replicates=replicates, seed=seed,
+                             defaults=defaults)
     if dry_run:
         result = estimate(config, workers=workers)
         typer.echo(result if isinstance(result, str) else json.dumps(result, indent=2))
@@ -144,18 +146,56 @@ def run(
 
 @app.command()
 @usage_guard
+def sweep(
+    experiment: Annotated[str, typer.Argument(help="experiment (built-in name or TOML) to vary, or a sweep: built-in 'assumptions' or a TOML file of [[sweep]] tables")],
+    vary: Annotated[list[str] | None, typer.Option(help="KEY=V1,V2,...: a setting and its values, e.g. arena.actuator_noise=0,0.1 (repeatable)")] = None,
+    design: Annotated[str | None, typer.Option(help="oat (one at a time around the base, default) or grid")] = None,
+    out: Annotated[Path | None, typer.Option(help="sweep folder (default runs/sweep-NAME)")] = None,
+    replicates: Annotated[int | None, typer.Option(min=1, help="replicates per treatment")] = None,
+    scale: Annotated[float | None, typer.Option(min=0.0, help="shrink run lengths, schedule times and windows by F")] = None,
+    workers: Annotated[int | None, typer.Option(min=1, help="local worker processes (default: all cores)")] = None,
+    scheduler: Annotated[str | None, typer.Option(help="Dask scheduler address, e.g. tcp://host:8786")] = None,
+    defaults: Annotated[str | None, typer.Option(help="preset of defaults: v2 (current) or v1")] = None,
+    quiet: Annotated[bool, typer.Option("--quiet", help="no progress display")] = False,
+    dry_run: Annotated[bool, typer.Option("--dry-run", help="list the variants and estimate the time, run nothing")] = False,
+    checkpoint_seconds: Annotated[float | None, typer.Option(min=1.0, help="seconds of work between checkpoints")] = None,
+) -> None:
+    """Run an experiment under variants of its settings (docs/spec.md §6); resumable."""
+    from swarmevo.experiment.sweep import estimate_sweeps, load_sweeps, run_sweeps
+
+    sweeps = load_sweeps(experiment, vary=vary, design=design, scale=scale,
+                         replicates=replicates, defaults=defaults)
+    if dry_run:
+        typer.echo(json.dumps(estimate_sweeps(sweeps, workers=workers), indent=2))
+        return
+    name = sweeps[0].name if len(sweeps) == 1 else Path(experiment).stem
+    out_dir = out if out is not None else Path("runs") / f"sweep-{name}"
+    folders = run_sweeps(sweeps, out_dir, workers=workers, scheduler=scheduler, quiet=quiet,
+                         checkpoint_seconds=checkpoint_seconds,
+                         say=lambda line: None if quiet else typer.echo(line))
+    if not quiet:
+        typer.echo(f"sweep finished: {', '.join(map(str, folders))}; "
+                   f"`swarmevo report {out_dir}` writes the robustness table")
+
+
+@app.command()
+@usage_guard
 def report(
-    results: Annotated[Path, typer.Argument(help="results folder written by `swarmevo run`")],
+    results: Annotated[Path, typer.Argument(help="results folder written by `swarmevo run` (or a sweep folder of `swarmevo sweep`)")],
     format: Annotated[str, typer.Option("--format", help="picture formats, comma separated (png,svg,pdf)")] = "png,svg",
     out: Annotated[Path | None, typer.Option(help="report folder (default RESULTS/report)")] = None,
 ) -> None:
     """Make the paper's figures and statistics from a results folder."""
     from swarmevo.analysis.report import make_report
+    from swarmevo.analysis.sweep import is_sweep, make_sweep_report
 
     formats = tuple(f.strip().lower() for f in format.split(",") if f.strip())
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        folder = make_report(results, formats=formats, out_dir=out)
+        if is_sweep(results):  # a sweep folder: the robustness table
+            folder = make_sweep_report(results, formats=formats, out_dir=out)
+        else:
+            folder = make_report(results, formats=formats, out_dir=out)
     for w in caught:  # one plain line each; report.md lists them too
         typer.echo(f"swarmevo: warning: {w.message}", err=True)
     typer.echo(f"report written to {folder}")
@@ -276,15 +316,18 @@ def arena_server_cmd(
     wait_for: Annotated[int | None, typer.Option(min=1, help="robots to wait for before the first tick")] = None,
     realtime: Annotated[bool, typer.Option("--realtime", help="run at --rate ticks/s; a late robot keeps its last command")] = False,
     rate: Annotated[float, typer.Option(min=0.1, help="ticks per second with --realtime")] = 50.0,
-    robot_timeout: Annotated[float, typer.Option(min=0.1, help="seconds of silence before a robot is dropped")] = 10.0,
+    robot_timeout: Annotated[float, typer.Option(min=0.1, help="seconds a robot may go without acting before it loses its slot")] = 10.0,
     summary: Annotated[Path | None, typer.Option(help="write a JSON summary here at the end")] = None,
+    key: Annotated[Path | None, typer.Option(help="the server's key file (from `swarmevo keys`)")] = None,
+    swarm: Annotated[Path | None, typer.Option(help="swarm file: the robot keys admitted")] = None,
+    insecure: Annotated[bool, typer.Option("--insecure", help="no authentication or encryption (loopback only)")] = False,
 ) -> None:
     """Run the foraging arena as a world for remote robot brains."""
     from swarmevo.distributed import arena_server
 
     result = arena_server(bind=bind, seed=seed, ticks=ticks, robots=robots, wait_for=wait_for,
                           realtime=realtime, rate=rate, robot_timeout=robot_timeout,
-                          summary=summary)
+                          summary=summary, key=key, swarm=swarm, insecure=insecure)
     typer.echo(json.dumps(result, default=str))
 
 
@@ -302,17 +345,28 @@ def robot(
     recombination: Annotated[bool, typer.Option(help="recombination on/off")] = True,
     log_path: Annotated[Path | None, typer.Option(help="append one JSON line per evaluation here")] = None,
     migrate_bind: Annotated[str, typer.Option(help="address for robot-to-robot genome exchange")] = "tcp://127.0.0.1:0",
+    migrate_advertise: Annotated[str | None, typer.Option(help="address peers use to reach --migrate-bind (when it is a wildcard)")] = None,
     max_ticks: Annotated[int | None, typer.Option(min=1, help="stop after this many ticks")] = None,
+    key: Annotated[Path | None, typer.Option(help="this robot's key file (from `swarmevo keys`)")] = None,
+    swarm: Annotated[Path | None, typer.Option(help="swarm file: the server and robot keys")] = None,
+    insecure: Annotated[bool, typer.Option("--insecure", help="no authentication or encryption (loopback only)")] = False,
 ) -> None:
     """One robot brain: its island, its network, its evaluations and its migrations."""
     from swarmevo.distributed import robot as run_robot
+    from swarmevo.distributed.world import WorldGone
 
     if network not in ("H", "P"):
         raise UsageError(f"--network must be H or P, got {network!r}")
-    result = run_robot(connect=connect, population=population, seed=seed, checkpoint=checkpoint,
-                       slot=slot, eval_ticks=eval_ticks, network=network, structural=structural,
-                       recombination=recombination, log_path=log_path,
-                       migrate_bind=migrate_bind, max_ticks=max_ticks)
+    try:
+        result = run_robot(connect=connect, population=population, seed=seed,
+                           checkpoint=checkpoint, slot=slot, eval_ticks=eval_ticks,
+                           network=network, structural=structural, recombination=recombination,
+                           log_path=log_path, migrate_bind=migrate_bind,
+                           migrate_advertise=migrate_advertise, max_ticks=max_ticks, key=key,
+                           swarm=swarm, insecure=insecure)
+    except WorldGone as exc:
+        typer.echo(f"swarmevo: error: {exc}", err=True)
+        raise typer.Exit(1) from None
     typer.echo(json.dumps(result, default=str))
 
 
@@ -326,16 +380,41 @@ def swarm(
     realtime: Annotated[bool, typer.Option("--realtime", help="50 ticks/s instead of lockstep")] = False,
     eval_ticks: Annotated[int, typer.Option(min=1, help="ticks per evaluation period")] = 2500,
     population: Annotated[Path | None, typer.Option(help="population file: robot i starts from island i")] = None,
+    insecure: Annotated[bool, typer.Option("--insecure", help="no keys: plain TCP on loopback")] = False,
 ) -> None:
-    """Start an arena server and N robot processes here; stop them all cleanly."""
+    """Start an arena server and N robot processes here (keys made in OUT/keys); stop them all cleanly."""
     from swarmevo.distributed import swarm as run_swarm
 
     kwargs: dict[str, Any] = {"eval_ticks": eval_ticks}
     if population is not None:
         kwargs["population"] = str(population)
     result = run_swarm(robots=robots, seed=seed, ticks=ticks, out=out, realtime=realtime,
-                       **kwargs)
+                       insecure=insecure, **kwargs)
     typer.echo(json.dumps(result, default=str, indent=2))
+    if result["failed"]:
+        typer.echo(f"swarmevo: error: failed: {', '.join(result['failed'])} (logs in {out})",
+                   err=True)
+        raise typer.Exit(1)
+    stopped = [s for s in result["stopped_by"] if s in ("SIGTERM", "SIGINT")]
+    if stopped:
+        raise typer.Exit(143 if stopped[0] == "SIGTERM" else 130)
+
+
+@app.command()
+@usage_guard
+def keys(
+    out: Annotated[Path, typer.Option(help="folder for the key files and swarm.json")],
+    robots: Annotated[int | None, typer.Option(min=1, help="robots, named robot-0 ... robot-N-1")] = None,
+    name: Annotated[list[str] | None, typer.Option("--name", help="robot name (repeat; instead of --robots)")] = None,
+    force: Annotated[bool, typer.Option("--force", help="replace existing keys")] = False,
+) -> None:
+    """Make CURVE key pairs for an arena server and robots, and their swarm file."""
+    from swarmevo.distributed.security import make_keys
+
+    if (robots is None) == (not name):
+        raise ValueError("give --robots N or one --name per robot")
+    result = make_keys(out, robots if robots is not None else list(name), force=force)
+    typer.echo(json.dumps(result, indent=2))
 
 
 def main() -> None:

@@ -1,0 +1,375 @@
+"""Sweeps: one experiment run under variants of its settings (docs/spec.md §6).
+
+A sweep takes a base experiment and varies settings one at a time around the
+base (``design = "oat"``) or over the whole grid of their values (``"grid"``).
+Every variant is a complete experiment run by :func:`run_experiment` in a
+folder of its own (``<out>/<variant>/``), so each is resumable, deterministic
+and can run on a Dask cluster; all variants share the experiment's seed
+(common random numbers: a difference between variants is the setting's, not
+the draw's). ``<out>/sweep.json`` records the sweep and its variants; the
+report (:mod:`swarmevo.analysis.sweep`) reads it.
+
+Keys name settings as in the experiment file:
+
+- ``arena.KEY`` and ``ea.KEY``: the experiment's and its preparation's (an
+  assumption holds for the whole pipeline);
+- ``preparation.structural``, ``preparation.recombination``: the factors of
+  every preparation treatment; ``preparation.selection``: how the prepared
+  pair is chosen; ``preparation.arena.KEY`` / ``preparation.ea.KEY``: the
+  preparation alone.
+
+An experiment that starts from prepared populations but embeds no
+``[preparation]`` (``structural``) gets the built-in ``prepare`` embedded, at
+the same scale, so that every variant prepares under its own assumptions.
+
+A sweep file is TOML with one or more ``[[sweep]]`` tables (each run in
+``<out>/<name>/``)::
+
+    [[sweep]]
+    name = "structural"
+    experiment = "structural"     # built-in name or TOML path
+    scale = 0.5
+    replicates = 20
+    design = "oat"
+    [sweep.vary]
+    "ea.survivor_ties" = ["replace"]
+    "arena.actuator_noise" = [0.0, 0.1]
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import re
+import tomllib
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from swarmevo.experiment.config import Experiment, parse_experiment
+from swarmevo.experiment.errors import ConfigError, OutputDirError
+
+SWEEP_FORMAT = "swarmevo-sweep"
+SWEEP_VERSION = 1
+BASE = "base"
+DESIGNS = ("oat", "grid")
+_PREP_FACTORS = ("structural", "recombination")
+_KEY = re.compile(r"^(preparation\.)?(arena|ea)\.[a-z_]+$|^preparation\.(structural|recombination|selection)$")
+_SAFE = re.compile(r"[^A-Za-z0-9_.+=-]+")
+
+
+@dataclass(frozen=True)
+class Variant:
+    """One experiment of a sweep: its folder name and the settings it changes."""
+
+    name: str
+    settings: dict[str, Any]
+    experiment: Experiment = field(repr=False, compare=False)
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """A base experiment and the values of the settings to vary."""
+
+    name: str
+    experiment: str
+    vary: dict[str, list[Any]]
+    design: str = "oat"
+    scale: float | None = None
+    replicates: int | None = None
+    defaults: str | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"name": self.name, "experiment": self.experiment, "vary": self.vary,
+                "design": self.design, "scale": self.scale, "replicates": self.replicates,
+                "defaults": self.defaults}
+
+
+# -- parsing ----------------------------------------------------------------------
+
+def parse_value(text: str) -> Any:
+    """A ``--vary`` value as TOML reads it (``0.1``, ``true``, ``[0.4, 0.9]``), else a string."""
+    text = text.strip()
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def _split_top(text: str) -> list[str]:
+    """Split at commas outside brackets: ``[0.4,0.9],[0.5,1.0]`` -> two values."""
+    parts, depth, cur = [], 0, ""
+    for ch in text:
+        depth += ch == "["
+        depth -= ch == "]"
+        if ch == "," and depth == 0:
+            parts.append(cur)
+            cur = ""
+        else:
+            cur += ch
+    parts.append(cur)
+    return [p for p in (q.strip() for q in parts) if p]
+
+
+def parse_vary(items: list[str]) -> dict[str, list[Any]]:
+    """``["ea.mu=5,20", ...]`` -> ``{"ea.mu": [5, 20]}``; a ConfigError for anything else."""
+    out: dict[str, list[Any]] = {}
+    for item in items:
+        key, sep, values = item.partition("=")
+        key = key.strip()
+        if not sep or not values.strip():
+            raise ConfigError(f"--vary {item!r}: expected KEY=V1,V2,... (e.g. ea.mu=5,20)")
+        out.setdefault(key, []).extend(parse_value(v) for v in _split_top(values))
+    return out
+
+
+def _check_sweep(s: Sweep, source: str) -> None:
+    if s.design not in DESIGNS:
+        raise ConfigError(f"{source}: design {s.design!r}: use one of {', '.join(DESIGNS)}")
+    if not s.vary:
+        raise ConfigError(f"{source}: nothing to vary (give --vary KEY=V1,V2 or [sweep.vary])")
+    for key, values in s.vary.items():
+        if not _KEY.match(key):
+            raise ConfigError(
+                f"{source}: cannot vary {key!r}: use arena.KEY, ea.KEY, preparation.structural, "
+                "preparation.recombination, preparation.selection, preparation.arena.KEY or "
+                "preparation.ea.KEY")
+        if not isinstance(values, list) or not values:
+            raise ConfigError(f"{source}: {key}: give a non-empty list of values")
+    if not _SAFE.sub("", s.name) == s.name or not s.name:
+        raise ConfigError(f"{source}: sweep name {s.name!r} must be letters, digits, '_.+=-'")
+
+
+def read_sweep_file(path: Path, source: str | None = None) -> list[Sweep]:
+    """The ``[[sweep]]`` tables of a TOML file (relative experiment paths resolved)."""
+    source = source or str(path)
+    try:
+        data = tomllib.loads(Path(path).read_text("utf-8"))
+    except FileNotFoundError:
+        raise ConfigError(f"{source}: no such sweep file") from None
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as err:
+        raise ConfigError(f"{source}: cannot read: {err}") from None
+    tables = data.get("sweep")
+    if not isinstance(tables, list) or not tables or set(data) - {"sweep"}:
+        raise ConfigError(f"{source}: a sweep file holds only [[sweep]] tables")
+    allowed = {"name", "experiment", "vary", "design", "scale", "replicates", "defaults"}
+    sweeps = []
+    for k, t in enumerate(tables):
+        where = f"{source}: sweep[{k}]"
+        unknown = sorted(set(t) - allowed)
+        if unknown:
+            raise ConfigError(f"{where}: unknown key(s) {unknown}")
+        for req in ("name", "experiment", "vary"):
+            if req not in t:
+                raise ConfigError(f"{where}: required key {req!r} is missing")
+        exp = str(t["experiment"])
+        if exp.endswith(".toml") and not Path(exp).is_absolute():
+            exp = str((Path(path).parent / exp).resolve())
+        if not isinstance(t["vary"], dict):
+            raise ConfigError(f"{where}: vary must be a table of KEY = [values]")
+        s = Sweep(name=str(t["name"]), experiment=exp, vary=dict(t["vary"]),
+                  design=str(t.get("design", "oat")), scale=t.get("scale"),
+                  replicates=t.get("replicates"), defaults=t.get("defaults"))
+        _check_sweep(s, where)
+        sweeps.append(s)
+    names = [s.name for s in sweeps]
+    if len(set(names)) != len(names):
+        raise ConfigError(f"{source}: sweep names must be unique")
+    return sweeps
+
+
+def builtin_sweeps() -> list[str]:
+    folder = resources.files("swarmevo.experiment").joinpath("builtin", "sweeps")
+    return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml"))
+
+
+def load_sweeps(name_or_path: str, vary: list[str] | None = None, design: str | None = None,
+                scale: float | None = None, replicates: int | None = None,
+                defaults: str | None = None) -> list[Sweep]:
+    """Sweeps from a built-in sweep name, a sweep file, or an experiment plus ``--vary``."""
+    text = str(name_or_path)
+    path = Path(text).expanduser()
+    sweeps: list[Sweep] | None = None
+    if text in builtin_sweeps() and not path.suffix:
+        res = resources.files("swarmevo.experiment").joinpath("builtin", "sweeps", f"{text}.toml")
+        with resources.as_file(res) as p:
+            sweeps = read_sweep_file(p, f"built-in sweep {text!r}")
+    elif path.suffix == ".toml" and path.is_file():
+        try:
+            is_sweep = "sweep" in tomllib.loads(path.read_text("utf-8"))
+        except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
+            is_sweep = False
+        if is_sweep:
+            sweeps = read_sweep_file(path)
+    if sweeps is not None:
+        if vary:
+            raise ConfigError(f"{text} is a sweep file: its [sweep.vary] says what varies; "
+                              "--vary is for an experiment")
+        over = {"design": design, "scale": scale, "replicates": replicates, "defaults": defaults}
+        over = {k: v for k, v in over.items() if v is not None}
+        return [Sweep(**{**s.to_dict(), **over}) for s in sweeps]
+    s = Sweep(name=path.stem if path.suffix else text, experiment=text,
+              vary=parse_vary(vary or []), design=design or "oat", scale=scale,
+              replicates=replicates, defaults=defaults)
+    _check_sweep(s, "sweep")
+    return [s]
+
+
+# -- variants ---------------------------------------------------------------------
+
+def _value_text(v: Any) -> str:
+    if isinstance(v, list | tuple):
+        return "-".join(_value_text(x) for x in v)
+    if isinstance(v, bool):
+        return str(v).lower()
+    return _SAFE.sub("_", str(v))
+
+
+def _base_data(s: Sweep) -> dict[str, Any]:
+    from swarmevo.experiment.registry import load_experiment
+
+    exp = load_experiment(s.experiment, scale=s.scale, replicates=s.replicates,
+                          defaults=s.defaults)
+    data = exp.resolved()
+    if exp.needs_prepared() and exp.preparation is None:
+        prep = load_experiment("prepare", scale=s.scale, defaults=exp.defaults)
+        data["preparation"] = prep.model_copy(update={"seed": exp.seed}).resolved()
+    return data
+
+
+def _set(data: dict[str, Any], key: str, value: Any) -> None:
+    parts = key.split(".")
+    prep = data.get("preparation")
+    if parts[0] == "preparation":
+        if prep is None:
+            raise ConfigError(f"cannot vary {key!r}: the experiment has no preparation")
+        if parts[1] in _PREP_FACTORS:
+            for t in prep["treatments"]:
+                t[parts[1]] = value
+        elif parts[1] == "selection":
+            prep["selection"] = value
+        else:
+            prep.setdefault(parts[1], {})[parts[2]] = value
+        return
+    for target in (data, prep):
+        if target is not None:
+            target.setdefault(parts[0], {})[parts[1]] = value
+
+
+def _current(data: dict[str, Any], key: str) -> Any:
+    parts = key.split(".")
+    if parts[0] == "preparation":
+        prep = data.get("preparation") or {}
+        if parts[1] in _PREP_FACTORS:
+            vals = {json.dumps(t.get(parts[1])) for t in prep.get("treatments", [])}
+            return json.loads(vals.pop()) if len(vals) == 1 else None
+        if parts[1] == "selection":
+            return prep.get("selection")
+        return prep.get(parts[1], {}).get(parts[2])
+    return data.get(parts[0], {}).get(parts[1])
+
+
+def _same(a: Any, b: Any) -> bool:
+    return json.dumps(a) == json.dumps(b) or (
+        isinstance(a, int | float) and isinstance(b, int | float) and float(a) == float(b))
+
+
+def variants(s: Sweep) -> list[Variant]:
+    """The base and every variant of ``s``, validated (a ConfigError names the variant)."""
+    base = _base_data(s)
+    for key in s.vary:
+        if key not in ("preparation.structural", "preparation.recombination",
+                       "preparation.selection") and _current(base, key) is None \
+                and not key.split(".")[0] == "preparation":
+            raise ConfigError(f"sweep {s.name}: {key!r} is no setting of experiment "
+                              f"{s.experiment!r}")
+    combos: list[dict[str, Any]] = [{}]
+    if s.design == "oat":
+        for key, values in s.vary.items():
+            combos += [{key: v} for v in values if not _same(v, _current(base, key))]
+    else:
+        keys = list(s.vary)
+        for vals in itertools.product(*(s.vary[k] for k in keys)):
+            combo = {k: v for k, v in zip(keys, vals, strict=True)
+                     if not _same(v, _current(base, k))}
+            if combo and combo not in combos:
+                combos.append(combo)
+    out = []
+    for combo in combos:
+        name = "+".join(f"{k}={_value_text(v)}" for k, v in combo.items()) or BASE
+        data = json.loads(json.dumps(base))
+        for k, v in combo.items():
+            _set(data, k, v)
+        exp = parse_experiment(data, f"sweep {s.name}, variant {name}")
+        out.append(Variant(name, combo, exp))
+    return out
+
+
+# -- running ----------------------------------------------------------------------
+
+def sweep_record(s: Sweep, vs: list[Variant]) -> dict[str, Any]:
+    return {"format": SWEEP_FORMAT, "version": SWEEP_VERSION, **s.to_dict(),
+            "variants": [{"name": v.name, "settings": v.settings} for v in vs]}
+
+
+def claim_sweep(out: Path, record: dict[str, Any]) -> None:
+    """Write ``sweep.json``, or check that an existing one is this sweep (resume)."""
+    from swarmevo.experiment.storage import atomic_write_json
+
+    path = out / "sweep.json"
+    if path.exists():
+        try:
+            old = json.loads(path.read_text("utf-8"))
+        except (OSError, ValueError):
+            raise OutputDirError(f"{path} is damaged: delete it (the variants' folders are "
+                                 "kept and resume)") from None
+        if {k: old.get(k) for k in ("experiment", "design", "variants")} != \
+                {k: record[k] for k in ("experiment", "design", "variants")}:
+            raise OutputDirError(f"{out} holds another sweep ({old.get('experiment')}, "
+                                 f"{len(old.get('variants', []))} variants): use another --out")
+    atomic_write_json(path, record)
+
+
+def run_sweeps(sweeps: list[Sweep], out: Path, workers: int | None = None, scheduler=None,
+               quiet: bool = False, checkpoint_seconds: float | None = None,
+               say: Callable[[str], None] = print) -> list[Path]:
+    """Run (or resume) every sweep into ``out`` (one sweep: ``out`` itself; several:
+    ``out/<name>``); returns the sweep folders."""
+    from swarmevo.experiment.runner import run_experiment
+
+    planned = [(s, variants(s)) for s in sweeps]  # every variant valid before any work
+    folders = []
+    for s, vs in planned:
+        folder = out if len(sweeps) == 1 else out / s.name
+        folder.mkdir(parents=True, exist_ok=True)
+        claim_sweep(folder, sweep_record(s, vs))
+        for k, v in enumerate(vs, 1):
+            say(f"sweep {s.name}: variant {k}/{len(vs)}: {v.name}")
+            run_experiment(v.experiment, folder / v.name, workers=workers, scheduler=scheduler,
+                           quiet=quiet, checkpoint_seconds=checkpoint_seconds)
+        folders.append(folder)
+    return folders
+
+
+def estimate_sweeps(sweeps: list[Sweep], workers: int | None = None,
+                    measure_speed: bool = True) -> dict[str, Any]:
+    """Size of every sweep and, measured once on the first base, the expected time."""
+    from swarmevo.experiment.estimate import estimate
+
+    rows, speed = [], None
+    for s in sweeps:
+        vs = variants(s)
+        est = estimate(vs[0].experiment, workers=workers,
+                       measure_speed=measure_speed and speed is None)
+        speed = speed or est.get("measurement")
+        per = est["robot_ticks"]
+        rows.append({"sweep": s.name, "experiment": s.experiment, "variants": len(vs),
+                     "names": [v.name for v in vs], "robot_ticks": per * len(vs)})
+    out: dict[str, Any] = {"sweeps": rows, "robot_ticks": sum(r["robot_ticks"] for r in rows)}
+    if speed:
+        out["measurement"] = speed
+        out["expected_seconds"] = out["robot_ticks"] / speed["robot_ticks_per_s"]
+        out["expected_hours"] = out["expected_seconds"] / 3600
+    return out

@@ -1,0 +1,118 @@
+"""Sweeps (docs/spec.md §6): variants, validation, running, resuming, the robustness report."""
+
+from __future__ import annotations
+
+import json
+
+import pandas as pd
+import pytest
+from typer.testing import CliRunner
+
+from swarmevo.cli import app
+from swarmevo.experiment.errors import ConfigError
+from swarmevo.experiment.sweep import (
+    Sweep,
+    load_sweeps,
+    parse_vary,
+    run_sweeps,
+    variants,
+)
+from tests.experiment.helpers import write_tiny
+
+
+def test_parse_vary_reads_toml_values():
+    v = parse_vary(["arena.actuator_noise=0,0.1", "ea.similarity_window=[0.3,0.98],[0.5,1.0]",
+                    "ea.survivor_ties=replace", "arena.single_station=false"])
+    assert v == {"arena.actuator_noise": [0, 0.1],
+                 "ea.similarity_window": [[0.3, 0.98], [0.5, 1.0]],
+                 "ea.survivor_ties": ["replace"], "arena.single_station": [False]}
+    with pytest.raises(ConfigError, match="KEY=V1"):
+        parse_vary(["ea.mu"])
+
+
+def test_oat_and_grid_variants(tmp_path):
+    path = str(write_tiny(tmp_path))
+    vary = {"ea.mu": [10, 5], "arena.actuator_noise": [0.0, 0.1]}
+    oat = variants(Sweep("s", path, vary, "oat"))
+    # the base value of each key (mu 10) is no variant of its own
+    assert [v.name for v in oat] == ["base", "ea.mu=5", "arena.actuator_noise=0.0",
+                                     "arena.actuator_noise=0.1"]
+    assert oat[1].experiment.ea.mu == 5 and oat[3].experiment.arena_config.actuator_noise == 0.1
+    grid = variants(Sweep("s", path, vary, "grid"))
+    assert len(grid) == 1 + 4  # base + the 2 x 2 combinations (none of them is the base)
+    assert "ea.mu=5+arena.actuator_noise=0.1" in [v.name for v in grid]
+
+
+def test_bad_sweeps_are_one_line_errors(tmp_path):
+    path = str(write_tiny(tmp_path))
+    with pytest.raises(ConfigError, match="cannot vary 'seed'"):
+        load_sweeps(path, vary=["seed=1,2"])
+    with pytest.raises(ConfigError, match="no setting"):
+        variants(Sweep("s", path, {"arena.no_such_key": [1]}))
+    with pytest.raises(ConfigError, match="variant ea.mu=0"):
+        variants(Sweep("s", path, {"ea.mu": [0]}))
+    with pytest.raises(ConfigError, match="no preparation"):
+        variants(Sweep("s", path, {"preparation.structural": [False]}))
+    with pytest.raises(ConfigError, match="design"):
+        load_sweeps(path, vary=["ea.mu=5"], design="random")
+
+
+def test_structural_gets_its_own_preparation_and_assumptions_apply_to_it():
+    s = Sweep("s", "structural", {"arena.actuator_noise": [0.0], "preparation.structural": [False]},
+              scale=0.01, replicates=2)
+    base, noise, prep = variants(s)
+    assert base.experiment.preparation is not None
+    assert base.experiment.preparation.seed == base.experiment.seed
+    assert noise.experiment.arena_config.actuator_noise == 0.0
+    assert noise.experiment.preparation.arena_config.actuator_noise == 0.0
+    assert all(not t.structural for t in prep.experiment.preparation.treatments)
+    assert all(t.structural for t in base.experiment.preparation.treatments)
+
+
+def test_builtin_assumption_study_covers_every_setting():
+    sweeps = load_sweeps("assumptions")
+    assert [s.name for s in sweeps] == ["structural", "incremental"]
+    assert (sweeps[0].scale, sweeps[0].replicates) == (0.5, 20)
+    assert (sweeps[1].scale, sweeps[1].replicates) == (0.2, 20)
+    keys = set(sweeps[0].vary)
+    for key in ("ea.survivor_ties", "ea.link_pairs", "ea.output_bias", "arena.actuator_noise",
+                "arena.sensor_noise", "arena.proximity_range", "arena.charge_range_extra",
+                "arena.recharge_rule", "arena.migration_range", "arena.migration_grace",
+                "ea.mu", "ea.similarity_window", "preparation.structural",
+                "ea.perceptron_links", "ea.migration_timing"):
+        assert key in keys
+    vs = variants(sweeps[0])
+    assert len(vs) == 1 + sum(len(v) for v in sweeps[0].vary.values())
+
+
+def test_sweep_runs_resumes_and_reports(tmp_path):
+    path = str(write_tiny(tmp_path, ticks=5000, window=2500))
+    out = tmp_path / "sweep"
+    runner = CliRunner()
+    args = ["sweep", path, "--vary", "ea.survivor_ties=replace", "--replicates", "2",
+            "--workers", "1", "--out", str(out), "--quiet"]
+    r = runner.invoke(app, args)
+    assert r.exit_code == 0, r.output
+    record = json.loads((out / "sweep.json").read_text())
+    assert [v["name"] for v in record["variants"]] == ["base", "ea.survivor_ties=replace"]
+    for v in record["variants"]:
+        assert json.loads((out / v["name"] / "manifest.json").read_text())["complete"]
+    before = pd.read_parquet(out / "base" / "windows.parquet")
+    assert runner.invoke(app, args).exit_code == 0  # resume: nothing to redo
+    pd.testing.assert_frame_equal(before, pd.read_parquet(out / "base" / "windows.parquet"))
+    other = runner.invoke(app, [*args[:3], "ea.mu=5", *args[4:]])
+    assert other.exit_code == 2 and "another sweep" in other.output
+    r = runner.invoke(app, ["report", str(out)])
+    assert r.exit_code == 0, r.output
+    assert (out / "report" / "report.md").is_file()
+    treatments = pd.read_csv(out / "report" / "treatments.csv")
+    assert set(treatments["variant"]) == {"base", "ea.survivor_ties=replace"}
+    assert treatments["zero_fraction"].between(0, 1).all()
+
+
+def test_run_sweeps_refuses_an_invalid_variant_before_any_work(tmp_path):
+    path = str(write_tiny(tmp_path))
+    with pytest.raises(ConfigError):
+        run_sweeps([Sweep("s", path, {"ea.mu": [5, 0]})], tmp_path / "out", workers=1,
+                   quiet=True, say=lambda _: None)
+    assert not (tmp_path / "out").exists()
