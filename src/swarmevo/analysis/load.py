@@ -157,7 +157,12 @@ def _endpoints(config: dict, names: list[str], ticks: int, window: int,
 
 
 def _read_parquet(path: Path, columns: tuple[str, ...]) -> pd.DataFrame:
-    df = pd.read_parquet(path)
+    try:
+        df = pd.read_parquet(path)
+    except Exception as err:  # noqa: BLE001 - truncated, not Parquet, unreadable: one message
+        first = (str(err).strip().splitlines() or [""])[0][:200]
+        detail = f"{type(err).__name__}: {first}" if first else type(err).__name__
+        raise ResultsError(f"{path} is damaged ({detail})") from None
     missing = [c for c in columns if c not in df.columns]
     if missing:
         raise ResultsError(f"{path.name}: missing columns {missing}")
@@ -206,14 +211,45 @@ def _check_windows(df: pd.DataFrame, res: Results) -> pd.DataFrame:
     return df.sort_values(["treatment", "replicate", "window"]).reset_index(drop=True)
 
 
+def _parts(d: Path, what: str) -> list[Path]:
+    return sorted((d / "parts").glob(f"*/*.{what}.parquet"))
+
+
+def _combined(d: Path, what: str, columns: tuple[str, ...], res: Results) -> pd.DataFrame:
+    """``<what>.parquet``; if it is missing or damaged, the same rows from the
+    per-run files in ``parts/`` (what ``swarmevo run`` combines it from), with a
+    warning. Raises ``ResultsError`` naming the file when neither can be read."""
+    path = d / f"{what}.parquet"
+    try:
+        if not path.is_file():
+            raise ResultsError(f"{d}: no {what}.parquet (has the run written any results?)")
+        return _read_parquet(path, columns)
+    except ResultsError as err:
+        parts = _parts(d, what)
+        if not parts:
+            raise
+        try:
+            df = pd.concat([_read_parquet(p, columns) for p in parts], ignore_index=True)
+        except ResultsError as part_err:
+            raise ResultsError(f"{err}; and {part_err}; run `swarmevo run` on this folder "
+                               "again to redo the damaged runs") from None
+        res.warnings.append(f"{err}: read the {len(parts)} per-run files in parts/ instead "
+                            "(`swarmevo run` on this folder again rewrites it)")
+        return df
+
+
 def load_results(results_dir: str | Path) -> Results:
     """Read ``experiment.toml``, ``windows.parquet`` and (optionally) ``evaluations.parquet``."""
     d = Path(results_dir)
     cfg_path = d / "experiment.toml"
     if not cfg_path.is_file():
         raise ResultsError(f"{d}: no experiment.toml (is this a results directory?)")
-    with cfg_path.open("rb") as f:
-        config = tomllib.load(f)
+    try:
+        with cfg_path.open("rb") as f:
+            config = tomllib.load(f)
+    except (OSError, ValueError) as err:  # a cut or edited file: TOMLDecodeError
+        raise ResultsError(f"{cfg_path} is damaged or unreadable ({err}); the results folder "
+                           "needs its experiment.toml") from None
     try:
         ticks, window = int(config["ticks"]), int(config["window_ticks"])
     except KeyError as err:
@@ -229,15 +265,13 @@ def load_results(results_dir: str | Path) -> Results:
         scale=float(config.get("scale", 1.0)), treatments=treatments, endpoints=endpoints,
         windows=pd.DataFrame(columns=list(WINDOW_COLUMNS)), evaluations=None, warnings=warnings,
     )
-    if not (d / "windows.parquet").is_file():
-        raise ResultsError(f"{d}: no windows.parquet (has the run written any results?)")
-    res.windows = _check_windows(_read_parquet(d / "windows.parquet", WINDOW_COLUMNS), res)
+    res.windows = _check_windows(_combined(d, "windows", WINDOW_COLUMNS, res), res)
     if res.windows.empty:
         raise ResultsError(f"{d}/windows.parquet: no full windows of the configured treatments")
     ev_path = d / "evaluations.parquet"
-    if ev_path.is_file():
+    if ev_path.is_file() or _parts(d, "evaluations"):
         try:
-            ev = _read_parquet(ev_path, ("treatment", "replicate", "robot", "tick"))
+            ev = _combined(d, "evaluations", ("treatment", "replicate", "robot", "tick"), res)
         except (ResultsError, OSError, ValueError) as err:
             ev = pd.DataFrame(columns=list(EVALUATION_COLUMNS))
             res.warnings.append(f"evaluations.parquet unreadable ({err}); left out")

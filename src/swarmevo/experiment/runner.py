@@ -28,6 +28,7 @@ from swarmevo.experiment.plan import BatchSpec, default_batch_size, make_batches
 from swarmevo.experiment.populations import check_prepared, select_prepared
 from swarmevo.experiment.progress import Progress, fmt_duration, fmt_rate
 from swarmevo.experiment.storage import (
+    DamagedFileError,
     ResultsDir,
     atomic_write_json,
     atomic_write_text,
@@ -102,10 +103,25 @@ def claim_output(results: ResultsDir, exp: Experiment) -> None:
     atomic_write_text(results.config, tomli_w.dumps(resolved))
 
 
+def _read_plan(results: ResultsDir) -> list[BatchSpec] | None:
+    """The batches of plan.json; None when it is damaged and nothing depends on it
+    (no checkpoints: the unfinished runs are simply planned again)."""
+    try:
+        data = json.loads(results.plan.read_text("utf-8"))
+        return [BatchSpec.from_dict(b) for b in data["batches"]]
+    except (OSError, ValueError, KeyError, TypeError, AttributeError, RecursionError) as err:
+        damaged = DamagedFileError(results.plan, err)
+    folder = results.root / "checkpoints"
+    if any(folder.glob("*.npz")):  # checkpoints are of the old plan's batches
+        raise OutputDirError(f"{damaged}; delete it and {folder} to plan the unfinished runs "
+                             "again (finished runs are kept)")
+    return None
+
+
 def _batches(results: ResultsDir, exp: Experiment, stage: str, batch_size: int) -> list[BatchSpec]:
     runs = plan_runs(exp, stage)
-    if results.plan.exists():
-        batches = [BatchSpec.from_dict(b) for b in json.loads(results.plan.read_text())["batches"]]
+    batches = _read_plan(results) if results.plan.exists() else None
+    if batches is not None:
         if sorted(r for b in batches for r in b.runs) != sorted(runs):
             raise OutputDirError(f"{results.plan} lists other runs than the experiment; "
                                  "use another --out")
@@ -211,6 +227,21 @@ def _run_stages(config: Experiment, out: Path, main: ResultsDir, stages: list, w
     return summary
 
 
+def _intact_finished(results: ResultsDir, order: list) -> tuple[set, bool]:
+    """Finished runs whose files are all intact, and whether the manifest needs a
+    rewrite. A run the manifest lists whose parts or population are missing or
+    damaged is not finished: its batch runs again (runs are deterministic, so
+    it comes back identical). A damaged manifest is derived data: every run
+    whose files are complete is finished (write_run writes them only at the end
+    of a run)."""
+    try:
+        listed, damaged = results.finished() & set(order), False
+    except DamagedFileError:
+        listed, damaged = set(order), True
+    intact = {o for o in listed if results.run_intact(*o)}
+    return intact, damaged or intact != listed
+
+
 def _run_stage(st: _Stage, summary: RunSummary, workers: int, scheduler, quiet: bool,
                ckpt: float, batch_size: int | None, stop: StopFlag) -> None:
     exp, results = st.exp, st.results
@@ -219,7 +250,10 @@ def _run_stage(st: _Stage, summary: RunSummary, workers: int, scheduler, quiet: 
     order = [(r.treatment, r.replicate) for r in runs]
     size = batch_size or default_batch_size(len(runs), workers)
     batches = _batches(results, exp, st.stage, size)
-    finished = results.finished() & set(order)
+    finished, repair = _intact_finished(results, order)
+    for b in batches:  # a batch whose runs are all finished needs no checkpoint
+        if all((r.treatment, r.replicate) in finished for r in b.runs):
+            results.checkpoint(b.batch_id).unlink(missing_ok=True)
     todo = [b for b in batches if not all((r.treatment, r.replicate) in finished
                                           for r in b.runs)]
     n_robots = exp.arena_config.n_robots
@@ -264,7 +298,9 @@ def _run_stage(st: _Stage, summary: RunSummary, workers: int, scheduler, quiet: 
     finally:
         progress.close()
     kept = [o for o in order if o in finished]
-    if not results.manifest.exists() or not results.windows.exists():
+    # Rebuilt from the parts when missing, damaged (a cut windows.parquet) or
+    # out of date; the manifest too when it was damaged or listed lost runs.
+    if repair or not results.manifest.exists() or not results.combined_intact(kept):
         results.combine(kept)
         results.write_manifest(exp.name, kept, len(order))
     if len(kept) == len(order) and exp.select_prepared:

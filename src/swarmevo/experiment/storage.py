@@ -185,6 +185,26 @@ def read_checkpoint(path: Path, fingerprints: dict[str, str]) -> dict:
     return document
 
 
+class DamagedFileError(ValueError):
+    """A bookkeeping file of a results folder is damaged; ``path`` names it."""
+
+    def __init__(self, path: Path, err: BaseException | str) -> None:
+        self.path = Path(path)
+        reason = err if isinstance(err, str) else (
+            f"{type(err).__name__}: {str(err).splitlines()[0] if str(err).strip() else ''}")
+        super().__init__(f"{path} is damaged ({reason.rstrip(': ')})")
+
+
+def parquet_rows(path: Path) -> int | None:
+    """Rows of a Parquet file from its footer, or None when it is missing or damaged."""
+    import pyarrow.parquet as pq
+
+    try:
+        return int(pq.read_metadata(path).num_rows)
+    except Exception:  # noqa: BLE001 - missing, truncated or not Parquet: all 'not intact'
+        return None
+
+
 def fingerprint(data: Any) -> str:
     """SHA-256 of canonical JSON of ``data`` (sorted keys)."""
     import hashlib
@@ -232,11 +252,45 @@ class ResultsDir:
     # -- manifest -----------------------------------------------------------------
 
     def finished(self) -> set[tuple[str, int]]:
-        """(treatment, replicate) of every finished run."""
+        """(treatment, replicate) of every finished run the manifest lists.
+
+        Raises :class:`DamagedFileError` (naming the file) for a manifest that
+        is not a readable manifest (truncated, edited)."""
         if not self.manifest.exists():
             return set()
-        data = json.loads(self.manifest.read_text("utf-8"))
-        return {(r["treatment"], int(r["replicate"])) for r in data.get("finished", [])}
+        try:
+            data = json.loads(self.manifest.read_text("utf-8"))
+            if not isinstance(data, dict) or data.get("format") != "swarmevo-manifest":
+                raise ValueError("not a swarmevo manifest")
+            return {(str(r["treatment"]), int(r["replicate"])) for r in data.get("finished", [])}
+        except (OSError, ValueError, KeyError, TypeError, AttributeError, RecursionError) as err:
+            raise DamagedFileError(self.manifest, err) from None
+
+    def run_intact(self, treatment: str, replicate: int) -> bool:
+        """Whether a finished run's files are all there and readable: both parts
+        (their Parquet footers) and the population file (complete JSON)."""
+        for what in ("windows", "evaluations"):
+            if parquet_rows(self.part(treatment, replicate, what)) is None:
+                return False
+        try:
+            with open(self.population(treatment, replicate), "rb") as fh:
+                fh.seek(0, 2)
+                if fh.tell() < 2:
+                    return False
+                fh.seek(-2, 2)  # atomic writes end with "}\n"; a cut file does not
+                return fh.read(2).rstrip().endswith(b"}")
+        except OSError:
+            return False
+
+    def combined_intact(self, order: list[tuple[str, int]]) -> bool:
+        """Whether windows.parquet and evaluations.parquet are readable and hold
+        exactly the rows of the parts of ``order``."""
+        for what, path in (("windows", self.windows), ("evaluations", self.evaluations)):
+            rows = parquet_rows(path)
+            parts = [parquet_rows(self.part(t, r, what)) for t, r in order]
+            if rows is None or None in parts or rows != sum(parts):
+                return False
+        return True
 
     def write_manifest(self, name: str, finished: list[tuple[str, int]], total: int,
                        extra: dict | None = None) -> None:
