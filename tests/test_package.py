@@ -1,7 +1,10 @@
 """The package's public surface and the command line's basic contract."""
 
+import os
 import subprocess
 import sys
+
+import pytest
 
 import swarmevo
 
@@ -54,3 +57,34 @@ def test_ruff_is_clean():
     result = subprocess.run([ruff, "check", "src", "tests"], cwd=root,
                             capture_output=True, text=True, timeout=120)
     assert result.returncode == 0, result.stdout + result.stderr
+
+
+_IMPORT_SIDE_EFFECTS = r"""
+import os, sys
+calls = []
+real = os.umask
+os.umask = lambda mask: calls.append(mask) or real(mask)
+before = dict(os.environ)
+import swarmevo, swarmevo.io, swarmevo.experiment.storage, swarmevo.experiment.worker
+import swarmevo.cli
+assert dict(os.environ) == before, "import changed the environment"
+assert not calls, f"import toggled the umask {calls}"
+import numba
+expected = os.environ.get("NUMBA_CACHE_DIR") or swarmevo._numba_cache_dir()
+assert numba.config.CACHE_DIR == expected, (numba.config.CACHE_DIR, expected)
+swarmevo.io.atomic_write_bytes(sys.argv[1], b"x")
+if os.path.exists("/proc/self/status"):
+    assert not calls, "the umask was read by setting it"
+assert dict(os.environ) == before
+print("ok")
+"""
+
+
+@pytest.mark.parametrize("user_cache", [None, "mine"])
+def test_import_changes_no_environment_and_no_umask(tmp_path, user_cache):
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
+    if user_cache:
+        env["NUMBA_CACHE_DIR"] = str(tmp_path / user_cache)
+    out = subprocess.run([sys.executable, "-c", _IMPORT_SIDE_EFFECTS, str(tmp_path / "f")],
+                         capture_output=True, text=True, env=env, timeout=120)
+    assert out.returncode == 0 and out.stdout.strip() == "ok", out.stderr

@@ -9,6 +9,8 @@ does not compile any Numba kernel until one is used.
 from __future__ import annotations
 
 import hashlib
+import importlib.abc
+import importlib.util
 import os
 import sys
 from pathlib import Path
@@ -36,13 +38,58 @@ def _numba_cache_dir() -> str:
     return str(base / "swarmevo" / f"numba-{digest.hexdigest()[:16]}")
 
 
-if "NUMBA_CACHE_DIR" not in os.environ:  # a user's own choice wins
+def _configure_numba(numba: object) -> None:
+    """Point Numba's cache at :func:`_numba_cache_dir` through ``numba.config``.
+
+    ``import swarmevo`` changes no environment variable (a library should not
+    change its host's environment, nor its child processes'): the folder is
+    set in Numba's own config, which Numba reads when a ``cache=True``
+    function is decorated. A ``NUMBA_CACHE_DIR`` the user set wins.
+    """
+    if os.environ.get("NUMBA_CACHE_DIR"):
+        return
     try:
-        os.environ["NUMBA_CACHE_DIR"] = _numba_cache_dir()
-        if "numba" in sys.modules:  # imported before us: set its config directly
-            sys.modules["numba"].config.CACHE_DIR = os.environ["NUMBA_CACHE_DIR"]
+        numba.config.CACHE_DIR = _numba_cache_dir()  # type: ignore[attr-defined]
     except OSError:  # unreadable source or no home: keep Numba's default
         pass
+
+
+class _ConfigureAfterExec(importlib.abc.Loader):
+    """Numba's own loader, then :func:`_configure_numba` on the fresh module."""
+
+    def __init__(self, loader: importlib.abc.Loader) -> None:
+        self._loader = loader
+
+    def create_module(self, spec):  # noqa: ANN001, ANN201 - importlib protocol
+        return self._loader.create_module(spec)
+
+    def exec_module(self, module) -> None:  # noqa: ANN001 - importlib protocol
+        self._loader.exec_module(module)
+        _configure_numba(module)
+
+    def __getattr__(self, name: str):  # noqa: ANN204 - resources etc. of the real loader
+        return getattr(self._loader, name)
+
+
+class _WhenNumbaIsImported(importlib.abc.MetaPathFinder):
+    """Configures Numba when it is first imported (then leaves ``sys.meta_path``),
+    so that ``import swarmevo`` stays cheap and imports no Numba itself."""
+
+    def find_spec(self, fullname, path=None, target=None):  # noqa: ANN001, ANN201
+        if fullname != "numba":
+            return None
+        while self in sys.meta_path:
+            sys.meta_path.remove(self)
+        spec = importlib.util.find_spec(fullname)
+        if spec is not None and spec.loader is not None:
+            spec.loader = _ConfigureAfterExec(spec.loader)
+        return spec
+
+
+if "numba" in sys.modules:  # imported before us: set its config directly
+    _configure_numba(sys.modules["numba"])
+elif not any(isinstance(f, _WhenNumbaIsImported) for f in sys.meta_path):
+    sys.meta_path.insert(0, _WhenNumbaIsImported())
 
 # public name -> module that defines it
 _EXPORTS = {
