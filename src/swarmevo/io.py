@@ -19,7 +19,7 @@ the problem, never another exception, and within bounded time and memory:
 files are read only up to ``MAX_FILE_BYTES``, nesting too deep for the JSON
 parser is refused, and layouts and genomes have the
 documented bounds ``MAX_INPUTS``, ``MAX_OUTPUTS``, ``MAX_ID_SPACE``,
-``MAX_NODES`` and ``MAX_LINKS`` (docs/spec.md "Genome files"). A load either
+``MAX_NODES`` and ``MAX_LINKS`` (ours; docs/design.md "Genome"). A load either
 returns everything or nothing. Writes are atomic (:func:`atomic_write_bytes`,
 the one atomic-write helper of the package).
 """
@@ -85,7 +85,7 @@ POPULATION_FORMAT = "swarmevo-population"
 ISLAND_FORMAT = "swarmevo-island"
 VERSION = 1
 _MAX_ID = 2**31 - 1
-# Bounds of what a file may declare (docs/spec.md "Genome files"). The paper's
+# Bounds of what a file may declare (ours; docs/design.md "Genome"). The paper's
 # robots have 12 inputs, 2 outputs and genomes of a few hundred genes; these
 # bounds are far above that and keep loading, networks and drawings of any
 # accepted file to seconds and megabytes.

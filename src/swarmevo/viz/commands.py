@@ -30,7 +30,7 @@ import numpy as np
 
 from swarmevo.experiment.errors import UsageError as _UsageError
 
-# Drawing bounds of ``swarmevo network`` (docs/spec.md "Genome files"): evolved
+# Drawing bounds of ``swarmevo network`` (ours; docs/design.md "Genome"): evolved
 # genomes have tens of hidden neurons and hundreds of links; a drawing of these
 # many takes seconds, a drawing of the largest loadable genome would take hours.
 MAX_DRAWN_HIDDEN = 1000
