@@ -158,11 +158,11 @@ def test_hostile_answers_never_touch_the_island():
     pa, ra = a.island.population, a.island.records
     a.begin(2, raw.address, initiator=True)
     good = encode(Message("answer", 2, raw.address, island(5).population[0], FitnessRecord(1.0)))
-    for data in [b"", b"\xff" * 100, good[:-3], b"\x00" * 400_000,
-                 encode(Message("answer", 2, third.address, island(5).population[0],
-                                FitnessRecord(1.0))),  # right xid, wrong sender
-                 encode(Message("commit", 2, raw.address))]:  # initiators do not take commits
-        raw.send(a.address, data)
+    for sender, data in [(raw, b""), (raw, b"\xff" * 100), (raw, good[:-3]),
+                         (raw, b"\x00" * 400_000),
+                         (third, good),  # right xid, forged "from": a third party
+                         (raw, encode(Message("commit", 2, raw.address)))]:  # initiators take no commits
+        sender.send(a.address, data)
         a.pump()
     assert a.rejected == 6 and 2 not in a.outcomes
     assert a.island.population == pa and a.island.records == ra

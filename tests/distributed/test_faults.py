@@ -1,4 +1,4 @@
-"""Faults and hostile input (issue 7 "Faults and hostile input"): all survive, nothing lost."""
+"""Faults and hostile input (docs/spec.md, "Distributed mode"): all survive, nothing lost."""
 
 from __future__ import annotations
 
@@ -9,6 +9,7 @@ from pathlib import Path
 
 import msgpack
 import numpy as np
+import pytest
 import zmq
 
 from swarmevo.distributed.api import robot_seed
@@ -65,9 +66,10 @@ def start(s, ticks: int, n: int = 4, **server) -> None:
         s.start_robot(k, seed=robot_seed(3, k), **robot_kwargs())
 
 
+@pytest.mark.slow
 def test_killed_robot_stops_alone_and_rejoins_from_its_checkpoint(make_swarm):
     s = make_swarm()
-    start(s, ticks=1500)
+    start(s, ticks=3000)  # long enough for a fresh robot process to start and rejoin
     out = s.out
     wait_for(lambda: len(read_jsonl(out / "robot-3.evaluations.jsonl")) >= 2, 90, "evaluations")
     s.kill_robot(3)
@@ -78,13 +80,14 @@ def test_killed_robot_stops_alone_and_rejoins_from_its_checkpoint(make_swarm):
         p.wait(30)
     assert all(p.returncode == 0 for p in s.robots.values())
     summary = json.loads((out / "server-summary.json").read_text())
-    assert summary["ticks"] == 1500 and summary["joins"] == 5 and summary["drops"] == 1
+    assert summary["ticks"] == 3000 and summary["joins"] == 5 and summary["drops"] == 1
     assert log_has(out / "robot-3.log", "resuming from checkpoint")
     for k in range(4):
         assert_whole(out, k)
     assert json.loads((out / "robot-3.json").read_text())["ticks"] > 0
 
 
+@pytest.mark.slow
 def test_robot_killed_during_a_genome_exchange(make_swarm, tmp_path):
     script = tmp_path / "die_after_answer.py"
     script.write_text(DIE_AFTER_ANSWER)
@@ -121,6 +124,7 @@ def hostile_offers(xid: int, sender: str) -> list[bytes]:
     return out
 
 
+@pytest.mark.slow
 def test_server_and_robots_survive_garbage_oversize_and_floods(make_swarm):
     s = make_swarm()
     start(s, ticks=800, n=2)

@@ -1,4 +1,4 @@
-"""A swarm of robot processes on loopback (issue 7 "Tests"; SPEC 3 migration)."""
+"""An authenticated swarm of robot processes on loopback (docs/spec.md, "Migration")."""
 
 from __future__ import annotations
 
@@ -22,10 +22,11 @@ TICKS = 1000
 
 @pytest.fixture(scope="module")
 def lockstep_run(tmp_path_factory):
-    from swarmevo.distributed.launcher import Swarm
+    from swarmevo.distributed.launcher import Swarm, swarm_keys
 
     out = tmp_path_factory.mktemp("lockstep")
-    with Swarm(out) as s:
+    swarm_keys(out, 4)  # an authenticated swarm: every process has its CURVE key
+    with Swarm(out, secure=True) as s:
         s.start_server(seed=SEED, ticks=TICKS, robots=4, arena=ARENA, robot_timeout=20.0)
         for k in range(4):
             from swarmevo.distributed.api import robot_seed
@@ -38,9 +39,14 @@ def lockstep_run(tmp_path_factory):
     return out, codes
 
 
+pytestmark = pytest.mark.slow
+
+
 def test_swarm_runs_migrates_and_mixes_lineages(lockstep_run):
     out, codes = lockstep_run
     assert codes == {0: 0, 1: 0, 2: 0, 3: 0}
+    for k in range(4):  # every robot spoke CURVE with its own key
+        assert f"as robot-{k}" in (out / f"robot-{k}.log").read_text()
     summary = json.loads((out / "server-summary.json").read_text())
     assert summary["ticks"] == TICKS and summary["drops"] == 0 and summary["joins"] == 4
     assert summary["exchanges_named"] > 4

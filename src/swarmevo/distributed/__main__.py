@@ -3,15 +3,18 @@
 ``python -m swarmevo.distributed server|robot '{"keyword": value, ...}' [RESULT.json]``
 calls :func:`~swarmevo.distributed.api.arena_server` or
 :func:`~swarmevo.distributed.api.robot` with those keyword arguments and writes
-the returned summary to RESULT.json if given.
+the returned summary to RESULT.json if given. Exit codes: 0 done, 1 the world
+went away for good, 2 a usage error (one line on stderr), 143 SIGTERM.
 """
 
 from __future__ import annotations
 
 import json
 import logging
+import os
 import signal
 import sys
+import threading
 from pathlib import Path
 
 
@@ -21,17 +24,36 @@ def main(argv: list[str]) -> int:
         return 2
     logging.basicConfig(level=logging.INFO, stream=sys.stderr,
                         format=f"%(asctime)s {argv[0]} %(name)s %(levelname)s %(message)s")
-    # SIGTERM ends the process through the normal exit path (sockets closed,
-    # the server sends "stop" to its robots).
-    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
+    # SIGTERM/SIGINT set a flag that the loops poll, so the process ends
+    # through its normal exit path (sockets closed, the server tells its robots
+    # to stop, robots write their checkpoint) and never in the middle of
+    # something (a Numba compilation, a file write).
+    stopping = threading.Event()
+
+    def on_signal(*_: object) -> None:
+        stopping.set()
+
+    signal.signal(signal.SIGTERM, on_signal)
+    signal.signal(signal.SIGINT, on_signal)
     from swarmevo.distributed import api
+    from swarmevo.distributed.world import WorldGone
 
     kwargs = json.loads(argv[1])
     fn = api.arena_server if argv[0] == "server" else api.robot
-    result = fn(**kwargs)
+    try:
+        result = fn(stop_when=stopping.is_set, **kwargs)
+    except WorldGone as e:
+        logging.getLogger("swarmevo.distributed").error("%s", e)
+        return 143 if stopping.is_set() else 1
+    except (ValueError, FileNotFoundError) as e:
+        if os.environ.get("SWARMEVO_DEBUG"):
+            raise
+        line = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+        print(f"swarmevo: error: {line}", file=sys.stderr)
+        return 2
     if len(argv) == 3:
         Path(argv[2]).write_text(json.dumps(result, indent=1), encoding="utf-8")
-    return 0
+    return 143 if stopping.is_set() else 0
 
 
 if __name__ == "__main__":

@@ -6,6 +6,10 @@ Seeds (no global randomness): the arena server's arena is ``ArenaBatch(config,
 ``SeedSequence(S, spawn_key=(2,))`` and runs its island on
 ``SeedSequence(S, spawn_key=(1,))``; ``swarm(seed=S)`` gives the server ``S``
 and robot ``k`` the seed :func:`robot_seed` ``(S, k)``.
+
+Security (docs/wire-format.md, "Security"): both take ``key`` (this
+member's key file) and ``swarm`` (the swarm file), or ``insecure=True``,
+which is refused unless every address is loopback.
 """
 
 from __future__ import annotations
@@ -17,8 +21,9 @@ from typing import Any
 import numpy as np
 
 from swarmevo.arena.config import ArenaConfig
-from swarmevo.distributed.brain import RobotBrain, load_checkpoint
-from swarmevo.distributed.exchange import Endpoint
+from swarmevo.distributed.brain import RobotBrain, checkpoint_tick, load_checkpoint
+from swarmevo.distributed.exchange import Endpoint, ImmigrationLimits
+from swarmevo.distributed.security import check_address, resolve_security
 from swarmevo.distributed.server import ArenaServer
 from swarmevo.distributed.transport import ZmqTransport
 from swarmevo.distributed.world import ArenaClient
@@ -26,7 +31,7 @@ from swarmevo.genome import Genome, MutationParams
 from swarmevo.island import Island, IslandParams
 
 __all__ = ["DEFAULT_ADDRESS", "arena_server", "island_params", "robot", "robot_seed",
-           "robot_streams"]
+           "robot_streams", "starting_island"]
 
 DEFAULT_ADDRESS = "tcp://127.0.0.1:5570"
 log = logging.getLogger(__name__)
@@ -56,21 +61,47 @@ def island_params(*, mu: int = 10, network: str = "H", structural: bool = True,
 def arena_server(*, bind: str = DEFAULT_ADDRESS, seed: int = 0, ticks: int | None = None,
                  realtime: bool = False, rate: float = 50.0, robots: int | None = None,
                  wait_for: int | None = None, robot_timeout: float = 10.0,
-                 arena: dict[str, Any] | None = None, schedule: list | None = None,
-                 summary: str | Path | None = None) -> dict[str, Any]:
+                 ban_seconds: float = 5.0, arena: dict[str, Any] | None = None,
+                 schedule: list | None = None, summary: str | Path | None = None,
+                 key: str | Path | None = None, swarm: str | Path | None = None,
+                 insecure: bool = False, stop_when=None) -> dict[str, Any]:
     """Run the foraging arena for remote robots (see ``server.py``); returns its summary.
 
     ``bind`` is loopback by default; any other interface is an explicit choice.
     ``robots`` overrides ``ArenaConfig.n_robots``; ``arena`` holds other
-    ArenaConfig fields (e.g. ``{"migration_grace": 500}``).
+    ArenaConfig fields (e.g. ``{"migration_grace": 500}``). ``stop_when``: a
+    callable polled by the loop (a signal handler's flag); True ends the run
+    cleanly (the robots are told to stop).
     """
+    check_address(bind, "--bind", bind=True)
+    security = resolve_security(key=key, swarm=swarm, insecure=insecure, role="server",
+                                addresses={"--bind": bind})
     fields = dict(arena or {})
     if robots is not None:
         fields["n_robots"] = robots
     server = ArenaServer(ArenaConfig(**fields), seed, schedule=schedule, bind=bind,
                          realtime=realtime, rate=rate, ticks=ticks, wait_for=wait_for,
-                         robot_timeout=robot_timeout, summary=summary)
+                         robot_timeout=robot_timeout, ban_seconds=ban_seconds,
+                         security=security, summary=summary, stop_when=stop_when)
     return server.serve()
+
+
+def starting_island(population: str | Path | None, seed: int | None, params: IslandParams,
+                    index: int, hidden: int = 5) -> Island:
+    """The island a robot starts from without a checkpoint; every mistake in
+    the population file (wrong layout, empty or wrong-size island) is a
+    one-line ValueError, so launchers can check it before starting anything."""
+    if population is not None:
+        from swarmevo.io import load_population
+
+        pop = load_population(population, params.layout)
+        if not pop.islands:
+            raise ValueError(f"{population}: the population file has no islands")
+        k = index % len(pop.islands)
+        n = len(pop.genomes(k))
+        if n != params.mu:
+            raise ValueError(f"{population}: island {k} has {n} genomes, --mu is {params.mu}")
+    return _island(population, None, seed, params, index, hidden)
 
 
 def _island(population: str | Path | None, checkpoint: Path | None, seed: int | None,
@@ -101,31 +132,64 @@ def robot(*, connect: str = DEFAULT_ADDRESS, population: str | Path | None = Non
           similarity_window: tuple[float, float] = (0.5, 0.98), hidden: int = 5,
           migrate_bind: str = "tcp://127.0.0.1:0", migrate_advertise: str | None = None,
           exchange_timeout: float = 2.0, idle_timeout: float = 30.0,
-          slot: int = -1, max_ticks: int | None = None) -> dict[str, Any]:
+          reconnect_timeout: float = 60.0, slot: int = -1, max_ticks: int | None = None,
+          max_growth: float = 4.0, key: str | Path | None = None,
+          swarm: str | Path | None = None, insecure: bool = False,
+          stop_when=None) -> dict[str, Any]:
     """One robot brain against the arena server at ``connect``; returns a summary.
 
     Starts from ``checkpoint`` if that file exists, else from ``population``
     (island ``robot index % islands``), else from random genomes drawn from
     ``seed``. ``seed=None`` takes fresh OS entropy (not reproducible).
     ``slot``: the robot index to ask the world for (-1: any free one).
+    If the server goes away the robot keeps asking to rejoin (with backoff)
+    for ``reconnect_timeout`` seconds after ``idle_timeout`` seconds of
+    silence; a restarted server gets it back from its last checkpoint.
+    Immigrants larger than ``max_growth`` times our largest member, or with a
+    record no robot can earn, are refused (``ImmigrationLimits``).
+    ``stop_when``: polled; True ends the robot cleanly (checkpoint written).
     """
+    check_address(connect, "--connect", bind=False)
+    check_address(migrate_bind, "--migrate-bind", bind=True)
+    addresses = {"--connect": connect, "--migrate-bind": migrate_bind}
+    if migrate_advertise is not None:
+        addresses["--migrate-advertise"] = migrate_advertise
+    security = resolve_security(key=key, swarm=swarm, insecure=insecure, role="robot",
+                                addresses=addresses)
     params = island_params(mu=mu, network=network, structural=structural,
                            recombination=recombination, similarity_window=similarity_window)
     ckpt = None if checkpoint is None else Path(checkpoint)
-    transport = ZmqTransport(migrate_bind, advertise=migrate_advertise)
-    world = ArenaClient(connect, slot=slot, idle_timeout=idle_timeout)
+    resume = ckpt is not None and ckpt.exists()
+    if not resume:  # check the population file before we join anything
+        starting_island(population, seed, params, max(slot, 0), hidden)
+    transport = ZmqTransport(migrate_bind, advertise=migrate_advertise, security=security)
+    try:
+        world = ArenaClient(connect, slot=slot, idle_timeout=idle_timeout,
+                            reconnect_timeout=reconnect_timeout, security=security,
+                            stop_when=stop_when)
+    except BaseException:
+        transport.close()
+        raise
     try:
         index = world.connect(transport.address)
         island = _island(population, ckpt, seed, params, index, hidden)
-        endpoint = Endpoint(island, transport, timeout=exchange_timeout)
-        log.info("robot %d at %s (migration %s)", index, connect, transport.address)
+        # the most a robot can earn in one period, or our own starting records
+        # if they claim more (a population from runs with longer periods)
+        own = max([max(r.own_score, r.fitness) for r in island.records], default=0.0)
+        max_score = max(float(world.max_rate or 0.0) * eval_ticks + 1.0, own)
+        endpoint = Endpoint(island, transport, timeout=exchange_timeout,
+                            immigration=ImmigrationLimits(max_growth=max_growth,
+                                                          max_score=max_score))
+        log.info("robot %d at %s (migration %s)%s", index, connect, transport.address,
+                 " without authentication" if security.insecure else f" as {security.key.name}")
         brain = RobotBrain(world, island, endpoint, eval_ticks=eval_ticks, checkpoint=ckpt,
-                           log_path=log_path, robot=index)
-        summary = brain.run(max_ticks)
+                           log_path=log_path, robot=index,
+                           resume_tick=checkpoint_tick(ckpt) if resume else 0)
+        summary = brain.run(max_ticks, stop_when)
         if ckpt is not None:
             from swarmevo.distributed.brain import save_checkpoint
 
-            save_checkpoint(ckpt, island, brain.ticks)
+            save_checkpoint(ckpt, brain.island, brain.last_tick)
         return summary
     finally:
         world.close()

@@ -13,6 +13,15 @@ that a lockstep swarm repeats a simulator run; see ``docs/wire-format.md``):
 4. step the network on the sensors and send the motor commands.
 
 A robot that joins mid-period stands still until the next boundary.
+
+Resuming (docs/spec.md, "Distributed mode"): the checkpoint written at each
+boundary holds the island (its generator state and its evaluation and
+migration counters included) and the robot's *swarm time* of that boundary.
+A robot resumed from it, or one whose world restarted
+(:class:`~swarmevo.distributed.world.WorldRestarted`: the evaluation under way
+is void), goes on from that state; its swarm time is the world tick plus an
+offset, a multiple of ``eval_ticks`` chosen so that time never goes back, so
+``evaluations.jsonl`` never repeats a tick.
 """
 
 from __future__ import annotations
@@ -26,12 +35,12 @@ from typing import Any
 import numpy as np
 
 from swarmevo.distributed.exchange import Endpoint
-from swarmevo.distributed.world import World
+from swarmevo.distributed.world import World, WorldRestarted
 from swarmevo.genome import Genome
-from swarmevo.island import Island, IslandParams
+from swarmevo.island import Island, IslandParams, IslandState
 from swarmevo.network import Network
 
-__all__ = ["RobotBrain", "load_checkpoint", "save_checkpoint"]
+__all__ = ["RobotBrain", "checkpoint_tick", "load_checkpoint", "save_checkpoint"]
 
 log = logging.getLogger(__name__)
 CHECKPOINT_KIND = "swarmevo-robot-checkpoint"
@@ -48,15 +57,38 @@ def save_checkpoint(path: str | Path, island: Island, tick: int) -> None:
         "migrations": island.migrations, "rng": _jsonable(state)})
 
 
+def _count(meta: dict, name: str, path: str | Path) -> int:
+    v = meta.get(name, 0)
+    if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+        raise ValueError(f"{path}: checkpoint field {name!r} is not a count")
+    return v
+
+
 def load_checkpoint(path: str | Path, params: IslandParams) -> Island:
+    """The island of a checkpoint, generator state and counters included."""
     from swarmevo.io import load_population
 
     pop = load_population(path, params.layout)
-    if len(pop.islands) != 1 or pop.metadata.get("kind") != CHECKPOINT_KIND:
+    meta = pop.metadata
+    if len(pop.islands) != 1 or meta.get("kind") != CHECKPOINT_KIND:
         raise ValueError(f"{path} is not a robot checkpoint")
-    island = Island(pop.genomes(0), params, np.random.default_rng(), pop.records(0))
-    island.generator.bit_generator.state = pop.metadata["rng"]
-    return island
+    members = tuple((g, r, k) for k, (g, r) in enumerate(zip(pop.genomes(0), pop.records(0),
+                                                             strict=True)))
+    try:
+        return Island.from_state(IslandState(
+            params=params, members=members, next_serial=len(members), generator=meta["rng"],
+            pending=None, last=None, migrations=_count(meta, "migrations", path),
+            evaluations=_count(meta, "evaluations", path)))
+    except (KeyError, TypeError, ValueError) as e:
+        raise ValueError(f"{path}: not a usable robot checkpoint: {e}") from None
+
+
+def checkpoint_tick(path: str | Path) -> int:
+    """The swarm time a checkpoint was written at (0 if it does not say)."""
+    from swarmevo.io import load_population
+
+    v = load_population(path).metadata.get("tick", 0)
+    return v if isinstance(v, int) and not isinstance(v, bool) and v >= 0 else 0
 
 
 def _jsonable(x: Any) -> Any:
@@ -72,10 +104,19 @@ class RobotBrain:
 
     def __init__(self, world: World, island: Island, endpoint: Endpoint, *,
                  eval_ticks: int = 2500, checkpoint: str | Path | None = None,
-                 log_path: str | Path | None = None, robot: int | None = None) -> None:
+                 log_path: str | Path | None = None, robot: int | None = None,
+                 resume_tick: int = 0) -> None:
         if eval_ticks < 1:
             raise ValueError("eval_ticks must be >= 1")
+        if island.active is not None:
+            raise ValueError("the island has an offspring under evaluation")
         self.world, self.island, self.endpoint = world, island, endpoint
+        # what we go back to if the world restarts: the island at the last
+        # boundary (= the checkpoint file) and its swarm time
+        self._snapshot: IslandState = island.state()
+        self._snapshot_tick = resume_tick
+        self.offset: int | None = None  # swarm time - world tick, set by the first percept
+        self.restarts = 0
         self.eval_ticks = eval_ticks
         self.checkpoint = None if checkpoint is None else Path(checkpoint)
         self.log_path = None if log_path is None else Path(log_path)
@@ -86,6 +127,7 @@ class RobotBrain:
         self.score = 0.0
         self.eval_start = 0
         self.ticks = 0
+        self.last_tick = resume_tick  # swarm time of the last percept
         self.exchanges: dict[str, int] = {}
 
     def _log(self, row: dict) -> None:
@@ -93,7 +135,23 @@ class RobotBrain:
             with self.log_path.open("a", encoding="utf-8") as f:
                 f.write(json.dumps(row) + "\n")
 
+    def _align(self, world_tick: int) -> None:
+        """Choose the offset at the first percept of a world: the smallest
+        multiple of ``eval_ticks`` that keeps swarm time from going back."""
+        behind = self._snapshot_tick - world_tick
+        self.offset = 0 if behind <= 0 else -(-behind // self.eval_ticks) * self.eval_ticks
+
+    def _restart(self, why: WorldRestarted) -> None:
+        log.warning("%s: resuming from the checkpoint of tick %d", why, self._snapshot_tick)
+        self.restarts += 1
+        self.island = self.endpoint.island = Island.from_state(self._snapshot)
+        self.network, self.genome, self.parents = None, None, None  # stand still
+        self.score = 0.0
+        self.robot = why.robot
+        self.offset = None
+
     def _boundary(self, tick: int) -> None:
+        """``tick``: swarm time (world tick + offset)."""
         isl = self.island
         if self.genome is not None and isl.active is not None:
             info = isl.last_offspring
@@ -110,6 +168,7 @@ class RobotBrain:
                        "migrations": isl.migrations, "replaced": isl.last_offspring.replaced})
         if self.checkpoint is not None:
             save_checkpoint(self.checkpoint, isl, tick)
+        self._snapshot, self._snapshot_tick = isl.state(), tick
         pop = isl.population
         self.genome = isl.next_offspring()
         info = isl.last_offspring
@@ -120,24 +179,34 @@ class RobotBrain:
 
     def step(self) -> bool:
         """Handle one percept; False when the world has ended."""
-        p = self.world.sense()
+        try:
+            p = self.world.sense()
+        except WorldRestarted as why:
+            self._restart(why)
+            return True
         if p is None:
             return False
+        if self.offset is None:
+            self._align(p.tick)
+        self.last_tick = p.tick + self.offset
         self.score += p.points
         for e in p.encounters:
-            outcome = self.endpoint.exchange(e.xid, e.peer, e.initiator)
+            outcome = self.endpoint.exchange(e.xid, e.peer, e.initiator, e.key or None)
             self.exchanges[outcome] = self.exchanges.get(outcome, 0) + 1
         if p.tick % self.eval_ticks == 0:
-            self._boundary(p.tick)
+            self._boundary(self.last_tick)
         motors = self.network.step(p.sensors) if self.network is not None else np.zeros(2)
         self.world.act(motors)
         self.ticks += 1
         return True
 
-    def run(self, max_ticks: int | None = None) -> dict[str, Any]:
-        """Until the world ends (or ``max_ticks`` percepts); returns a summary."""
-        while (max_ticks is None or self.ticks < max_ticks) and self.step():
+    def run(self, max_ticks: int | None = None, stop_when=None) -> dict[str, Any]:
+        """Until the world ends (or ``max_ticks`` percepts, or ``stop_when()``); returns a summary."""
+        while ((max_ticks is None or self.ticks < max_ticks)
+               and not (stop_when is not None and stop_when()) and self.step()):
             pass
         return {"robot": self.robot, "ticks": self.ticks, "evaluations": self.island.evaluations,
                 "migrations": self.island.migrations, "exchanges": dict(self.exchanges),
-                "rejected": self.endpoint.rejected}
+                "rejected": self.endpoint.rejected, "refused": self.endpoint.refused,
+                "refusals": dict(self.endpoint.refusals), "restarts": self.restarts,
+                "last_tick": self.last_tick}

@@ -12,27 +12,82 @@ endpoint is an event-driven state machine, so the same code serves:
 Whole islands: an island is only touched through ``Island.emigrant()`` (which
 changes nothing) and ``Island.immigrate(genome, record, ticket)``, called once
 the peer's genome has arrived and been validated, into the sent member's place.
+
+Who sent a message is what the transport vouches for (``recv_from``: the
+CURVE key that authenticated the connection, or the in-process sender), not
+the message's ``from`` field; only a transport that cannot tell (insecure
+ZeroMQ, loopback only) falls back to ``from``. On top of the wire limits, an
+immigrant must pass :class:`ImmigrationLimits` (docs/spec.md, "Migration"):
+limits of the EA, not of the format. A refused immigrant is counted in
+``Endpoint.refused`` and the exchange ends ``"refused"`` (the peer gets an
+``abort``).
 """
 
 from __future__ import annotations
 
 import logging
+import math
 import time
 from collections import OrderedDict
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
+from swarmevo.distributed.logs import LogLimiter
 from swarmevo.distributed.transport import Transport
 from swarmevo.distributed.wire import Message, WireError, WireLimits, decode, encode
+from swarmevo.genome import Genome
 from swarmevo.island import Emigrant, Island
 
-__all__ = ["Endpoint", "Outcome", "exchange_in_process"]
+__all__ = ["Endpoint", "ImmigrationLimits", "Outcome", "exchange_in_process"]
 
 log = logging.getLogger(__name__)
 
-Outcome = Literal["done", "timeout", "rejected", "aborted", "stale"]
+Outcome = Literal["done", "timeout", "rejected", "aborted", "stale", "refused"]
 """done: we immigrated the peer's genome; stale: it arrived but our sent member
-had been replaced meanwhile, so the island dropped it (Island.immigrate)."""
+had been replaced meanwhile, so the island dropped it (Island.immigrate);
+refused: it failed :class:`ImmigrationLimits`."""
+
+
+@dataclass(frozen=True)
+class ImmigrationLimits:
+    """What an immigrant may be, judged against our own island (docs/spec.md, "Migration").
+
+    - size: at most ``max_growth`` times the genes (``len(genome)``) of our
+      largest member, and never refused below ``size_floor`` genes;
+    - record: with ``max_score`` set (the most points one evaluation period
+      can earn), a record must be one a robot can earn in the periods it
+      claims: ``min_score <= own_score <= max_score`` and
+      ``min_score * w <= offspring_score_sum <= max_score * w`` for its
+      ``offspring_weight_sum`` w (so its fitness is within the score range).
+    """
+
+    max_growth: float = 4.0
+    size_floor: int = 64
+    max_score: float | None = None
+    min_score: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.max_growth) and self.max_growth >= 1.0):
+            raise ValueError("ImmigrationLimits.max_growth must be a finite number >= 1")
+        if self.max_score is not None and not (math.isfinite(self.max_score)
+                                               and self.max_score >= self.min_score):
+            raise ValueError("ImmigrationLimits.max_score must be finite and >= min_score")
+
+    def check(self, genome: Genome, record: Any, island: Island) -> str | None:
+        """Why ``genome``/``record`` may not immigrate into ``island``, or None."""
+        largest = max(len(g) for g in island.population)
+        bound = max(self.size_floor, math.ceil(self.max_growth * largest))
+        if len(genome) > bound:
+            return f"genome of {len(genome)} genes exceeds {bound} (our largest has {largest})"
+        if self.max_score is not None:
+            lo, hi, w = self.min_score, self.max_score, record.offspring_weight_sum
+            slack = 1e-9 * max(1.0, abs(hi), abs(lo)) * (1.0 + w)
+            if not lo <= record.own_score <= hi:
+                return f"own score {record.own_score} outside [{lo}, {hi}]"
+            if not lo * w - slack <= record.offspring_score_sum <= hi * w + slack:
+                return (f"offspring score sum {record.offspring_score_sum} impossible "
+                        f"in {w} periods")
+        return None
 
 _EARLY_MAX = 32  # offers that arrive before the world told us of the encounter
 
@@ -46,6 +101,7 @@ class _Exchange:
     ticket: Emigrant | None = None
     received: Message | None = None  # responder: the validated offer, held until commit
     outcome: Outcome | None = None
+    key: str = ""  # the identity the transport must report for the peer
 
 
 class Endpoint:
@@ -62,30 +118,37 @@ class Endpoint:
         *,
         timeout: float = 2.0,
         limits: WireLimits | None = None,
+        immigration: ImmigrationLimits | None = None,
         clock=time.monotonic,
     ) -> None:
         self.island = island
         self.transport = transport
         self.timeout = timeout
         self.limits = WireLimits() if limits is None else limits
+        self.immigration = ImmigrationLimits() if immigration is None else immigration
         self.layout = island.params.layout
         self.clock = clock
         self._open: dict[int, _Exchange] = {}
-        self._early: OrderedDict[int, tuple[float, bytes]] = OrderedDict()
+        self._early: OrderedDict[int, tuple[float, bytes, str | None]] = OrderedDict()
         self.outcomes: dict[int, Outcome] = {}
         self.rejected = 0  # messages that failed validation (for logs and tests)
+        self.refused = 0  # valid immigrants refused by the EA limits
+        self.refusals: dict[str, int] = {}  # ... by kind ("size", "record")
+        self._warn = LogLimiter(log)
 
     @property
     def address(self) -> str:
         return self.transport.address
 
     # -- driving -------------------------------------------------------------
-    def begin(self, xid: int, peer: str, initiator: bool) -> None:
-        """Start exchange ``xid`` with ``peer`` (the world named both)."""
+    def begin(self, xid: int, peer: str, initiator: bool, key: str | None = None) -> None:
+        """Start exchange ``xid`` with ``peer`` (the world named both). ``key``:
+        the peer's identity as the transport reports it (its public key); by
+        default its address (what an in-process transport reports)."""
         if xid in self._open or xid in self.outcomes:
-            log.warning("exchange %d already known; ignored", xid)
+            self._warn.warning("exchange %d already known; ignored", xid)
             return
-        ex = _Exchange(int(xid), peer, initiator, self.clock() + self.timeout)
+        ex = _Exchange(int(xid), peer, initiator, self.clock() + self.timeout, key=key or peer)
         self._open[ex.xid] = ex
         if initiator:
             ex.ticket = self.island.emigrant()
@@ -93,7 +156,7 @@ class Endpoint:
         else:
             early = self._early.pop(ex.xid, None)
             if early is not None:
-                self._on_message(early[1])
+                self._on_message(early[1], early[2])
 
     def done(self, xid: int) -> bool:
         return xid in self.outcomes
@@ -101,15 +164,15 @@ class Endpoint:
     def pump(self, timeout: float = 0.0) -> bool:
         """Handle at most one incoming message (waiting up to ``timeout``) and
         expire overdue exchanges. Returns True if a message was handled."""
-        data = self.transport.recv(timeout)
-        if data is not None:
-            self._on_message(data)
+        got = self.transport.recv_from(timeout)
+        if got is not None:
+            self._on_message(*got)
         self._expire()
-        return data is not None
+        return got is not None
 
-    def exchange(self, xid: int, peer: str, initiator: bool) -> Outcome:
+    def exchange(self, xid: int, peer: str, initiator: bool, key: str | None = None) -> Outcome:
         """Blocking: ``begin`` and pump until this exchange has an outcome."""
-        self.begin(xid, peer, initiator)
+        self.begin(xid, peer, initiator, key)
         return self.wait(xid)
 
     def wait(self, xid: int) -> Outcome:
@@ -132,7 +195,8 @@ class Endpoint:
         msg = Message(kind, ex.xid, self.address,  # type: ignore[arg-type]
                       None if ticket is None else ticket.genome,
                       None if ticket is None else ticket.record)
-        if not self.transport.send(ex.peer, encode(msg, self.layout)):
+        key = None if ex.key == ex.peer else ex.key
+        if not self.transport.send(ex.peer, encode(msg, self.layout), key):
             log.info("exchange %d: %s to %s not delivered", ex.xid, kind, ex.peer)
 
     def _finish(self, ex: _Exchange, outcome: Outcome) -> None:
@@ -151,7 +215,7 @@ class Endpoint:
         for ex in [e for e in self._open.values() if now >= e.deadline]:
             log.info("exchange %d with %s timed out", ex.xid, ex.peer)
             self._finish(ex, "timeout")
-        for xid in [x for x, (t, _) in self._early.items() if now - t > self.timeout]:
+        for xid in [x for x, (t, _, _) in self._early.items() if now - t > self.timeout]:
             del self._early[xid]
 
     def _immigrate(self, ex: _Exchange, msg: Message) -> None:
@@ -159,39 +223,58 @@ class Endpoint:
         took = self.island.immigrate(msg.genome, msg.record, ex.ticket)
         self._finish(ex, "done" if took else "stale")
 
-    def _on_message(self, data: bytes) -> None:
+    def _refuse(self, ex: _Exchange, msg: Message) -> bool:
+        """Apply the EA limits; on refusal abort the exchange and count it."""
+        why = self.immigration.check(msg.genome, msg.record, self.island)
+        if why is None:
+            return False
+        self.refused += 1
+        kind = "size" if why.startswith("genome") else "record"
+        self.refusals[kind] = self.refusals.get(kind, 0) + 1
+        self._warn.warning("exchange %d: refused the immigrant from %s: %s", ex.xid, ex.peer, why)
+        self._send(ex, "abort")
+        self._finish(ex, "refused")
+        return True
+
+    def _reject(self, msg: str, *args: object) -> None:
+        self.rejected += 1
+        self._warn.warning(msg, *args)
+
+    def _on_message(self, data: bytes, origin: str | None = None) -> None:
         try:
             msg = decode(data, self.layout, self.limits)
         except WireError as e:
-            self.rejected += 1
-            log.warning("rejected a migration message: %s", e)
-            return
+            return self._reject("rejected a migration message: %s", e)
         ex = self._open.get(msg.xid)
         if ex is None:
             if msg.kind == "offer" and msg.xid not in self.outcomes:
                 # The peer heard of the encounter before we did: keep it briefly.
-                self._early[msg.xid] = (self.clock(), data)
+                self._early[msg.xid] = (self.clock(), data, origin)
                 while len(self._early) > _EARLY_MAX:
                     self._early.popitem(last=False)
             return
-        if msg.sender != ex.peer:
-            self.rejected += 1
-            log.warning("exchange %d: message from %s, expected %s", msg.xid, msg.sender, ex.peer)
-            return
+        # Identity: what the transport vouches for; the "from" field only when
+        # it vouches for nothing (insecure ZeroMQ on loopback).
+        who = msg.sender if origin is None else origin
+        expected = ex.peer if origin is None else ex.key
+        if who != expected:
+            return self._reject("exchange %d: message from %s, expected %s", msg.xid, who,
+                                expected)
         if msg.kind == "abort":
             self._finish(ex, "aborted")
         elif ex.initiator and msg.kind == "answer" and ex.outcome is None:
-            self._immigrate(ex, msg)
-            self._send(ex, "commit")
+            if not self._refuse(ex, msg):
+                self._immigrate(ex, msg)
+                self._send(ex, "commit")
         elif not ex.initiator and msg.kind == "offer" and ex.received is None:
-            ex.ticket = self.island.emigrant()
-            ex.received = msg
-            self._send(ex, "answer", ex.ticket)
+            if not self._refuse(ex, msg):
+                ex.ticket = self.island.emigrant()
+                ex.received = msg
+                self._send(ex, "answer", ex.ticket)
         elif not ex.initiator and msg.kind == "commit" and ex.received is not None:
             self._immigrate(ex, ex.received)
         else:
-            self.rejected += 1
-            log.warning("exchange %d: unexpected %s", msg.xid, msg.kind)
+            self._reject("exchange %d: unexpected %s", msg.xid, msg.kind)
 
 
 def exchange_in_process(a: Endpoint, b: Endpoint, xid: int, max_rounds: int = 8) -> tuple[

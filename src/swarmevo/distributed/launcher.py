@@ -1,8 +1,12 @@
-"""``swarm()``: an arena server and N robot processes on this machine, stopped cleanly.
+"""``swarm()``: an arena server and N robot processes on this machine, supervised, stopped cleanly.
 
 Every process is a child of this one (``python -m swarmevo.distributed``); on
-any way out (the run ends, an error, Ctrl-C, a timeout) each child still alive
-gets SIGTERM, then SIGKILL after ``grace`` seconds, so none is left behind.
+any way out (the run ends, an error, Ctrl-C, SIGTERM, a timeout, every robot
+dead) each child still alive gets SIGTERM, then SIGKILL after ``grace``
+seconds, so none is left behind. Inputs are checked before anything starts;
+the swarm's key pairs are made in ``OUT/keys`` (kept, so a rerun resumes with
+the same keys) and every process speaks CURVE (docs/wire-format.md,
+"Security") unless ``insecure``.
 """
 
 from __future__ import annotations
@@ -10,16 +14,29 @@ from __future__ import annotations
 import json
 import logging
 import os
+import signal
 import socket
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 from typing import Any
 
-from swarmevo.distributed.api import robot_seed
+from swarmevo.distributed.api import island_params, robot_seed, starting_island
+from swarmevo.distributed.security import (
+    KeyPair,
+    SwarmFile,
+    check_address,
+    check_loopback,
+    make_keys,
+)
 
-__all__ = ["Swarm", "free_port", "swarm"]
+__all__ = ["Swarm", "SwarmFailed", "free_port", "swarm", "swarm_keys"]
+
+
+class SwarmFailed(RuntimeError):
+    """A child process of the swarm failed (the summary says which)."""
 
 log = logging.getLogger(__name__)
 
@@ -34,13 +51,23 @@ def free_port(host: str = "127.0.0.1") -> int:
 class Swarm:
     """The processes of one swarm; a context manager that always cleans up."""
 
-    def __init__(self, out: str | Path, bind: str | None = None) -> None:
+    def __init__(self, out: str | Path, bind: str | None = None, *,
+                 secure: bool = False) -> None:
+        """``secure``: give every process its key from ``OUT/keys`` (made by
+        :func:`swarm_keys`); otherwise they run ``insecure`` on loopback."""
         self.out = Path(out)
         self.out.mkdir(parents=True, exist_ok=True)
         self.bind = bind or f"tcp://127.0.0.1:{free_port()}"
+        self.secure = secure
         self.server: subprocess.Popen | None = None
         self.robots: dict[int, subprocess.Popen] = {}
         self._env = dict(os.environ, PYTHONUNBUFFERED="1")
+
+    def _security(self, name: str) -> dict[str, Any]:
+        if not self.secure:
+            return {"insecure": True}
+        keys = self.out / "keys"
+        return {"key": str(keys / f"{name}.key"), "swarm": str(keys / "swarm.json")}
 
     def _spawn(self, role: str, kwargs: dict, name: str, script: str | None = None
                ) -> subprocess.Popen:
@@ -55,6 +82,7 @@ class Swarm:
 
     def start_server(self, **kwargs: Any) -> subprocess.Popen:
         kwargs.setdefault("summary", str(self.out / "server-summary.json"))
+        kwargs = {**self._security("server"), **kwargs}
         self.server = self._spawn("server", {"bind": self.bind, **kwargs}, "server")
         return self.server
 
@@ -63,6 +91,7 @@ class Swarm:
         kwargs.setdefault("checkpoint", str(self.out / f"robot-{k}.checkpoint.json"))
         kwargs.setdefault("log_path", str(self.out / f"robot-{k}.evaluations.jsonl"))
         kwargs.setdefault("slot", k)
+        kwargs = {**self._security(f"robot-{k}"), **kwargs}
         self.robots[k] = self._spawn("robot", {"connect": self.bind, **kwargs}, f"robot-{k}",
                                      script)
         return self.robots[k]
@@ -77,6 +106,13 @@ class Swarm:
             return self.server.wait(timeout)
         except subprocess.TimeoutExpired:
             return None
+
+    def codes(self) -> dict[str, int | None]:
+        """Exit codes so far (None: still running)."""
+        procs = {f"robot-{k}": p for k, p in self.robots.items()}
+        if self.server is not None:
+            procs["server"] = self.server
+        return {name: p.poll() for name, p in procs.items()}
 
     def stop(self, grace: float = 5.0) -> dict[str, int | None]:
         procs = {f"robot-{k}": p for k, p in self.robots.items()}
@@ -101,35 +137,121 @@ class Swarm:
         self.stop()
 
 
+def swarm_keys(out: str | Path, robots: int) -> Path:
+    """Keys of a local swarm in ``OUT/keys``: kept if they fit ``robots``, else made."""
+    keys = Path(out) / "keys"
+    names = [f"robot-{k}" for k in range(robots)]
+    try:
+        members = SwarmFile.load(keys / "swarm.json")
+        for n in ["server", *names]:
+            KeyPair.load(keys / f"{n}.key")
+        if all(n in members.robots for n in names):
+            return keys
+    except (OSError, ValueError):
+        pass
+    make_keys(keys, names, force=True)
+    return keys
+
+
+def _check_inputs(robots: int, seed: int, robot_kwargs: dict[str, Any], out: Path) -> None:
+    """What would make every robot die at once, found before anything starts."""
+    if robots < 1:
+        raise ValueError("--robots must be at least 1")
+    params = island_params(**{k: robot_kwargs[k] for k in (
+        "mu", "network", "structural", "recombination", "similarity_window")
+        if k in robot_kwargs})
+    population = robot_kwargs.get("population")
+    if population is not None and not Path(population).is_file():
+        raise FileNotFoundError(f"population file {population} does not exist")
+    eval_ticks = robot_kwargs.get("eval_ticks", 2500)
+    if not isinstance(eval_ticks, int) or eval_ticks < 1:
+        raise ValueError("--eval-ticks must be a positive integer")
+    for k in range(robots):
+        ckpt = out / f"robot-{k}.checkpoint.json"
+        if ckpt.exists():
+            from swarmevo.distributed.brain import load_checkpoint
+
+            load_checkpoint(ckpt, params)
+        else:
+            starting_island(population, robot_seed(seed, k), params, k,
+                            robot_kwargs.get("hidden", 5))
+
+
+class _Signalled(Exception):
+    pass
+
+
 def swarm(*, robots: int = 4, seed: int = 0, ticks: int | None = None,
           out: str | Path = "runs/swarm", bind: str | None = None, realtime: bool = False,
           rate: float = 50.0, arena: dict[str, Any] | None = None, timeout: float | None = None,
-          **robot_kwargs: Any) -> dict[str, Any]:
-    """Start a server and ``robots`` robot processes, wait for the server to end
-    (after ``ticks`` ticks, or Ctrl-C, or ``timeout`` seconds), stop everything.
+          insecure: bool = False, poll: float = 0.2, **robot_kwargs: Any) -> dict[str, Any]:
+    """Start a server and ``robots`` robot processes, supervise them until the
+    server ends (after ``ticks`` ticks, Ctrl-C, SIGTERM or ``timeout``
+    seconds) or every robot has died, then stop everything.
 
     Robot ``k`` gets seed ``robot_seed(seed, k)`` and writes
     ``OUT/robot-k.{log,json,checkpoint.json,evaluations.jsonl}``; the server
     writes ``OUT/server.log`` and ``OUT/server-summary.json``. Other keyword
     arguments go to every :func:`~swarmevo.distributed.api.robot`.
-    Returns the server summary plus each process's exit code.
+    Returns the server summary, each process's exit code and ``failed``: the
+    processes that ended with an error (empty when all went well).
     """
-    with Swarm(out, bind) as s:
-        s.start_server(seed=seed, ticks=ticks, realtime=realtime, rate=rate, robots=robots,
-                       arena=arena)
-        for k in range(robots):
-            s.start_robot(k, seed=robot_seed(seed, k), **robot_kwargs)
-        try:
-            s.wait_server(timeout)
-        except KeyboardInterrupt:
-            log.info("interrupted: stopping the swarm")
-        # The server's "stop" ends the robots; give them a moment to save.
-        for p in s.robots.values():
+    out = Path(out)
+    if bind is not None:
+        check_address(bind, "--bind", bind=True)
+        if insecure:
+            check_loopback(bind, "--bind")
+    _check_inputs(robots, seed, robot_kwargs, out)
+    if not insecure:
+        swarm_keys(out, robots)
+    stopped_by: list[str] = []
+    previous: dict[int, Any] = {}
+
+    def on_signal(signum: int, _frame: Any) -> None:
+        raise _Signalled(signal.Signals(signum).name)
+
+    if threading.current_thread() is threading.main_thread():
+        for sig in (signal.SIGTERM, signal.SIGINT):
+            previous[sig] = signal.signal(sig, on_signal)
+    try:
+        with Swarm(out, bind, secure=not insecure) as s:
+            s.start_server(seed=seed, ticks=ticks, realtime=realtime, rate=rate, robots=robots,
+                           arena=arena)
+            for k in range(robots):
+                s.start_robot(k, seed=robot_seed(seed, k), **robot_kwargs)
             try:
-                p.wait(10)
-            except subprocess.TimeoutExpired:
-                pass
-        codes = s.stop()
-    summary_file = Path(out) / "server-summary.json"
+                deadline = None if timeout is None else time.monotonic() + timeout
+                while s.server.poll() is None:
+                    codes = s.codes()
+                    dead = [n for n, c in codes.items() if n != "server" and c is not None]
+                    if len(dead) == robots:
+                        log.error("every robot has exited (%s): stopping the swarm",
+                                  ", ".join(f"{n}: {codes[n]}" for n in dead))
+                        stopped_by.append("robots")
+                        break
+                    if deadline is not None and time.monotonic() > deadline:
+                        stopped_by.append("timeout")
+                        break
+                    time.sleep(poll)
+                if not stopped_by:
+                    # The server's "stop" ends the robots; give them a moment to save.
+                    for p in s.robots.values():
+                        try:
+                            p.wait(10)
+                        except subprocess.TimeoutExpired:
+                            pass
+            except (KeyboardInterrupt, _Signalled) as e:
+                log.info("interrupted (%s): stopping the swarm", e or "SIGINT")
+                stopped_by.append(str(e) or "SIGINT")
+            ended = {n: c for n, c in s.codes().items() if c is not None}  # on their own
+            codes = s.stop()
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    summary_file = out / "server-summary.json"
     summary = json.loads(summary_file.read_text()) if summary_file.exists() else {}
-    return {**summary, "exit_codes": codes, "out": str(out)}
+    # a failure: a process that ended by itself with an error; the ones we
+    # stopped (SIGTERM, SIGKILL after the grace period) did not fail
+    failed = sorted(n for n, c in ended.items() if c != 0)
+    return {**summary, "exit_codes": codes, "failed": failed, "stopped_by": stopped_by,
+            "out": str(out)}
