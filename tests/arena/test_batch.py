@@ -9,7 +9,7 @@ import pytest
 
 from swarmevo.arena.batch import ArenaBatch
 from swarmevo.arena.config import ArenaConfig
-from swarmevo.arena.schedule import paper_schedule
+from swarmevo.experiment.registry import paper_schedule
 from swarmevo.genome import Genome
 
 CONFIG = ArenaConfig()

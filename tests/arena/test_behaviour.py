@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 
 from swarmevo.arena.batch import ArenaBatch
-from swarmevo.arena.config import ArenaConfig, ModeChange
+from swarmevo.arena.config import ArenaConfig
+from swarmevo.arena.schedule import Change
 
 SEEDS = [1, 2, 3, 4]
 TICKS = 10_000
@@ -28,7 +29,7 @@ def _seek_red(obs: np.ndarray, t: int) -> np.ndarray:
 
 
 def _points(controller) -> int:
-    b = ArenaBatch(ArenaConfig(), SEEDS, [ModeChange(tick=0, mode="red_shining")])
+    b = ArenaBatch(ArenaConfig(), SEEDS, [Change(tick=0, mode="red_shining")])
     rng = np.random.default_rng(0)
     rand = rng.uniform(-1, 1, (TICKS // 50 + 1, len(SEEDS), 4, 2))
     for t in range(TICKS):

@@ -7,7 +7,8 @@ import math
 import pytest
 from pydantic import TypeAdapter, ValidationError
 
-from swarmevo.arena.config import ArenaConfig, GradualChange, ModeChange, ScheduleEntry
+from swarmevo.arena.config import ArenaConfig
+from swarmevo.arena.schedule import Change, Gradual, ScheduleEntry
 
 
 def test_spec_defaults():
@@ -62,14 +63,17 @@ def test_impossible_setups_name_the_problem(settings, message):
 def test_schedule_entries_from_plain_data():
     ta = TypeAdapter(list[ScheduleEntry])
     entries = ta.validate_python([
-        {"tick": 0, "mode": "red_blinking"},
-        {"start": 100, "end": 900, "mode": "blue_blinking"},
-        {"tick": 5, "mode": "red_shining", "station": 2},
+        {"kind": "change", "tick": 0, "mode": "red_blinking"},
+        {"kind": "gradual", "start": 100, "end": 900, "mode": "blue_blinking"},
+        {"kind": "change", "tick": 5, "mode": "red_shining", "station": 2},
     ])
-    assert isinstance(entries[0], ModeChange) and entries[0].station is None
-    assert isinstance(entries[1], GradualChange)
+    assert isinstance(entries[0], Change) and entries[0].station is None
+    assert isinstance(entries[1], Gradual)
     assert ta.validate_python(ta.dump_python(entries)) == entries
-    for bad in ({"tick": -1, "mode": "red_shining"}, {"tick": 0, "mode": "green"},
-                {"tick": 0, "mode": "red_shining", "colour": 1}):
+    for bad in ({"kind": "change", "tick": -1, "mode": "red_shining"},
+                {"kind": "change", "tick": 0, "mode": "green"},
+                {"kind": "change", "tick": 0, "mode": "red_shining", "colour": 1},
+                {"tick": 0, "mode": "red_shining"}, {"kind": "change", "tick": 1.0,
+                                                     "mode": "red_shining"}):
         with pytest.raises(ValidationError):
             ta.validate_python([bad])

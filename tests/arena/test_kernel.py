@@ -6,8 +6,8 @@ import numpy as np
 
 from swarmevo.arena.batch import ArenaBatch
 from swarmevo.arena.config import ArenaConfig
-from swarmevo.arena.schedule import paper_schedule
 from swarmevo.arena.sensors import sensor_scratch_size, sensors
+from swarmevo.experiment.registry import paper_schedule
 from swarmevo.genome import Genome
 from swarmevo.network import Network
 

@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 
 from swarmevo.arena.batch import ArenaBatch
-from swarmevo.arena.config import MODE_CODE, ArenaConfig, GradualChange, ModeChange
-from swarmevo.arena.schedule import ScheduleError, blink_phases, expand, paper_schedule
+from swarmevo.arena.config import ArenaConfig
+from swarmevo.arena.schedule import MODE_CODE, Change, Gradual, ScheduleError, blink_phases, expand
+from swarmevo.experiment.registry import paper_schedule
 
 RS, RB, BB = MODE_CODE["red_shining"], MODE_CODE["red_blinking"], MODE_CODE["blue_blinking"]
 N = 10
@@ -81,25 +82,26 @@ def test_gradual_order_fixed_per_replicate_and_random_across():
 
 
 def test_single_station_change_and_override_order():
-    s = expand([ModeChange(tick=0, mode="red_blinking"), ModeChange(tick=5, mode="blue_blinking",
-                station=3), ModeChange(tick=5, mode="red_shining")], 4, np.random.default_rng())
+    s = expand([Change(tick=0, mode="red_blinking"), Change(tick=5, mode="blue_blinking",
+                station=3), Change(tick=5, mode="red_shining")], 4, np.random.default_rng())
     assert list(s.mode_at(4)) == [RB] * 4
     assert list(s.mode_at(5)) == [RS] * 4  # later entry at the same tick wins
-    s = expand([{"tick": 10, "mode": "blue_blinking", "station": 1}], 3, np.random.default_rng())
+    s = expand([{"kind": "change", "tick": 10, "mode": "blue_blinking", "station": 1}], 3,
+               np.random.default_rng())
     assert list(s.mode_at(9)) == [RS] * 3 and list(s.mode_at(10)) == [RS, BB, RS]
     with pytest.raises(ScheduleError, match="station 7"):
-        expand([ModeChange(tick=0, mode="red_shining", station=7)], 4, np.random.default_rng())
+        expand([Change(tick=0, mode="red_shining", station=7)], 4, np.random.default_rng())
     with pytest.raises(ScheduleError, match="unknown"):
         paper_schedule("E")
     with pytest.raises(ValueError, match="before it starts"):
-        GradualChange(start=10, end=5, mode="red_blinking")
+        Gradual(start=10, end=5, mode="red_blinking")
 
 
 def test_kernel_applies_schedule_each_tick():
     """The compiled tick shows the schedule's mode at every tick (compressed A)."""
-    sched = [ModeChange(tick=0, mode="red_shining"),
-             GradualChange(start=11, end=20, mode="red_blinking"),
-             GradualChange(start=31, end=40, mode="blue_blinking")]
+    sched = [Change(tick=0, mode="red_shining"),
+             Gradual(start=11, end=20, mode="red_blinking"),
+             Gradual(start=31, end=40, mode="blue_blinking")]
     b = ArenaBatch(ArenaConfig(), [4, 5], sched)
     ref = [expand(sched, N, _rng_of(b, a)) for a in range(2)]
     for t in range(50):

@@ -188,16 +188,33 @@ def test_station_out_of_range(tmp_path):
     assert "treatments[0].schedule[0].station" in msg and "10 stations" in msg
 
 
-def test_builtin_schedules_are_the_arena_paper_schedules():
-    from swarmevo.arena.schedule import paper_schedule
+def test_builtin_schedules_are_the_paper_schedules():
+    """docs/spec.md §5: the built-in files hold exactly the paper's schedules."""
+    from swarmevo.arena.schedule import Change as M
+    from swarmevo.arena.schedule import Gradual as G
+    from swarmevo.experiment.registry import paper_schedule
     from swarmevo.experiment.worker import arena_schedule
 
-    s = load_experiment("structural")
-    assert arena_schedule(s.treatments[0]) == paper_schedule("structural")
+    expected = {
+        "preparation": [M(tick=0, mode="red_blinking")],
+        "structural": [M(tick=0, mode="red_blinking"),
+                       G(start=100_000, end=1_000_000, mode="blue_blinking")],
+        "A": [M(tick=0, mode="red_shining"),
+              G(start=1_100_000, end=2_000_000, mode="red_blinking"),
+              G(start=3_100_000, end=4_000_000, mode="blue_blinking")],
+        "B": [M(tick=0, mode="red_shining"), M(tick=1_500_000, mode="red_blinking"),
+              M(tick=3_500_000, mode="blue_blinking")],
+        "C": [M(tick=0, mode="red_blinking"), M(tick=3_500_000, mode="blue_blinking")],
+        "D": [M(tick=0, mode="blue_blinking")],
+    }
+    for name, entries in expected.items():
+        assert paper_schedule(name) == entries
+    for t in load_experiment("structural").treatments:
+        assert arena_schedule(t) == expected["structural"]
     for t in load_experiment("incremental").treatments:
-        assert arena_schedule(t) == paper_schedule(t.name)
+        assert arena_schedule(t) == expected[t.name]
     for t in load_experiment("prepare").treatments:
-        assert arena_schedule(t) == paper_schedule("preparation")
+        assert arena_schedule(t) == expected["preparation"]
 
 
 def _population_file(path: Path, network: str, size: int) -> Path:

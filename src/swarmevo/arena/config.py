@@ -1,7 +1,8 @@
-"""Arena settings and schedule entries (SPEC 4, SPEC 5).
+"""Arena settings (docs/spec.md §4).
 
 Everything here is plain, frozen, validated data so that an experiment file
-(TOML) can embed it. Every default is the SPEC 4 default. Geometry that the
+(TOML) can embed it. Every default is a docs/spec.md §4 default. Schedule
+entries are in :mod:`swarmevo.arena.schedule`. Geometry that the
 simulation derives from these settings lives in :mod:`swarmevo.arena.layout`.
 """
 
@@ -14,10 +15,6 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator, model_valida
 
 Color = tuple[float, float, float]
 
-#: Station modes and their integer codes in the compiled kernel (docs/design.md).
-MODES: tuple[str, ...] = ("red_shining", "red_blinking", "blue_blinking")
-MODE_CODE: dict[str, int] = {name: code for code, name in enumerate(MODES)}
-Mode = Literal["red_shining", "red_blinking", "blue_blinking"]
 
 
 class _Frozen(BaseModel):
@@ -235,32 +232,3 @@ class ArenaConfig(_Frozen):
     @property
     def proximity_angles(self) -> tuple[float, float, float]:
         return tuple(math.radians(a) for a in self.proximity_angles_deg)  # type: ignore[return-value]
-
-
-class ModeChange(_Frozen):
-    """At ``tick``, station ``station`` (None = all stations) switches to ``mode``."""
-
-    kind: Literal["mode_change"] = "mode_change"
-    tick: int = Field(ge=0)
-    mode: Mode
-    station: int | None = Field(default=None, ge=0)
-
-
-class GradualChange(_Frozen):
-    """Stations switch to ``mode`` one at a time, in a random order fixed per
-    replicate, station k of that order at ``start + k*(end-start)//(n-1)``
-    (SPEC 4 "Schedules"; SPEC 5 treatment A and the structural experiment)."""
-
-    kind: Literal["gradual_change"] = "gradual_change"
-    start: int = Field(ge=0)
-    end: int = Field(ge=0)
-    mode: Mode
-
-    @model_validator(mode="after")
-    def _order(self) -> GradualChange:
-        if self.end < self.start:
-            raise ValueError(f"gradual change ends ({self.end}) before it starts ({self.start})")
-        return self
-
-
-ScheduleEntry = ModeChange | GradualChange

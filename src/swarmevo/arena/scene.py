@@ -9,8 +9,8 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from swarmevo.arena.config import MODES
 from swarmevo.arena.layout import wall_segments
+from swarmevo.arena.schedule import MODES
 from swarmevo.arena.stations import station_color_code
 
 if TYPE_CHECKING:

@@ -1,6 +1,10 @@
-"""Appearance schedules expanded into per-station events (SPEC 4 "Schedules", SPEC 5).
+"""Appearance schedules: the one schedule entry type, and its expansion into
+per-station events (docs/spec.md §4.5).
 
-A schedule is a list of :class:`ModeChange` / :class:`GradualChange` entries.
+A schedule is a list of :class:`Change` / :class:`Gradual` entries, the same
+models in an experiment file (TOML tags ``change`` / ``gradual``), the arena,
+scaling and the visualisation. The paper's schedules are those of the built-in
+experiment files (:func:`swarmevo.experiment.registry.paper_schedule`).
 For one arena it expands into events ``(tick, station, mode)`` sorted by tick;
 among events of the same tick the later entry wins (the sort is stable). Before
 the first event every station is ``red_shining`` (mode 0); every paper schedule
@@ -17,12 +21,52 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
+from typing import Annotated, Literal
 
 import numpy as np
-from pydantic import TypeAdapter
+from pydantic import BaseModel, ConfigDict, Field, Strict, TypeAdapter, model_validator
 
-from swarmevo.arena.config import MODE_CODE, MODES, GradualChange, ModeChange, ScheduleEntry
+#: Station modes and their integer codes in the compiled kernel (docs/spec.md §4.5).
+MODES: tuple[str, ...] = ("red_shining", "red_blinking", "blue_blinking")
+MODE_CODE: dict[str, int] = {name: code for code, name in enumerate(MODES)}
+Mode = Literal["red_shining", "red_blinking", "blue_blinking"]
+_Tick = Annotated[int, Strict(), Field(ge=0)]
 
+
+class _Entry(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class Change(_Entry):
+    """``{kind = "change", tick, mode, station}``: at ``tick`` station ``station``
+    (None: every station) switches to ``mode`` (docs/spec.md §4.5)."""
+
+    kind: Literal["change"] = "change"
+    tick: _Tick
+    mode: Mode
+    station: Annotated[int, Strict(), Field(ge=0)] | None = None
+
+
+class Gradual(_Entry):
+    """``{kind = "gradual", start, end, mode}``: the stations switch to ``mode`` one
+    after another, in a random order fixed per replicate, station k of that order
+    at ``start + k * (end - start) // (n - 1)`` (docs/spec.md §4.5)."""
+
+    kind: Literal["gradual"] = "gradual"
+    start: _Tick
+    end: _Tick
+    mode: Mode
+
+    @model_validator(mode="after")
+    def _order(self) -> Gradual:
+        if self.end < self.start:
+            raise ValueError(f"end ({self.end}) is before start ({self.start}): the gradual "
+                             "change ends before it starts")
+        return self
+
+
+#: One schedule entry, told apart by its ``kind`` (the TOML tag).
+ScheduleEntry = Annotated[Change | Gradual, Field(discriminator="kind")]
 _ENTRY = TypeAdapter(ScheduleEntry)
 
 
@@ -30,10 +74,19 @@ class ScheduleError(ValueError):
     """A schedule entry that does not fit the arena (e.g. a station index out of range)."""
 
 
-def parse_entries(entries: Iterable[ScheduleEntry | dict]) -> list[ScheduleEntry]:
+def parse_entries(entries: Iterable[Change | Gradual | dict]) -> list[Change | Gradual]:
     """Validate entries given as models or plain dicts (as in a TOML file)."""
-    return [e if isinstance(e, ModeChange | GradualChange) else _ENTRY.validate_python(e)
+    return [e if isinstance(e, Change | Gradual) else _ENTRY.validate_python(e)
             for e in entries]
+
+
+def check_stations(entries: Iterable[Change | Gradual], n_stations: int) -> None:
+    """Raise :class:`ScheduleError` (with the entry's index) for a station that does not exist."""
+    for j, e in enumerate(entries):
+        if isinstance(e, Change) and e.station is not None and e.station >= n_stations:
+            raise ScheduleError(
+                f"schedule[{j}].station: station {e.station} does not exist (the arena has "
+                f"{n_stations} stations, 0..{n_stations - 1})")
 
 
 @dataclass(frozen=True)
@@ -43,7 +96,7 @@ class ExpandedSchedule:
     n_stations: int
     tick: np.ndarray      # int64[n_events]
     station: np.ndarray   # int64[n_events]
-    mode: np.ndarray      # int64[n_events], codes of config.MODES
+    mode: np.ndarray      # int64[n_events], codes of MODES
 
     def mode_at(self, tick: int) -> np.ndarray:
         """Mode code of every station during ``tick`` (events at ``tick`` applied)."""
@@ -69,18 +122,12 @@ def expand(
     ticks: list[int] = []
     stations: list[int] = []
     modes: list[int] = []
-    for e in parse_entries(entries):
+    entries = parse_entries(entries)
+    check_stations(entries, n_stations)
+    for e in entries:
         code = MODE_CODE[e.mode]
-        if isinstance(e, ModeChange):
-            if e.station is None:
-                targets = range(n_stations)
-            elif e.station >= n_stations:
-                raise ScheduleError(
-                    f"schedule names station {e.station}, but the arena has {n_stations} "
-                    f"stations (0..{n_stations - 1})"
-                )
-            else:
-                targets = (e.station,)
+        if isinstance(e, Change):
+            targets = range(n_stations) if e.station is None else (e.station,)
             for s in targets:
                 ticks.append(e.tick)
                 stations.append(s)
@@ -103,40 +150,5 @@ def expand(
 
 
 def blink_phases(n_stations: int, blink_period: int, rng: np.random.Generator) -> np.ndarray:
-    """Each station's own blink phase, integer ticks in [0, blink_period) (SPEC 4)."""
+    """Each station's own blink phase, integer ticks in [0, blink_period) (docs/spec.md §4.5)."""
     return rng.integers(0, blink_period, n_stations, dtype=np.int64)
-
-
-def paper_schedule(name: str) -> list[ScheduleEntry]:
-    """The schedules of SPEC 5 by name.
-
-    ``"preparation"``: red blinking throughout; ``"structural"``: red blinking,
-    from 100,000 ticks every 100,000 ticks one more station blue blinking, all
-    blue from 1,000,000; ``"A"``..``"D"``: the incremental-evolution treatments.
-    """
-    M, G = ModeChange, GradualChange
-    table: dict[str, list[ScheduleEntry]] = {
-        "preparation": [M(tick=0, mode="red_blinking")],
-        "structural": [
-            M(tick=0, mode="red_blinking"),
-            G(start=100_000, end=1_000_000, mode="blue_blinking"),
-        ],
-        "A": [
-            M(tick=0, mode="red_shining"),
-            G(start=1_100_000, end=2_000_000, mode="red_blinking"),
-            G(start=3_100_000, end=4_000_000, mode="blue_blinking"),
-        ],
-        "B": [
-            M(tick=0, mode="red_shining"),
-            M(tick=1_500_000, mode="red_blinking"),
-            M(tick=3_500_000, mode="blue_blinking"),
-        ],
-        "C": [M(tick=0, mode="red_blinking"), M(tick=3_500_000, mode="blue_blinking")],
-        "D": [M(tick=0, mode="blue_blinking")],
-    }
-    try:
-        return list(table[name])
-    except KeyError:
-        raise ScheduleError(
-            f"unknown paper schedule {name!r}; known: {', '.join(table)}"
-        ) from None

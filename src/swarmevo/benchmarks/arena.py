@@ -16,7 +16,7 @@ import numpy as np
 
 from swarmevo.arena.batch import ArenaBatch
 from swarmevo.arena.config import ArenaConfig
-from swarmevo.arena.schedule import paper_schedule
+from swarmevo.experiment.registry import paper_schedule
 
 
 def _batch(n_arenas: int, seed: int) -> ArenaBatch:

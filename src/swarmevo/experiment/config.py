@@ -24,13 +24,15 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, Strict, ValidationError, model_validator
 
+from swarmevo.arena.schedule import Change, Gradual, ScheduleEntry, ScheduleError, check_stations
 from swarmevo.experiment.errors import ConfigError
+
+__all__ = ["Change", "Experiment", "EASettings", "Gradual", "Treatment", "parse_experiment"]
 
 SInt = Annotated[int, Strict()]
 SFloat = Annotated[float, Strict()]  # strict floats still take TOML integers
 SBool = Annotated[bool, Strict()]
 SStr = Annotated[str, Strict()]
-Mode = Literal["red_shining", "red_blinking", "blue_blinking"]
 
 #: Where ``swarmevo run prepare`` puts its results by default, and so where
 #: ``prepared:`` populations are looked up unless ``prepared_dir`` says otherwise.
@@ -41,33 +43,6 @@ _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.+-]*$")
 
 class _Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
-
-
-class Change(_Strict):
-    """``{kind="change", tick, mode, station}``: at ``tick`` one station (or all) switches."""
-
-    kind: Literal["change"] = "change"
-    tick: SInt = Field(ge=0)
-    mode: Mode
-    station: SInt | None = Field(default=None, ge=0)
-
-
-class Gradual(_Strict):
-    """``{kind="gradual", start, end, mode}``: stations switch one after another (SPEC 4)."""
-
-    kind: Literal["gradual"] = "gradual"
-    start: SInt = Field(ge=0)
-    end: SInt = Field(ge=0)
-    mode: Mode
-
-    @model_validator(mode="after")
-    def _order(self) -> Gradual:
-        if self.end < self.start:
-            raise ValueError(f"end ({self.end}) is before start ({self.start})")
-        return self
-
-
-ScheduleItem = Annotated[Change | Gradual, Field(discriminator="kind")]
 
 
 class EASettings(_Strict):
@@ -107,7 +82,7 @@ class Treatment(_Strict):
     structural: SBool = True
     recombination: SBool = True
     population: SStr = "random"
-    schedule: tuple[ScheduleItem, ...] = ()
+    schedule: tuple[ScheduleEntry, ...] = ()
 
     @model_validator(mode="after")
     def _check(self) -> Treatment:
@@ -322,11 +297,10 @@ def parse_experiment(data: dict[str, Any], source: str, base: Path | None = None
 def _check_stations(exp: Experiment, source: str, prefix: str) -> None:
     n = exp.arena_config.n_stations
     for k, t in enumerate(exp.treatments):
-        for j, e in enumerate(t.schedule):
-            if isinstance(e, Change) and e.station is not None and e.station >= n:
-                raise ConfigError(
-                    f"{source}: {prefix}treatments[{k}].schedule[{j}].station: station "
-                    f"{e.station} does not exist (the arena has {n} stations, 0..{n - 1})")
+        try:
+            check_stations(t.schedule, n)
+        except ScheduleError as err:
+            raise ConfigError(f"{source}: {prefix}treatments[{k}].{err}") from None
 
 
 def _resolve_paths(exp: Experiment, source: str, base: Path | None) -> Experiment:

@@ -92,3 +92,26 @@ def load_experiment(name_or_path: str | Path, scale: float | None = None,
     if scale is not None:
         exp = scale_experiment(exp, float(scale))
     return exp
+
+
+#: The paper's schedules by name: (built-in experiment, its treatment).
+PAPER_SCHEDULES = {"preparation": ("prepare", "P"), "structural": ("structural", "P"),
+                   "A": ("incremental", "A"), "B": ("incremental", "B"),
+                   "C": ("incremental", "C"), "D": ("incremental", "D")}
+
+
+def paper_schedule(name: str) -> list:
+    """A schedule of the paper (docs/spec.md §5), read from the built-in experiment files.
+
+    ``"preparation"``: red blinking throughout; ``"structural"``: red blinking,
+    from 100,000 ticks every 100,000 ticks one more station blue blinking, all
+    blue from 1,000,000; ``"A"``..``"D"``: the incremental-evolution treatments.
+    """
+    if name not in PAPER_SCHEDULES:
+        from swarmevo.arena.schedule import ScheduleError
+
+        raise ScheduleError(f"unknown paper schedule {name!r}; known: "
+                            f"{', '.join(PAPER_SCHEDULES)}")
+    experiment, treatment = PAPER_SCHEDULES[name]
+    exp = _read_builtin(experiment)
+    return list(next(t for t in exp.treatments if t.name == treatment).schedule)

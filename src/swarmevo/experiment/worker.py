@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from swarmevo.experiment.config import Change, Experiment, Treatment
+from swarmevo.experiment.config import Experiment, Treatment
 from swarmevo.experiment.errors import ConfigError, OutputDirError
 from swarmevo.experiment.plan import ARENA, ISLAND, POPULATION, BatchSpec, RunSpec
 from swarmevo.experiment.populations import Populations, islands_to_dict, read_populations
@@ -67,11 +67,8 @@ def island_params(exp: Experiment, t: Treatment):
 
 
 def arena_schedule(t: Treatment) -> list:
-    """The treatment's schedule as the arena's ModeChange / GradualChange entries."""
-    from swarmevo.arena.config import GradualChange, ModeChange
-
-    return [ModeChange(tick=e.tick, mode=e.mode, station=e.station) if isinstance(e, Change)
-            else GradualChange(start=e.start, end=e.end, mode=e.mode) for e in t.schedule]
+    """The treatment's schedule, as the arena takes it (one entry type, docs/spec.md §4.5)."""
+    return list(t.schedule)
 
 
 def starting_populations(exp: Experiment, t: Treatment, prepared_root: Path | None,

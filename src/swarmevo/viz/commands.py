@@ -131,29 +131,17 @@ class Setup:
     label: str
 
 
-def _schedule_entries(items: Any) -> list:
-    """Experiment schedule items (``kind = change/gradual``) as arena schedule entries."""
-    from swarmevo.arena.config import GradualChange, ModeChange
-
-    out = []
-    for item in items:
-        if getattr(item, "kind", None) == "gradual":
-            out.append(GradualChange(start=item.start, end=item.end, mode=item.mode))
-        else:
-            out.append(ModeChange(tick=item.tick, mode=item.mode, station=item.station))
-    return out
-
-
 def make_setup(*, experiment: str | None = None, treatment: str | None = None,
                population: str | Path | None = None, seed: int = 0) -> Setup:
     """Resolve the options shared by ``render`` and ``animate`` (see module docstring)."""
-    from swarmevo.arena.config import ArenaConfig, ModeChange
+    from swarmevo.arena.config import ArenaConfig
+    from swarmevo.arena.schedule import Change
     from swarmevo.genome import Genome
 
     if seed < 0:
         raise UsageError(f"seed must be >= 0, got {seed}")
     network, hidden, label = "H", 5, "default arena"
-    schedule: list = [ModeChange(tick=0, mode="red_blinking")]
+    schedule: list = [Change(tick=0, mode="red_blinking")]
     config = None
     if experiment is not None:
         from swarmevo.experiment.config import load_experiment
@@ -172,7 +160,7 @@ def make_setup(*, experiment: str | None = None, treatment: str | None = None,
             raise UsageError(f"experiment {exp.name!r} has no treatment {treatment!r}; "
                              f"it has: {', '.join(names)}")
         if chosen.schedule:
-            schedule = _schedule_entries(chosen.schedule)
+            schedule = list(chosen.schedule)
         network, hidden = chosen.network, exp.ea.initial_hidden
         label = f"{exp.name} / {chosen.name}"
         if population is None and chosen.population != "random":
