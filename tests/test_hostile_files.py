@@ -321,3 +321,30 @@ def test_a_bug_is_an_internal_error_not_a_usage_error(monkeypatch, capsys):
     monkeypatch.setenv("SWARMEVO_DEBUG", "1")
     with pytest.raises(ValueError, match="invariant"):
         usage_guard(buggy)()
+
+
+@pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="no FIFOs here")
+def test_a_fifo_is_refused_not_waited_on(tmp_path):
+    fifo = tmp_path / "pipe.json"
+    os.mkfifo(fifo)
+    assert "not a regular file" in str(_expect_error(fifo, load_genome))
+    _expect_error(fifo)
+
+
+def test_island_state_with_wrong_types_is_a_format_error():
+    from swarmevo.island import Island, IslandParams
+
+    island = Island.random(IslandParams(mu=3), 2)
+    island.next_offspring()
+    d = io.island_state_to_dict(island)
+    for path, value in ((("pending", "info", "mate_similarity"), "x"),
+                        (("pending", "info", "parent"), -1), (("pending", "info", "recombinant"), 1),
+                        (("params", "layout", "n_inputs"), 10**9), (("members",), {}),
+                        (("generator", "state"), None), (("params", "mu"), "three")):
+        broken = copy.deepcopy(d)
+        target = broken
+        for k in path[:-1]:
+            target = target[k]
+        target[path[-1]] = value
+        with pytest.raises(GenomeFormatError):
+            io.island_state_from_dict(broken)

@@ -296,6 +296,14 @@ def _info(data: Any, where: str) -> OffspringInfo:
     unknown = [k for k in d if k not in names]
     if unknown:
         raise _fail(where, f"unknown field {_short(unknown[0])}")
+    if not isinstance(d["recombinant"], bool):
+        raise _fail(where, "recombinant is not true or false")
+    for k in ("parent", "mate", "replaced"):
+        if d.get(k) is not None:
+            _int(d[k], where, k)
+    for k in ("mate_similarity", "score"):
+        if d.get(k) is not None:
+            _num(d[k], where, k)
     return OffspringInfo(**d)
 
 
@@ -434,6 +442,8 @@ def read_document(path: str | os.PathLike, where: str) -> Any:
     """The JSON document in ``path``; fails only with ``GenomeFormatError``
     (missing, unreadable, too large, not UTF-8, not JSON, nested too deeply)."""
     try:
+        if os.path.exists(path) and not os.path.isdir(path) and not os.path.isfile(path):
+            raise _fail(where, "not a regular file")  # a FIFO or device would block or never end
         with open(path, "rb") as fh:
             raw = fh.read(MAX_FILE_BYTES + 1)
     except FileNotFoundError:

@@ -4,6 +4,7 @@ of another experiment, seed or batch is refused with one line."""
 from __future__ import annotations
 
 import io
+import os
 import pickle
 import shutil
 from pathlib import Path
@@ -126,6 +127,11 @@ def test_damaged_checkpoints_are_one_line(tiny, tmp_path):
         with pytest.raises(OutputDirError, match=r"main-0000\.npz cannot be used") as err:
             BatchRunner(exp, batches[0], results)
         assert "\n" not in str(err.value)
+    if hasattr(os, "mkfifo"):  # a FIFO would block a reader forever
+        ck.unlink()
+        os.mkfifo(ck)
+        with pytest.raises(OutputDirError, match=r"not a regular file"):
+            BatchRunner(exp, batches[0], results)
 
 
 def test_codec_round_trips_nested_arrays_and_refuses_other_fingerprints(tmp_path):

@@ -148,6 +148,8 @@ def read_checkpoint(path: Path, fingerprints: dict[str, str]) -> dict:
     the first fingerprint that differs).
     """
     try:
+        if not Path(path).is_file():  # (a FIFO or device would block)
+            raise CheckpointError("not a regular file")
         with open(path, "rb") as fh:
             if fh.read(4) != b"PK\x03\x04":  # an .npz is a zip archive
                 raise CheckpointError("not a swarmevo checkpoint (not an .npz archive)")
@@ -200,6 +202,8 @@ def parquet_rows(path: Path) -> int | None:
     import pyarrow.parquet as pq
 
     try:
+        if not Path(path).is_file():
+            return None
         return int(pq.read_metadata(path).num_rows)
     except Exception:  # noqa: BLE001 - missing, truncated or not Parquet: all 'not intact'
         return None
@@ -272,6 +276,8 @@ class ResultsDir:
         for what in ("windows", "evaluations"):
             if parquet_rows(self.part(treatment, replicate, what)) is None:
                 return False
+        if not self.population(treatment, replicate).is_file():
+            return False
         try:
             with open(self.population(treatment, replicate), "rb") as fh:
                 fh.seek(0, 2)
