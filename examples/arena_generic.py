@@ -2,12 +2,12 @@
 
     .venv/bin/python examples/arena_generic.py     # ~4 minutes on one core
 
-The same settings on both sides: the default arena (docs/spec.md section 4,
+The same settings on both sides: the default arena (docs/spec.md §4,
 4 robots, actuator noise on), stations red shining throughout, islands with
 the defaults (mu = 10, H networks from random genomes, structural mutation and
 recombination on), evaluation periods of 2500 ticks, migration within 0.25 m
 with a grace of 2500 ticks, initial members unevaluated with score 0 (the
-runner's rule, docs/spec.md section 3).
+runner's rule, docs/spec.md §3).
 
 - generic: ``swarmevo.online.evolve`` on ``swarmevo.env.parallel_env`` (one
   env step = one tick; ``max_ticks`` past the run's end, so the env is never

@@ -7,7 +7,7 @@ Three agents must cover three landmarks without colliding; every agent gets
 the same mix of the global reward (minus the sum of landmark-to-nearest-agent
 distances) and its own collision penalty at every step (mpe2 defaults:
 ``N=3, local_ratio=0.5, max_cycles=25``). Each agent is a robot with its own
-island (swarmevo.online.evolve, docs/spec.md section 3) with the library's
+island (swarmevo.online.evolve, docs/spec.md §3) with the library's
 defaults (mu = 10, H networks with 5 hidden neurons, structural mutation and
 recombination on); an evaluation period is 50 steps (two 25-step episodes: the
 env is reset after each and the life goes on). Observations are unbounded, so

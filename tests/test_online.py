@@ -1,4 +1,4 @@
-"""Online evolution on any PettingZoo ParallelEnv (swarmevo.online, docs/spec.md sections 2-3)."""
+"""Online evolution on any PettingZoo ParallelEnv (swarmevo.online, docs/spec.md §2, §3)."""
 
 from __future__ import annotations
 
@@ -222,6 +222,13 @@ def test_migration_follows_the_encounters_with_the_grace_period():
     assert ev[ev.robot == 1].migrations.tolist() == [0, 0, 0, 10, 20, 30, 40, 50, 60]
     none = evolve(Target, **{**kw, "encounter": None}).evaluations
     assert none.migrations.sum() == 0
+    # after survivor selection: a period's row does not count its own migration yet
+    late = evolve(Target, migration_timing="period_end", **kw)
+    assert late.evaluations[late.evaluations.robot == 0].migrations.tolist() == \
+        [0, 0, 0, 0, 1, 2, 3, 4, 5]
+    assert late.islands[0].migrations == 6
+    with pytest.raises(ValueError, match="migration_timing"):
+        evolve(Target, migration_timing="later", **kw)
 
 
 def test_a_robot_that_just_migrated_skips_its_later_pairs():
@@ -268,6 +275,26 @@ def test_positions_encounter_lists_pairs_in_range():
 
     enc = positions_encounter(lambda env: [[0.0, 0.0], [0.2, 0.0], [1.0, 1.0]], 0.25)
     assert enc(Env(), {}) == [("a", "b")]
+
+
+def test_arena_encounter_uses_the_robot_positions_and_the_migration_range():
+    from types import SimpleNamespace
+
+    from swarmevo.online import arena_encounter
+
+    pose = np.array([[[0.5, 0.5, 0.0], [0.7, 0.6, 1.0], [1.5, 1.5, 2.0], [0.6, 0.3, 0.0]]])
+    env = SimpleNamespace(
+        possible_agents=[f"robot_{i}" for i in range(4)],
+        config=SimpleNamespace(migration_range=0.25),
+        _batch=SimpleNamespace(array=lambda name: pose.copy() if name == "pose" else None))
+    env.unwrapped = env
+    # 0-1 at 0.224 m, 0-3 at 0.224 m, 1-3 at 0.316 m: in index order
+    assert arena_encounter(env, {}) == [("robot_0", "robot_1"), ("robot_0", "robot_3")]
+
+
+def always_meet(env, infos):
+    """An encounter function for the CLI test: the first two agents always meet."""
+    return [tuple(env.possible_agents[:2])]
 
 
 class _Discrete(Target):
@@ -326,13 +353,21 @@ def test_cli_evolve_writes_the_evaluations_and_the_populations(tmp_path):
     assert pop.layout.n_inputs == 2 and pop.layout.n_outputs == 1
     assert pop.metadata["env"] == "test_online:Target" and pop.metadata["seed"] == 3
     settings = json.loads((out / "settings.json").read_text())
-    assert settings["kwargs"] == {"max_steps": 5}
+    assert settings["kwargs"] == {"max_steps": 5} and settings["params"]["mu"] == 4
+    assert ev.migrations.sum() == 0
     assert "[swarmevo]" in result.stderr  # plain progress lines off a terminal
     again = tmp_path / "again"
     _cli("evolve", "--env", "test_online:Target", "--kwargs", '{"max_steps": 5}',
          "--evaluation-steps", "6", "--evaluations", "12", "--seed", "3", "--mu", "4",
          "--out", str(again), "--quiet")
     pd.testing.assert_frame_equal(ev, pd.read_parquet(again / "evaluations.parquet"))
+    met = tmp_path / "met"
+    result = _cli("evolve", "--env", "test_online:Target", "--evaluation-steps", "6",
+                  "--evaluations", "6", "--seed", "3", "--mu", "2", "--network", "P",
+                  "--encounter", "test_online:always_meet", "--quiet", "--out", str(met))
+    assert result.returncode == 0, result.stderr
+    ev = pd.read_parquet(met / "evaluations.parquet")
+    assert ev[ev.robot == 0].migrations.tolist() == [0, 0, 1, 2, 3, 4]
 
 
 @pytest.mark.parametrize(("args", "words"), [
@@ -345,6 +380,8 @@ def test_cli_evolve_writes_the_evaluations_and_the_populations(tmp_path):
     (["--env", "test_online:Target", "--kwargs", "{oops"], "--kwargs"),
     (["--env", "test_online:Target", "--kwargs", "[1]"], "--kwargs"),
     (["--env", "test_online:Target", "--kwargs", '{"nope": 1}'], "nope"),
+    (["--env", "test_online:Target", "--encounter", "test_online:nobody"], "has no attribute"),
+    (["--env", "test_online:Target", "--network", "X"], "--network"),
 ])
 def test_cli_bad_input_is_one_line_and_exit_2(tmp_path, args, words):
     result = _cli("evolve", *args, "--evaluation-steps", "5", "--evaluations", "2",

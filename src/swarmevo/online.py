@@ -1,4 +1,4 @@
-"""Online evolution on any PettingZoo task: one island per agent (docs/spec.md sections 2-3).
+"""Online evolution on any PettingZoo task: one island per agent (docs/spec.md §2, §3).
 
 ``evolve(env_fn, evaluation_steps=..., evaluations=..., seed=...)`` runs the
 paper's algorithm on any PettingZoo ``ParallelEnv`` whose agents all have the
@@ -13,34 +13,35 @@ same ``Box`` observation space and the same ``Box`` action space:
   infinite, the logistic function ``1 / (1 + exp(-x))``; only ``lo`` finite,
   ``1 - exp(-(x - lo))``; only ``hi`` finite, ``exp(-(hi - x))``. A user
   ``transform(observation) -> inputs`` replaces all of this (its output is
-  used as it is; docs/spec.md section 2 expects inputs in [0, 1]);
-- **motor outputs** ``2 phi - 1`` in [-1, 1] (docs/spec.md section 2) are
+  used as it is; docs/spec.md §2 expects inputs in [0, 1]);
+- **motor outputs** ``2 phi - 1`` in [-1, 1] (docs/spec.md §2) are
   scaled to the action bounds, ``lo + (m + 1) (hi - lo) / 2``; bounds of
   exactly [-1, 1] take ``m`` itself; a component with an infinite bound
   takes ``m`` clipped to the bounds. Actions have the space's shape and dtype;
 - **evaluation**: evaluation periods of ``evaluation_steps`` steps are
-  aligned across agents (docs/spec.md section 4, "Time"); the reward an
+  aligned across agents (docs/spec.md §4.2, "Time"); the reward an
   agent gets in a period, summed, is its offspring's performance score
-  (docs/spec.md section 3, step 3). The networks are packed
+  (docs/spec.md §3.1, step 3). The networks are packed
   (:func:`swarmevo.network.pack`) and stepped by the compiled
   :func:`swarmevo.network.net_step`, exact to :class:`swarmevo.network.Network`;
-  activations start at 0 with every new offspring (docs/spec.md section 2);
+  activations start at 0 with every new offspring (docs/spec.md §2);
 - **continuous life**: when any agent terminates or is truncated, the env is
   reset (with a seed drawn from the run's seed) and the run goes on: the
   evaluation period continues, the networks keep their activations;
 - **migration**: after each step, ``encounter(env, infos)`` may return pairs of
-  agent names that meet; a pair migrates (docs/spec.md section 3, migration)
+  agent names that meet; a pair migrates (docs/spec.md §3.4)
   unless either agent migrated within the last ``grace`` steps (default: one
   evaluation period); pairs are taken in the order returned, a robot that
   migrated at this step skips its later pairs, as in the arena kernel. The
   migrations of a period are applied at its end, in step order, before the
-  fitness update (the runner's rule, docs/design.md "Migration encounters");
+  fitness update (the runner's default, docs/spec.md §3.4;
+  ``migration_timing="period_end"``: after survivor selection);
 - **initial population**: with ``initial_score=None`` (the default) every
   initial member is evaluated once before the cycle starts (the first ``mu``
   evaluations of every robot; no migration then) and that score is its own
   score: right for any sign of reward. A number gives every initial member
   ``FitnessRecord(initial_score)`` unevaluated instead; ``0.0`` is what the
-  island and the experiment runner use (docs/spec.md section 3), right when
+  island and the experiment runner use (docs/spec.md §3), right when
   rewards are never negative, as in the arena.
 
 Everything random comes from one ``numpy.random.SeedSequence(seed)``: the
@@ -55,7 +56,7 @@ runner's ``evaluations.parquet`` (:data:`swarmevo.experiment.storage.EVALUATION_
 resets included) at which the evaluation began.
 
 :func:`random_controllers` runs the same loop with a fresh random genome
-(docs/spec.md section 2, initial networks) for every evaluation and no
+(docs/spec.md §1.5, initial genomes) for every evaluation and no
 evolution: the baseline at the same budget.
 """
 
@@ -258,12 +259,20 @@ def _check_int(value: Any, what: str, low: int) -> int:
     return int(value)
 
 
+def _migrate(islands: list[Island], pairs: list[tuple[int, int]]) -> None:
+    """Each pair swaps one uniformly chosen member with its record (docs/spec.md §3.4)."""
+    for i, j in pairs:
+        ti, tj = islands[i].emigrant(), islands[j].emigrant()
+        islands[i].immigrate(tj.genome, tj.record, ti)
+        islands[j].immigrate(ti.genome, ti.record, tj)
+
+
 def _run(env_fn: Callable[[], Any], *, evaluation_steps: int, evaluations: int,
          params: IslandParams | None, seed: int | np.random.SeedSequence | None,
          encounter: EncounterFn | None, on_evaluation: Callable[[dict], Any] | None,
          grace: int | None, transform: Callable[[np.ndarray], Any] | None, hidden: int,
          initial_score: float | None, treatment: str | None, replicate: int,
-         evolving: bool) -> OnlineResult:
+         evolving: bool, migration_timing: str = "encounter") -> OnlineResult:
     import pandas as pd
 
     from swarmevo.experiment.storage import EVALUATION_DTYPES, frame
@@ -272,6 +281,9 @@ def _run(env_fn: Callable[[], Any], *, evaluation_steps: int, evaluations: int,
     n_evals = _check_int(evaluations, "evaluations", 1)
     hidden = _check_int(hidden, "hidden", 0)
     grace = steps_per_eval if grace is None else _check_int(grace, "grace", 0)
+    if migration_timing not in ("encounter", "period_end"):
+        raise UsageError(f"migration_timing must be 'encounter' or 'period_end', "
+                         f"got {migration_timing!r}")
     params = IslandParams() if params is None else params
     if not isinstance(params, IslandParams):
         raise UsageError("params must be an IslandParams")
@@ -362,11 +374,11 @@ def _run(env_fn: Callable[[], Any], *, evaluation_steps: int, evaluations: int,
                 if any(terms.values()) or any(truncs.values()) or not getattr(env, "agents", 1):
                     obs, _ = env.reset(seed=_reset_seed(env_rng))
                     resets += 1
-            # migration of the period, in step order, then the fitness update
-            for i, j in pairs:
-                ti, tj = islands[i].emigrant(), islands[j].emigrant()
-                islands[i].immigrate(tj.genome, tj.record, ti)
-                islands[j].immigrate(ti.genome, ti.record, tj)
+            # migrations of the period in step order: before the fitness update
+            # ("encounter", the same as at each encounter's step: an island does
+            # nothing meanwhile) or after survivor selection ("period_end")
+            if migration_timing == "encounter":
+                _migrate(islands, pairs)
             for i in range(n):
                 genome, score = active[i], float(scores[i])
                 info = islands[i].last_offspring if in_cycle else None
@@ -386,6 +398,8 @@ def _run(env_fn: Callable[[], Any], *, evaluation_steps: int, evaluations: int,
                     rows[k].append(v)
                 if on_evaluation is not None:
                     on_evaluation(record)
+            if migration_timing == "period_end":
+                _migrate(islands, pairs)
             if evolving and not islands and e + 1 == params.mu:
                 islands = [Island(initial[i], params, island_seqs[i],
                                   [FitnessRecord(s) for s in initial_scores[i]])
@@ -410,25 +424,28 @@ def evolve(env_fn: Callable[[], Any], *, evaluation_steps: int, evaluations: int
            on_evaluation: Callable[[dict], Any] | None = None, grace: int | None = None,
            transform: Callable[[np.ndarray], Any] | None = None, hidden: int = 5,
            initial_score: float | None = None, treatment: str | None = None,
-           replicate: int = 0) -> OnlineResult:
-    """Online evolution (docs/spec.md section 3) of one island per agent of ``env_fn()``.
+           replicate: int = 0, migration_timing: str = "encounter") -> OnlineResult:
+    """Online evolution (docs/spec.md §3) of one island per agent of ``env_fn()``.
 
     ``env_fn`` makes a PettingZoo ``ParallelEnv`` (called once). ``evaluations``
     evaluation periods of ``evaluation_steps`` steps each are run (all robots
     evaluate at once). ``params`` are the island's settings (docs/spec.md
-    section 3; its layout's ``n_inputs`` / ``n_outputs`` are replaced by the
+    §3; its layout's ``n_inputs`` / ``n_outputs`` are replaced by the
     spaces' sizes); ``hidden`` hidden neurons in the initial genomes
-    (docs/spec.md section 2; ignored for perceptrons). ``encounter(env,
+    (docs/spec.md §1.5; ignored for perceptrons). ``encounter(env,
     infos)`` returns pairs of agent names that may migrate; ``grace`` steps
     (default ``evaluation_steps``) must pass after a robot's migration before
-    it migrates again. ``on_evaluation(record)`` is called with every row as it
-    is made. See the module docstring for inputs, actions, resets, the initial
+    it migrates again; ``migration_timing`` is when a period's migrations are
+    applied: ``"encounter"`` (before the fitness update) or ``"period_end"``
+    (after survivor selection), docs/spec.md §3.4. ``on_evaluation(record)``
+    is called with every row as it is made. See the module docstring for inputs, actions, resets, the initial
     population (``initial_score``) and the result's columns.
     """
     return _run(env_fn, evaluation_steps=evaluation_steps, evaluations=evaluations,
                 params=params, seed=seed, encounter=encounter, on_evaluation=on_evaluation,
                 grace=grace, transform=transform, hidden=hidden, initial_score=initial_score,
-                treatment=treatment, replicate=replicate, evolving=True)
+                treatment=treatment, replicate=replicate, evolving=True,
+                migration_timing=migration_timing)
 
 
 def random_controllers(env_fn: Callable[[], Any], *, evaluation_steps: int, evaluations: int,
@@ -440,7 +457,7 @@ def random_controllers(env_fn: Callable[[], Any], *, evaluation_steps: int, eval
     """The baseline: every evaluation every robot runs a fresh random network.
 
     The genomes are drawn as ``evolve``'s initial ones are (docs/spec.md
-    section 2, initial networks; ``params.mutation`` gives the network type and
+    §1.5; ``params.mutation`` gives the network type and
     value ranges); nothing evolves and nothing migrates. Same loop, same
     columns, same budget as :func:`evolve`.
     """
@@ -459,8 +476,10 @@ def load_factory(spec: str) -> Callable[..., Any]:
         raise UsageError(f"{spec!r} is not MODULE:NAME (e.g. mpe2.simple_spread_v4:parallel_env)")
     try:
         module = importlib.import_module(module_name)
-    except ImportError as err:
-        raise UsageError(f"cannot import module {module_name!r}: {err}") from None
+    except Exception as err:  # noqa: BLE001 - a broken module too: one line, not a traceback
+        text = str(err).strip().splitlines()
+        raise UsageError(f"cannot import module {module_name!r}: {type(err).__name__}: "
+                         f"{text[0] if text else ''}") from None
     obj: Any = module
     for part in attr.split("."):
         try:
@@ -493,7 +512,7 @@ def positions_encounter(positions: Callable[[Any], Sequence], distance: float) -
 
 
 def arena_encounter(env: Any, infos: dict) -> list[tuple[str, str]]:
-    """Migration encounters of swarmevo's arena env (docs/spec.md section 3):
+    """Migration encounters of swarmevo's arena env (docs/spec.md §3.4):
     robots within ``migration_range`` (centre to centre) after the step."""
     base = getattr(env, "unwrapped", env)
     pose = base._batch.array("pose")[0]  # the env exposes no positions publicly
