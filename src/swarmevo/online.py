@@ -27,7 +27,9 @@ same ``Box`` observation space and the same ``Box`` action space:
   activations start at 0 with every new offspring (docs/spec.md §2);
 - **continuous life**: when any agent terminates or is truncated, the env is
   reset (with a seed drawn from the run's seed) and the run goes on: the
-  evaluation period continues, the networks keep their activations;
+  evaluation period continues, the networks keep their activations. An agent
+  missing from the observations (an env that removes agents) gets inputs 0,
+  sends no action and scores nothing until it is back;
 - **migration**: after each step, ``encounter(env, infos)`` may return pairs of
   agent names that meet; a pair migrates (docs/spec.md §3.4)
   unless either agent migrated within the last ``grace`` steps (default: one
@@ -298,12 +300,12 @@ def _run(env_fn: Callable[[], Any], *, evaluation_steps: int, evaluations: int,
     env_rng = np.random.default_rng(env_seq)
 
     env = env_fn()
-    agents, obs_space, act_space = check_env(env)
-    n = len(agents)
-    index = {a: i for i, a in enumerate(agents)}
-    to_inputs, to_action = _Inputs(obs_space, transform), _Actions(act_space)
-    name = _env_name(env) if treatment is None else str(treatment)
     try:
+        agents, obs_space, act_space = check_env(env)
+        n = len(agents)
+        index = {a: i for i, a in enumerate(agents)}
+        to_inputs, to_action = _Inputs(obs_space, transform), _Actions(act_space)
+        name = _env_name(env) if treatment is None else str(treatment)
         obs, _ = env.reset(seed=_reset_seed(env_rng))
         resets = 1
         n_in = to_inputs(obs_space.sample() if not obs else next(iter(obs.values()))).shape[0]
