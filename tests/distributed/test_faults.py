@@ -1,4 +1,4 @@
-"""Faults and hostile input (docs/spec.md, "Distributed mode"): all survive, nothing lost."""
+"""Faults and hostile input (docs/spec.md §3.4-§3.5, docs/wire-format.md): all survive, nothing lost."""
 
 from __future__ import annotations
 
@@ -167,6 +167,8 @@ def test_server_and_robots_survive_garbage_oversize_and_floods(make_swarm):
     assert summary["garbage"] >= 5 and summary["banned"] >= 1
     log = (out / "server.log").read_text()
     assert "ignored bad message" in log and "floods" in log
+    # a flood is counted exactly but logged sparingly (it used to be megabytes)
+    assert len(log) < 30_000 and (out / "robot-0.log").stat().st_size < 30_000
     for k in range(2):
         assert_whole(out, k)
         assert json.loads((out / f"robot-{k}.json").read_text())["rejected"] >= 1

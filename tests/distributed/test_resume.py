@@ -1,5 +1,5 @@
 """A robot brain resumed from its checkpoint, or whose world restarted, goes on where it was
-(docs/spec.md, "Distributed mode"): counters carried over, swarm time never going back."""
+(docs/spec.md §3.4-§3.5, docs/wire-format.md): counters carried over, swarm time never going back."""
 
 from __future__ import annotations
 

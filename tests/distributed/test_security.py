@@ -1,4 +1,4 @@
-"""Keys, swarm files, CURVE transports, immigration limits and log limits (docs/spec.md, "Distributed mode").
+"""Keys, swarm files, CURVE transports, immigration limits and log limits (docs/spec.md §3.4-§3.5, docs/wire-format.md).
 
 Each test reproduces an attack or fault that worked before the security
 model existed (docs/wire-format.md, "Security"); all traffic is on loopback.

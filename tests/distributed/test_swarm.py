@@ -1,4 +1,4 @@
-"""An authenticated swarm of robot processes on loopback (docs/spec.md, "Migration")."""
+"""An authenticated swarm of robot processes on loopback (docs/spec.md §3.4)."""
 
 from __future__ import annotations
 

@@ -1,5 +1,5 @@
 """Attacks on and faults of a running swarm, each reproduced against real processes on loopback
-(docs/spec.md, "Distributed mode"; the security model is docs/wire-format.md, "Security")."""
+(docs/spec.md §3.4-§3.5; the security model is docs/wire-format.md, "Security")."""
 
 from __future__ import annotations
 
@@ -144,35 +144,37 @@ def test_silent_member_loses_its_slot_and_is_refused(make_swarm):
     s = make_swarm()
     keys = swarm_keys(s.out, 3)
     s.secure = True
-    s.start_server(seed=3, ticks=2000, robots=3, arena={**ARENA, "n_robots": 3}, wait_for=2,
+    s.start_server(seed=3, ticks=None, robots=3, arena={**ARENA, "n_robots": 3}, wait_for=2,
                    robot_timeout=1.0, ban_seconds=4.0)
-    listening(s.out)
     for k in range(2):
         s.start_robot(k, seed=robot_seed(3, k), **robot_kwargs())
-    wait_for(lambda: all("(migration " in text(s.out / f"robot-{k}.log") for k in range(2)),
-             60, "robots to join")
+    rows = s.out / "robot-0.evaluations.jsonl"
+    wait_for(lambda: len(read_jsonl(rows)) >= 1, 90, "the world to tick")
     sec = resolve_security(key=keys / "robot-2.key", swarm=keys / "swarm.json",
                            insecure=False, role="robot", addresses={})
     ctx = zmq.Context()
     kinds: list[str] = []
     try:
         silent = client(ctx, s.bind, security=sec, server_key=sec.server_key)
-        t_end = time.monotonic() + 8
-        while time.monotonic() < t_end and s.server.poll() is None:
+        deadline = time.monotonic() + 60
+        while "full" not in kinds and time.monotonic() < deadline:
             try:
                 silent.send(HELLO, zmq.NOBLOCK)
             except zmq.Again:
                 pass
             kinds += [m["t"] for m in replies(silent, 0.3)]
-        assert s.wait_server(120) == 0
+        before = len(read_jsonl(rows))
+        # refused, it stalls nobody: the world goes on at full speed
+        wait_for(lambda: len(read_jsonl(rows)) > before, 30, "the world to go on")
+        s.server.terminate()
+        assert s.wait_server(30) == 143
     finally:
         ctx.destroy(linger=0)
     summary = json.loads((s.out / "server-summary.json").read_text())
     log = text(s.out / "server.log")
     assert "welcome" in kinds and "full" in kinds
     assert "refused for" in log and summary["drops"] >= 2
-    assert summary["joins"] - 2 <= 3  # joined at most a few times in 8 s
-    assert summary["ticks"] == 2000
+    assert summary["joins"] - 2 <= 3  # it got in a few times, then no more
 
 
 def test_robots_survive_a_server_restart_and_resume_from_their_checkpoints(make_swarm):

@@ -14,7 +14,7 @@ that a lockstep swarm repeats a simulator run; see ``docs/wire-format.md``):
 
 A robot that joins mid-period stands still until the next boundary.
 
-Resuming (docs/spec.md, "Distributed mode"): the checkpoint written at each
+Resuming (docs/spec.md §3.4-§3.5, docs/wire-format.md): the checkpoint written at each
 boundary holds the island (its generator state and its evaluation and
 migration counters included) and the robot's *swarm time* of that boundary.
 A robot resumed from it, or one whose world restarted

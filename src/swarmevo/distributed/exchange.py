@@ -17,7 +17,7 @@ Who sent a message is what the transport vouches for (``recv_from``: the
 CURVE key that authenticated the connection, or the in-process sender), not
 the message's ``from`` field; only a transport that cannot tell (insecure
 ZeroMQ, loopback only) falls back to ``from``. On top of the wire limits, an
-immigrant must pass :class:`ImmigrationLimits` (docs/spec.md, "Migration"):
+immigrant must pass :class:`ImmigrationLimits` (docs/spec.md §3.4):
 limits of the EA, not of the format. A refused immigrant is counted in
 ``Endpoint.refused`` and the exchange ends ``"refused"`` (the peer gets an
 ``abort``).
@@ -50,7 +50,7 @@ refused: it failed :class:`ImmigrationLimits`."""
 
 @dataclass(frozen=True)
 class ImmigrationLimits:
-    """What an immigrant may be, judged against our own island (docs/spec.md, "Migration").
+    """What an immigrant may be, judged against our own island (docs/spec.md §3.4).
 
     - size: at most ``max_growth`` times the genes (``len(genome)``) of our
       largest member, and never refused below ``size_floor`` genes;

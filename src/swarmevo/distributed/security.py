@@ -1,4 +1,4 @@
-"""Who may talk to whom in a distributed swarm: keys, swarm files, CURVE (docs/spec.md, "Distributed mode").
+"""Who may talk to whom in a distributed swarm: keys, swarm files, CURVE (docs/spec.md §3.4-§3.5, docs/wire-format.md).
 
 Every member of a swarm (the arena server and each robot) has a CURVE key
 pair (ZeroMQ's elliptic-curve authentication and encryption, RFC 26). A
@@ -80,7 +80,8 @@ class KeyPair:
         path = Path(path)
         data = json.dumps({"format": KEY_FORMAT, "v": 1, "name": self.name,
                            "public": self.public, "secret": self.secret}, indent=1)
-        fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
+        path.unlink(missing_ok=True)  # a file that exists would keep its wider mode
+        fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
         with os.fdopen(fd, "w", encoding="utf-8") as f:
             f.write(data + "\n")
         return path

@@ -1,4 +1,4 @@
-"""The foraging arena as a world for remote robots (SPEC 4; docs/spec.md, "Distributed mode").
+"""The foraging arena as a world for remote robots (SPEC 4; docs/spec.md §3.4-§3.5, docs/wire-format.md).
 
 One arena (``ArenaBatch`` with one seed), stepped with ``observations()`` and
 ``step_actions()``; the arena's own encounter detection gives the SPEC 3
