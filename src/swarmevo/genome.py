@@ -419,6 +419,12 @@ def recombine(a: Genome, b: Genome, rng: np.random.Generator) -> Genome:
     return Genome._make(ids, bias, src, dst, weight, sort=True)
 
 
+#: Bounds of the mutation settings (docs/spec.md §4.9): a weight range of
+#: 1e308 overflows, a million redraws allocate gigabytes.
+MAX_VALUE_RANGE = 1000.0
+MAX_REDRAWS = 1000
+
+
 @dataclass(frozen=True)
 class MutationParams:
     """Mutation settings (SPEC 1); defaults are the paper's and SPEC's.
@@ -443,16 +449,18 @@ class MutationParams:
     perceptron_links: Literal["input_output", "output_output"] = "input_output"
 
     def __post_init__(self) -> None:
+        # The one place these rules live (docs/spec.md §1.4, §4.9): experiment
+        # files are checked by building a MutationParams.
         for name in ("point_rate", "structural_rate", "delete_fraction"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ValueError(f"MutationParams.{name} must be in [0, 1]")
         for name in ("point_range", "init_weight_range", "init_bias_range"):
-            if not getattr(self, name) >= 0.0:
-                raise ValueError(f"MutationParams.{name} must be >= 0")
+            if not 0.0 <= getattr(self, name) <= MAX_VALUE_RANGE:
+                raise ValueError(f"MutationParams.{name} must be in [0, {MAX_VALUE_RANGE:g}]")
         if self.network not in _NETWORKS:
             raise ValueError(f"MutationParams.network must be 'H' or 'P', got {self.network!r}")
-        if int(self.max_redraws) != self.max_redraws or self.max_redraws < 0:
-            raise ValueError("MutationParams.max_redraws must be an integer >= 0")
+        if int(self.max_redraws) != self.max_redraws or not 0 <= self.max_redraws <= MAX_REDRAWS:
+            raise ValueError(f"MutationParams.max_redraws must be an integer in [0, {MAX_REDRAWS}]")
         object.__setattr__(self, "max_redraws", int(self.max_redraws))  # 3.0 -> 3
         if self.link_pairs not in ("unique", "parallel"):
             raise ValueError("MutationParams.link_pairs must be 'unique' or 'parallel'")

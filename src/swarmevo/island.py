@@ -66,6 +66,10 @@ class FitnessRecord:
                              self.offspring_score_sum + weight * score)
 
 
+#: The largest population an island accepts (docs/spec.md §4.9).
+MAX_MU = 10_000
+
+
 @dataclass(frozen=True)
 class IslandParams:
     """Settings of one island (SPEC 3). ``similarity_window`` is inclusive."""
@@ -83,8 +87,8 @@ class IslandParams:
     survivor_ties: str = "discard"
 
     def __post_init__(self) -> None:
-        if int(self.mu) != self.mu or self.mu < 1:
-            raise ValueError("IslandParams.mu must be an integer >= 1")
+        if int(self.mu) != self.mu or not 1 <= self.mu <= MAX_MU:
+            raise ValueError(f"IslandParams.mu must be an integer in [1, {MAX_MU}]")
         object.__setattr__(self, "mu", int(self.mu))  # 3.0 -> 3
         lo, hi = self.similarity_window
         object.__setattr__(self, "similarity_window", (float(lo), float(hi)))

@@ -7,8 +7,11 @@ import math
 import pytest
 from pydantic import TypeAdapter, ValidationError
 
+from swarmevo.arena.batch import ArenaBatch
 from swarmevo.arena.config import ArenaConfig
+from swarmevo.arena.layout import LayoutError, check_feasible
 from swarmevo.arena.schedule import Change, Gradual, ScheduleEntry
+from swarmevo.errors import UsageError
 
 
 def test_spec_defaults():
@@ -50,14 +53,36 @@ def test_frozen_extra_forbid_and_round_trip():
     ({"boxes": [{"x": 0.1, "y": 0.1, "width": -0.3}]}, "must be positive"),
     ({"boxes": [{"x": float("nan"), "y": 0.5}]}, r"boxes\.0\.x\n.*finite number"),
     ({"n_stations": 80}, "could not place 80 stations"),
-    ({"n_robots": 2000}, "could not place 2000 robots"),
+    ({"n_robots": 200, "robot_radius": 0.1}, "could not place 200 robots"),
     ({"blink_black_ticks": 11}, "exceeds blink_period"),
     ({"vision_pixels": 8}, "multiple of 3"),
     ({"red": (2.0, 0, 0)}, r"colour channels must lie in \[0, 1\]"),
 ])
 def test_impossible_setups_name_the_problem(settings, message):
     with pytest.raises(ValueError, match=message):
+        check_feasible(ArenaConfig(**settings))  # placement: where an arena is built
+
+
+@pytest.mark.parametrize("settings,message", [
+    ({"n_robots": True}, "n_robots"), ({"n_robots": 4.0}, "n_robots"),
+    ({"width": "2"}, "width"), ({"single_station": 1}, "single_station"),
+    ({"max_wheel_speed": 1e308}, "max_wheel_speed must be at most"),
+    ({"width": 1e9}, "width must be at most"), ({"width": math.inf}, "width"),
+    ({"stripe_length": 1e-9}, "wall stripes"), ({"placement_attempts": 10**9}, "at most"),
+    ({"n_stations": 1000}, "n_stations must be at most"),
+    ({"boxes": [{"x": 0.0, "y": 0.0, "width": 0.01, "height": 0.01}] * 65}, "at most 64 boxes"),
+    ({"robot_radius": 0.001, "max_wheel_speed": 10.0}, "sub-steps"),
+])
+def test_wrong_types_and_unbounded_values_are_refused(settings, message):
+    with pytest.raises(ValidationError, match=message):
         ArenaConfig(**settings)
+
+
+def test_config_is_data_placing_happens_where_an_arena_is_built():
+    cfg = ArenaConfig(n_stations=80)  # cannot be placed, but is valid data
+    with pytest.raises(LayoutError, match="could not place 80 stations"):
+        ArenaBatch(cfg, [0])
+    assert isinstance(LayoutError("x"), UsageError)
 
 
 def test_schedule_entries_from_plain_data():

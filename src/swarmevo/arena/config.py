@@ -9,11 +9,41 @@ simulation derives from these settings lives in :mod:`swarmevo.arena.layout`.
 from __future__ import annotations
 
 import math
-from typing import Literal
+from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, Strict, field_validator, model_validator
 
 Color = tuple[float, float, float]
+# Strict scalars: `n_robots = true`, `n_robots = 4.0` or `width = "2"` are
+# mistakes, not values (strict floats still take integers).
+SInt = Annotated[int, Strict()]
+SFloat = Annotated[float, Strict()]
+SBool = Annotated[bool, Strict()]
+
+#: Upper bounds of the numeric settings (docs/spec.md §4.9): far beyond any
+#: sensible arena, low enough that no setting can make swarmevo hang, run out
+#: of memory or overflow.
+UPPER_BOUNDS: dict[str, float] = {
+    "width": 100.0, "height": 100.0, "stripe_length": 100.0, "n_robots": 256,
+    "robot_radius": 1.0, "max_wheel_speed": 10.0, "axle_length": 1.0,
+    "ticks_per_second": 1000, "n_stations": 256, "station_radius": 1.0,
+    "station_min_spacing": 10.0, "station_clearance": 10.0, "robot_start_clearance": 1.0,
+    "max_supply": 1_000_000, "charge_ticks": 10_000_000, "recharge_ticks": 10_000_000,
+    "charge_range_extra": 10.0, "blink_period": 1_000_000, "blink_black_ticks": 1_000_000,
+    "actuator_noise": 10.0, "sensor_noise": 10.0, "vision_pixels": 300,
+    "proximity_range": 10.0, "migration_range": 1000.0, "migration_grace": 10**9,
+    "overlap_tolerance": 1.0, "placement_attempts": 100_000,
+}
+#: Lower bounds of lengths that must be positive (a 1e-300 m robot is no robot).
+LOWER_BOUNDS: dict[str, float] = {
+    "width": 0.01, "height": 0.01, "robot_radius": 1e-3, "axle_length": 1e-3,
+    "station_radius": 1e-3, "proximity_range": 1e-4, "overlap_tolerance": 1e-9,
+    "max_wheel_speed": 1e-6,
+}
+#: At most this many wall stripes, obstacles and sub-steps per tick.
+MAX_STRIPES = 10_000
+MAX_BOXES = 64
+MAX_SUBSTEPS = 100
 
 
 
@@ -30,10 +60,10 @@ def _check_color(value: Color) -> Color:
 class Box(_Frozen):
     """An axis-aligned rectangular obstacle (SPEC 4 "obstacles")."""
 
-    x: float = Field(description="lower-left corner x (m)", allow_inf_nan=False)
-    y: float = Field(description="lower-left corner y (m)", allow_inf_nan=False)
-    width: float = 0.3
-    height: float = 0.3
+    x: SFloat = Field(description="lower-left corner x (m)", allow_inf_nan=False)
+    y: SFloat = Field(description="lower-left corner y (m)", allow_inf_nan=False)
+    width: SFloat = 0.3
+    height: SFloat = 0.3
     color: Color = (0.0, 0.35, 0.0)
 
     @field_validator("width", "height")
@@ -59,40 +89,42 @@ def _paper_boxes() -> tuple[Box, ...]:
 
 
 class ArenaConfig(_Frozen):
-    """Every setting of the foraging arena; defaults are SPEC 4's.
+    """Every setting of the foraging arena; defaults are docs/spec.md §4's.
 
-    Validation rejects negative or zero sizes, boxes that leave the arena and
-    station counts that cannot be placed (tried with a bounded number of
-    attempts, see :func:`swarmevo.arena.layout.place_stations`).
+    Validation rejects wrong types, negative or zero sizes, values beyond
+    :data:`UPPER_BOUNDS` and boxes that leave the arena. Whether the stations
+    and robots can be placed is :func:`swarmevo.arena.layout.check_feasible`,
+    run by :class:`~swarmevo.arena.batch.ArenaBatch` (placing them) and when an
+    experiment is parsed.
     """
 
     # arena and walls (SPEC 4 table)
-    width: float = 2.0
-    height: float = 2.0
-    stripe_length: float = 0.25
+    width: SFloat = 2.0
+    height: SFloat = 2.0
+    stripe_length: SFloat = 0.25
     stripe_colors: tuple[Color, Color] = ((0.0, 0.0, 0.0), (0.0, 1.0, 0.0))
     boxes: tuple[Box, ...] = Field(default_factory=_paper_boxes)
 
     # robots and drive
-    n_robots: int = 4
-    robot_radius: float = 0.03
+    n_robots: SInt = 4
+    robot_radius: SFloat = 0.03
     robot_color: Color = (0.0, 0.0, 1.0)
-    max_wheel_speed: float = 0.1
-    axle_length: float = 0.05
-    ticks_per_second: int = 50
+    max_wheel_speed: SFloat = 0.1
+    axle_length: SFloat = 0.05
+    ticks_per_second: SInt = 50
 
     # power stations (SPEC 4 "Power stations")
-    n_stations: int = 10
-    station_radius: float = 0.05
-    station_min_spacing: float = 0.2
-    station_clearance: float = 0.1
-    robot_start_clearance: float = 0.02
-    max_supply: int = 20
-    charge_ticks: int = 25
-    recharge_ticks: int = 125
-    charge_range_extra: float = 0.03
-    blink_period: int = 10
-    blink_black_ticks: int = 5
+    n_stations: SInt = 10
+    station_radius: SFloat = 0.05
+    station_min_spacing: SFloat = 0.2
+    station_clearance: SFloat = 0.1
+    robot_start_clearance: SFloat = 0.02
+    max_supply: SInt = 20
+    charge_ticks: SInt = 25
+    recharge_ticks: SInt = 125
+    charge_range_extra: SFloat = 0.03
+    blink_period: SInt = 10
+    blink_black_ticks: SInt = 5
     red: Color = (1.0, 0.0, 0.0)
     blue: Color = (0.0, 0.0, 1.0)
     black: Color = (0.0, 0.0, 0.0)
@@ -100,34 +132,34 @@ class ArenaConfig(_Frozen):
     # noise (docs/spec.md §4.3): actuator noise sd as a fraction of the
     # max wheel speed per wheel per tick (0 = noise-free, the v1 setting);
     # sensor noise sd per input, clipped to [0, 1]
-    actuator_noise: float = 0.05
-    sensor_noise: float = 0.0
+    actuator_noise: SFloat = 0.05
+    sensor_noise: SFloat = 0.0
 
     # start and occupancy (docs/spec.md §4.1, §4.4)
-    start_outside_charge_range: bool = True
-    single_station: bool = True
+    start_outside_charge_range: SBool = True
+    single_station: SBool = True
     recharge_rule: Literal["nobody_in_range", "nobody_charging"] = "nobody_in_range"
 
     # sensors (SPEC 4 "Sensors")
-    vision_fov_deg: float = 72.0
+    vision_fov_deg: SFloat = 72.0
     # The pixel count cannot change the sensor values: vision is computed
     # exactly, and the mean of three equal groups of equal-width pixel means
     # is the mean over each group's angle. It is kept (validated as a
     # multiple of 3) so that configs and scene descriptions state the
     # paper's sensor, and for pixel-level drawing (vision.vision_bins).
-    vision_pixels: int = 9
+    vision_pixels: SInt = 9
     proximity_angles_deg: tuple[float, float, float] = (24.0, 0.0, -24.0)
-    proximity_range: float = 0.1
+    proximity_range: SFloat = 0.1
 
     # migration encounters (SPEC 3)
-    migration_range: float = 0.25
-    migration_grace: int = 2500
+    migration_range: SFloat = 0.25
+    migration_grace: SInt = 2500
 
     # physics: overlap_tolerance is the promise the collision tests check
     # (SPEC 4: at most 1 mm after a tick); the resolution itself is far
     # stricter (physics.SLACK, 1e-7 m), so any positive value is kept.
-    overlap_tolerance: float = 0.001
-    placement_attempts: int = 200
+    overlap_tolerance: SFloat = 0.001
+    placement_attempts: SInt = 200
 
     @field_validator(
         "width", "height", "stripe_length", "robot_radius", "max_wheel_speed", "axle_length",
@@ -191,6 +223,29 @@ class ArenaConfig(_Frozen):
         return v
 
     @model_validator(mode="after")
+    def _bounds(self) -> ArenaConfig:
+        for name, hi in UPPER_BOUNDS.items():
+            v = getattr(self, name)
+            if v > hi:
+                raise ValueError(f"{name} must be at most {hi:g}, got {v:g}")
+        for name, lo in LOWER_BOUNDS.items():
+            v = getattr(self, name)
+            if v < lo:
+                raise ValueError(f"{name} must be at least {lo:g}, got {v:g}")
+        stripes = 2 * (self.width + self.height) / self.stripe_length
+        if stripes > MAX_STRIPES:
+            raise ValueError(f"stripe_length {self.stripe_length:g} m gives {stripes:.0f} wall "
+                             f"stripes; at most {MAX_STRIPES} (use longer stripes)")
+        if len(self.boxes) > MAX_BOXES:
+            raise ValueError(f"at most {MAX_BOXES} boxes, got {len(self.boxes)}")
+        sub = math.ceil(self.max_wheel_speed / self.ticks_per_second / (0.25 * self.robot_radius))
+        if sub > MAX_SUBSTEPS:
+            raise ValueError(f"max_wheel_speed {self.max_wheel_speed:g} m/s moves a robot of "
+                             f"radius {self.robot_radius:g} m too far per tick ({sub} collision "
+                             f"sub-steps, at most {MAX_SUBSTEPS})")
+        return self
+
+    @model_validator(mode="after")
     def _geometry(self) -> ArenaConfig:
         if self.blink_black_ticks > self.blink_period:
             raise ValueError(
@@ -208,11 +263,9 @@ class ArenaConfig(_Frozen):
                     f"box {k} spans x {b.x}..{b.x + b.width}, y {b.y}..{b.y + b.height}, "
                     f"outside the {self.width} x {self.height} m arena"
                 )
-        # Imported here: layout needs this class, and placing once with a fixed
-        # seed is the only reliable test of whether the stations fit.
-        from swarmevo.arena.layout import check_feasible
-
-        check_feasible(self)
+        # Whether the stations and robots fit is checked where an arena is
+        # built or an experiment parsed (layout.check_feasible): a config
+        # stays plain data, and restoring a snapshot places nothing.
         return self
 
     # derived values used by the kernel

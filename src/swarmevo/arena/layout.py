@@ -13,6 +13,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from swarmevo.errors import UsageError
+
 if TYPE_CHECKING:
     from swarmevo.arena.config import ArenaConfig
 
@@ -22,7 +24,7 @@ _RESTARTS = 20
 _CANDIDATES_PER_DRAW = 64
 
 
-class LayoutError(ValueError):
+class LayoutError(UsageError):
     """An arena setup that cannot be realised."""
 
 

@@ -34,6 +34,12 @@ SFloat = Annotated[float, Strict()]  # strict floats still take TOML integers
 SBool = Annotated[bool, Strict()]
 SStr = Annotated[str, Strict()]
 
+#: Bounds of an experiment's size (docs/spec.md §4.9)
+MAX_REPLICATES = 10_000
+MAX_TICKS = 10**10
+MAX_SCALE = 1000.0
+MAX_TREATMENTS = 1000
+
 #: Where ``swarmevo run prepare`` puts its results by default, and so where
 #: ``prepared:`` populations are looked up unless ``prepared_dir`` says otherwise.
 DEFAULT_PREPARED_DIR = "runs/prepare"
@@ -46,19 +52,25 @@ class _Strict(BaseModel):
 
 
 class EASettings(_Strict):
-    """The island EA (SPEC 3) and mutation (SPEC 1) settings shared by all treatments."""
+    """The island EA (docs/spec.md §3) and mutation (§1.4) settings of all treatments.
 
-    mu: SInt = Field(default=10, ge=2)
-    evaluation_ticks: SInt = Field(default=2500, ge=1)
+    Types are checked here; the rules themselves live in
+    :class:`~swarmevo.genome.MutationParams` and
+    :class:`~swarmevo.island.IslandParams`, which validation builds (one
+    source of truth for the library and the experiment files).
+    """
+
+    mu: SInt = 10
+    evaluation_ticks: SInt = Field(default=2500, ge=1, le=100_000_000)
     similarity_window: tuple[SFloat, SFloat] = (0.5, 0.98)
-    initial_hidden: SInt = Field(default=5, ge=0)
-    point_rate: SFloat = Field(default=0.2, ge=0.0, le=1.0)
-    point_range: SFloat = Field(default=0.2, ge=0.0)
-    structural_rate: SFloat = Field(default=0.2, ge=0.0, le=1.0)
-    delete_fraction: SFloat = Field(default=0.5, ge=0.0, le=1.0)
-    init_weight_range: SFloat = Field(default=1.0, ge=0.0)
-    init_bias_range: SFloat = Field(default=1.0, ge=0.0)
-    max_redraws: SInt = Field(default=10, ge=0)
+    initial_hidden: SInt = Field(default=5, ge=0, le=1000)
+    point_rate: SFloat = 0.2
+    point_range: SFloat = 0.2
+    structural_rate: SFloat = 0.2
+    delete_fraction: SFloat = 0.5
+    init_weight_range: SFloat = 1.0
+    init_bias_range: SFloat = 1.0
+    max_redraws: SInt = 10
     # the assumptions the paper leaves open (docs/spec.md §6)
     survivor_ties: Literal["discard", "replace"] = "discard"
     link_pairs: Literal["unique", "parallel"] = "unique"
@@ -67,11 +79,29 @@ class EASettings(_Strict):
     migration_timing: Literal["encounter", "period_end"] = "encounter"
 
     @model_validator(mode="after")
-    def _window(self) -> EASettings:
-        lo, hi = self.similarity_window
-        if not 0.0 <= lo <= hi <= 1.0:
-            raise ValueError(f"similarity_window must satisfy 0 <= low <= high <= 1, got {[lo, hi]}")
+    def _rules(self) -> EASettings:
+        try:
+            self.island_params("H", structural=True, recombination=True)
+        except ValueError as err:
+            # "IslandParams.mu must be ..." -> "mu must be ...": the key the user wrote
+            # "@key" puts the key into the error's location (format_validation_error)
+            raise ValueError(re.sub(r"^(MutationParams|IslandParams)\.", "@", str(err))) from None
         return self
+
+    def island_params(self, network: str, structural: bool, recombination: bool):
+        """The :class:`~swarmevo.island.IslandParams` of a treatment with these factors."""
+        from swarmevo.genome import MutationParams, NeuronLayout
+        from swarmevo.island import IslandParams
+
+        mutation = MutationParams(
+            point_rate=self.point_rate, point_range=self.point_range,
+            structural_rate=self.structural_rate, delete_fraction=self.delete_fraction,
+            init_weight_range=self.init_weight_range, init_bias_range=self.init_bias_range,
+            structural=structural, network=network, max_redraws=self.max_redraws,
+            link_pairs=self.link_pairs, perceptron_links=self.perceptron_links)
+        return IslandParams(mu=self.mu, recombination=recombination,
+                            similarity_window=tuple(self.similarity_window), mutation=mutation,
+                            layout=NeuronLayout(), survivor_ties=self.survivor_ties)
 
 
 class Treatment(_Strict):
@@ -160,17 +190,17 @@ class Experiment(_Strict):
     #: how select_prepared picks the prepared populations (docs/spec.md §5):
     #: a matched (P, H) pair, or (v1) the best last window of each type
     selection: Literal["matched_pair", "best_last_window"] = "matched_pair"
-    seed: SInt = Field(default=0, ge=0)
-    replicates: SInt = Field(default=1, ge=1)
-    ticks: SInt = Field(ge=1)
-    window_ticks: SInt = Field(default=100_000, ge=1)
-    scale: SFloat = Field(default=1.0, gt=0.0)
+    seed: SInt = Field(default=0, ge=0, le=2**63 - 1)
+    replicates: SInt = Field(default=1, ge=1, le=MAX_REPLICATES)
+    ticks: SInt = Field(ge=1, le=MAX_TICKS)
+    window_ticks: SInt = Field(default=100_000, ge=1, le=MAX_TICKS)
+    scale: SFloat = Field(default=1.0, gt=0.0, le=MAX_SCALE)
     #: after all runs, keep the best final populations per network type (SPEC 5)
     select_prepared: SBool = False
     prepared_dir: SStr = DEFAULT_PREPARED_DIR
     arena: dict[str, Any] = Field(default_factory=dict)
     ea: EASettings = Field(default_factory=EASettings)
-    treatments: tuple[Treatment, ...] = Field(min_length=1)
+    treatments: tuple[Treatment, ...] = Field(min_length=1, max_length=MAX_TREATMENTS)
     analysis: Analysis = Field(default_factory=Analysis)
     preparation: Experiment | None = None
 
@@ -245,6 +275,9 @@ def format_validation_error(err: ValidationError) -> str:
         elif e.get("type") == "missing":
             msg = "required key is missing"
         msg = msg.removeprefix("Value error, ").removeprefix("Assertion failed, ")
+        if msg.startswith("@"):  # a rule of a nested key, checked by its model validator
+            key, _, msg = msg[1:].partition(" ")
+            loc = f"{loc}.{key}" if loc else key
         own = e.get("type") in ("extra_forbidden", "missing", "value_error", "assertion_error")
         if "input" in e and not own and not isinstance(e["input"], dict | list):
             msg = f"{msg} (got {e['input']!r})"
@@ -279,9 +312,11 @@ def parse_experiment(data: dict[str, Any], source: str, base: Path | None = None
     except ValidationError as err:
         raise ConfigError(f"{source}: {format_validation_error(err)}") from None
     try:
-        exp.arena_config  # noqa: B018 - validates [arena] with the arena's own rules
+        from swarmevo.arena.layout import check_feasible
+
+        check_feasible(exp.arena_config)  # validates [arena], then places it once
         if exp.preparation is not None:
-            exp.preparation.arena_config  # noqa: B018
+            check_feasible(exp.preparation.arena_config)
     except ValidationError as err:
         prefix = "arena" if exp.preparation is None else "arena (or preparation.arena)"
         msg = format_validation_error(err)

@@ -3,16 +3,16 @@
 Every error a user can cause (a bad experiment file, a missing prepared
 population, an output folder that holds another experiment) is a
 :class:`UsageError` with a one-line message; the command line prints the
-message and exits with code 2 (issue 4, "Usage errors exit with code 2 and one
-clear line"). Ctrl-C during a run raises :class:`ExperimentInterrupted` after
+message and exits with code 2. Ctrl-C during a run raises :class:`ExperimentInterrupted` after
 the checkpoints are written.
 """
 
 from __future__ import annotations
 
+from swarmevo.errors import UsageError
 
-class UsageError(ValueError):
-    """Something the user asked for cannot be done; the message says what and why."""
+__all__ = ["ConfigError", "ExperimentInterrupted", "MissingPreparedError", "OutputDirError",
+           "UsageError"]
 
 
 class ConfigError(UsageError):

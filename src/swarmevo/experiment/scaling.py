@@ -1,4 +1,4 @@
-"""``--scale F``: the same experiment, shorter (issue 4).
+"""``--scale F``: the same experiment, shorter (docs/spec.md §5.4).
 
 Run lengths, schedule times, the window size and the analysis endpoints shrink
 by F; the evaluation period (SPEC 3: 2500 ticks) and the station and blink
@@ -16,8 +16,11 @@ from swarmevo.experiment.errors import ConfigError
 
 def scale_experiment(exp: Experiment, factor: float) -> Experiment:
     """``exp`` with its times multiplied by ``factor`` (its preparation too)."""
-    if not factor > 0.0:
-        raise ConfigError(f"--scale must be a positive number, got {factor}")
+    from swarmevo.experiment.config import MAX_SCALE
+
+    if not 0.0 < factor <= MAX_SCALE:
+        raise ConfigError(f"--scale must be a positive number of at most {MAX_SCALE:g}, "
+                          f"got {factor}")
     if factor == 1.0:
         return exp
     window = max(1, round(exp.window_ticks * factor))

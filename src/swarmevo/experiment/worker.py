@@ -50,20 +50,8 @@ ProgressFn = Callable[[str, int], None]  # (batch_id, ticks done in this batch)
 
 
 def island_params(exp: Experiment, t: Treatment):
-    """SPEC 3 settings of one treatment's islands."""
-    from swarmevo.genome import MutationParams, NeuronLayout
-    from swarmevo.island import IslandParams
-
-    ea = exp.ea
-    mutation = MutationParams(
-        point_rate=ea.point_rate, point_range=ea.point_range, structural_rate=ea.structural_rate,
-        delete_fraction=ea.delete_fraction, init_weight_range=ea.init_weight_range,
-        init_bias_range=ea.init_bias_range, structural=t.structural, network=t.network,
-        max_redraws=ea.max_redraws, link_pairs=ea.link_pairs,
-        perceptron_links=ea.perceptron_links)
-    return IslandParams(mu=ea.mu, recombination=t.recombination,
-                        similarity_window=tuple(ea.similarity_window), mutation=mutation,
-                        layout=NeuronLayout(), survivor_ties=ea.survivor_ties)
+    """The island settings of one treatment (docs/spec.md §3)."""
+    return exp.ea.island_params(t.network, t.structural, t.recombination)
 
 
 def arena_schedule(t: Treatment) -> list:
@@ -171,6 +159,55 @@ def _rows_from_arrays(d) -> _Rows:
     return out
 
 
+def _check_arena(got: dict, fresh: dict) -> None:
+    """A restored arena state fits the batch: everything but the networks and the
+    tick has the shapes and dtypes of a freshly built arena of the same batch
+    (the compiled kernel trusts them), and the packed networks are consistent
+    compressed rows of ``n_arenas * n_robots`` networks."""
+    for key, ref in fresh.items():
+        if key in ("tick", "networks"):
+            continue
+        have = got.get(key)
+        if isinstance(ref, dict) and all(isinstance(v, np.ndarray) for v in ref.values()):
+            if not isinstance(have, dict) or set(have) != set(ref):
+                raise CheckpointError(f"arena {key} arrays differ from this batch's")
+            for name, a in ref.items():
+                b = have[name]
+                if b.shape != a.shape or b.dtype != a.dtype:
+                    raise CheckpointError(f"arena {key}.{name} has shape {b.shape} "
+                                          f"{b.dtype}, this batch needs {a.shape} {a.dtype}")
+        elif isinstance(ref, np.ndarray):
+            if not isinstance(have, np.ndarray) or have.shape != ref.shape or (
+                    have.dtype != ref.dtype):
+                raise CheckpointError(f"arena {key} has another shape than this batch's")
+        elif have != ref:
+            raise CheckpointError(f"arena {key} differs from this batch's")
+    net = got.get("networks")
+    if not isinstance(net, dict):
+        raise CheckpointError("no arena networks")
+    if {"node_start", "row_start", "link_src", "bias", "act", "link_w"} <= set(net):
+        _check_networks(net, fresh["networks"]["node_start"].shape[0] - 1)
+
+
+def _check_networks(net: dict, n_nets: int) -> None:
+    node_start, row_start = net["node_start"], net["row_start"]
+    total, links = net["bias"].shape[0], net["link_w"].shape[0]
+    ok = (node_start.ndim == row_start.ndim == 1 and node_start.shape[0] == n_nets + 1
+          and net["act"].shape == net["bias"].shape and net["link_src"].shape == (links,)
+          and row_start.shape[0] == total + 1)
+    ok = ok and node_start[0] == 0 and node_start[-1] == total and row_start[0] == 0 \
+        and row_start[-1] == links and bool((np.diff(node_start) >= 0).all()) \
+        and bool((np.diff(row_start) >= 0).all())
+    if ok and links:
+        sizes = np.diff(node_start)
+        neuron_net = np.repeat(np.arange(n_nets), sizes)
+        link_net = neuron_net[np.repeat(np.arange(total), np.diff(row_start))]
+        src = net["link_src"].astype(np.int64)
+        ok = bool(((src >= 0) & (src < sizes[link_net])).all())
+    if not ok:
+        raise CheckpointError("arena networks are not consistent packed networks")
+
+
 class BatchRunner:
     """Runs (or resumes) one batch; see the module docstring."""
 
@@ -222,6 +259,9 @@ class BatchRunner:
             self.arena = ArenaBatch.from_state_dict(ck["arena"])
             if self.arena.n_arenas != n:
                 raise CheckpointError(f"its arena state does not hold {n} arenas")
+            _check_arena(self.arena.state_dict(), ArenaBatch(
+                self.exp.arena_config, [r.seed(self.exp.seed, ARENA) for r in self.batch.runs],
+                [arena_schedule(t) for t in self.treatments]).state_dict())
             self.islands = [[island_state_from_dict(d, f"run {a} island {r}")
                              for r, d in enumerate(_list(run, "islands"))]
                             for a, run in enumerate(islands)]
