@@ -151,3 +151,26 @@ def test_codec_round_trips_nested_arrays_and_refuses_other_fingerprints(tmp_path
     with pytest.raises(TypeError):
         write_checkpoint(path, {"x": object()}, {})
 
+
+
+def test_tampered_arena_arrays_are_refused(tiny, tmp_path):
+    """A checkpoint with the right fingerprints but arrays the compiled kernel cannot
+    trust (other shapes, inconsistent packed networks) is refused, not run."""
+    exp, _, _ = tiny
+    results, batches = _stopped(exp, tmp_path / "t")
+    ck = results.checkpoint(batches[0].batch_id)
+    runner = BatchRunner(exp, batches[0], results)  # the intact one restores
+    fps = runner._fingerprints()
+    doc = read_checkpoint(ck, fps)
+    good = ck.read_bytes()
+    for part, name, value in (
+            ("state", "pose", np.zeros((1, 1, 3))),
+            ("networks", "node_start", doc["arena"]["networks"]["node_start"] * 2),
+            ("networks", "link_src", doc["arena"]["networks"]["link_src"] + 10_000)):
+        ck.write_bytes(good)
+        bad = read_checkpoint(ck, fps)
+        bad["arena"][part][name] = value
+        write_checkpoint(ck, bad, fps)
+        with pytest.raises(OutputDirError, match=r"main-0000\.npz cannot be used") as err:
+            BatchRunner(exp, batches[0], results)
+        assert part != "networks" or "(arena networks are not consistent" in str(err.value)
