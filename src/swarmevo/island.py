@@ -19,7 +19,7 @@ import numpy as np
 from swarmevo.genome import Genome, MutationParams, NeuronLayout, mutate, recombine, similarity
 
 __all__ = ["Emigrant", "FitnessRecord", "Island", "IslandParams", "IslandState", "OffspringInfo",
-           "PendingOffspring"]
+           "PendingOffspring", "random_population"]
 
 
 def _finite(value: Any, what: str) -> float:
@@ -149,6 +149,17 @@ class _Pending:
     info: OffspringInfo
 
 
+def random_population(params: IslandParams, rng: np.random.Generator,
+                      hidden: int = 5) -> list[Genome]:
+    """``mu`` random initial genomes (docs/spec.md §1.5) for ``params``'s network type,
+    drawn one after another from ``rng``: the one place initial populations are made."""
+    m = params.mutation
+    return [Genome.random(rng, m.network, hidden, params.layout,
+                          weight_range=m.init_weight_range, bias_range=m.init_bias_range,
+                          output_links=m.perceptron_links == "output_output")
+            for _ in range(params.mu)]
+
+
 class Island:
     """A population of ``mu`` genomes with fitness records and one active genome (SPEC 3).
 
@@ -197,14 +208,10 @@ class Island:
 
     @classmethod
     def random(cls, params: IslandParams, rng, hidden: int = 5) -> Island:
-        """An island of random genomes (SPEC 2 initial networks) drawn from ``rng``,
-        which the island then goes on using."""
+        """An island of :func:`random_population` drawn from ``rng``, which the
+        island then goes on using."""
         gen = np.random.default_rng(rng)
-        m = params.mutation
-        pop = [Genome.random(gen, m.network, hidden, params.layout,
-                             weight_range=m.init_weight_range, bias_range=m.init_bias_range)
-               for _ in range(params.mu)]
-        return cls(pop, params, gen)
+        return cls(random_population(params, gen, hidden), params, gen)
 
     # -- read access ---------------------------------------------------------
     @property

@@ -96,20 +96,14 @@ def _check_start(exp: Experiment, t: Treatment, genomes: list) -> None:
 
 def build_islands(exp: Experiment, t: Treatment, spec: RunSpec, n_robots: int,
                   start: Populations | None) -> list:
-    from swarmevo.genome import Genome
-    from swarmevo.island import Island
+    from swarmevo.island import Island, random_population
 
     params = island_params(exp, t)
-    m = params.mutation
     islands = []
     for r in range(n_robots):
         if start is None:
-            prng = spec.rng(exp.seed, POPULATION, r)
-            genomes = [Genome.random(prng, t.network, exp.ea.initial_hidden, params.layout,
-                                     weight_range=m.init_weight_range,
-                                     bias_range=m.init_bias_range,
-                                     output_links=m.perceptron_links == "output_output")
-                       for _ in range(exp.ea.mu)]
+            genomes = random_population(params, spec.rng(exp.seed, POPULATION, r),
+                                        exp.ea.initial_hidden)
             records = None
         else:
             genomes, records = start[r % len(start)]
