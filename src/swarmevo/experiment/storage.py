@@ -43,9 +43,8 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from swarmevo.io import TMP_MARK, atomic_write_bytes
-
-__all__ = ["TMP_MARK", "atomic_write_bytes"]  # (re-exported: the package's one writer)
+# The package's one atomic writer lives in swarmevo.io; re-exported here.
+from swarmevo.io import TMP_MARK, atomic_write_bytes  # noqa: F401
 
 WINDOW_DTYPES = {
     "treatment": "object", "replicate": "int64", "window": "int64",
