@@ -348,3 +348,10 @@ def test_island_state_with_wrong_types_is_a_format_error():
         target[path[-1]] = value
         with pytest.raises(GenomeFormatError):
             io.island_state_from_dict(broken)
+
+
+def test_file_size_bound(tmp_path, monkeypatch):
+    path = tmp_path / "g.json"
+    io.save_genome(path, _genome())
+    monkeypatch.setattr(io, "MAX_FILE_BYTES", 10)
+    assert "larger than 10 bytes" in str(_expect_error(path, load_genome))

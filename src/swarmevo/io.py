@@ -94,7 +94,7 @@ MAX_OUTPUTS = 256
 MAX_ID_SPACE = 1_000_000
 MAX_NODES = 10_000  # node genes of one genome
 MAX_LINKS = 100_000  # link genes of one genome
-MAX_FILE_BYTES = 1 << 30  # a genome or population file (1 GiB)
+MAX_FILE_BYTES = 256 << 20  # a genome or population file (256 MiB; real ones are < 10 MB)
 
 
 class GenomeFormatError(ValueError):
@@ -432,6 +432,8 @@ def parse_json(text: str, where: str) -> Any:
         return json.loads(text)
     except json.JSONDecodeError as e:
         raise _fail(where, f"not valid JSON (truncated?): {e}") from None
+    except MemoryError:
+        raise _fail(where, "too large to load") from None
     except RecursionError:
         raise _fail(where, "JSON nested too deeply") from None
     except ValueError as e:  # e.g. an integer of more than 4300 digits
