@@ -177,6 +177,37 @@ def test_silent_member_loses_its_slot_and_is_refused(make_swarm):
     assert summary["joins"] - 2 <= 3  # it got in a few times, then no more
 
 
+def test_a_member_gone_silent_loses_its_lease_long_before_robot_timeout(make_swarm):
+    """Live robots send heartbeats even when busy; one that sends nothing is gone."""
+    s = make_swarm()
+    keys = swarm_keys(s.out, 3)
+    s.secure = True
+    s.start_server(seed=3, ticks=None, robots=3, arena={**ARENA, "n_robots": 3}, wait_for=2,
+                   robot_timeout=60.0, lease=1.5)
+    for k in range(2):
+        s.start_robot(k, seed=robot_seed(3, k), **robot_kwargs())
+    rows = s.out / "robot-0.evaluations.jsonl"
+    wait_for(lambda: len(read_jsonl(rows)) >= 1, 90, "the world to tick")
+    sec = resolve_security(key=keys / "robot-2.key", swarm=keys / "swarm.json",
+                           insecure=False, role="robot", addresses={})
+    ctx = zmq.Context()
+    try:
+        gone = client(ctx, s.bind, security=sec, server_key=sec.server_key)
+        gone.send(HELLO)
+        assert [m["t"] for m in replies(gone, 3.0)][:1] == ["welcome"]  # then: silence
+        t0 = time.monotonic()
+        wait_for(lambda: "dropped: silent for" in text(s.out / "server.log"), 30, "the drop")
+        assert time.monotonic() - t0 < 15  # robot_timeout would have been 60 s
+        before = len(read_jsonl(rows))
+        wait_for(lambda: len(read_jsonl(rows)) > before, 30, "the world to go on")
+    finally:
+        ctx.destroy(linger=0)
+        s.server.terminate()
+        s.wait_server(30)
+    for k in range(2):  # the live robots, busy or waiting, never lost their slots
+        assert f"robot {k} dropped" not in text(s.out / "server.log")
+
+
 def test_robots_survive_a_server_restart_and_resume_from_their_checkpoints(make_swarm):
     s = make_swarm()
     swarm_keys(s.out, 2)

@@ -61,7 +61,7 @@ def island_params(*, mu: int = 10, network: str = "H", structural: bool = True,
 def arena_server(*, bind: str = DEFAULT_ADDRESS, seed: int = 0, ticks: int | None = None,
                  realtime: bool = False, rate: float = 50.0, robots: int | None = None,
                  wait_for: int | None = None, robot_timeout: float = 10.0,
-                 ban_seconds: float = 5.0, arena: dict[str, Any] | None = None,
+                 lease: float = 3.0, ban_seconds: float = 5.0, arena: dict[str, Any] | None = None,
                  schedule: list | None = None, summary: str | Path | None = None,
                  key: str | Path | None = None, swarm: str | Path | None = None,
                  insecure: bool = False, stop_when=None) -> dict[str, Any]:
@@ -81,7 +81,7 @@ def arena_server(*, bind: str = DEFAULT_ADDRESS, seed: int = 0, ticks: int | Non
         fields["n_robots"] = robots
     server = ArenaServer(ArenaConfig(**fields), seed, schedule=schedule, bind=bind,
                          realtime=realtime, rate=rate, ticks=ticks, wait_for=wait_for,
-                         robot_timeout=robot_timeout, ban_seconds=ban_seconds,
+                         robot_timeout=robot_timeout, lease=lease, ban_seconds=ban_seconds,
                          security=security, summary=summary, stop_when=stop_when)
     return server.serve()
 

@@ -24,10 +24,13 @@ trusted for anything else: clients pick random ones, and the server seeds the
 C library's ``rand()`` (which libzmq uses for the ids it assigns) from
 ``secrets`` so the ids it assigns cannot be predicted either.
 
-Slot leases: a robot keeps its slot while it acts. In lockstep a robot that
-has not acted for the current tick ``robot_timeout`` seconds after its
-percept went out loses its slot; in realtime, one that has not acted for
-``robot_timeout`` seconds. A client that loses its slot so twice without
+Slot leases: a robot keeps its slot while it acts and while it is heard from
+(robots send a heartbeat ``hello`` after each second without a message, also
+while they are busy). A robot silent for ``lease`` seconds (3 s) loses its
+slot at once, so a robot that died costs the lockstep world at most that;
+one that is heard from but has not acted for the current tick
+``robot_timeout`` seconds (10 s) after its percept went out loses it too
+(realtime: not acted for ``robot_timeout`` seconds). A client that loses its slot so twice without
 having acted for ``good_ticks`` ticks in between is refused (``full``) for
 ``ban_seconds``, doubling with each further time (at most ``max_ban``), so a
 client that joins and stays silent cannot stall the world again and again.
@@ -102,7 +105,7 @@ class ArenaServer:
                  realtime: bool = False, rate: float = 50.0, ticks: int | None = None,
                  wait_for: int | None = None, robot_timeout: float = 10.0,
                  flood_limit: int = 64, ban_seconds: float = 5.0, max_ban: float = 300.0,
-                 good_ticks: int = 100, security: Security | None = None,
+                 good_ticks: int = 100, lease: float = 3.0, security: Security | None = None,
                  summary: str | Path | None = None, context: zmq.Context | None = None,
                  stop_when=None) -> None:
         check_address(bind, "--bind", bind=True)
@@ -110,7 +113,7 @@ class ArenaServer:
         self.realtime, self.rate, self.ticks = realtime, rate, ticks
         self.wait_for = self.config.n_robots if wait_for is None else wait_for
         self.robot_timeout, self.flood_limit, self.ban_seconds = robot_timeout, flood_limit, ban_seconds
-        self.max_ban, self.good_ticks = max_ban, good_ticks
+        self.max_ban, self.good_ticks, self.lease = max_ban, good_ticks, lease
         self.stop_when = stop_when  # polled: a signal handler sets it, the loop ends cleanly
         self.security = Security() if security is None else security
         self.summary_path = None if summary is None else Path(summary)
@@ -316,17 +319,26 @@ class ArenaServer:
                 self._pump(next_time - time.monotonic())
         else:
             deadline = time.monotonic() + self.robot_timeout
-            def waiting() -> bool:
-                return any(self.slots[r].identity == i and self.slots[r].acted < t
-                           for r, i in expected.items())
 
-            while waiting() and time.monotonic() < deadline:
-                self._pump(min(0.5, deadline - time.monotonic()))
+            def waiting() -> list[int]:
+                return [r for r, i in expected.items()
+                        if self.slots[r].identity == i and self.slots[r].acted < t]
+
+            while (late := waiting()) and time.monotonic() < deadline:
+                self._pump(min(0.25, deadline - time.monotonic()))
+                now = time.monotonic()  # after the pump: queued heartbeats count
+                for r in late:
+                    s = self.slots[r]
+                    if s.identity == expected[r] and s.acted < t and now - s.seen > self.lease:
+                        self._drop(r, f"silent for {self.lease:.0f} s", strike=True)
         now = time.monotonic()
         for r, ident in expected.items():
             s = self.slots[r]
             if s.identity != ident:
                 continue  # left or was dropped meanwhile
+            if self.realtime and now - s.seen > self.lease:
+                self._drop(r, f"silent for {self.lease:.0f} s", strike=True)
+                continue
             late = s.acted < t if not self.realtime else now - s.acted_at > self.robot_timeout
             if late:
                 self._drop(r, f"no command for {self.robot_timeout} s", strike=True)

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import logging
 import secrets
+import threading
 import time
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
@@ -106,9 +107,11 @@ class ArenaClient(World):
     ``slot``: the robot index to ask for (-1: any). ``security``: our key pair
     and the server's public key (CURVE); None: plain TCP (insecure, loopback).
 
-    Liveness (docs/wire-format.md, "World protocol"): after ``heartbeat``
-    seconds without a message the client sends ``hello`` again (keeps its
-    lease, and finds out whether the server restarted); after
+    Liveness (docs/wire-format.md, "World protocol"): whenever ``heartbeat``
+    seconds pass without a message to the server (waiting for a percept, or
+    busy: a genome exchange, a checkpoint, a compilation) a background thread
+    sends ``hello`` again, which keeps the slot's lease and finds out whether
+    the server restarted; after
     ``idle_timeout`` seconds of silence it counts the world as gone and keeps
     saying hello with exponential backoff (up to ``backoff_max`` s apart) until
     ``reconnect_timeout`` seconds have passed, then raises :class:`WorldGone`.
@@ -152,45 +155,70 @@ class ArenaClient(World):
         self.rejected = 0
         self.reconnects = 0
         self._warn = LogLimiter(log)
+        self._lock = threading.Lock()  # the socket is used by us and the heartbeat thread
+        self._last_send = time.monotonic()
+        self._gone = False  # the server is silent: hellos follow the backoff, not the beat
+        self._closing = threading.Event()
+        self._beat = threading.Thread(target=self._heartbeats, daemon=True,
+                                      name="swarmevo-heartbeat")
+        self._beat.start()
+
+    def _heartbeats(self) -> None:
+        while not self._closing.wait(self.heartbeat / 4):
+            if (self.robot is not None and not self._gone
+                    and time.monotonic() - self._last_send >= self.heartbeat):
+                self._hello()
 
     def _send(self, data: bytes) -> bool:
-        try:
-            self.sock.send(data, zmq.NOBLOCK)
-            return True
-        except zmq.ZMQError:  # not connected (IMMEDIATE) or queue full: try later
-            return False
+        with self._lock:
+            if self._closing.is_set():
+                return False
+            self._last_send = time.monotonic()
+            try:
+                self.sock.send(data, zmq.NOBLOCK)
+                return True
+            except zmq.ZMQError:  # not connected (IMMEDIATE) or queue full: try later
+                return False
+
+    def _poll_recv(self, timeout: float) -> bytes | None:
+        with self._lock:
+            if self.sock.poll(max(1, int(timeout * 1000))):
+                try:
+                    return self.sock.recv(zmq.NOBLOCK)
+                except zmq.Again:
+                    return None
+        return None
 
     def _hello(self) -> None:
         self._send(wp.encode("hello", migrate=self._migrate, slot=self.slot))
 
     def _recv(self) -> dict:
         """Next valid server message; heartbeats and reconnects meanwhile."""
-        start = last = time.monotonic()
+        start = time.monotonic()
         gone_since: float | None = None
         wait = self.heartbeat
         while True:
             if self.stop_when is not None and self.stop_when():
                 return {"t": "stop", "v": wp.VERSION}
-            if self.sock.poll(max(1, int(min(wait, 0.25) * 1000))):
+            data = self._poll_recv(min(wait, 0.1))
+            if data is not None:
+                self._gone = False
                 try:
-                    return wp.decode(self.sock.recv(zmq.NOBLOCK), "server")
+                    return wp.decode(data, "server")
                 except wp.ProtocolError as e:
                     self.rejected += 1
                     self._warn.warning("ignored a bad message from the server: %s", e)
                     continue
-                except zmq.Again:
-                    continue
             now = time.monotonic()
             if gone_since is None and now - start >= self.idle_timeout:
-                gone_since = now
+                gone_since, self._gone = now, True
                 self._warn.warning("no message from %s in %.0f s: reconnecting", self.address,
                                    self.idle_timeout)
             if gone_since is not None and now - gone_since >= self.reconnect_timeout:
                 raise WorldGone(f"the arena server at {self.address} is gone "
                                 f"(silent for {now - start:.0f} s)")
-            if now - last >= wait:
+            if now - self._last_send >= wait:
                 self._hello()
-                last = now
                 if gone_since is not None:
                     wait = min(self.backoff_max, wait * 2)
 
@@ -250,6 +278,8 @@ class ArenaClient(World):
 
     def close(self) -> None:
         self._send(wp.encode("bye"))
+        self._closing.set()
+        self._beat.join(5)
         self.sock.close(linger=100)
         if self._own_context:
             self.context.term()

@@ -7,7 +7,8 @@ insecure), each robot connects a DEALER with a random routing id of its own.
 robot -> server
 
 - ``{"t": "hello", "v": 2, "migrate": ADDRESS, "slot": S}``: join, or, when
-  joined, a heartbeat (robots send one after each second of silence); ADDRESS
+  joined, a heartbeat (robots send one after each second in which they sent
+  nothing, also while busy); ADDRESS
   is where peers reach this robot's migration transport
   (``docs/wire-format.md``); S is the robot index wanted (-1: any; taken: the
   lowest free one).
