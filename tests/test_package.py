@@ -88,3 +88,11 @@ def test_import_changes_no_environment_and_no_umask(tmp_path, user_cache):
     out = subprocess.run([sys.executable, "-c", _IMPORT_SIDE_EFFECTS, str(tmp_path / "f")],
                          capture_output=True, text=True, env=env, timeout=120)
     assert out.returncode == 0 and out.stdout.strip() == "ok", out.stderr
+
+
+def test_io_is_the_only_codec_genome_and_island_do_not_import_it():
+    code = ("import sys, swarmevo.genome, swarmevo.island, swarmevo.network; "
+            "print('swarmevo.io' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=120)
+    assert out.stdout.strip() == "False", out.stderr
