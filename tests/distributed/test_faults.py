@@ -69,22 +69,29 @@ def start(s, ticks: int, n: int = 4, **server) -> None:
 @pytest.mark.slow
 def test_killed_robot_stops_alone_and_rejoins_from_its_checkpoint(make_swarm):
     s = make_swarm()
-    start(s, ticks=3000)  # long enough for a fresh robot process to start and rejoin
+    start(s, ticks=None)  # runs until we stop it
     out = s.out
-    wait_for(lambda: len(read_jsonl(out / "robot-3.evaluations.jsonl")) >= 2, 90, "evaluations")
+    rows = out / "robot-3.evaluations.jsonl"
+    wait_for(lambda: len(read_jsonl(rows)) >= 2, 90, "evaluations")
     s.kill_robot(3)
     wait_for(lambda: log_has(out / "server.log", "robot 3 dropped"), 30, "the drop")
+    before = len(read_jsonl(rows))
     s.start_robot(3, seed=robot_seed(3, 3), **robot_kwargs())
-    assert s.wait_server(120) == 0
+    wait_for(lambda: len(read_jsonl(rows)) > before, 90, "an evaluation after the rejoin")
+    s.server.terminate()  # the server stops cleanly and tells the robots to stop
+    assert s.wait_server(60) == 143
     for p in s.robots.values():
         p.wait(30)
     assert all(p.returncode == 0 for p in s.robots.values())
     summary = json.loads((out / "server-summary.json").read_text())
-    assert summary["ticks"] == 3000 and summary["joins"] == 5 and summary["drops"] == 1
+    assert summary["joins"] == 5 and summary["drops"] == 1
     assert log_has(out / "robot-3.log", "resuming from checkpoint")
     for k in range(4):
         assert_whole(out, k)
-    assert json.loads((out / "robot-3.json").read_text())["ticks"] > 0
+    r3 = json.loads((out / "robot-3.json").read_text())
+    ticks = [r["tick"] for r in read_jsonl(rows)]
+    assert r3["ticks"] > 0 and ticks == sorted(set(ticks))
+    assert r3["evaluations"] == len(ticks)  # the counter went on from the checkpoint
 
 
 @pytest.mark.slow
