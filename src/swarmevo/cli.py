@@ -412,7 +412,7 @@ def keys(
     from swarmevo.distributed.security import make_keys
 
     if (robots is None) == (not name):
-        raise ValueError("give --robots N or one --name per robot")
+        raise UsageError("give --robots N or one --name per robot")
     result = make_keys(out, robots if robots is not None else list(name), force=force)
     typer.echo(json.dumps(result, indent=2))
 
