@@ -260,6 +260,26 @@ def test_swarm_whose_robots_all_fail_exits_nonzero_within_seconds(tmp_path):
     assert "cannot listen" in text(tmp_path / "s" / "robot-0.log")
 
 
+def test_swarm_whose_server_fails_stops_its_robots_and_exits_nonzero(tmp_path):
+    holder, port = busy_port()
+    try:
+        t0 = time.monotonic()
+        result = swarm(robots=2, ticks=None, out=tmp_path / "s", eval_ticks=100,
+                       bind=f"tcp://127.0.0.1:{port}")
+        took = time.monotonic() - t0
+    finally:
+        holder.close()
+    assert result["failed"] == ["server"] and took < 30
+    assert all(c is not None for c in result["exit_codes"].values())  # nobody left running
+    assert "cannot listen" in text(tmp_path / "s" / "server.log")
+
+
+def test_swarm_checks_the_arena_before_starting_anything(tmp_path):
+    with pytest.raises(ValueError):
+        swarm(robots=2, out=tmp_path / "s", arena={"migration_range": -1.0})
+    assert not (tmp_path / "s" / "server.log").exists()
+
+
 def cli(*args: str, timeout: float = 60) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "swarmevo.cli", *args], capture_output=True,
                           text=True, timeout=timeout, env=dict(os.environ, PYTHONUNBUFFERED="1"))

@@ -153,10 +153,14 @@ def swarm_keys(out: str | Path, robots: int) -> Path:
     return keys
 
 
-def _check_inputs(robots: int, seed: int, robot_kwargs: dict[str, Any], out: Path) -> None:
-    """What would make every robot die at once, found before anything starts."""
+def _check_inputs(robots: int, seed: int, robot_kwargs: dict[str, Any], out: Path,
+                  arena: dict[str, Any] | None) -> None:
+    """What would make the server or every robot die at once, found before anything starts."""
     if robots < 1:
         raise ValueError("--robots must be at least 1")
+    from swarmevo.arena.config import ArenaConfig
+
+    ArenaConfig(**{**(arena or {}), "n_robots": robots})
     params = island_params(**{k: robot_kwargs[k] for k in (
         "mu", "network", "structural", "recombination", "similarity_window")
         if k in robot_kwargs})
@@ -201,9 +205,10 @@ def swarm(*, robots: int = 4, seed: int = 0, ticks: int | None = None,
         check_address(bind, "--bind", bind=True)
         if insecure:
             check_loopback(bind, "--bind")
-    _check_inputs(robots, seed, robot_kwargs, out)
+    _check_inputs(robots, seed, robot_kwargs, out, arena)
     if not insecure:
         swarm_keys(out, robots)
+    (out / "server-summary.json").unlink(missing_ok=True)  # a previous run's
     stopped_by: list[str] = []
     previous: dict[int, Any] = {}
 
@@ -233,11 +238,12 @@ def swarm(*, robots: int = 4, seed: int = 0, ticks: int | None = None,
                         stopped_by.append("timeout")
                         break
                     time.sleep(poll)
-                if not stopped_by:
+                if not stopped_by and s.server.returncode == 0:
                     # The server's "stop" ends the robots; give them a moment to save.
+                    until = time.monotonic() + 10
                     for p in s.robots.values():
                         try:
-                            p.wait(10)
+                            p.wait(max(0.1, until - time.monotonic()))
                         except subprocess.TimeoutExpired:
                             pass
             except (KeyboardInterrupt, _Signalled) as e:
@@ -251,7 +257,9 @@ def swarm(*, robots: int = 4, seed: int = 0, ticks: int | None = None,
     summary_file = out / "server-summary.json"
     summary = json.loads(summary_file.read_text()) if summary_file.exists() else {}
     # a failure: a process that ended by itself with an error; the ones we
-    # stopped (SIGTERM, SIGKILL after the grace period) did not fail
-    failed = sorted(n for n, c in ended.items() if c != 0)
+    # stopped (SIGTERM, SIGKILL after the grace period) did not fail, nor did
+    # those that a Ctrl-C of the terminal reached first (they end with 143)
+    signalled = any(w in ("SIGTERM", "SIGINT") for w in stopped_by)
+    failed = sorted(n for n, c in ended.items() if c != 0 and not (signalled and c == 143))
     return {**summary, "exit_codes": codes, "failed": failed, "stopped_by": stopped_by,
             "out": str(out)}
