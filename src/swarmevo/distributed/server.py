@@ -30,15 +30,17 @@ while they are busy). A robot silent for ``lease`` seconds (3 s) loses its
 slot at once, so a robot that died costs the lockstep world at most that;
 one that is heard from but has not acted for the current tick
 ``robot_timeout`` seconds (10 s) after its percept went out loses it too
-(realtime: not acted for ``robot_timeout`` seconds). A client that loses its slot so twice without
-having acted for ``good_ticks`` ticks in between is refused (``full``) for
+(realtime: not acted for ``robot_timeout`` seconds). A client that loses its
+slot so twice without having acted on ``good_ticks`` ticks in between is
+refused (``full``) for
 ``ban_seconds``, doubling with each further time (at most ``max_ban``), so a
 client that joins and stays silent cannot stall the world again and again.
 
 Hostile clients: every message is size-checked (ZeroMQ ``MAXMSGSIZE`` and
 again here) and validated; garbage is logged (rate-limited) and ignored; an
-identity that sends more than ``flood_limit`` messages in one tick is ignored
-for ``ban_seconds`` (and loses its robot). Binds to loopback unless told
+identity that sends more than ``flood_limit`` messages in one tick (or in one
+second, when a tick lasts longer) is ignored for ``ban_seconds`` (and loses
+its robot). Binds to loopback unless told
 otherwise.
 """
 
@@ -142,7 +144,8 @@ class ArenaServer:
             raise
         self.slots = [_Slot() for _ in range(self.config.n_robots)]
         self._by_id: dict[bytes, int] = {}
-        self._counts: dict[bytes, int] = {}
+        self._counts: dict[bytes, int] = {}  # messages per identity in this tick or second
+        self._counted_since = time.monotonic()
         self._banned: dict[bytes, float] = {}
         self._strikes: dict[bytes, int] = {}  # lease losses without acting in between
         self._stop = False
@@ -222,6 +225,9 @@ class ArenaServer:
                     self._send(route, wp.encode("full"))  # not now: ask again later
                 return
             del self._banned[identity]
+        if now - self._counted_since >= 1.0:  # ticks can be long (waiting): a second at most
+            self._counts.clear()
+            self._counted_since = now
         n = self._counts[identity] = self._counts.get(identity, 0) + 1
         if n > self.flood_limit:
             self._warn.warning("client %s floods (%d messages in one tick): ignored for %.0f s",
@@ -306,6 +312,7 @@ class ArenaServer:
         b, t = self.batch, self.batch.tick
         obs = b.observations()[0]
         self._counts.clear()
+        self._counted_since = time.monotonic()
         # robots that join during this tick start with the next one
         expected = {r: self.slots[r].identity for r in self.live}
         for r in expected:
