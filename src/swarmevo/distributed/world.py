@@ -215,8 +215,13 @@ class ArenaClient(World):
                 self._warn.warning("no message from %s in %.0f s: reconnecting", self.address,
                                    self.idle_timeout)
             if gone_since is not None and now - gone_since >= self.reconnect_timeout:
+                hint = ""
+                if self.session is None:  # never got in: most often a key mismatch
+                    hint = ("; is it running, and with the server key of our swarm file?"
+                            if not self.security.insecure else
+                            "; is it running, and with --insecure like us?")
                 raise WorldGone(f"the arena server at {self.address} is gone "
-                                f"(silent for {now - start:.0f} s)")
+                                f"(silent for {now - start:.0f} s){hint}")
             if now - self._last_send >= wait:
                 self._hello()
                 if gone_since is not None:
