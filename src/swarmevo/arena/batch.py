@@ -31,6 +31,8 @@ _STATE = ("stations", "pose", "supply", "occupant", "since", "charge", "recharge
           "phase", "score", "dispensed", "last_mig", "ev_ptr", "noise_key")
 _EVENTS = ("ev_start", "ev_tick", "ev_station", "ev_mode")
 _NET = ("node_start", "bias", "act", "row_start", "link_src", "link_w")
+# sensing records no encounters: empty buffers of the kernel's types
+_NO_ENCOUNTERS = (np.zeros((1, 1, 3), np.int64), np.zeros(1, np.int64), np.zeros(1, np.int64))
 _PARALLEL_WORK = 4096  # robot-ticks per call from which threads pay off
 _MAX_ENCOUNTERS = 1 << 20  # per arena and run() call; more is reported as an error
 
@@ -124,8 +126,7 @@ class ArenaBatch:
             ev[name] = np.concatenate([getattr(e, attr) for e in expanded]).astype(np.int64)
         st["ev_ptr"][:] = ev["ev_start"][:-1]
         self._setup(c, 0, st, ev, _still_networks(n_a * R))
-        K.init_events(st["mode"], ev["ev_start"], ev["ev_tick"], ev["ev_station"],
-                      ev["ev_mode"], st["ev_ptr"], 0)
+        K.init_events(self._state, self._events, 0)
 
     # ------------------------------------------------------------------ setup
     def _setup(self, config: ArenaConfig, tick: int, st: dict, ev: dict, net: dict) -> None:
@@ -136,24 +137,21 @@ class ArenaBatch:
         c = config
         n_a, S, R = st["pose"].shape[0], c.n_stations, c.n_robots
         self.n_arenas, self.n_robots, self.n_stations = n_a, R, S
-        fp = np.zeros(K.N_FPARAMS)
-        fp[[K.F_WIDTH, K.F_HEIGHT, K.F_STRIPE, K.F_ROBOT_R, K.F_STATION_R, K.F_VMAX,
-            K.F_AXLE, K.F_DT, K.F_CHARGE_RANGE, K.F_FOV, K.F_PROX_RANGE, K.F_MIG_RANGE,
-            K.F_ACT_NOISE, K.F_SENSOR_NOISE]] = (
-            c.width, c.height, c.stripe_length, c.robot_radius, c.station_radius,
-            c.max_wheel_speed, c.axle_length, c.dt, c.charge_range, c.vision_fov,
-            c.proximity_range, c.migration_range, c.actuator_noise, c.sensor_noise)
-        self._prox_dirs = proximity_dirs(c.proximity_angles)
-        self._fp = fp
-        self._ip = np.zeros(K.N_IPARAMS, np.int64)
-        self._ip[[K.I_SUBSTEPS, K.I_MAX_SUPPLY, K.I_CHARGE, K.I_RECHARGE, K.I_BLINK,
-                  K.I_BLACK, K.I_GRACE, K.I_SINGLE_STATION, K.I_RECHARGE_RULE]] = (
-            substeps(c.max_wheel_speed, c.dt, c.robot_radius), c.max_supply, c.charge_ticks,
-            c.recharge_ticks, c.blink_period, c.blink_black_ticks, c.migration_grace,
-            int(c.single_station), RECHARGE_RULES.index(c.recharge_rule))
-        self._wall_col = np.array(c.stripe_colors, dtype=np.float64)
-        self._boxes, self._box_col = box_arrays(c)
-        self._palette = palette(c)
+        self._params = K.Params(
+            width=c.width, height=c.height, stripe=c.stripe_length, robot_r=c.robot_radius,
+            station_r=c.station_radius, vmax=c.max_wheel_speed, axle=c.axle_length, dt=c.dt,
+            charge_range=c.charge_range, fov=c.vision_fov, prox_range=c.proximity_range,
+            mig_range=c.migration_range, act_noise=c.actuator_noise,
+            sensor_noise=c.sensor_noise,
+            substeps=substeps(c.max_wheel_speed, c.dt, c.robot_radius),
+            max_supply=c.max_supply, charge_ticks=c.charge_ticks,
+            recharge_ticks=c.recharge_ticks, blink_period=c.blink_period,
+            blink_black=c.blink_black_ticks, grace=c.migration_grace, net_scratch=1,
+            single_station=bool(c.single_station),
+            recharge_rule=RECHARGE_RULES.index(c.recharge_rule))
+        boxes, box_col = box_arrays(c)
+        self._geo = K.Geometry(np.array(c.stripe_colors, dtype=np.float64), boxes, box_col,
+                               palette(c), proximity_dirs(c.proximity_angles))
         # vision's disc list: stations then robots (x, y, r) with their colours
         self._discs = np.zeros((n_a, S + R, 3))
         self._discs[:, :S, :2] = st["stations"]
@@ -163,15 +161,20 @@ class ArenaBatch:
         self._disc_col[:, S:] = c.robot_color
         self._inputs = np.zeros((n_a, R, 12))
         self._motors = np.zeros((n_a, R, 2))
+        self._state = K.State(**{k: st[k] for k in K.State._fields
+                                 if k not in ("discs", "disc_col")},
+                              discs=self._discs, disc_col=self._disc_col)
+        self._events = K.Events(ev["ev_start"], ev["ev_tick"], ev["ev_station"], ev["ev_mode"])
         self._set_net(net)
 
     def _set_net(self, net: dict) -> None:
         self._net = net
         sizes = np.diff(net["node_start"])
         n_net = max(1, int(sizes.max()) if sizes.size else 1)
-        self._ip[K.I_NET_SCRATCH] = n_net
-        n_vis = sensor_scratch_size(self.n_stations + self.n_robots, len(self._boxes))
+        self._params = self._params._replace(net_scratch=n_net)
+        n_vis = sensor_scratch_size(self.n_stations + self.n_robots, len(self._geo.boxes))
         self._scratch = np.zeros((self.n_arenas, n_net + n_vis))
+        self._nets = K.Nets(*(net[name] for name in _NET))
 
     # ---------------------------------------------------------------- genomes
     def set_genomes(self, genomes: Sequence[Sequence[Any]], output_bias: float = -0.5) -> None:
@@ -196,7 +199,6 @@ class ArenaBatch:
 
     # -------------------------------------------------------------- stepping
     def _kernel(self, n_ticks: int, use_networks: bool, actions: np.ndarray) -> Encounters:
-        st, ev, net = self._st, self._ev, self._net
         grace = self.config.migration_grace
         R = self.n_robots
         per_robot = n_ticks if grace <= 0 else (n_ticks - 1) // grace + 1
@@ -206,14 +208,9 @@ class ArenaBatch:
         enc_n = np.zeros(self.n_arenas, np.int64)
         enc_lost = np.zeros(self.n_arenas, np.int64)
         run = K.run_ticks if self._parallel(n_ticks) else K.run_ticks_serial
-        run(
-            n_ticks, self._tick, use_networks, actions, self._fp, self._ip, self._wall_col,
-            self._boxes, self._box_col, self._palette, self._prox_dirs, st["stations"], st["pose"], self._discs,
-            self._disc_col, st["supply"], st["occupant"], st["since"], st["charge"],
-            st["recharge"], st["mode"], st["phase"], st["score"], st["dispensed"],
-            st["last_mig"], st["ev_ptr"], ev["ev_start"], ev["ev_tick"], ev["ev_station"],
-            ev["ev_mode"], *(net[name] for name in _NET), self._inputs, self._motors,
-            self._scratch, enc, enc_n, enc_lost, st["noise_key"])
+        buf = K.Buffers(self._inputs, self._motors, self._scratch, enc, enc_n, enc_lost)
+        run(n_ticks, self._tick, use_networks, actions, self._params, self._geo, self._state,
+            self._events, self._nets, buf)
         self._tick += n_ticks
         if enc_lost.any():
             raise RuntimeError(
@@ -249,10 +246,8 @@ class ArenaBatch:
     def observations(self) -> np.ndarray:
         """The 12 sensor values of every robot in the current state, ``(A, R, 12)``."""
         sense = K.sense_all if self._parallel(4) else K.sense_all_serial
-        sense(self._tick, self._fp, self._ip, self._wall_col, self._boxes, self._box_col,
-                    self._palette, self._prox_dirs, self._st["pose"], self._discs, self._disc_col,
-                    self._st["supply"], self._st["mode"], self._st["phase"], self._inputs,
-                    self._scratch, self._st["noise_key"])
+        buf = K.Buffers(self._inputs, self._motors, self._scratch, *_NO_ENCOUNTERS)
+        sense(self._tick, self._params, self._geo, self._state, buf)
         return self._inputs.copy()
 
     # ----------------------------------------------------------------- views

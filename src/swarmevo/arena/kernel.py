@@ -1,37 +1,35 @@
-"""The whole arena tick, compiled, many ticks per call, prange over arenas (SPEC 4).
+"""The whole arena tick, compiled, many ticks per call, prange over arenas (docs/spec.md §4).
 
-Tick order (docs/design.md "Arena"): 1 sensors from the current state and the
+Tick order (docs/spec.md §4.8): 1 sensors from the current state and the
 station colours at tick t; 2 networks (5 updates) -> motor commands; 3 motion
-and collision resolution; 4 stations; 5 migration encounters; 6 t += 1 and the
-schedule events of the new tick. So the station modes in the state always are
-the modes *during* the current tick, including right after construction.
+(with actuator noise) and collision resolution; 4 stations; 5 migration
+encounters; 6 t += 1 and the schedule events of the new tick. So the station
+modes in the state always are the modes *during* the current tick, including
+right after construction.
 
 Every arena is independent and runs its whole block of ticks inside one
 ``prange`` iteration: no synchronisation per tick, and an arena computes the
 same bits alone or in a batch. Nothing is allocated per tick; the caller
 (:class:`swarmevo.arena.batch.ArenaBatch`) owns every array.
 
-Array arguments (leading axis = arena ``a``; R robots, S stations):
+The kernel receives six named tuples (Numba compiles their fields as plain
+arguments), leading axis of every state array = arena ``a``; R robots, S
+stations:
 
-- ``geo``: walls/boxes, shared: ``wall_col[n_col, 3]``, ``boxes[n_b, 4]``,
-  ``box_col[n_b, 3]``, ``palette[3, 3]`` (black, red, blue), ``prox_dirs[3, 2]``.
-- ``fp`` float64 params, ``ip`` int64 params: see ``F_*`` / ``I_*`` below.
-- ``st`` state: ``pose[A, R, 3]``, ``discs[A, S+R, 3]`` (stations then robots,
-  x, y, r: the vision's disc list), ``disc_col[A, S+R, 3]``, ``supply``,
-  ``occupant``, ``charge``, ``recharge``, ``mode``, ``phase`` ``[A, S]``,
-  ``since[A, S, R]``, ``score[A, R]``, ``dispensed[A]``, ``last_mig[A, R]``,
-  ``ev_ptr[A]``.
-- ``ev``: ``ev_start[A+1]``, ``ev_tick``, ``ev_station``, ``ev_mode``: each
-  arena's schedule events (sorted by tick) concatenated.
-- ``net``: the packed-network arrays (network of robot r in arena a: a*R + r).
-- ``buf``: ``inputs[A, R, 12]``, ``motors[A, R, 2]``, ``scratch[A, n]``
-  (network scratch then vision scratch), encounter buffers ``enc[A, cap, 3]``
-  (tick, i, j), ``enc_n[A]`` (recorded), ``enc_lost[A]`` (overflow count).
+- :class:`Params`: the scalar settings of :class:`~swarmevo.arena.config.ArenaConfig`
+  the tick needs (the same for every arena);
+- :class:`Geometry`: walls, boxes and colours, shared by all arenas;
+- :class:`State`: everything that changes (poses, stations, scores, the
+  schedule pointer, the noise keys);
+- :class:`Events`: each arena's schedule events, sorted by tick, concatenated;
+- :class:`Nets`: the packed networks (robot r of arena a drives network a*R + r);
+- :class:`Buffers`: work arrays and the encounter records.
 """
 
 from __future__ import annotations
 
-import numpy as np
+from collections import namedtuple
+
 from numba import njit, prange
 
 from swarmevo.arena.noise import add_sensor_noise
@@ -40,62 +38,84 @@ from swarmevo.arena.sensors import sensors
 from swarmevo.arena.stations import fill_station_colors, update_stations
 from swarmevo.network import net_step
 
-# float parameters
-F_WIDTH, F_HEIGHT, F_STRIPE, F_ROBOT_R, F_STATION_R, F_VMAX, F_AXLE, F_DT = range(8)
-F_CHARGE_RANGE, F_FOV, F_PROX_RANGE, F_MIG_RANGE, F_ACT_NOISE, F_SENSOR_NOISE = range(8, 14)
-N_FPARAMS = 14
-# int parameters
-I_SUBSTEPS, I_MAX_SUPPLY, I_CHARGE, I_RECHARGE, I_BLINK, I_BLACK, I_GRACE, I_NET_SCRATCH = range(8)
-I_SINGLE_STATION, I_RECHARGE_RULE = range(8, 10)
-N_IPARAMS = 10
+#: Scalar settings. Lengths in m, times in ticks (``dt`` in s), ``fov`` in rad;
+#: ``net_scratch``: the network part of each arena's scratch row;
+#: ``single_station``: bool; ``recharge_rule``: a code of stations.RECHARGE_RULES.
+Params = namedtuple("Params", [
+    "width", "height", "stripe", "robot_r", "station_r", "vmax", "axle", "dt",
+    "charge_range", "fov", "prox_range", "mig_range", "act_noise", "sensor_noise",
+    "substeps", "max_supply", "charge_ticks", "recharge_ticks", "blink_period",
+    "blink_black", "grace", "net_scratch", "single_station", "recharge_rule"])
+#: ``wall_col[n_col, 3]``, ``boxes[n_b, 4]`` (x0, y0, x1, y1), ``box_col[n_b, 3]``,
+#: ``palette[3, 3]`` (black, red, blue), ``prox_dirs[3, 2]``.
+Geometry = namedtuple("Geometry", ["wall_col", "boxes", "box_col", "palette", "prox_dirs"])
+#: ``stations[A, S, 2]``, ``pose[A, R, 3]`` (x, y, heading), ``discs[A, S+R, 3]``
+#: (stations then robots, x, y, r: the vision's disc list), ``disc_col[A, S+R, 3]``,
+#: ``supply``, ``occupant``, ``charge``, ``recharge``, ``mode``, ``phase`` ``[A, S]``,
+#: ``since[A, S, R]``, ``score[A, R]``, ``dispensed[A]``, ``last_mig[A, R]``,
+#: ``ev_ptr[A]``, ``noise_key[A]`` (uint64).
+State = namedtuple("State", [
+    "stations", "pose", "discs", "disc_col", "supply", "occupant", "since", "charge",
+    "recharge", "mode", "phase", "score", "dispensed", "last_mig", "ev_ptr", "noise_key"])
+#: ``start[A + 1]`` (arena a's events are ``start[a]:start[a + 1]``), ``tick``,
+#: ``station``, ``mode``.
+Events = namedtuple("Events", ["start", "tick", "station", "mode"])
+#: The arrays of :class:`swarmevo.network.PackedNetworks` that ``net_step`` reads.
+Nets = namedtuple("Nets", ["node_start", "bias", "act", "row_start", "link_src", "link_w"])
+#: ``inputs[A, R, 12]``, ``motors[A, R, 2]``, ``scratch[A, n]`` (network scratch,
+#: then vision scratch), ``enc[A, cap, 3]`` (tick, i, j), ``enc_n[A]`` (recorded),
+#: ``enc_lost[A]`` (overflow count).
+Buffers = namedtuple("Buffers", ["inputs", "motors", "scratch", "enc", "enc_n", "enc_lost"])
 
 NEVER = -(1 << 62)  # last migration tick of a robot that never migrated
 
 
 @njit(cache=True)
-def _apply_events(a, t, mode, ev_start, ev_tick, ev_station, ev_mode, ev_ptr):
+def _apply_events(a, t, st, ev):
     """Apply arena a's schedule events with tick <= t (in order: later wins)."""
-    p = ev_ptr[a]
-    end = ev_start[a + 1]
-    while p < end and ev_tick[p] <= t:
-        mode[a, ev_station[p]] = ev_mode[p]
+    p = st.ev_ptr[a]
+    end = ev.start[a + 1]
+    while p < end and ev.tick[p] <= t:
+        st.mode[a, ev.station[p]] = ev.mode[p]
         p += 1
-    ev_ptr[a] = p
+    st.ev_ptr[a] = p
 
 
 @njit(cache=True)
-def _refresh_discs(a, t, fp, ip, palette, pose, discs, disc_col, supply, mode, phase):
+def _refresh_discs(a, t, p, geo, st):
     """Robot rows of the disc list from the poses; station colours at tick t."""
-    n_st = supply.shape[1]
-    fill_station_colors(mode[a], phase[a], supply[a], t, ip[I_BLINK], ip[I_BLACK], palette,
-                        disc_col[a, :n_st])
-    for r in range(pose.shape[1]):
-        discs[a, n_st + r, 0] = pose[a, r, 0]
-        discs[a, n_st + r, 1] = pose[a, r, 1]
+    n_st = st.supply.shape[1]
+    fill_station_colors(st.mode[a], st.phase[a], st.supply[a], t, p.blink_period,
+                        p.blink_black, geo.palette, st.disc_col[a, :n_st])
+    for r in range(st.pose.shape[1]):
+        st.discs[a, n_st + r, 0] = st.pose[a, r, 0]
+        st.discs[a, n_st + r, 1] = st.pose[a, r, 1]
 
 
 @njit(cache=True)
-def sense_arena(a, t, fp, ip, wall_col, boxes, box_col, palette, prox_dirs, pose, discs, disc_col,
-                supply, mode, phase, inputs, scratch, noise_key):
-    """Fill ``inputs[a]`` with the 12 sensor values of every robot at tick t
+def sense_arena(a, t, p, geo, st, buf):
+    """Fill ``buf.inputs[a]`` with the 12 sensor values of every robot at tick t
     (with sensor noise when its sd is positive, docs/spec.md §4.3)."""
-    _refresh_discs(a, t, fp, ip, palette, pose, discs, disc_col, supply, mode, phase)
-    n_st = supply.shape[1]
-    vis_scratch = scratch[a, ip[I_NET_SCRATCH]:]
+    _refresh_discs(a, t, p, geo, st)
+    n_st = st.supply.shape[1]
+    vis_scratch = buf.scratch[a, p.net_scratch:]
+    pose, inputs = st.pose, buf.inputs
     for r in range(pose.shape[1]):
-        sensors(pose[a, r, 0], pose[a, r, 1], pose[a, r, 2], fp[F_ROBOT_R], n_st + r,
-                fp[F_WIDTH], fp[F_HEIGHT], fp[F_STRIPE], wall_col, boxes, box_col,
-                discs[a], disc_col[a], fp[F_FOV], prox_dirs, fp[F_PROX_RANGE], inputs[a, r],
+        sensors(pose[a, r, 0], pose[a, r, 1], pose[a, r, 2], p.robot_r, n_st + r,
+                p.width, p.height, p.stripe, geo.wall_col, geo.boxes, geo.box_col,
+                st.discs[a], st.disc_col[a], p.fov, geo.prox_dirs, p.prox_range, inputs[a, r],
                 vis_scratch)
-        if fp[F_SENSOR_NOISE] > 0.0:
-            add_sensor_noise(noise_key[a], t, r, pose.shape[1], fp[F_SENSOR_NOISE], inputs[a, r])
+        if p.sensor_noise > 0.0:
+            add_sensor_noise(st.noise_key[a], t, r, pose.shape[1], p.sensor_noise, inputs[a, r])
 
 
 @njit(cache=True)
-def _encounters(a, t, pose, last_mig, mig_range, grace, enc, enc_n, enc_lost):
-    """Record migration encounters of arena a at tick t (SPEC 3; pairs i < j in order)."""
+def _encounters(a, t, p, st, buf):
+    """Record migration encounters of arena a at tick t (docs/spec.md §3.4; pairs i < j)."""
+    pose, last_mig = st.pose, st.last_mig
     n = pose.shape[1]
-    r2 = mig_range * mig_range
+    r2 = p.mig_range * p.mig_range
+    grace = p.grace
     for i in range(n):
         for j in range(i + 1, n):
             if t - last_mig[a, i] < grace or t - last_mig[a, j] < grace:
@@ -105,90 +125,78 @@ def _encounters(a, t, pose, last_mig, mig_range, grace, enc, enc_n, enc_lost):
             if dx * dx + dy * dy <= r2:
                 last_mig[a, i] = t
                 last_mig[a, j] = t
-                k = enc_n[a]
-                if k < enc.shape[1]:
-                    enc[a, k, 0] = t
-                    enc[a, k, 1] = i
-                    enc[a, k, 2] = j
-                    enc_n[a] = k + 1
+                k = buf.enc_n[a]
+                if k < buf.enc.shape[1]:
+                    buf.enc[a, k, 0] = t
+                    buf.enc[a, k, 1] = i
+                    buf.enc[a, k, 2] = j
+                    buf.enc_n[a] = k + 1
                 else:
-                    enc_lost[a] += 1
+                    buf.enc_lost[a] += 1
 
 
 @njit(cache=True)
-def arena_ticks(a, n_ticks, t0, use_networks, actions, fp, ip, wall_col, boxes, box_col,
-                palette, prox_dirs, stations, pose, discs, disc_col, supply, occupant, since,
-                charge, recharge, mode, phase, score, dispensed, last_mig, ev_ptr, ev_start,
-                ev_tick, ev_station, ev_mode, node_start, bias, act, row_start, link_src,
-                link_w, inputs, motors, scratch, enc, enc_n, enc_lost, noise_key):
+def arena_ticks(a, n_ticks, t0, use_networks, actions, p, geo, st, ev, net, buf):
     """Advance arena ``a`` by ``n_ticks`` ticks starting at tick ``t0``.
 
     ``use_networks``: motors from the packed networks (steps 1-2); otherwise
     from ``actions[A, R, 2]`` and the sensors are skipped (they would change
     nothing: observations are computed on demand).
     """
-    n_robots = pose.shape[1]
-    net_scratch = scratch[a, :ip[I_NET_SCRATCH]]
+    n_robots = st.pose.shape[1]
+    net_scratch = buf.scratch[a, :p.net_scratch]
     for k in range(n_ticks):
         t = t0 + k
         if use_networks:
-            sense_arena(a, t, fp, ip, wall_col, boxes, box_col, palette, prox_dirs, pose,
-                        discs, disc_col, supply, mode, phase, inputs, scratch, noise_key)
+            sense_arena(a, t, p, geo, st, buf)
             for r in range(n_robots):
-                net_step(a * n_robots + r, inputs[a, r], motors[a, r], node_start, bias,
-                         act, row_start, link_src, link_w, net_scratch)
-            m = motors[a]
+                net_step(a * n_robots + r, buf.inputs[a, r], buf.motors[a, r], net.node_start,
+                         net.bias, net.act, net.row_start, net.link_src, net.link_w,
+                         net_scratch)
+            m = buf.motors[a]
         else:
             m = actions[a]
-        move_robots(pose[a], m, fp[F_VMAX], fp[F_AXLE], fp[F_DT], ip[I_SUBSTEPS],
-                    fp[F_ROBOT_R], fp[F_WIDTH], fp[F_HEIGHT], boxes, stations[a],
-                    fp[F_STATION_R], fp[F_ACT_NOISE], noise_key[a], t)
-        dispensed[a] += update_stations(
-            pose[a], stations[a], fp[F_CHARGE_RANGE], supply[a], occupant[a], since[a],
-            charge[a], recharge[a], score[a], t, ip[I_MAX_SUPPLY], ip[I_CHARGE],
-            ip[I_RECHARGE], ip[I_SINGLE_STATION] != 0, ip[I_RECHARGE_RULE])
-        _encounters(a, t, pose, last_mig, fp[F_MIG_RANGE], ip[I_GRACE], enc, enc_n, enc_lost)
-        _apply_events(a, t + 1, mode, ev_start, ev_tick, ev_station, ev_mode, ev_ptr)
+        move_robots(st.pose[a], m, p.vmax, p.axle, p.dt, p.substeps, p.robot_r, p.width,
+                    p.height, geo.boxes, st.stations[a], p.station_r, p.act_noise,
+                    st.noise_key[a], t)
+        st.dispensed[a] += update_stations(
+            st.pose[a], st.stations[a], p.charge_range, st.supply[a], st.occupant[a],
+            st.since[a], st.charge[a], st.recharge[a], st.score[a], t, p.max_supply,
+            p.charge_ticks, p.recharge_ticks, p.single_station, p.recharge_rule)
+        _encounters(a, t, p, st, buf)
+        _apply_events(a, t + 1, st, ev)
 
 
 @njit(cache=True, parallel=True)
-def run_ticks(n_ticks, t0, use_networks, actions, fp, ip, wall_col, boxes, box_col, palette,
-              prox_dirs, stations, pose, *rest):
+def run_ticks(n_ticks, t0, use_networks, actions, p, geo, st, ev, net, buf):
     """:func:`arena_ticks` for every arena, one ``prange`` iteration per arena."""
-    for a in prange(pose.shape[0]):
-        arena_ticks(a, n_ticks, t0, use_networks, actions, fp, ip, wall_col, boxes, box_col,
-                    palette, prox_dirs, stations, pose, *rest)
+    for a in prange(st.pose.shape[0]):
+        arena_ticks(a, n_ticks, t0, use_networks, actions, p, geo, st, ev, net, buf)
 
 
 @njit(cache=True)
-def run_ticks_serial(n_ticks, t0, use_networks, actions, fp, ip, wall_col, boxes, box_col,
-                     palette, prox_dirs, stations, pose, *rest):
+def run_ticks_serial(n_ticks, t0, use_networks, actions, p, geo, st, ev, net, buf):
     """Same as :func:`run_ticks` on the calling thread: no thread start-up cost
     per call, for one arena or one tick at a time (env, benchmarks)."""
-    for a in range(pose.shape[0]):
-        arena_ticks(a, n_ticks, t0, use_networks, actions, fp, ip, wall_col, boxes, box_col,
-                    palette, prox_dirs, stations, pose, *rest)
+    for a in range(st.pose.shape[0]):
+        arena_ticks(a, n_ticks, t0, use_networks, actions, p, geo, st, ev, net, buf)
 
 
 @njit(cache=True, parallel=True)
-def sense_all(t, fp, ip, wall_col, boxes, box_col, palette, prox_dirs, pose, discs, disc_col,
-              supply, mode, phase, inputs, scratch, noise_key):
+def sense_all(t, p, geo, st, buf):
     """Sensors of every robot of every arena at tick t (no state change but buffers)."""
-    for a in prange(pose.shape[0]):
-        sense_arena(a, t, fp, ip, wall_col, boxes, box_col, palette, prox_dirs, pose, discs,
-                    disc_col, supply, mode, phase, inputs, scratch, noise_key)
+    for a in prange(st.pose.shape[0]):
+        sense_arena(a, t, p, geo, st, buf)
 
 
 @njit(cache=True)
-def sense_all_serial(t, fp, ip, wall_col, boxes, box_col, palette, prox_dirs, pose, discs,
-                     disc_col, supply, mode, phase, inputs, scratch, noise_key):
+def sense_all_serial(t, p, geo, st, buf):
     """:func:`sense_all` on the calling thread."""
-    for a in range(pose.shape[0]):
-        sense_arena(a, t, fp, ip, wall_col, boxes, box_col, palette, prox_dirs, pose, discs,
-                    disc_col, supply, mode, phase, inputs, scratch, noise_key)
+    for a in range(st.pose.shape[0]):
+        sense_arena(a, t, p, geo, st, buf)
 
 
-def init_events(mode: np.ndarray, ev_start, ev_tick, ev_station, ev_mode, ev_ptr, t: int) -> None:
+def init_events(st: State, ev: Events, t: int) -> None:
     """Apply the events up to tick t for every arena (construction, Python side)."""
-    for a in range(mode.shape[0]):
-        _apply_events(a, t, mode, ev_start, ev_tick, ev_station, ev_mode, ev_ptr)
+    for a in range(st.mode.shape[0]):
+        _apply_events(a, t, st, ev)
