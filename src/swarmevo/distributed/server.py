@@ -228,6 +228,10 @@ class ArenaServer:
         if now - self._counted_since >= 1.0:  # ticks can be long (waiting): a second at most
             self._counts.clear()
             self._counted_since = now
+            if len(self._banned) > 4096:  # insecure mode: identities cost nothing to make
+                self._banned = {i: t for i, t in self._banned.items() if t > now}
+            if len(self._strikes) > 4096:
+                self._strikes.clear()
         n = self._counts[identity] = self._counts.get(identity, 0) + 1
         if n > self.flood_limit:
             self._warn.warning("client %s floods (%d messages in one tick): ignored for %.0f s",
