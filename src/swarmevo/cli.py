@@ -272,6 +272,30 @@ def network(
 
 @app.command()
 @usage_guard
+def view(
+    replay: Annotated[Path | None, typer.Option(help="results folder of `swarmevo run`: run one of its runs again from its start and show it")] = None,
+    treatment: Annotated[str | None, typer.Option(help="treatment (of --replay's run, or of --experiment)")] = None,
+    replicate: Annotated[int | None, typer.Option(help="replicate of --replay's run")] = None,
+    connect: Annotated[str | None, typer.Option(help="watch a running `arena-server --publish ADDR` at ADDR")] = None,
+    experiment: Annotated[str | None, typer.Option(help="without --replay/--connect: built-in experiment name or TOML file")] = None,
+    population: Annotated[Path | None, typer.Option(help="without --replay/--connect: robot i runs the best of island i")] = None,
+    seed: Annotated[int, typer.Option(min=0, help="arena and random-genome seed (without --replay)")] = 0,
+    tick: Annotated[int, typer.Option(min=0, help="start at this tick (run there first)")] = 0,
+    speed: Annotated[float, typer.Option(help="multiple of real time (50 ticks/s), 0.25 to 128")] = 1.0,
+    paused: Annotated[bool, typer.Option("--paused", help="start paused")] = False,
+    host: Annotated[str, typer.Option(help="address of the page (loopback by default)")] = "127.0.0.1",
+    port: Annotated[int, typer.Option(help="port of the page (0: any free one)")] = 8765,
+) -> None:
+    """A live view of the arena in the browser (replay a run, or watch an arena server)."""
+    from swarmevo.viz.view import view as do
+
+    do(host=host, port=port, speed=speed, paused=paused, replay=replay, treatment=treatment,
+       replicate=replicate, connect=connect, experiment=experiment, population=population,
+       seed=seed, tick=tick, say=typer.echo)
+
+
+@app.command()
+@usage_guard
 def evolve(
     env: Annotated[str, typer.Option(help="MODULE:FACTORY making a PettingZoo ParallelEnv with Box spaces")],
     evaluation_steps: Annotated[int, typer.Option(min=1, help="env steps per evaluation period")],

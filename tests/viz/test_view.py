@@ -1,0 +1,343 @@
+"""``swarmevo view``: the live view in a real headless browser (docs/spec.md §4, §3).
+
+The browser tests need Debian's ``chromium`` and ``chromium-driver`` (``.ci/run``
+installs them) and the ``selenium`` package (the ``test`` extra); without them
+they are skipped with the reason. Every server here listens on loopback, on a
+port of its own choosing, and every wait is bounded.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import shutil
+import socket
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from swarmevo.viz.view import ConnectSource, ViewServer, make_source
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from experiment.helpers import write_tiny  # noqa: E402
+
+CHROMIUM = next((p for p in (shutil.which("chromium"), shutil.which("chromium-browser"),
+                             "/usr/bin/chromium") if p and Path(p).is_file()), None)
+DRIVER = next((p for p in (shutil.which("chromedriver"), "/usr/bin/chromedriver",
+                           "/usr/lib/chromium/chromedriver") if p and Path(p).is_file()), None)
+FLAGS = ("--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+         "--disable-background-networking", "--disable-component-update", "--disable-sync",
+         "--disable-dev-shm-usage", "--window-size=1200,800")
+
+
+def _missing() -> str | None:
+    try:
+        import selenium  # noqa: F401
+    except ImportError:
+        return "selenium is not installed (pip install -e '.[test]')"
+    if CHROMIUM is None or DRIVER is None:
+        return "no chromium/chromedriver found (apt-get install chromium chromium-driver)"
+    return None
+
+
+@pytest.fixture(scope="module")
+def browser(tmp_path_factory):
+    why = _missing()
+    if why:
+        pytest.skip(why)
+    from selenium import webdriver
+    from selenium.webdriver.chrome.service import Service
+
+    opts = webdriver.ChromeOptions()
+    opts.binary_location = CHROMIUM
+    for flag in FLAGS:
+        opts.add_argument(flag)
+    opts.add_argument(f"--user-data-dir={tmp_path_factory.mktemp('chromium-profile')}")
+    driver = webdriver.Chrome(options=opts, service=Service(executable_path=DRIVER))
+    driver.set_page_load_timeout(30)
+    driver.set_script_timeout(30)
+    yield driver
+    driver.quit()
+
+
+def wait_for(fn, timeout: float = 20.0, what: str = "condition"):
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        value = fn()
+        if value:
+            return value
+        time.sleep(0.05)
+    raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+
+
+def js(driver, expr: str):
+    return driver.execute_script(f"return {expr};")
+
+
+@pytest.fixture
+def served():
+    servers = []
+
+    def start(source, **kw):
+        server = ViewServer(source, host="127.0.0.1", port=0, **kw).start()
+        servers.append(server)
+        return server
+
+    yield start
+    for server in servers:
+        server.close()
+
+
+def open_page(driver, server):
+    driver.get(server.url)
+    wait_for(lambda: js(driver, "window.swarmView && swarmView.frame !== null"),
+             what="the first frame")
+
+
+# -- in the browser -----------------------------------------------------------------
+
+
+def _near(a, b, tol=3):
+    return all(abs(int(x) - int(y)) <= tol for x, y in zip(a, b, strict=True))
+
+
+@pytest.mark.slow
+def test_canvas_shows_the_scene_colours(browser, served):
+    server = served(make_source(seed=3, tick=120))
+    open_page(browser, server)
+    browser.find_element("id", "play").click()  # pause
+    wait_for(lambda: js(browser, "swarmView.frame.paused === true"), what="paused")
+    scene = js(browser, "(swarmView.redraw(), swarmView.frame.scene)")
+    robots, stations = scene["robots"], scene["stations"]
+    assert len(robots) == 4 and stations
+
+    def pixel(x, y):
+        return js(browser, f"swarmView.pixel({x}, {y})")
+
+    def clear_of_robots(x, y, d):
+        return all(math.hypot(x - r["x"], y - r["y"]) > r["radius"] + d for r in robots)
+
+    for r in robots:  # the centre keeps the robot's colour (heading tick starts at 40 %)
+        assert _near(pixel(r["x"], r["y"]), [round(255 * c) for c in r["color"]]), r
+    checked = 0
+    for s in stations:  # in their current colour (SPEC 4 appearance: red, blue or black)
+        if clear_of_robots(s["x"], s["y"], s["radius"]):
+            assert _near(pixel(s["x"], s["y"]), [round(255 * c) for c in s["color"]]), s
+            checked += 1
+    assert checked
+    for b in scene["boxes"]:
+        cx, cy = (b["x0"] + b["x1"]) / 2, (b["y0"] + b["y1"]) / 2
+        assert _near(pixel(cx, cy), [round(255 * c) for c in b["color"]]), b
+    # a wall stripe just outside the floor, and bare floor far from everything
+    w = scene["walls"][0]
+    mx, my = (w["x0"] + w["x1"]) / 2, (w["y0"] + w["y1"]) / 2
+    out = (mx, my - 0.02) if my == 0 else (mx, my + 0.02) if my == scene["height"] else \
+        (mx - 0.02, my) if mx == 0 else (mx + 0.02, my)
+    assert _near(pixel(*out), [round(255 * c) for c in w["color"]]), w
+    for k in range(400):
+        x, y = 0.05 + (k % 20) * 0.095, 0.05 + (k // 20) * 0.095
+        if clear_of_robots(x, y, 0.4) and all(
+                math.hypot(x - s["x"], y - s["y"]) > 2 * s["radius"] + 0.05 for s in stations) \
+                and not any(b["x0"] - 0.02 < x < b["x1"] + 0.02 and b["y0"] - 0.02 < y
+                            < b["y1"] + 0.02 for b in scene["boxes"]):
+            assert _near(pixel(x, y), (237, 237, 230)), (x, y)
+            break
+    else:
+        pytest.fail("no bare floor found")
+
+
+@pytest.mark.slow
+def test_ticks_pause_and_speed(browser, served):
+    server = served(make_source(seed=1), speed=1.0)
+    open_page(browser, server)
+
+    def rate(seconds=1.0):
+        t0, k0 = time.monotonic(), js(browser, "swarmView.tick")
+        time.sleep(seconds)
+        return (js(browser, "swarmView.tick") - k0) / (time.monotonic() - t0)
+
+    real = rate()
+    assert 25 < real < 80, real  # real time is 50 ticks per second (SPEC units)
+    browser.find_element("id", "play").click()
+    wait_for(lambda: js(browser, "swarmView.frame.paused === true"), what="paused")
+    held = js(browser, "swarmView.tick")
+    time.sleep(0.6)
+    assert js(browser, "swarmView.tick") == held
+    assert browser.find_element("id", "play").text == "play"
+    browser.find_element("id", "play").click()
+    from selenium.webdriver.support.ui import Select
+
+    Select(browser.find_element("id", "speed")).select_by_value("8")
+    wait_for(lambda: js(browser, "swarmView.speed") == 8, what="speed 8")
+    fast = rate()
+    assert fast > 4 * real, (real, fast)
+    assert "tick" in browser.find_element("id", "tick").text
+
+
+@pytest.mark.slow
+def test_frame_rate_with_four_robots(browser, served):
+    """At least 30 frames a second reach the page and are drawn (4 robots)."""
+    server = served(make_source(seed=2), speed=2.0)
+    open_page(browser, server)
+    m0, d0 = js(browser, "swarmView.frames"), js(browser, "swarmView.draws")
+    t0 = time.monotonic()
+    time.sleep(5.0)
+    m1, d1 = js(browser, "swarmView.frames"), js(browser, "swarmView.draws")
+    seconds = time.monotonic() - t0
+    received, drawn = (m1 - m0) / seconds, (d1 - d0) / seconds
+    print(f"\nframes received {received:.1f}/s, drawn {drawn:.1f}/s over {seconds:.1f} s")
+    assert len(js(browser, "swarmView.frame.scene.robots")) == 4
+    assert received >= 30 and drawn >= 30, (received, drawn)
+
+
+@pytest.mark.slow
+def test_replay_page(browser, served, tiny_run):
+    server = served(make_source(replay=tiny_run, treatment="H-Rec-Struct", replicate=0,
+                                tick=2400), speed=16.0)
+    open_page(browser, server)
+    assert "H-Rec-Struct" in browser.find_element("id", "label").text
+    assert "run again from its seed" in browser.find_element("id", "note").text
+    wait_for(lambda: js(browser, "swarmView.tick") > 2600, what="the replay to go on")
+    islands = js(browser, "swarmView.frame.islands")
+    assert len(islands) == 4 and all(i["size"] > 0 for i in islands)
+    wait_for(lambda: js(browser, "swarmView.perf.length") >= 3, what="chart points")
+    rows = browser.find_elements("css selector", "#robots tbody tr")
+    assert len(rows) == 4
+
+
+@pytest.mark.slow
+def test_connect_without_server_says_so_in_the_page(browser, served):
+    server = served(ConnectSource(f"tcp://127.0.0.1:{free_port()}"))
+    browser.get(server.url)
+    text = wait_for(lambda: browser.find_element("id", "message").text, timeout=10,
+                    what="the banner")
+    assert "no scenes from tcp://127.0.0.1:" in text and "--publish" in text
+
+
+@pytest.mark.slow
+def test_lost_view_server_says_so_in_the_page(browser, served):
+    server = served(make_source(seed=0))
+    open_page(browser, server)
+    server.close()
+    text = wait_for(lambda: browser.find_element("id", "message").text, timeout=10,
+                    what="the banner")
+    assert "lost the connection" in text
+
+
+# -- replay is the run ------------------------------------------------------------------
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory):
+    from swarmevo.experiment.config import load_experiment
+    from swarmevo.experiment.runner import run_experiment
+
+    root = tmp_path_factory.mktemp("tiny")
+    exp = load_experiment(str(write_tiny(root, ticks=7500, window=1000)), replicates=1)
+    run_experiment(exp, root / "run", workers=1, quiet=True)
+    return root / "run"
+
+
+def test_replay_is_the_run(tiny_run):
+    """Replayed from its seed with its islands, the run gives the saved evaluation
+    scores, window performances and final populations."""
+    import pandas as pd
+
+    src = make_source(replay=tiny_run, treatment="H-Rec-Struct", replicate=0)
+    try:
+        while src.tick < src.end:
+            src.advance(777)  # chunks that cut across evaluations and windows
+            frame = src.frame()
+            json.dumps(frame)  # plain JSON for the page
+        ev = pd.read_parquet(tiny_run / "evaluations.parquet")
+        ev = ev[(ev.treatment == "H-Rec-Struct") & (ev.replicate == 0)]
+        saved = [[int(t), g.sort_values("robot").score.tolist()] for t, g in ev.groupby("tick")]
+        assert src.evaluation_scores() == saved
+        win = pd.read_parquet(tiny_run / "windows.parquet")
+        win = win[(win.treatment == "H-Rec-Struct") & (win.replicate == 0)]
+        assert src.runner.rows[0].windows["performance"] == win.performance.tolist()
+        assert src.matches_saved() is True
+        assert frame["finished"]
+    finally:
+        src.close()
+
+
+# -- command line -----------------------------------------------------------------------
+
+
+def _cli(args):
+    from typer.testing import CliRunner
+
+    from swarmevo.cli import app
+
+    return CliRunner().invoke(app, ["view", *args])
+
+
+def test_bad_input_is_one_line_and_exit_2(tmp_path, tiny_run):
+    busy = socket.socket()
+    busy.bind(("127.0.0.1", 0))
+    busy.listen(1)
+    port = busy.getsockname()[1]
+    try:
+        cases = [
+            (["--replay", str(tmp_path / "nope"), "--treatment", "P", "--replicate", "0"],
+             "no such folder"),
+            (["--replay", str(tmp_path), "--treatment", "P", "--replicate", "0"],
+             "no experiment.toml"),
+            (["--replay", str(tiny_run), "--treatment", "Q", "--replicate", "0"],
+             "no such treatment; it has: H-Rec-Struct, P"),
+            (["--replay", str(tiny_run), "--treatment", "P", "--replicate", "5"],
+             "replicates 0..0"),
+            (["--replay", str(tiny_run), "--treatment", "P"], "needs --treatment and --replicate"),
+            (["--replay", str(tiny_run), "--treatment", "P", "--replicate", "0", "--tick",
+              "99999"], "the run has 7500 ticks"),
+            (["--port", str(port)], "is busy"),
+            (["--port", "0", "--connect", "not-an-address"], "expected tcp://HOST:PORT"),
+            (["--port", "0", "--connect", "tcp://no-such-host.invalid:5"], "unknown host"),
+            (["--port", "0", "--connect", "tcp://127.0.0.1:5", "--replicate", "1"],
+             "--connect watches a running server"),
+            (["--port", "0", "--speed", "1000"], "--speed must be in"),
+        ]
+        for args, words in cases:
+            result = _cli(args)
+            assert result.exit_code == 2, (args, result.output)
+            lines = [line for line in result.output.splitlines() if line.strip()]
+            assert len(lines) == 1 and words in lines[0], (args, result.output)
+    finally:
+        busy.close()
+
+
+def test_view_serves_page_and_static_files():
+    """Without a browser: the page, its script and the WebSocket hello."""
+    import asyncio
+
+    import aiohttp
+
+    server = ViewServer(make_source(seed=0), port=0, paused=True).start()
+    try:
+        async def fetch():
+            async with aiohttp.ClientSession() as session:
+                async with session.get(server.url) as r:
+                    page = await r.text()
+                async with session.get(server.url + "static/view.js") as r:
+                    script = await r.text()
+                async with session.get(server.url + "static/../cli.py") as r:
+                    missing = r.status
+                async with session.ws_connect(server.url + "ws") as ws:
+                    hello = json.loads((await ws.receive(timeout=10)).data)
+            return page, script, missing, hello
+
+        page, script, missing, hello = asyncio.run(asyncio.wait_for(fetch(), 20))
+        assert "<canvas id=\"arena\"" in page and "swarmView" in script
+        assert missing == 404
+        assert hello["t"] == "hello" and hello["mode"] == "setup" and hello["paused"]
+    finally:
+        server.close()
