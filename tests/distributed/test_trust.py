@@ -194,8 +194,13 @@ def test_a_member_gone_silent_loses_its_lease_long_before_robot_timeout(make_swa
     try:
         gone = client(ctx, s.bind, security=sec, server_key=sec.server_key)
         gone.send(HELLO)
-        assert [m["t"] for m in replies(gone, 3.0)][:1] == ["welcome"]  # then: silence
-        t0 = time.monotonic()
+        got: list[dict] = []
+        wait_for(lambda: got.extend(replies(gone, 0.2)) or any(m["t"] == "obs" for m in got),
+                 30, "a percept")
+        assert got[0]["t"] == "welcome"
+        tick = next(m["tick"] for m in got if m["t"] == "obs")
+        gone.send(wp.encode("act", tick=tick, motors=[0.0, 0.0]))  # it took part once...
+        t0 = time.monotonic()  # ... and then died
         wait_for(lambda: "dropped: silent for" in text(s.out / "server.log"), 30, "the drop")
         assert time.monotonic() - t0 < 15  # robot_timeout would have been 60 s
         before = len(read_jsonl(rows))

@@ -26,8 +26,8 @@ C library's ``rand()`` (which libzmq uses for the ids it assigns) from
 
 Slot leases: a robot keeps its slot while it acts and while it is heard from
 (robots send a heartbeat ``hello`` after each second without a message, also
-while they are busy). A robot silent for ``lease`` seconds (3 s) loses its
-slot at once, so a robot that died costs the lockstep world at most that;
+while they are busy). A robot that has acted once and then is silent for
+``lease`` seconds (3 s) loses its slot at once, so a robot that died costs the lockstep world at most that;
 one that is heard from but has not acted for the current tick
 ``robot_timeout`` seconds (10 s) after its percept went out loses it too
 (realtime: not acted for ``robot_timeout`` seconds). A client that loses its
@@ -340,14 +340,17 @@ class ArenaServer:
                 now = time.monotonic()  # after the pump: queued heartbeats count
                 for r in late:
                     s = self.slots[r]
-                    if s.identity == expected[r] and s.acted < t and now - s.seen > self.lease:
+                    # the lease runs once a robot has acted: before its first
+                    # command (loading, compiling) it has robot_timeout
+                    if (s.identity == expected[r] and s.acted < t and s.good > 0
+                            and now - s.seen > self.lease):
                         self._drop(r, f"silent for {self.lease:.0f} s", strike=True)
         now = time.monotonic()
         for r, ident in expected.items():
             s = self.slots[r]
             if s.identity != ident:
                 continue  # left or was dropped meanwhile
-            if self.realtime and now - s.seen > self.lease:
+            if self.realtime and s.good > 0 and now - s.seen > self.lease:
                 self._drop(r, f"silent for {self.lease:.0f} s", strike=True)
                 continue
             late = s.acted < t if not self.realtime else now - s.acted_at > self.robot_timeout
