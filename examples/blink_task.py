@@ -1,4 +1,4 @@
-"""Evolve a network that tells a blinking input from a steady one (SPEC 2, SPEC 3)."""
+"""Evolve a network that tells a blinking input from a steady one (docs/spec.md §2, docs/spec.md §3)."""
 
 import numpy as np
 

@@ -1,4 +1,4 @@
-"""SPEC 1: genome construction, similarity, recombination and mutation rules."""
+"""docs/spec.md §1: genome construction, similarity, recombination and mutation rules."""
 
 from __future__ import annotations
 
@@ -283,7 +283,7 @@ def test_mutation_params_validation_and_alias():
 
 
 def test_new_genes_join_existing_neurons_with_initial_value_ranges():
-    # SPEC 1: a new link gets src, dst among the neurons that exist in the
+    # docs/spec.md §1: a new link gets src, dst among the neurons that exist in the
     # network (dst never an input) and weight U(-r, r); a new node bias U(-r, r).
     rng = np.random.default_rng(19)
     hidden = [3, 500, 998]

@@ -1,4 +1,4 @@
-"""SPEC 1 properties that hold for every genome and every sequence of operators."""
+"""docs/spec.md §1 properties that hold for every genome and every sequence of operators."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""SPEC 3: the island's cycle, Formula 2, survivor selection, mate selection, migration."""
+"""docs/spec.md §3: the island's cycle, Formula 2, survivor selection, mate selection, migration."""
 
 from __future__ import annotations
 
@@ -262,7 +262,7 @@ def test_generator_kinds_and_misuse():
 
 
 def test_offspring_is_the_mutated_clone_or_recombinant_with_the_island_params():
-    # SPEC 3 step 3: offspring = recombinant of parent and mate, or a clone,
+    # docs/spec.md §3 step 3: offspring = recombinant of parent and mate, or a clone,
     # then mutated with the island's own mutation settings (draw order as documented).
     from swarmevo.genome import mutate, recombine
 

@@ -1,4 +1,4 @@
-"""Tests of SPEC 2: the reference Network and the packed Numba kernels."""
+"""Tests of docs/spec.md §2: the reference Network and the packed Numba kernels."""
 
 from __future__ import annotations
 
@@ -17,7 +17,7 @@ from swarmevo.network import Network, net_step, pack, reset_net, step_all
 
 def raw_genome(nodes=(), links=()):
     """A duck-typed genome that skips Genome's validation, so links into
-    inputs and other things SPEC 1 forbids can be fed to the network."""
+    inputs and other things docs/spec.md §1 forbids can be fed to the network."""
     return SimpleNamespace(
         node_ids=np.array([n[0] for n in nodes], np.int64),
         node_bias=np.array([n[1] for n in nodes], np.float64),
@@ -63,7 +63,7 @@ def assert_agree(genomes, x, **sizes):
     assert np.all(np.abs(got) <= 1.0)
 
 
-# -- SPEC 2 by hand -----------------------------------------------------------
+# -- docs/spec.md §2 by hand -----------------------------------------------------------
 
 HAND_LAYOUT = NeuronLayout(n_inputs=1, n_outputs=1, id_space=10)  # input 10, output 11
 HAND_GENOME = Genome(

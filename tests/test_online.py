@@ -32,7 +32,7 @@ TESTS = Path(__file__).resolve().parent
 class Target(ParallelEnv):
     """Each agent sees ``[x, 1 - x]``, x in {0.2, 0.8} drawn per step, and earns
     ``1 - |a - (2x - 1)|`` for action ``a``: the optimum (reward 1 every step) is
-    the perceptron with weights 0.5 and -0.5 into the output (phi = x, SPEC 2).
+    the perceptron with weights 0.5 and -0.5 into the output (phi = x, docs/spec.md §2).
     Episodes are ``max_steps`` long (truncation); every reset seed is logged."""
 
     metadata = {"name": "target_v0"}

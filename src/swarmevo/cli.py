@@ -345,13 +345,16 @@ def arena_server_cmd(
     key: Annotated[Path | None, typer.Option(help="the server's key file (from `swarmevo keys`)")] = None,
     swarm: Annotated[Path | None, typer.Option(help="swarm file: the robot keys admitted")] = None,
     insecure: Annotated[bool, typer.Option("--insecure", help="no authentication or encryption (loopback only)")] = False,
+    publish: Annotated[str | None, typer.Option(help="also publish scenes here for `swarmevo view --connect` (read-only, e.g. tcp://127.0.0.1:5571)")] = None,
+    publish_rate: Annotated[float, typer.Option(min=0.1, max=1000.0, help="scenes per second at most on --publish")] = 60.0,
 ) -> None:
     """Run the foraging arena as a world for remote robot brains."""
     from swarmevo.distributed import arena_server
 
     result = arena_server(bind=bind, seed=seed, ticks=ticks, robots=robots, wait_for=wait_for,
                           realtime=realtime, rate=rate, robot_timeout=robot_timeout,
-                          summary=summary, key=key, swarm=swarm, insecure=insecure)
+                          summary=summary, key=key, swarm=swarm, insecure=insecure,
+                          publish=publish, publish_rate=publish_rate)
     typer.echo(json.dumps(result, default=str))
 
 

@@ -1,4 +1,4 @@
-"""``swarmevo.env.parallel_env(seed=..., **arena_settings)``: the PettingZoo arena (SPEC 4).
+"""``swarmevo.env.parallel_env(seed=..., **arena_settings)``: the PettingZoo arena (docs/spec.md §4).
 
 A re-export of :mod:`swarmevo.arena.env` so the environment has a short name.
 """

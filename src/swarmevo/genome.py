@@ -1,10 +1,10 @@
-"""Genomes of node and link genes, similarity, recombination and mutation (SPEC 1).
+"""Genomes of node and link genes, similarity, recombination and mutation (docs/spec.md §1).
 
 A genome is an immutable value holding read-only NumPy arrays. Genes are kept
 in a canonical order (node genes by id, link genes by ``(src, dst)``), so two
 genomes with the same genes are equal, hash alike, and build identical networks.
 Every random operator takes a ``numpy.random.Generator``; nothing here reads
-global state, and there is no global id counter (SPEC 3, last paragraph).
+global state, and there is no global id counter (docs/spec.md §3, last paragraph).
 """
 
 from __future__ import annotations
@@ -42,7 +42,7 @@ _RANK_BITS = 8
 
 @dataclass(frozen=True)
 class NeuronLayout:
-    """Reserved neuron ids (SPEC 1, docs/design.md "Neuron ids").
+    """Reserved neuron ids (docs/spec.md §1, docs/design.md "Neuron ids").
 
     Hidden ids are in ``[0, id_space)``; input ``k`` is ``id_space + k`` and
     output ``k`` is ``id_space + n_inputs + k``.
@@ -79,14 +79,14 @@ _DEFAULT_LAYOUT = NeuronLayout()
 
 
 class NodeGene(NamedTuple):
-    """One hidden neuron: ``id`` in ``[0, id_space)`` and its bias (SPEC 1)."""
+    """One hidden neuron: ``id`` in ``[0, id_space)`` and its bias (docs/spec.md §1)."""
 
     id: int
     bias: float
 
 
 class LinkGene(NamedTuple):
-    """One link from neuron ``src`` to neuron ``dst`` with a weight (SPEC 1)."""
+    """One link from neuron ``src`` to neuron ``dst`` with a weight (docs/spec.md §1)."""
 
     src: int
     dst: int
@@ -124,7 +124,7 @@ def _float_array(values: Any, what: str) -> np.ndarray:
 
 
 class Genome:
-    """An immutable set of node genes and link genes (SPEC 1).
+    """An immutable set of node genes and link genes (docs/spec.md §1).
 
     Construct with ``Genome(nodes, links)`` or ``Genome.from_arrays(...)``; both
     validate against ``layout`` (default ``NeuronLayout()``): node ids unique and
@@ -377,7 +377,7 @@ def _ranked(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def similarity(a: Genome, b: Genome) -> float:
     """Formula 3: ``2 n_s / (n(A) + n(B))``; similar = same node id or same (src, dst).
 
-    Two empty genomes have similarity 1.0 (SPEC 1, ours).
+    Two empty genomes have similarity 1.0 (docs/spec.md §1, ours).
     """
     n = len(a) + len(b)
     if n == 0:
@@ -388,7 +388,7 @@ def similarity(a: Genome, b: Genome) -> float:
 
 
 def recombine(a: Genome, b: Genome, rng: np.random.Generator) -> Genome:
-    """Balanced recombination (SPEC 1, Fig. 5).
+    """Balanced recombination (docs/spec.md §1, Fig. 5).
 
     Of each similar pair the gene (its value) of ``a`` or of ``b`` is taken with
     p = 0.5; each extra gene is kept with p = 0.5. Draws: one ``rng.random`` of
@@ -427,7 +427,7 @@ MAX_REDRAWS = 1000
 
 @dataclass(frozen=True)
 class MutationParams:
-    """Mutation settings (SPEC 1); defaults are the paper's and SPEC's.
+    """Mutation settings (docs/spec.md §1); defaults are the paper's and ours.
 
     ``delete_fraction`` is the probability that a structural mutation deletes
     (else adds); ``max_redraws`` bounds the redraws of a duplicate id or pair.
@@ -506,7 +506,7 @@ def mutate(
     params: MutationParams = _DEFAULT_MUTATION,
     layout: NeuronLayout = _DEFAULT_LAYOUT,
 ) -> Genome:
-    """Point and structural mutation of every gene (SPEC 1); returns a new genome.
+    """Point and structural mutation of every gene (docs/spec.md §1); returns a new genome.
 
     Genes are numbered nodes first, then links, in genome order. "Existing
     neurons" are those of ``genome`` before mutation: inputs, outputs and its

@@ -1,4 +1,4 @@
-"""Versioned genome and population files (SPEC 1, 3; docs/design.md "Genome").
+"""Versioned genome and population files (docs/spec.md §1, 3; docs/design.md "Genome").
 
 Formats (JSON):
 

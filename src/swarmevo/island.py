@@ -1,9 +1,9 @@
-"""The island: one robot's (mu + 1) online evolutionary algorithm (SPEC 3).
+"""The island: one robot's (mu + 1) online evolutionary algorithm (docs/spec.md §3).
 
 An island is self-contained: its population, fitness records, its own
 ``numpy.random.Generator`` and per-island member serial numbers. It needs no
 global innovation database or id counter, so an island in another process or
-on a real robot behaves the same (SPEC 3, last paragraph).
+on a real robot behaves the same (docs/spec.md §3, last paragraph).
 """
 
 from __future__ import annotations
@@ -36,7 +36,7 @@ class FitnessRecord:
     """A member's own performance score and the sums over its evaluated offspring.
 
     ``offspring_score_sum`` is the weighted sum ``sum w_i s_i`` of Formula 2
-    (SPEC 3 step 4) and ``offspring_weight_sum`` is ``sum w_i``.
+    (docs/spec.md §3 step 4) and ``offspring_weight_sum`` is ``sum w_i``.
     """
 
     own_score: float
@@ -72,7 +72,7 @@ MAX_MU = 10_000
 
 @dataclass(frozen=True)
 class IslandParams:
-    """Settings of one island (SPEC 3). ``similarity_window`` is inclusive."""
+    """Settings of one island (docs/spec.md §3). ``similarity_window`` is inclusive."""
 
     mu: int = 10
     recombination: bool = True
@@ -161,11 +161,11 @@ def random_population(params: IslandParams, rng: np.random.Generator,
 
 
 class Island:
-    """A population of ``mu`` genomes with fitness records and one active genome (SPEC 3).
+    """A population of ``mu`` genomes with fitness records and one active genome (docs/spec.md §3).
 
     ``rng`` is a Generator, a SeedSequence or an int (turned into a Generator
     with ``numpy.random.default_rng``). Initial members without ``records`` get
-    ``FitnessRecord(own_score=0.0)`` and no offspring (our choice; SPEC 3 is
+    ``FitnessRecord(own_score=0.0)`` and no offspring (our choice; docs/spec.md §3 is
     silent): an untested member counts as having scored nothing.
 
     Cycle: ``genome = island.next_offspring()``, the caller evaluates it,
@@ -258,7 +258,7 @@ class Island:
 
     # -- the cycle -----------------------------------------------------------
     def next_offspring(self) -> Genome:
-        """Parent selection, mate selection, recombination or cloning, mutation (SPEC 3 1-3).
+        """Parent selection, mate selection, recombination or cloning, mutation (docs/spec.md §3 1-3).
 
         Draws from the island's generator, in order: the parent index
         (``integers(mu)``); if recombination is on and some other member has
@@ -289,7 +289,7 @@ class Island:
         return child
 
     def report(self, score: float) -> int | None:
-        """Formula 2 update of the parents, then survivor selection (SPEC 3 4-5).
+        """Formula 2 update of the parents, then survivor selection (docs/spec.md §3 4-5).
 
         Parents still in the population (same serial) add ``(w, w * score)`` to
         their records: ``w = clone_weight`` for a clone, ``recombinant_weight``
@@ -336,7 +336,7 @@ class Island:
         return Emigrant(self._genomes[slot], self._records[slot], slot, self._serials[slot])
 
     def immigrate(self, genome: Genome, record: FitnessRecord, ticket: Emigrant) -> bool:
-        """Put the received member in the place of the one sent (SPEC 3, migration).
+        """Put the received member in the place of the one sent (docs/spec.md §3, migration).
 
         Returns True if it took the place. A stale ticket (the sent member was
         replaced since, by survivor selection or another immigration) finds its

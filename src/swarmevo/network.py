@@ -1,4 +1,4 @@
-"""Recurrent networks built from genomes (SPEC 2).
+"""Recurrent networks built from genomes (docs/spec.md §2).
 
 Two implementations of the same behaviour:
 
@@ -9,10 +9,10 @@ Two implementations of the same behaviour:
   Numba kernels, for the arena kernel and the runner.
 
 Both sum a neuron's incoming links in genome order, so they agree to the last
-bit, not just to rounding (SPEC 2 networks can be chaotic, and a different
+bit, not just to rounding (docs/spec.md §2 networks can be chaotic, and a different
 summation order drifts visibly after a few hundred ticks).
 
-The genome is read by duck typing (SPEC 1, design.md "Genome"): it needs the
+The genome is read by duck typing (docs/spec.md §1, design.md "Genome"): it needs the
 arrays ``node_ids``, ``node_bias``, ``link_src``, ``link_dst``, ``link_weight``.
 """
 
@@ -37,10 +37,10 @@ __all__ = [
 ]
 
 N_UPDATES = 5
-"""Synchronous update steps per tick (SPEC 2)."""
+"""Synchronous update steps per tick (docs/spec.md §2)."""
 
 OUTPUT_BIAS = -0.5
-"""Fixed bias of output neurons: zero net input gives phi = 0.5, motor 0 (SPEC 2)."""
+"""Fixed bias of output neurons: zero net input gives phi = 0.5, motor 0 (docs/spec.md §2)."""
 
 _N_CHUNKS = 64  # work pieces of step_all; more than any thread count we run on
 
@@ -55,14 +55,14 @@ def _sizes(layout: Any, inputs: int, outputs: int, id_space: int) -> tuple[int, 
 
 
 def _phi(v: float) -> float:
-    """Formula 1 with the bias already subtracted: clip(v, 0, 1) (SPEC 2)."""
+    """Formula 1 with the bias already subtracted: clip(v, 0, 1) (docs/spec.md §2)."""
     return 0.0 if v < 0.0 else (1.0 if v > 1.0 else v)
 
 
 class Network:
-    """One network, built from one genome; the reference implementation (SPEC 2).
+    """One network, built from one genome; the reference implementation (docs/spec.md §2).
 
-    Neurons are addressed by id (SPEC 1): input ``k`` is ``id_space + k``,
+    Neurons are addressed by id (docs/spec.md §1): input ``k`` is ``id_space + k``,
     output ``k`` is ``id_space + inputs + k``, hidden neurons use their node
     gene ids. ``neuron_ids`` lists every neuron in the packed local order
     (inputs, outputs, hidden in genome order); ``activations`` maps id ->
@@ -86,14 +86,14 @@ class Network:
         self.hidden_ids: tuple[int, ...] = tuple(int(i) for i in genome.node_ids)
         reserved = set(self.input_ids) | set(self.output_ids)
         if len(set(self.hidden_ids)) != len(self.hidden_ids):
-            raise ValueError("duplicate node gene ids in genome (SPEC 1)")
+            raise ValueError("duplicate node gene ids in genome")
         if reserved.intersection(self.hidden_ids):
-            raise ValueError("a node gene uses an input/output id (SPEC 1)")
+            raise ValueError("a node gene uses an input/output id")
         self.neuron_ids: tuple[int, ...] = self.input_ids + self.output_ids + self.hidden_ids
         # bias of every non-input neuron; the computed neurons are exactly these keys
         self.bias: dict[int, float] = {i: float(output_bias) for i in self.output_ids}
         self.bias.update(zip(self.hidden_ids, (float(b) for b in genome.node_bias), strict=True))
-        # Only links between existing neurons and not into an input act (SPEC 2);
+        # Only links between existing neurons and not into an input act (docs/spec.md §2);
         # genome order is kept because it fixes the summation order.
         exists = set(self.neuron_ids)
         self.links: list[tuple[int, int, float]] = [
@@ -105,7 +105,7 @@ class Network:
         self.reset()
 
     def reset(self) -> None:
-        """Every activation to 0, as when the network is built (SPEC 2)."""
+        """Every activation to 0, as when the network is built (docs/spec.md §2)."""
         self.activations = dict.fromkeys(self.neuron_ids, 0.0)
 
     def activation_array(self) -> np.ndarray:
@@ -113,7 +113,7 @@ class Network:
         return np.array([self.activations[i] for i in self.neuron_ids], dtype=np.float64)
 
     def step(self, inputs: Sequence[float] | np.ndarray) -> np.ndarray:
-        """One tick: clamp inputs, 5 synchronous updates, motor commands (SPEC 2).
+        """One tick: clamp inputs, 5 synchronous updates, motor commands (docs/spec.md §2).
 
         Returns ``2 * phi(output) - 1`` for each output, in motor order.
         """
@@ -198,7 +198,7 @@ class PackedNetworks:
         return out
 
     def reset(self, k: int | None = None) -> None:
-        """Activations of network ``k`` (or all) to 0 (SPEC 2)."""
+        """Activations of network ``k`` (or all) to 0 (docs/spec.md §2)."""
         if k is None:
             self.act[:] = 0.0
         else:
@@ -238,7 +238,7 @@ def _local_indices(node_ids, node_net, node_local, src, dst, link_net, n_nets, i
 
     Inputs and outputs: local = id - id_space (inputs come first, then
     outputs). Hidden: the node gene's local index in the same network. Also
-    rejects duplicate node ids within a genome (SPEC 1).
+    rejects duplicate node ids within a genome (docs/spec.md §1).
     """
     n_ids = id_space + n_fixed
     key = node_net * n_ids + node_ids  # only used where ids are in [0, n_ids)
@@ -249,7 +249,7 @@ def _local_indices(node_ids, node_net, node_local, src, dst, link_net, n_nets, i
         # gather per endpoint, several times faster than sorted search.
         sorted_key = np.sort(key)
         if np.any(sorted_key[1:] == sorted_key[:-1]):
-            raise ValueError("duplicate node gene ids in a genome (SPEC 1)")
+            raise ValueError("duplicate node gene ids in a genome")
         table = np.full((n_nets, n_ids), -1, np.int32)
         table[:, id_space:] = np.arange(n_fixed, dtype=np.int32)
         table[node_net, node_ids] = node_local
@@ -264,7 +264,7 @@ def _local_indices(node_ids, node_net, node_local, src, dst, link_net, n_nets, i
     order = np.argsort(node_key, kind="stable")
     sorted_key = node_key[order]
     if np.any(sorted_key[1:] == sorted_key[:-1]):
-        raise ValueError("duplicate node gene ids in a genome (SPEC 1)")
+        raise ValueError("duplicate node gene ids in a genome")
 
     def lookup(ids: np.ndarray) -> np.ndarray:
         out = np.full(ids.shape[0], -1, np.int64)
@@ -290,7 +290,7 @@ def pack(
     id_space: int = 1000,
     output_bias: float = OUTPUT_BIAS,
 ) -> PackedNetworks:
-    """Pack genomes into one :class:`PackedNetworks`, activations 0 (SPEC 2).
+    """Pack genomes into one :class:`PackedNetworks`, activations 0 (docs/spec.md §2).
 
     ``output_bias``: the fixed bias of the output neurons (docs/spec.md §2;
     the ``output_bias`` setting).
@@ -298,7 +298,7 @@ def pack(
     Vectorised: ids are looked up by sorted search, not per gene in Python.
     Dangling links and links into inputs are dropped (they have no effect).
     Raises ValueError for duplicate node ids in a genome or a node gene that
-    uses an input/output id (SPEC 1 forbids both).
+    uses an input/output id (docs/spec.md §1 forbids both).
     """
     n_in, n_out, id_space = _sizes(layout, inputs, outputs, id_space)
     n_fixed = n_in + n_out
@@ -322,7 +322,7 @@ def pack(
     node_pos = node_start[node_net] + node_local  # packed index of each hidden neuron
 
     if np.any((node_ids >= id_space) & (node_ids < id_space + n_fixed)):
-        raise ValueError("a node gene uses an input/output id (SPEC 1)")
+        raise ValueError("a node gene uses an input/output id")
 
     bias = np.zeros(total, np.float64)
     fixed_base = node_start[:-1, None]
@@ -369,7 +369,7 @@ def pack(
 @njit(cache=True, fastmath=False, nogil=True)
 def net_step(k, inputs_row, out_row, node_start, bias, act, row_start, link_src, link_w,
              scratch):
-    """One tick of packed network ``k`` (SPEC 2); allocation-free, callable from njit.
+    """One tick of packed network ``k`` (docs/spec.md §2); allocation-free, callable from njit.
 
     Clamps ``inputs_row`` into the input neurons, runs 5 synchronous updates
     in ``act`` and writes ``2 * phi - 1`` of each output into ``out_row``.
@@ -424,6 +424,6 @@ def step_all(node_start, bias, act, row_start, link_src, link_w, inputs, out):
 
 @njit(cache=True, nogil=True)
 def reset_net(k, node_start, act):
-    """Activations of packed network ``k`` to 0 (SPEC 2: as when built)."""
+    """Activations of packed network ``k`` to 0 (docs/spec.md §2: as when built)."""
     for i in range(node_start[k], node_start[k + 1]):
         act[i] = 0.0

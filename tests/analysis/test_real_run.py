@@ -1,4 +1,4 @@
-"""The report on the output of a tiny real run (issue 5, Tests), when the runner exists."""
+"""The report on the output of a tiny real run (Tests), when the runner exists."""
 
 import warnings
 

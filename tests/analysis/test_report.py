@@ -1,4 +1,4 @@
-"""make_report end to end on synthetic results (issue 5): files, comparison, gaps."""
+"""make_report end to end on synthetic results: files, comparison, gaps."""
 
 import warnings
 

@@ -1,4 +1,4 @@
-"""Slow brute-force sensor reference in plain NumPy (SPEC 4 "Sensors").
+"""Slow brute-force sensor reference in plain NumPy (docs/spec.md §4.6).
 
 Independent of the compiled sensors on purpose: no angular events, no
 culling, no tangent-space tricks. Vision casts ``rays`` rays per pixel (at the
@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-FOV = np.radians(72.0)  # SPEC 4 defaults
+FOV = np.radians(72.0)  # docs/spec.md §4 defaults
 PROX_ANGLES = np.radians([24.0, 0.0, -24.0])
 
 
@@ -163,7 +163,7 @@ def random_scene(rng: np.random.Generator, n_robots: int | None = None):
 
     Robots (the last rows of ``scene["discs"]``, indices in ``robots``) are put
     next to other objects, in corners and at random; overlaps of up to 1 mm
-    occur, as SPEC 4's collision tolerance allows.
+    occur, as docs/spec.md §4's collision tolerance allows.
     """
     width, height = rng.uniform(0.8, 3.0, 2)
     stripe_len = 0.25 if rng.random() < 0.5 else rng.uniform(0.07, 0.6)

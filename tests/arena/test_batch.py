@@ -1,4 +1,4 @@
-"""ArenaBatch: determinism, batch independence, snapshots, encounters (issue 3; SPEC 3, 4)."""
+"""ArenaBatch: determinism, batch independence, snapshots, encounters (docs/spec.md §3, 4)."""
 
 from __future__ import annotations
 
@@ -161,7 +161,7 @@ def _placed(cfg, pose, stations=None):
 
 
 def test_batch_charges_exactly_within_charge_range():
-    """SPEC 4: centre within station radius + robot radius + 0.03 m (0.11 m) charges."""
+    """docs/spec.md §4: centre within station radius + robot radius + 0.03 m (0.11 m) charges."""
     cfg = ArenaConfig(boxes=(), n_stations=2, n_robots=2, actuator_noise=0.0)
     stations = np.array([[0.6, 1.0], [1.4, 1.0]])
     pose = np.array([[0.6 + 0.1099, 1.0, 0.0], [1.4 + 0.1101, 1.0, 0.0]])
@@ -173,7 +173,7 @@ def test_batch_charges_exactly_within_charge_range():
 
 
 def test_encounter_range_and_grace_boundaries():
-    """SPEC 3: within 0.25 m centre to centre; again once 2500 ticks have passed."""
+    """docs/spec.md §3: within 0.25 m centre to centre; again once 2500 ticks have passed."""
     cfg = ArenaConfig(boxes=(), n_stations=0, n_robots=4, actuator_noise=0.0)
     pose = np.array([[0.5, 0.5, 0.0], [0.7499, 0.5, 0.0], [1.5, 1.4, 0.0], [1.5, 1.6501, 0.0]])
     b = _placed(cfg, pose)

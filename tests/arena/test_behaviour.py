@@ -1,4 +1,4 @@
-"""Behaviour: steering toward red pays with red shining stations (issue 3 "Checks")."""
+"""Behaviour: steering toward red pays with red shining stations."""
 
 from __future__ import annotations
 

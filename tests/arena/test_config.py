@@ -1,4 +1,4 @@
-"""ArenaConfig defaults and validation (SPEC 4 table)."""
+"""ArenaConfig defaults and validation (docs/spec.md §4 table)."""
 
 from __future__ import annotations
 
@@ -98,7 +98,7 @@ def test_schedule_entries_from_plain_data():
     for bad in ({"kind": "change", "tick": -1, "mode": "red_shining"},
                 {"kind": "change", "tick": 0, "mode": "green"},
                 {"kind": "change", "tick": 0, "mode": "red_shining", "colour": 1},
-                {"tick": 0, "mode": "red_shining"}, {"kind": "change", "tick": 1.0,
-                                                     "mode": "red_shining"}):
+                {"kind": "gradual", "tick": 0, "mode": "red_shining"},
+                {"kind": "change", "tick": 1.0, "mode": "red_shining"}):
         with pytest.raises(ValidationError):
             ta.validate_python([bad])

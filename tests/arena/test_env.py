@@ -1,4 +1,4 @@
-"""PettingZoo env (issue 3 "step-by-step Python interface"; SPEC 4)."""
+"""PettingZoo env (docs/spec.md §4)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The compiled tick: order of the steps and agreement with the slow references (SPEC 2, 4)."""
+"""The compiled tick: order of the steps and agreement with the slow references (docs/spec.md §2, 4)."""
 
 from __future__ import annotations
 
@@ -75,7 +75,7 @@ def test_still_networks_before_set_genomes():
     b = ArenaBatch(ArenaConfig(actuator_noise=0.0), [5])
     pose = b.array("pose")
     b.run(100)
-    assert np.array_equal(pose, b.array("pose"))  # zero net input: motors 0 (SPEC 2)
+    assert np.array_equal(pose, b.array("pose"))  # zero net input: motors 0 (docs/spec.md §2)
     # with the default actuator noise the same robots drift (docs/spec.md §4.3)
     b = ArenaBatch(ArenaConfig(), [5])
     b.run(100)

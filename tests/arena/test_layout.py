@@ -1,4 +1,4 @@
-"""Wall stripes and random placement (SPEC 4 table, "start")."""
+"""Wall stripes and random placement (docs/spec.md §4 table, "start")."""
 
 from __future__ import annotations
 

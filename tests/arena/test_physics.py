@@ -1,4 +1,4 @@
-"""Collision invariants over 100,000 ticks of random and adversarial controllers (SPEC 4 "Motion").
+"""Collision invariants over 100,000 ticks of random and adversarial controllers (docs/spec.md §4.2).
 
 The driving loop and the checks are compiled (cheap per-tick checks), so every
 tick of every run is checked: no overlap beyond 1 mm with walls, boxes,
@@ -21,7 +21,7 @@ from swarmevo.arena.physics import move_robots, substeps
 
 NO_KEY = np.uint64(0)  # noise key; unused with noise sd 0
 
-TOL = 1e-3  # SPEC 4: no overlap by more than 1 mm
+TOL = 1e-3  # docs/spec.md §4: no overlap by more than 1 mm
 
 
 @njit(cache=True)
@@ -139,7 +139,7 @@ def test_fast_robots_do_not_tunnel():
 
 
 def test_drive_kinematics():
-    """Left motor = output 0 = left wheel; speeds = motor x 0.1 m/s (SPEC 4 drive)."""
+    """Left motor = output 0 = left wheel; speeds = motor x 0.1 m/s (docs/spec.md §4 drive)."""
     cfg = ArenaConfig(boxes=(), n_stations=0)
     pose = np.array([[1.0, 1.0, 0.0]])
     none = np.zeros((0, 2))

@@ -1,4 +1,4 @@
-"""Proximity rays and the 12-input sensors function (SPEC 4 "Sensors")."""
+"""Proximity rays and the 12-input sensors function (docs/spec.md §4.6)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Schedules: the right mode for every station at every tick (SPEC 4 "Schedules", SPEC 5)."""
+"""Schedules: the right mode for every station at every tick (docs/spec.md §4.5, docs/spec.md §5)."""
 
 from __future__ import annotations
 
@@ -33,7 +33,7 @@ def _modes_every_tick(sched, n_ticks):
 
 
 def _expected(name, order_rank, n_ticks):
-    """Mode of each station per tick, written from the SPEC 5 text."""
+    """Mode of each station per tick, written from the docs/spec.md §5 text."""
     t = np.arange(n_ticks)[:, None]
     k = order_rank[None, :]  # position of the station in the random order
     if name == "structural":

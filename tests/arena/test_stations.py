@@ -1,4 +1,4 @@
-"""Station rules against a slow pure-Python reference (SPEC 4 "Power stations")."""
+"""Station rules against a slow pure-Python reference (docs/spec.md §4.4)."""
 
 from __future__ import annotations
 
@@ -14,7 +14,7 @@ RANGE = 0.11
 
 
 class RefStation:
-    """SPEC 4 read literally: a queue of in-range robots in arrival order."""
+    """docs/spec.md §4 read literally: a queue of in-range robots in arrival order."""
 
     def __init__(self) -> None:
         self.supply = MAX
@@ -137,7 +137,7 @@ def test_one_point_per_25_ticks_and_recharge():
 
 
 def test_colours():
-    # SPEC 4 "Appearance"
+    # docs/spec.md §4.5
     assert station_color_code(0, 3, 5, 0, 10, 5) == RED
     assert station_color_code(1, 0, 5, 4, 10, 5) == BLACK
     assert station_color_code(1, 0, 5, 5, 10, 5) == RED
@@ -147,7 +147,7 @@ def test_colours():
 
 
 def test_accounting_in_full_runs():
-    """Total points == total supply drawn; supply within [0, 20] (issue 3)."""
+    """Total points == total supply drawn; supply within [0, 20]."""
     from swarmevo.genome import Genome
 
     cfg = ArenaConfig()

@@ -1,4 +1,4 @@
-"""Exact vision sensor against the brute-force reference and hand-checked cases (SPEC 4 "Sensors")."""
+"""Exact vision sensor against the brute-force reference and hand-checked cases (docs/spec.md §4.6)."""
 
 from __future__ import annotations
 
@@ -42,7 +42,7 @@ def test_matches_dense_reference_on_random_scenes():
             worst = max(worst, float(np.abs(got - ref).max()))
             views += 1
     assert views > 150
-    # SPEC allows 0.02; the reference's own sampling error is ~1e-3 at most
+    # docs/spec.md §4.6 allows 0.02; the reference's own sampling error is ~1e-3 at most
     assert worst < 3e-3, worst
 
 
@@ -161,7 +161,7 @@ def _mirror(scene, x, y, h, i):
 
 @given(seed=st.integers(0, 2**32 - 1), k=st.integers(0, 5))
 def test_mirror_swaps_left_and_right(seed, k):
-    """SPEC geometry: mirroring swaps pixel order. Width 7 stripes so the stripes mirror too."""
+    """docs/spec.md §4.1 geometry: mirroring swaps pixel order. Width 7 stripes so the stripes mirror too."""
     scene, robots, headings = random_scene(np.random.default_rng(seed))
     scene = dict(scene, width=1.75, height=2.0, stripe_len=0.25, wall_col=BLACK_GREEN,
                  boxes=scene["boxes"][(scene["boxes"][:, 2] < 1.75)],

@@ -87,7 +87,7 @@ def test_written_files_follow_the_umask(tmp_path):
 
 
 def test_prepared_selection_ignores_a_partial_last_window(tmp_path):
-    """SPEC 5: the kept run is the best in its last window (of window_ticks); a run
+    """docs/spec.md §5: the kept run is the best in its last window (of window_ticks); a run
     whose length is not a whole number of windows ends with a partial window, which
     is no window of the performance measure and must not decide the selection."""
     import json

@@ -1,6 +1,6 @@
 """A tiny stand-in for ``ArenaBatch`` (docs/design.md "Arena"): enough for the clips.
 
-One arena, robots driving in circles, stations blinking per SPEC 4 (black
+One arena, robots driving in circles, stations blinking per docs/spec.md §4 (black
 while ``(t + phase) % 10 < 5``, else lit), so animation tests run without
 compiling the arena kernel.
 """

@@ -1,6 +1,6 @@
 """Hand-made scene descriptions for the viz tests (docs/design.md "Scene description").
 
-They follow SPEC 4's defaults (2 x 2 m, 0.25 m stripes counter-clockwise from
+They follow docs/spec.md §4's defaults (2 x 2 m, 0.25 m stripes counter-clockwise from
 the lower-left corner starting black, three green boxes) with positions
 chosen by the test, so the tests need no arena code.
 """
@@ -13,7 +13,7 @@ BLACK, GREEN, RED, BLUE = [0.0, 0.0, 0.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.
 
 
 def stripes(width: float = 2.0, height: float = 2.0, length: float = 0.25) -> list[dict]:
-    """Wall stripe segments along the perimeter, counter-clockwise, first black (SPEC 4)."""
+    """Wall stripe segments along the perimeter, counter-clockwise, first black (docs/spec.md §4)."""
     corners = [(0.0, 0.0), (width, 0.0), (width, height), (0.0, height), (0.0, 0.0)]
     walls, s = [], 0.0
     for (ax, ay), (bx, by) in zip(corners[:-1], corners[1:], strict=True):

@@ -1,4 +1,4 @@
-"""Clips: frame counts, counters, and visible blinking (issue 6 "Tests", SPEC 4)."""
+"""Clips: frame counts, counters, and visible blinking (docs/spec.md §4)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The render / animate / network commands (issue 6 "Tests": bad inputs are clear errors).
+"""The render / animate / network commands (bad inputs are clear errors).
 
 ``swarmevo.viz.commands.UsageError`` is a ``ValueError``: the CLI prints its
 one-line message and exits with code 2 (see ``swarmevo.cli.usage_guard``).

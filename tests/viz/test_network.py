@@ -1,4 +1,4 @@
-"""Network drawings like Fig. 3 for every kind of genome (issue 6 "Tests", SPEC 1-2)."""
+"""Network drawings like Fig. 3 for every kind of genome (docs/spec.md §1-§2)."""
 
 from __future__ import annotations
 
@@ -39,7 +39,7 @@ def test_drawings_are_produced(kind):
     img = figure_rgb(fig)
     assert img.ndim == 3 and img.std() > 0
     labels = texts(fig)
-    # fixed neurons, labelled in SPEC 4 sensor order, on fixed sides
+    # fixed neurons, labelled in docs/spec.md §4 sensor order, on fixed sides
     assert {"L R", "M G", "R B", "prox L", "prox F", "prox R", "left motor",
             "right motor"} <= labels
     assert {str(h) for h in genome.hidden_ids} <= labels
@@ -80,7 +80,7 @@ def test_recurrent_links_and_self_loops_are_visible():
 
 
 def test_dangling_links_are_drawn_apart():
-    # node 42 was deleted, its link genes stay (SPEC 1); 99 never existed here
+    # node 42 was deleted, its link genes stay (docs/spec.md §1); 99 never existed here
     g = Genome([NodeGene(5, 0.0)],
                [LinkGene(IN[0], 5, 1.0), LinkGene(5, OUT[1], 1.0),
                 LinkGene(IN[1], 42, 0.5), LinkGene(42, OUT[0], -0.7), LinkGene(99, 42, 0.1)])

@@ -1,4 +1,4 @@
-"""Snapshots put the expected colours at the expected pixels (issue 6 "Tests", SPEC 4)."""
+"""Snapshots put the expected colours at the expected pixels (docs/spec.md §4)."""
 
 from __future__ import annotations
 

@@ -341,3 +341,96 @@ def test_view_serves_page_and_static_files():
         assert hello["t"] == "hello" and hello["mode"] == "setup" and hello["paused"]
     finally:
         server.close()
+
+
+# -- watching an arena server -----------------------------------------------------------
+
+
+class _ServerWithRobot:
+    """An insecure loopback arena server publishing scenes, driven by one scripted
+    robot (constant motors) in lockstep, both in background threads."""
+
+    def __init__(self, publish: str) -> None:
+        import threading
+
+        import zmq
+
+        from swarmevo.distributed import world_protocol as wp
+        from swarmevo.distributed.security import Security
+        from swarmevo.distributed.server import ArenaServer
+
+        self.server = ArenaServer(seed=0, bind="tcp://127.0.0.1:0", wait_for=1,
+                                  security=Security(), publish=publish)
+        self.done = threading.Event()
+        self.ticks = 0
+
+        def robot():
+            ctx = zmq.Context()
+            sock = ctx.socket(zmq.DEALER)
+            sock.setsockopt(zmq.LINGER, 0)
+            sock.connect(self.server.address)
+            sock.send(wp.encode("hello", migrate="tcp://127.0.0.1:9", slot=-1))
+            try:
+                while not self.done.is_set():
+                    if not sock.poll(200):
+                        continue
+                    m = wp.decode(sock.recv(), "server")
+                    if m["t"] == "obs":
+                        sock.send(wp.encode("act", tick=m["tick"], motors=[0.6, 0.4]))
+                        self.ticks = m["tick"]
+                        time.sleep(0.002)  # about 400 ticks per second
+                    elif m["t"] == "stop":
+                        break
+            finally:
+                sock.close(0)
+                ctx.term()
+
+        self.threads = [threading.Thread(target=self.server.serve, daemon=True),
+                        threading.Thread(target=robot, daemon=True)]
+        for t in self.threads:
+            t.start()
+
+    def close(self) -> None:
+        self.server.stop()
+        self.done.set()
+        for t in self.threads:
+            t.join(10)
+
+
+@pytest.mark.slow
+def test_connect_watches_a_running_server(browser, served):
+    address = f"tcp://127.0.0.1:{free_port()}"
+    world = _ServerWithRobot(address)
+    try:
+        server = served(make_source(connect=address))
+        open_page(browser, server)
+        first = js(browser, "swarmView.tick")
+        wait_for(lambda: js(browser, "swarmView.tick") > first + 50, what="published ticks")
+        assert "arena server at" in browser.find_element("id", "label").text
+        frame = js(browser, "swarmView.frame")
+        assert len(frame["scene"]["robots"]) == 4
+        assert [i["live"] for i in frame["islands"]] == [True, False, False, False]
+        assert js(browser, "document.getElementById('speed').disabled")
+        browser.find_element("id", "play").click()  # pause: the picture freezes
+        time.sleep(0.3)
+        held = js(browser, "swarmView.tick")
+        time.sleep(0.5)
+        assert js(browser, "swarmView.tick") == held and world.ticks > held
+        assert not browser.find_element("id", "message").text
+    finally:
+        world.close()
+    assert world.server.publisher is not None and world.server.publisher.sent > 0
+
+
+def test_publish_address_errors_are_one_line():
+    from swarmevo.distributed.security import Security
+    from swarmevo.distributed.server import ArenaServer
+
+    with socket.socket() as busy:
+        busy.bind(("127.0.0.1", 0))
+        busy.listen(1)
+        with pytest.raises(ValueError, match="cannot publish on"):
+            ArenaServer(bind="tcp://127.0.0.1:0", security=Security(),
+                        publish=f"tcp://127.0.0.1:{busy.getsockname()[1]}")
+    with pytest.raises(ValueError, match="expected tcp://HOST:PORT"):
+        ArenaServer(bind="tcp://127.0.0.1:0", security=Security(), publish="nonsense")

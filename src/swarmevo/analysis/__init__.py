@@ -1,4 +1,4 @@
-"""swarmevo.analysis: the paper's figures and statistics from our results (issue 5).
+"""swarmevo.analysis: the paper's figures and statistics from our results.
 
 ``make_report(results_dir, formats=("png", "svg"), out_dir=None)`` writes
 ``DIR/report/``; see ``swarmevo.analysis.report``.

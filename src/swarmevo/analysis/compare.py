@@ -1,4 +1,4 @@
-"""Our results beside the paper's (SPEC 5, end; numbers in ``paper.py``).
+"""Our results beside the paper's (docs/spec.md §5, end; numbers in ``paper.py``).
 
 A comparison is made when the experiment's treatments match the paper's by
 name *and* factors (network, structural, recombination from the config):

@@ -6,7 +6,7 @@ replicates that have that window, its standard error and a 95% confidence
 interval from Student's t with n - 1 degrees of freedom
 (``scipy.stats.t.ppf``); the band is left out (NaN) where n < 2. Missing
 windows simply lower n there. The x value of a window is its end tick
-(``tick_last + 1``), so the endpoint of SPEC 5 sits at e.g. 2,000,000.
+(``tick_last + 1``), so the endpoint of docs/spec.md §5 sits at e.g. 2,000,000.
 
 Evolution curves (``evaluations.parquet``, design.md "Results"): each
 evaluation is put in the window holding its first tick; per replicate and

@@ -1,8 +1,8 @@
 """Read a results directory: the resolved config and the Parquet tables.
 
 The shapes are fixed in ``docs/design.md`` ("Results"); the measure is the
-points dispensed per window of ``window_ticks`` (SPEC 4 "Performance
-measure", SPEC 5). Everything the analysis needs about treatments, factors,
+points dispensed per window of ``window_ticks`` (docs/spec.md §4 "Performance
+measure", docs/spec.md §5). Everything the analysis needs about treatments, factors,
 schedules and endpoints comes from the resolved ``experiment.toml``, never
 from treatment names, so any experiment file can be reported.
 
@@ -41,7 +41,7 @@ class AnalysisWarning(UserWarning):
 
 @dataclass(frozen=True)
 class ChangePoint:
-    """A schedule event (SPEC 4 "Schedules"): ``start == end`` for an instant change."""
+    """A schedule event (docs/spec.md §4.5): ``start == end`` for an instant change."""
 
     start: int
     end: int

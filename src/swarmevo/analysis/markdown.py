@@ -1,4 +1,4 @@
-"""report.md: our figures and numbers, and the paper's beside them (issue 5).
+"""report.md: our figures and numbers, and the paper's beside them.
 
 Plain Markdown (GitHub tables), written by hand rather than through
 ``DataFrame.to_markdown`` so that no optional dependency (tabulate) is needed.
@@ -17,7 +17,7 @@ METHODS = """\
 ## Methods
 
 - Performance: points dispensed by all stations of an arena in a window of
-  {window:,} ticks (SPEC 4; paper IV-A). Curves: mean over replicates per window,
+  {window:,} ticks (docs/spec.md §4; paper IV-A). Curves: mean over replicates per window,
   band = 95% confidence interval of the mean (Student's t, n - 1 df).
 - Endpoint: the last full window ending at or before the endpoint tick.
 - Wilcoxon rank-sum (two independent samples): normal approximation with the

@@ -1,4 +1,4 @@
-"""Table II: the linear model of log endpoint performance (SPEC 5; paper IV-B).
+"""Table II: the linear model of log endpoint performance (docs/spec.md §5; paper IV-B).
 
 The paper (fitted in R 2.13) models log performance on the three factors with
 all two-way interactions, the three-way interaction removed because that

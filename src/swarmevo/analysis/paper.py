@@ -1,4 +1,4 @@
-"""The paper's published numbers, as data (SPEC 5, last paragraph; paper IV-B, IV-D).
+"""The paper's published numbers, as data (docs/spec.md §5, last paragraph; paper IV-B, IV-D).
 
 Nothing here is computed: these are the values printed in the paper
 (Fig. 9 caption, Table II, Fig. 11 caption) so that the report can set ours

@@ -1,4 +1,4 @@
-"""``make_report``: everything ``swarmevo report DIR`` writes (issue 5; SPEC 5).
+"""``make_report``: everything ``swarmevo report DIR`` writes (docs/spec.md §5).
 
 Writes into ``DIR/report/`` (or ``out_dir``):
 

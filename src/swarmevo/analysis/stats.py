@@ -1,4 +1,4 @@
-"""Non-parametric tests of endpoint performance (SPEC 5; paper Fig. 9, Fig. 11).
+"""Non-parametric tests of endpoint performance (docs/spec.md §5; paper Fig. 9, Fig. 11).
 
 Variants, chosen to match what the paper reports (JMP 9, "Wilcoxon / Kruskal-
 Wallis Tests", paper III "For statistical analysis we use JMP"):

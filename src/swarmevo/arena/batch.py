@@ -4,7 +4,7 @@ One arena per seed. Every random choice of an arena (station positions, robot
 poses, blink phases, gradual-change orders) is drawn at construction from
 children of that arena's own SeedSequence, so the state afterwards holds no
 random generator at all: a snapshot is just arrays, and an arena is the same
-whether it is built alone or among 63 others (SPEC 4; issue 3 "Deterministic").
+whether it is built alone or among 63 others (docs/spec.md §4).
 """
 
 from __future__ import annotations
@@ -39,7 +39,7 @@ _MAX_ENCOUNTERS = 1 << 20  # per arena and run() call; more is reported as an er
 
 @dataclass(frozen=True)
 class Encounters:
-    """Migration encounters in tick order (then arena, then pair order; SPEC 3)."""
+    """Migration encounters in tick order (then arena, then pair order; docs/spec.md §3)."""
 
     arena: np.ndarray    # int64[n]
     tick: np.ndarray     # int64[n]
@@ -62,7 +62,7 @@ def _child(ss: np.random.SeedSequence, k: int) -> np.random.Generator:
 
 
 def _still_networks(n_nets: int, n_in: int = 12, n_out: int = 2) -> dict[str, np.ndarray]:
-    """Networks without links: motor commands 0 (before set_genomes; SPEC 2)."""
+    """Networks without links: motor commands 0 (before set_genomes; docs/spec.md §2)."""
     n = n_in + n_out
     bias = np.zeros(n_nets * n)
     bias.reshape(n_nets, n)[:, n_in:] = -0.5
@@ -178,7 +178,7 @@ class ArenaBatch:
 
     # ---------------------------------------------------------------- genomes
     def set_genomes(self, genomes: Sequence[Sequence[Any]], output_bias: float = -0.5) -> None:
-        """Pack ``genomes[a][r]`` into the robots' networks, activations 0 (SPEC 2);
+        """Pack ``genomes[a][r]`` into the robots' networks, activations 0 (docs/spec.md §2);
         ``output_bias`` is the outputs' fixed bias (docs/spec.md §2)."""
         from swarmevo.network import pack
 
@@ -194,7 +194,7 @@ class ArenaBatch:
                 f"{packed.node_start.shape[0] - 1} networks for "
                 f"{self.n_arenas * self.n_robots} robots")
         if packed.n_inputs != 12 or packed.n_outputs != 2:
-            raise ValueError("arena networks need 12 inputs and 2 outputs (SPEC 4)")
+            raise ValueError("arena networks need 12 inputs and 2 outputs")
         self._set_net({name: np.ascontiguousarray(getattr(packed, name)) for name in _NET})
 
     # -------------------------------------------------------------- stepping

@@ -47,6 +47,13 @@ MAX_SUBSTEPS = 100
 
 
 
+def _shown(v: float) -> str:
+    """A number for a message; an integer of hundreds of digits is no float."""
+    if isinstance(v, int) and abs(v) >= 10**15:
+        return f"an integer of {len(str(abs(v)))} digits"
+    return f"{v:g}"
+
+
 class _Frozen(BaseModel):
     model_config = ConfigDict(frozen=True, extra="forbid")
 
@@ -58,7 +65,7 @@ def _check_color(value: Color) -> Color:
 
 
 class Box(_Frozen):
-    """An axis-aligned rectangular obstacle (SPEC 4 "obstacles")."""
+    """An axis-aligned rectangular obstacle (docs/spec.md §4.1)."""
 
     x: SFloat = Field(description="lower-left corner x (m)", allow_inf_nan=False)
     y: SFloat = Field(description="lower-left corner y (m)", allow_inf_nan=False)
@@ -80,7 +87,7 @@ class Box(_Frozen):
 
 
 def _paper_boxes() -> tuple[Box, ...]:
-    # SPEC 4: three 0.3 m squares in three shades of green.
+    # docs/spec.md §4: three 0.3 m squares in three shades of green.
     return (
         Box(x=0.4, y=0.4, color=(0.0, 0.35, 0.0)),
         Box(x=1.3, y=0.5, color=(0.0, 0.55, 0.0)),
@@ -98,7 +105,7 @@ class ArenaConfig(_Frozen):
     experiment is parsed.
     """
 
-    # arena and walls (SPEC 4 table)
+    # arena and walls (docs/spec.md §4 table)
     width: SFloat = 2.0
     height: SFloat = 2.0
     stripe_length: SFloat = 0.25
@@ -113,7 +120,7 @@ class ArenaConfig(_Frozen):
     axle_length: SFloat = 0.05
     ticks_per_second: SInt = 50
 
-    # power stations (SPEC 4 "Power stations")
+    # power stations (docs/spec.md §4.4)
     n_stations: SInt = 10
     station_radius: SFloat = 0.05
     station_min_spacing: SFloat = 0.2
@@ -140,7 +147,7 @@ class ArenaConfig(_Frozen):
     single_station: SBool = True
     recharge_rule: Literal["nobody_in_range", "nobody_charging"] = "nobody_in_range"
 
-    # sensors (SPEC 4 "Sensors")
+    # sensors (docs/spec.md §4.6)
     vision_fov_deg: SFloat = 72.0
     # The pixel count cannot change the sensor values: vision is computed
     # exactly, and the mean of three equal groups of equal-width pixel means
@@ -151,12 +158,12 @@ class ArenaConfig(_Frozen):
     proximity_angles_deg: tuple[float, float, float] = (24.0, 0.0, -24.0)
     proximity_range: SFloat = 0.1
 
-    # migration encounters (SPEC 3)
+    # migration encounters (docs/spec.md §3)
     migration_range: SFloat = 0.25
     migration_grace: SInt = 2500
 
     # physics: overlap_tolerance is the promise the collision tests check
-    # (SPEC 4: at most 1 mm after a tick); the resolution itself is far
+    # (docs/spec.md §4: at most 1 mm after a tick); the resolution itself is far
     # stricter (physics.SLACK, 1e-7 m), so any positive value is kept.
     overlap_tolerance: SFloat = 0.001
     placement_attempts: SInt = 200
@@ -227,11 +234,11 @@ class ArenaConfig(_Frozen):
         for name, hi in UPPER_BOUNDS.items():
             v = getattr(self, name)
             if v > hi:
-                raise ValueError(f"{name} must be at most {hi:g}, got {v:g}")
+                raise ValueError(f"{name} must be at most {hi:g}, got {_shown(v)}")
         for name, lo in LOWER_BOUNDS.items():
             v = getattr(self, name)
             if v < lo:
-                raise ValueError(f"{name} must be at least {lo:g}, got {v:g}")
+                raise ValueError(f"{name} must be at least {lo:g}, got {_shown(v)}")
         stripes = 2 * (self.width + self.height) / self.stripe_length
         if stripes > MAX_STRIPES:
             raise ValueError(f"stripe_length {self.stripe_length:g} m gives {stripes:.0f} wall "
@@ -275,7 +282,7 @@ class ArenaConfig(_Frozen):
 
     @property
     def charge_range(self) -> float:
-        """Centre distance at which a robot charges (SPEC 4)."""
+        """Centre distance at which a robot charges (docs/spec.md §4)."""
         return self.station_radius + self.robot_radius + self.charge_range_extra
 
     @property

@@ -2,10 +2,10 @@
 
 ``swarmevo.env.parallel_env(seed=..., max_ticks=..., schedule=..., **arena_settings)``:
 agents ``robot_0`` .. ``robot_{n-1}``; observation = the 12 sensor values of
-SPEC 4 (Box [0, 1], float64, exactly the network inputs); action = the 2 motor
+docs/spec.md §4 (Box [0, 1], float64, exactly the network inputs); action = the 2 motor
 commands (Box [-1, 1]; left, right); reward = points gained in the tick;
 truncation after ``max_ticks`` ticks; no termination (the life is continuous,
-SPEC 4 "Time"). ``scene()`` returns the scene description (docs/design.md).
+docs/spec.md §4.2). ``scene()`` returns the scene description (docs/design.md).
 
 Seeding: all randomness of an episode comes from one SeedSequence. The
 constructor's ``seed`` (or ``reset(seed=...)``) fixes a base sequence; each
@@ -26,7 +26,7 @@ from swarmevo.arena.config import ArenaConfig
 
 
 class ArenaParallelEnv(ParallelEnv):
-    """One foraging arena (SPEC 4) as a PettingZoo parallel environment."""
+    """One foraging arena (docs/spec.md §4) as a PettingZoo parallel environment."""
 
     metadata = {"name": "swarmevo_arena_v0", "render_modes": [], "is_parallelizable": True}
 

@@ -1,4 +1,4 @@
-"""Static arena geometry and random placement (SPEC 4 table and "start").
+"""Static arena geometry and random placement (docs/spec.md §4 table and "start").
 
 The walls are the four sides of the arena, cut into stripe segments; boxes are
 axis-aligned rectangles. Stations and robots are placed by rejection sampling
@@ -39,7 +39,7 @@ class RobotPlacementError(LayoutError):
 def wall_segments(config: ArenaConfig) -> tuple[np.ndarray, np.ndarray]:
     """Stripe segments of the walls: ``(segs[n, 4] = x0, y0, x1, y1, colors[n, 3])``.
 
-    SPEC 4: stripes of ``stripe_length`` measured along the perimeter
+    docs/spec.md §4: stripes of ``stripe_length`` measured along the perimeter
     counter-clockwise from the lower-left corner, the first black. A stripe
     that runs round a corner becomes one segment on each side.
     """
@@ -130,7 +130,7 @@ def _place_discs(
 
 
 def place_stations(config: ArenaConfig, rng: np.random.Generator) -> np.ndarray:
-    """Random station centres ``(n_stations, 2)`` (SPEC 4 "power stations").
+    """Random station centres ``(n_stations, 2)`` (docs/spec.md §4.1).
 
     Centres at least ``station_min_spacing`` apart (and never overlapping),
     every station at least ``station_clearance`` clear of walls and boxes.
@@ -155,7 +155,7 @@ def place_stations(config: ArenaConfig, rng: np.random.Generator) -> np.ndarray:
 def place_robots(
     config: ArenaConfig, rng: np.random.Generator, stations: np.ndarray
 ) -> np.ndarray:
-    """Random robot poses ``(n_robots, 3) = x, y, heading`` (SPEC 4 "start").
+    """Random robot poses ``(n_robots, 3) = x, y, heading`` (docs/spec.md §4.1).
 
     Every robot at least ``robot_start_clearance`` clear of walls, boxes,
     stations and the other robots and, with ``start_outside_charge_range``,

@@ -1,4 +1,4 @@
-"""Differential drive and collision resolution, compiled (SPEC 4 "Motion").
+"""Differential drive and collision resolution, compiled (docs/spec.md §4.2).
 
 Robots move one at a time in index order. Each robot's new position is
 integrated from its wheel speeds, then pushed out of walls, boxes, stations
@@ -22,7 +22,7 @@ from swarmevo.arena.noise import ACTUATOR_SLOT, normal_pair
 
 # Push-out passes per sub-step; a robot in a corner touching two things needs 2-3.
 _PASSES = 4
-# Overlap accepted after resolution (m). Far below SPEC 4's 1 mm so rounding
+# Overlap accepted after resolution (m). Far below docs/spec.md §4's 1 mm so rounding
 # can never accumulate into a visible overlap.
 SLACK = 1e-7
 

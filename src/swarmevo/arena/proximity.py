@@ -1,19 +1,19 @@
-"""Proximity rays, compiled (SPEC 4 "Sensors", inputs 10-12).
+"""Proximity rays, compiled (docs/spec.md §4.6, inputs 10-12).
 
-SPEC 4: 3 rays from the robot's rim at +24 (left), 0 and -24 (right) degrees
+docs/spec.md §4: 3 rays from the robot's rim at +24 (left), 0 and -24 (right) degrees
 relative to the heading, range 0.1 m; value ``1 - d / range`` for the nearest
 hit at distance ``d`` along the ray, 0 when nothing is in range. Everything
 solid is seen: walls, boxes, stations, other robots. Ray ``k`` starts at
 ``centre + radius * (cos(h + a_k), sin(h + a_k))`` and points along ``h + a_k``.
 A ray that starts inside or on another object (robots may overlap by about
-1 mm, SPEC 4 motion), or outside the arena, has ``d = 0`` (value 1).
+1 mm, docs/spec.md §4 motion), or outside the arena, has ``d = 0`` (value 1).
 
 Public functions (``@njit(cache=True)``, callable from njit code):
 
 ``proximity(px, py, heading, radius, self_idx, width, height, boxes, discs,
 prox_dirs, prox_range, out)``
     Fills ``out[0:n]``, ``n = prox_dirs.shape[0]``, in the order of ``prox_dirs``
-    (SPEC: left, front, right).
+    (docs/spec.md §4.6: left, front, right).
 
 ``proximity_dirs(angles) -> float64[n, 2]``
     ``(cos a, sin a)`` rows for sensor angles ``a`` (radians, relative to the
@@ -39,7 +39,7 @@ _INF = math.inf
 
 
 def proximity_dirs(angles) -> np.ndarray:
-    """``(cos a, sin a)`` per sensor angle (SPEC 4 "Sensors": +24, 0, -24 degrees)."""
+    """``(cos a, sin a)`` per sensor angle (docs/spec.md §4.6: +24, 0, -24 degrees)."""
     a = np.asarray(angles, dtype=np.float64).reshape(-1)
     return np.ascontiguousarray(np.stack([np.cos(a), np.sin(a)], axis=1))
 
@@ -47,7 +47,7 @@ def proximity_dirs(angles) -> np.ndarray:
 @njit(cache=True)
 def _proximity_core(px, py, ch, sh, radius, self_idx, width, height, boxes, discs,
                     prox_dirs, prox_range, out, off):
-    """Fill out[off : off + n_rays]; ch, sh = cos, sin of the heading (SPEC 4 "Sensors")."""
+    """Fill out[off : off + n_rays]; ch, sh = cos, sin of the heading (docs/spec.md §4.6)."""
     n_r = prox_dirs.shape[0]
     # nearest hit so far per ray, kept in out until the final mapping
     for k in range(n_r):
@@ -152,6 +152,6 @@ def _proximity_core(px, py, ch, sh, radius, self_idx, width, height, boxes, disc
 @njit(cache=True)
 def proximity(px, py, heading, radius, self_idx, width, height, boxes, discs,
               prox_dirs, prox_range, out):
-    """Proximity values into out[0:n_rays] (SPEC 4 "Sensors", inputs 10-12)."""
+    """Proximity values into out[0:n_rays] (docs/spec.md §4.6, inputs 10-12)."""
     _proximity_core(px, py, math.cos(heading), math.sin(heading), radius, self_idx,
                     width, height, boxes, discs, prox_dirs, prox_range, out, 0)

@@ -22,7 +22,7 @@ def _rgb(row) -> list[float]:
 
 
 def scene(batch: ArenaBatch, a: int) -> dict:
-    """The scene of arena ``a`` of ``batch`` at its current tick (SPEC 4)."""
+    """The scene of arena ``a`` of ``batch`` at its current tick (docs/spec.md §4)."""
     if not 0 <= a < batch.n_arenas:
         raise IndexError(f"arena {a} out of range [0, {batch.n_arenas})")
     c = batch.config

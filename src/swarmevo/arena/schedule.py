@@ -24,7 +24,16 @@ from dataclasses import dataclass
 from typing import Annotated, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, Strict, TypeAdapter, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Discriminator,
+    Field,
+    Strict,
+    Tag,
+    TypeAdapter,
+    model_validator,
+)
 
 #: Station modes and their integer codes in the compiled kernel (docs/spec.md §4.5).
 MODES: tuple[str, ...] = ("red_shining", "red_blinking", "blue_blinking")
@@ -65,8 +74,16 @@ class Gradual(_Entry):
         return self
 
 
+def _kind(v) -> str | None:
+    # the TOML tag; plain data without one is a change (tick) or a gradual (start)
+    if isinstance(v, dict):
+        return v.get("kind", "gradual" if "start" in v else "change")
+    return getattr(v, "kind", None)
+
+
 #: One schedule entry, told apart by its ``kind`` (the TOML tag).
-ScheduleEntry = Annotated[Change | Gradual, Field(discriminator="kind")]
+ScheduleEntry = Annotated[Annotated[Change, Tag("change")] | Annotated[Gradual, Tag("gradual")],
+                          Discriminator(_kind)]
 _ENTRY = TypeAdapter(ScheduleEntry)
 
 

@@ -1,6 +1,6 @@
-"""All 12 sensor inputs of one robot, compiled (SPEC 4 "Sensors").
+"""All 12 sensor inputs of one robot, compiled (docs/spec.md §4.6).
 
-Input order (SPEC 4): left R, G, B, middle R, G, B, right R, G, B (vision,
+Input order (docs/spec.md §4): left R, G, B, middle R, G, B, right R, G, B (vision,
 :mod:`swarmevo.arena.vision`), proximity left, front, right
 (:mod:`swarmevo.arena.proximity`).
 
@@ -41,7 +41,7 @@ from swarmevo.arena.vision import _vision_core, vision_scratch_size
 
 
 def sensor_scratch_size(n_discs: int, n_boxes: int) -> int:
-    """Scratch length :func:`sensors` needs (SPEC 4 "Sensors"); in njit code use
+    """Scratch length :func:`sensors` needs (docs/spec.md §4.6); in njit code use
     :func:`~swarmevo.arena.vision.vision_scratch_size`.
 
     Plain Python on purpose: Numba's on-disk cache of a function is not
@@ -54,7 +54,7 @@ def sensor_scratch_size(n_discs: int, n_boxes: int) -> int:
 @njit(cache=True)
 def sensors(px, py, heading, radius, self_idx, width, height, stripe_len, wall_col,
             boxes, box_col, discs, disc_col, fov, prox_dirs, prox_range, out, scratch):
-    """The 12 inputs of one robot in SPEC 4 order into out[0:12]."""
+    """The 12 inputs of one robot in docs/spec.md §4 order into out[0:12]."""
     ch = math.cos(heading)
     sh = math.sin(heading)
     _vision_core(px, py, ch, sh, self_idx, width, height, stripe_len, wall_col,

@@ -1,4 +1,4 @@
-"""Power-station rules, compiled (SPEC 4 "Power stations").
+"""Power-station rules, compiled (docs/spec.md §4.4).
 
 Per station the state is: ``supply`` (int, starts at ``max_supply``),
 ``occupant`` (robot index or -1), ``since[s, r]`` (the tick robot r came within
@@ -159,7 +159,7 @@ def _earliest(since, s, occupant, pose, stations, single_station):
 
 @njit(cache=True)
 def station_color_code(mode, phase, supply, t, blink_period, blink_black):
-    """BLACK, RED or BLUE for a station at tick ``t`` (SPEC 4 "Appearance").
+    """BLACK, RED or BLUE for a station at tick ``t`` (docs/spec.md §4.5).
 
     Supply 0: black. ``red_shining`` (0): red. Blinking modes (1 red, 2 blue):
     black while ``(t + phase) % blink_period < blink_black``, else the colour.

@@ -1,6 +1,6 @@
-"""Exact vision sensor, compiled (SPEC 4 "Sensors").
+"""Exact vision sensor, compiled (docs/spec.md §4.6).
 
-SPEC 4: a 72 degree view centred on the heading, 9 pixels of 8 degrees (pixel 1
+docs/spec.md §4: a 72 degree view centred on the heading, 9 pixels of 8 degrees (pixel 1
 leftmost), each the mean over its angle of the colour of the nearest surface
 seen from the robot centre; pixels 1-3, 4-6, 7-9 are averaged into left,
 middle and right RGB. The mean of three equal-width pixel means is the mean
@@ -42,18 +42,18 @@ Arguments:
 - ``stripe_len``: float, stripe length along the perimeter, counted CCW from
   the lower-left corner (bottom wall first).
 - ``wall_col``: float64[n_col, 3], stripe colours in order; stripe ``k`` has
-  colour ``wall_col[k % n_col]`` (SPEC: ``[[0,0,0],[0,1,0]]``).
+  colour ``wall_col[k % n_col]`` (docs/spec.md §4.1: ``[[0,0,0],[0,1,0]]``).
 - ``boxes``: float64[n_boxes, 4] rows ``(x0, y0, x1, y1)``, ``x0 < x1, y0 < y1``;
   ``box_col``: float64[n_boxes, 3].
 - ``discs``: float64[n_discs, 3] rows ``(x, y, r)``: stations and robots in one
   array (e.g. stations first, then robots); ``disc_col``: float64[n_discs, 3],
   the colours at this tick (blinking = a different colour array).
-- ``fov``: float, opening angle in radians (``0 < fov < pi``; SPEC 1.2566).
+- ``fov``: float, opening angle in radians (``0 < fov < pi``; docs/spec.md §1.2566).
 - ``out``: float64 1-D, at least ``3*n_bins`` long (a row view is fine).
 - ``scratch``: float64 1-D, at least ``vision_scratch_size(n_discs, n_boxes)``.
 
-Nothing is allocated per call. Objects may overlap by about 1 mm (SPEC 4's
-collision tolerance); the error that causes is far below the 0.02 SPEC allows.
+Nothing is allocated per call. Objects may overlap by about 1 mm (docs/spec.md §4's
+collision tolerance); the error that causes is far below the 0.02 docs/spec.md §4.6 allows.
 """
 
 from __future__ import annotations
@@ -78,7 +78,7 @@ _MIN_DT = 1e-12
 
 @njit(cache=True)
 def vision_scratch_size(n_discs, n_boxes):
-    """Scratch length for :func:`vision` / :func:`vision_bins` (SPEC 4 "Sensors")."""
+    """Scratch length for :func:`vision` / :func:`vision_bins` (docs/spec.md §4.6)."""
     n_obj = n_discs + n_boxes
     return _HDR + _REC * n_obj + 3 * (2 * n_obj + _MAX_BINS + 1)
 
@@ -252,7 +252,7 @@ def _depth(scratch, c, t, vv, dx, dy, px, py, boxes):
 @njit(cache=True)
 def _vision_core(px, py, ch, sh, self_idx, width, height, stripe_len, wall_col,
                  boxes, box_col, discs, disc_col, fov, n_bins, out, off, scratch):
-    """Fill out[off : off + 3*n_bins]; ch, sh = cos, sin of the heading (SPEC 4 "Sensors")."""
+    """Fill out[off : off + 3*n_bins]; ch, sh = cos, sin of the heading (docs/spec.md §4.6)."""
     n_d = discs.shape[0]
     n_b = boxes.shape[0]
     if n_bins > _MAX_BINS or n_bins < 1:
@@ -447,7 +447,7 @@ def _vision_core(px, py, ch, sh, self_idx, width, height, stripe_len, wall_col,
 @njit(cache=True)
 def vision_bins(px, py, heading, self_idx, width, height, stripe_len, wall_col,
                 boxes, box_col, discs, disc_col, fov, n_bins, out, scratch):
-    """Mean colour of ``n_bins`` equal bins of the view, leftmost first (SPEC 4 "Sensors")."""
+    """Mean colour of ``n_bins`` equal bins of the view, leftmost first (docs/spec.md §4.6)."""
     _vision_core(px, py, math.cos(heading), math.sin(heading), self_idx, width, height,
                  stripe_len, wall_col, boxes, box_col, discs, disc_col, fov, n_bins,
                  out, 0, scratch)
@@ -456,7 +456,7 @@ def vision_bins(px, py, heading, self_idx, width, height, stripe_len, wall_col,
 @njit(cache=True)
 def vision(px, py, heading, self_idx, width, height, stripe_len, wall_col,
            boxes, box_col, discs, disc_col, fov, out, scratch):
-    """Left, middle, right mean RGB into out[0:9] (SPEC 4 "Sensors", inputs 1-9)."""
+    """Left, middle, right mean RGB into out[0:9] (docs/spec.md §4.6, inputs 1-9)."""
     _vision_core(px, py, math.cos(heading), math.sin(heading), self_idx, width, height,
                  stripe_len, wall_col, boxes, box_col, discs, disc_col, fov, 3,
                  out, 0, scratch)

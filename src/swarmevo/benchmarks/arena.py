@@ -1,8 +1,8 @@
-"""Speed of the full compiled arena tick (issue 3 "Speed"; `swarmevo bench`).
+"""Speed of the full compiled arena tick (`swarmevo bench`).
 
 Measures robot-ticks per second for the whole tick (sensors, paper-size
 networks: Genome.random "H", 5 hidden neurons, 133 links; motion, collisions,
-stations, encounters) in the default SPEC 4 arena with the structural
+stations, encounters) in the default docs/spec.md §4 arena with the structural
 experiment's schedule: one arena on one thread, and a batch on all threads.
 Compile time is measured apart (the first, tiny call) and excluded.
 """

@@ -1,7 +1,7 @@
-"""Throughput of the packed network kernels (SPEC 2, design.md "Packed networks").
+"""Throughput of the packed network kernels (docs/spec.md §2, design.md "Packed networks").
 
 ``bench_networks`` times what the arena kernel does with networks: 1,600
-paper-size networks (5 hidden neurons, 133 links, SPEC 2 last bullet) stepped
+paper-size networks (5 hidden neurons, 133 links, docs/spec.md §2 last bullet) stepped
 tick after tick, once in one thread and once with ``step_all``'s prange.
 ``bench_dense_vs_sparse`` compares the link-list kernel (the default in
 ``swarmevo.network``) with a dense per-network matrix form kept here only for

@@ -1,7 +1,7 @@
-"""Speed of the compiled sensors (SPEC 4 "Sensors") in the default arena.
+"""Speed of the compiled sensors (docs/spec.md §4.6) in the default arena.
 
 ``bench_sensors(seed=0) -> dict``: vision, proximity and full 12-input sensor
-calls per second on one thread, in the default SPEC 4 scene (2 x 2 m, 3 boxes
+calls per second on one thread, in the default docs/spec.md §4 scene (2 x 2 m, 3 boxes
 of 0.3 m, 10 stations r = 0.05, 4 robots r = 0.03), over many random robot
 poses placed as at the start of a run. Compile time (or cache load) is
 measured apart and excluded from the rates.
@@ -69,7 +69,7 @@ def _loop_sensors(poses, n_st, radius, width, height, stripe, wall_col, boxes, b
 
 
 def default_scene(seed: int = 0, n_poses: int = 2000):
-    """Default SPEC 4 arena: (config, arrays dict, poses[n_poses, n_robots, 3])."""
+    """Default docs/spec.md §4 arena: (config, arrays dict, poses[n_poses, n_robots, 3])."""
     config = ArenaConfig()
     rng = np.random.default_rng(seed)
     stations = place_stations(config, rng)

@@ -64,14 +64,17 @@ def arena_server(*, bind: str = DEFAULT_ADDRESS, seed: int = 0, ticks: int | Non
                  lease: float = 3.0, ban_seconds: float = 5.0, arena: dict[str, Any] | None = None,
                  schedule: list | None = None, summary: str | Path | None = None,
                  key: str | Path | None = None, swarm: str | Path | None = None,
-                 insecure: bool = False, stop_when=None) -> dict[str, Any]:
+                 insecure: bool = False, stop_when=None, publish: str | None = None,
+                 publish_rate: float = 60.0) -> dict[str, Any]:
     """Run the foraging arena for remote robots (see ``server.py``); returns its summary.
 
     ``bind`` is loopback by default; any other interface is an explicit choice.
     ``robots`` overrides ``ArenaConfig.n_robots``; ``arena`` holds other
     ArenaConfig fields (e.g. ``{"migration_grace": 500}``). ``stop_when``: a
     callable polled by the loop (a signal handler's flag); True ends the run
-    cleanly (the robots are told to stop).
+    cleanly (the robots are told to stop). ``publish``: an address for the
+    read-only scene feed of ``swarmevo view --connect`` (``publish.py``), at
+    most ``publish_rate`` scenes a second.
     """
     check_address(bind, "--bind", bind=True)
     security = resolve_security(key=key, swarm=swarm, insecure=insecure, role="server",
@@ -82,7 +85,8 @@ def arena_server(*, bind: str = DEFAULT_ADDRESS, seed: int = 0, ticks: int | Non
     server = ArenaServer(ArenaConfig(**fields), seed, schedule=schedule, bind=bind,
                          realtime=realtime, rate=rate, ticks=ticks, wait_for=wait_for,
                          robot_timeout=robot_timeout, lease=lease, ban_seconds=ban_seconds,
-                         security=security, summary=summary, stop_when=stop_when)
+                         security=security, summary=summary, stop_when=stop_when,
+                         publish=publish, publish_rate=publish_rate)
     return server.serve()
 
 

@@ -109,7 +109,8 @@ class ArenaServer:
                  flood_limit: int = 64, ban_seconds: float = 5.0, max_ban: float = 300.0,
                  good_ticks: int = 100, lease: float = 3.0, security: Security | None = None,
                  summary: str | Path | None = None, context: zmq.Context | None = None,
-                 stop_when=None) -> None:
+                 stop_when=None, publish: str | None = None,
+                 publish_rate: float = 60.0) -> None:
         check_address(bind, "--bind", bind=True)
         self.config = ArenaConfig() if config is None else config
         self.realtime, self.rate, self.ticks = realtime, rate, ticks
@@ -123,6 +124,7 @@ class ArenaServer:
         seed_router_ids()
         self._own_context = context is None
         self.context = zmq.Context() if context is None else context
+        self.publisher = None  # scenes for watchers (publish.py), when ``publish`` is given
         self.sock = self.context.socket(zmq.ROUTER)
         self.sock.setsockopt(zmq.LINGER, 0)
         self.sock.setsockopt(zmq.MAXMSGSIZE, wp.MAX_MESSAGE + 256)
@@ -138,6 +140,10 @@ class ArenaServer:
             raise ValueError(f"cannot listen on {bind}: {e.strerror}") from None
         self.address = self.sock.getsockopt_string(zmq.LAST_ENDPOINT)
         try:  # after the bind: a busy address is reported before anything compiles
+            if publish is not None:
+                from swarmevo.distributed.publish import ScenePublisher
+
+                self.publisher = ScenePublisher(publish, self.context, publish_rate)
             self.batch = ArenaBatch(self.config, [seed], [list(schedule or [])])
         except BaseException:
             self._close()
@@ -156,6 +162,8 @@ class ArenaServer:
                       "exchanges_named": 0, "refused_joins": 0}
 
     def _close(self) -> None:
+        if self.publisher is not None:
+            self.publisher.close()
         self.sock.close(linger=200)
         if self._auth is not None:
             self._auth.stop()
@@ -375,6 +383,9 @@ class ArenaServer:
             si.encounters.append([xid, sj.migrate, True, sj.key])
             sj.encounters.append([xid, si.migrate, False, si.key])
             self.stats["exchanges_named"] += 1
+        if self.publisher is not None:  # read-only, never blocks (publish.py)
+            self.publisher.step(b, points, zip(enc.robot_a.tolist(), enc.robot_b.tolist(),
+                                               strict=True), self.live)
 
     def serve(self) -> dict[str, Any]:
         log.info("arena server at %s (%s), waiting for %d robots", self.address,

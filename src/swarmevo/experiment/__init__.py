@@ -1,4 +1,4 @@
-"""swarmevo.experiment: experiment files, the runner and its results (SPEC 5, issue 4).
+"""swarmevo.experiment: experiment files, the runner and its results (docs/spec.md §5).
 
 The functions the command line calls:
 

@@ -1,4 +1,4 @@
-"""The same batches on a Dask distributed cluster (issue 4, "Execution").
+"""The same batches on a Dask distributed cluster.
 
 Needs the ``cluster`` extra (``dask[distributed]``) and an output folder that
 every worker can reach at the same path (a shared file system): workers write

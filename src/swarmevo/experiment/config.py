@@ -1,6 +1,6 @@
-"""Experiment files: strict models, loading, the resolved form (SPEC 5, issue 4).
+"""Experiment files: strict models, loading, the resolved form (docs/spec.md §5).
 
-An experiment is arena settings (SPEC 4) + EA settings (SPEC 3) + treatments
+An experiment is arena settings (docs/spec.md §4) + EA settings (docs/spec.md §3) + treatments
 (each overriding network type, structural mutation, recombination, schedule and
 starting population) + replicates + length + window size + seed. Files are TOML;
 every key is checked (unknown keys, wrong types and impossible values are
@@ -9,7 +9,7 @@ and the key, never a traceback.
 
 An experiment may embed its own ``[preparation]`` (an experiment of the same
 shape whose best final populations, by performance in the last window, become
-the ``prepared:P`` / ``prepared:H`` populations of the main one, SPEC 5
+the ``prepared:P`` / ``prepared:H`` populations of the main one, docs/spec.md §5
 "Preparation"). Without it, ``prepared:`` populations are read from
 ``prepared_dir`` (what ``swarmevo run prepare`` writes).
 """
@@ -105,7 +105,7 @@ class EASettings(_Strict):
 
 
 class Treatment(_Strict):
-    """One treatment (SPEC 5): its factors, starting population and schedule."""
+    """One treatment (docs/spec.md §5): its factors, starting population and schedule."""
 
     name: SStr
     network: Literal["P", "H"]
@@ -133,7 +133,7 @@ class Treatment(_Strict):
 
 
 class Endpoint(_Strict):
-    """``[[analysis.endpoints]]``: the window ending at ``tick`` is compared (SPEC 5)."""
+    """``[[analysis.endpoints]]``: the window ending at ``tick`` is compared (docs/spec.md §5)."""
 
     tick: SInt = Field(ge=1)
     treatments: tuple[SStr, ...] = ()
@@ -195,7 +195,7 @@ class Experiment(_Strict):
     ticks: SInt = Field(ge=1, le=MAX_TICKS)
     window_ticks: SInt = Field(default=100_000, ge=1, le=MAX_TICKS)
     scale: SFloat = Field(default=1.0, gt=0.0, le=MAX_SCALE)
-    #: after all runs, keep the best final populations per network type (SPEC 5)
+    #: after all runs, keep the best final populations per network type (docs/spec.md §5)
     select_prepared: SBool = False
     prepared_dir: SStr = DEFAULT_PREPARED_DIR
     arena: dict[str, Any] = Field(default_factory=dict)

@@ -1,4 +1,4 @@
-"""``--dry-run``: how big an experiment is and how long it will take here (issue 4).
+"""``--dry-run``: how big an experiment is and how long it will take here.
 
 Counts runs, ticks, arena-ticks and robot-ticks of every stage, then measures
 the real thing briefly: one batch of the experiment's own runs (its arena,

@@ -1,4 +1,4 @@
-"""Running batches on this machine: in this process, or in worker processes (issue 4).
+"""Running batches on this machine: in this process, or in worker processes.
 
 Workers are started with ``spawn`` (forking a process that already runs
 Numba's thread pool is unsafe) and ignore SIGINT: Ctrl-C reaches the parent,

@@ -1,4 +1,4 @@
-"""The runs of an experiment, their seeds and their batches (issue 4, "One seed").
+"""The runs of an experiment, their seeds and their batches.
 
 One ``SeedSequence`` per experiment seeds everything, and every stream is
 *keyed*, not spawned in order: the generator of robot ``r`` in replicate ``k``
@@ -23,8 +23,8 @@ STAGES = ("main", "preparation")
 
 # purposes of the keyed streams of one run
 ARENA = 0  # station placement, start poses, phases, gradual orders (the arena's own)
-ISLAND = 1  # one per robot: the island's generator (SPEC 3)
-POPULATION = 2  # one per robot: the random initial population (SPEC 2 "Initial random networks")
+ISLAND = 1  # one per robot: the island's generator (docs/spec.md §3)
+POPULATION = 2  # one per robot: the random initial population (docs/spec.md §2 "Initial random networks")
 
 
 def treatment_key(name: str) -> int:

@@ -1,11 +1,11 @@
-"""Starting and final populations of runs, and the selection of prepared ones (SPEC 5).
+"""Starting and final populations of runs, and the selection of prepared ones (docs/spec.md §5).
 
 A run's final populations are one ``swarmevo-population`` file of
 :mod:`swarmevo.io` holding its islands (members with their fitness records),
 island ``i`` being robot ``i``'s. In a later experiment robot ``i`` starts from
-island ``i`` of such a file (SPEC 5 "Preparation"; a file with fewer islands
+island ``i`` of such a file (docs/spec.md §5.1; a file with fewer islands
 than robots is used round-robin), fitness records included, so the adaptive
-fitness of SPEC 3 carries on from where the preparation left it.
+fitness of docs/spec.md §3 carries on from where the preparation left it.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Progress of a run: runs done, robot-ticks per second, time left (issue 4).
+"""Progress of a run: runs done, robot-ticks per second, time left.
 
 On a terminal a rich progress bar; otherwise (a log file, CI) one plain line
 every ``log_seconds``; nothing with ``quiet``. Workers report

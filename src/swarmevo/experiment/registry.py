@@ -1,4 +1,4 @@
-"""The built-in experiments shipped in ``builtin/*.toml`` (SPEC 5, issue 4).
+"""The built-in experiments shipped in ``builtin/*.toml`` (docs/spec.md §5).
 
 ``load_experiment`` is what ``swarmevo run EXPERIMENT`` calls: EXPERIMENT is a
 built-in name or a path to a TOML file; ``--scale``, ``--replicates`` and

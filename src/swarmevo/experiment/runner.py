@@ -1,7 +1,7 @@
-"""``run_experiment``: every run of an experiment, resumable, locally or on Dask (issue 4).
+"""``run_experiment``: every run of an experiment, resumable, locally or on Dask.
 
 Stages: an embedded ``[preparation]`` first (into ``OUT/preparation``, its best
-populations selected as SPEC 5 says), then the experiment itself. Each stage's
+populations selected as docs/spec.md §5 says), then the experiment itself. Each stage's
 runs are cut into batches once (kept in ``plan.json``, so a resume with other
 ``--workers`` finds its checkpoints); finished runs are skipped, unfinished
 batches continue from their checkpoints. After every finished batch the
@@ -36,7 +36,7 @@ from swarmevo.experiment.storage import (
 )
 from swarmevo.experiment.worker import check_populations
 
-DEFAULT_CHECKPOINT_SECONDS = 180.0  # "a few minutes of work" (issue 4)
+DEFAULT_CHECKPOINT_SECONDS = 180.0  # "a few minutes of work"
 
 
 @dataclass

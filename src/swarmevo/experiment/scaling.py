@@ -1,8 +1,8 @@
 """``--scale F``: the same experiment, shorter (docs/spec.md §5.4).
 
 Run lengths, schedule times, the window size and the analysis endpoints shrink
-by F; the evaluation period (SPEC 3: 2500 ticks) and the station and blink
-timings (SPEC 4) stay as they are, so a scaled run is the same task with fewer
+by F; the evaluation period (docs/spec.md §3: 2500 ticks) and the station and blink
+timings (docs/spec.md §4) stay as they are, so a scaled run is the same task with fewer
 evaluations. Times are mapped through the window grid (factor
 ``window' / window``) so that a run of whole windows stays a run of whole
 windows and endpoints keep falling on window ends.

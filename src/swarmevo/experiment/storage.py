@@ -1,4 +1,4 @@
-"""Results on disk, written so that nothing is ever half there (issue 4 "Results").
+"""Results on disk, written so that nothing is ever half there.
 
 Every file is written to a temporary name in the same folder, flushed to disk
 and renamed over the target (``os.replace`` is atomic on POSIX and Windows), so

@@ -1,12 +1,12 @@
-"""One batch of runs: a compiled ArenaBatch, one Island per robot (SPEC 3-5, issue 4).
+"""One batch of runs: a compiled ArenaBatch, one Island per robot (docs/spec.md §3-§5).
 
 The loop, for a batch whose runs all have the same length and evaluation period:
 
 1. at the start of an evaluation period every island makes its offspring
-   (every robot's evaluations are aligned, SPEC 4 "Time");
+   (every robot's evaluations are aligned, docs/spec.md §4.2);
 2. the kernel runs in chunks that end at evaluation and window boundaries, so
    windows of any size are exact (a window's performance is the points all
-   stations dispensed in it, SPEC 4 "Performance measure");
+   stations dispensed in it, docs/spec.md §4.7);
 3. at the end of the period the migration encounters of the period are applied
    to the islands in tick order, then every island gets ``report(score)``
    (design.md "Migration encounters");
@@ -61,7 +61,7 @@ def arena_schedule(t: Treatment) -> list:
 
 def starting_populations(exp: Experiment, t: Treatment, prepared_root: Path | None,
                          cache: dict) -> Populations | None:
-    """None for random populations, else the islands to start from (SPEC 5)."""
+    """None for random populations, else the islands to start from (docs/spec.md §5)."""
     if t.population == "random":
         return None
     if t.population.startswith("prepared:"):

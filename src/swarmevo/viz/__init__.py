@@ -2,9 +2,9 @@
 
 Every drawing function returns a matplotlib ``Figure`` (for notebooks):
 
-- :func:`draw_scene` (``viz.scene``): one ``ArenaBatch.scene(a)`` dict, SPEC 4;
+- :func:`draw_scene` (``viz.scene``): one ``ArenaBatch.scene(a)`` dict, docs/spec.md §4;
 - :func:`animate` (``viz.clips``): a GIF/MP4 clip of a running batch;
-- :func:`draw_network` (``viz.network``): one genome's network, SPEC 1-2;
+- :func:`draw_network` (``viz.network``): one genome's network, docs/spec.md §1-§2;
 - ``viz.commands``: the ``render``, ``animate`` and ``network`` CLI commands.
 
 Names are loaded lazily so ``import swarmevo.viz`` does not import matplotlib

@@ -1,4 +1,4 @@
-"""Clips of the arena running (SPEC 4), written as GIF (Pillow) or MP4 (ffmpeg).
+"""Clips of the arena running (docs/spec.md §4), written as GIF (Pillow) or MP4 (ffmpeg).
 
 Each frame is a full :func:`swarmevo.viz.scene.draw_scene` snapshot with the
 tick and score counters and every robot's trail. Frames are taken every
@@ -6,7 +6,7 @@ tick and score counters and every robot's trail. Frames are taken every
 frames; frame k shows the state at tick ``t0 + k * stride`` (before that tick
 runs, i.e. what the sensors see at that tick: docs/design.md "Tick order").
 
-Blinking (SPEC 4: 5 ticks black, 5 ticks lit, period 10) is only visible
+Blinking (docs/spec.md §4: 5 ticks black, 5 ticks lit, period 10) is only visible
 when the stride does not alias it: a stride that is a multiple of 10 shows
 every blinking station in the same phase in every frame, so :func:`animate`
 refuses it (``AnimationError``) unless ``allow_aliasing=True``. Stride 1 or 5
@@ -25,7 +25,7 @@ from matplotlib import animation
 
 from swarmevo.viz.scene import MARGIN, PX_PER_M, draw_scene, new_scene_figure
 
-BLINK_PERIOD = 10  # ticks (SPEC 4: 5 black + 5 lit)
+BLINK_PERIOD = 10  # ticks (docs/spec.md §4: 5 black + 5 lit)
 
 
 class AnimationError(ValueError):
@@ -164,7 +164,7 @@ def animate(
     ``source`` is an ``ArenaBatch`` (or the same duck type, see
     :func:`scene_frames`) or an iterable of scene dicts (then ``ticks`` caps
     the number of scenes used and ``stride`` picks every stride-th scene).
-    ``fps`` defaults to real time (50 ticks per second, SPEC units) capped at
+    ``fps`` defaults to real time (50 ticks per second, docs/spec.md units) capped at
     25 frames per second, which keeps blinking at stride 1 readable.
     """
     if stride < 1 or ticks < 1:

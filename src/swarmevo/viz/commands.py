@@ -1,4 +1,4 @@
-"""The ``render``, ``animate`` and ``network`` commands as plain functions (issue 6).
+"""The ``render``, ``animate`` and ``network`` commands as plain functions.
 
 ``swarmevo.cli`` is a thin typer layer over these: each keyword argument is one
 command-line option. Everything the user can get wrong (a missing or malformed
@@ -8,16 +8,16 @@ written, a genome too large to draw) raises :class:`UsageError` (a
 :class:`swarmevo.experiment.errors.UsageError`) with a one-line message, which
 the CLI prints before exiting with code 2.
 
-Controllers (SPEC 5 "Preparation": robot i starts from island i): with a
+Controllers (docs/spec.md §5.1: robot i starts from island i): with a
 population file, robot i runs the fittest member (Formula 2 fitness) of island
 i (island i mod n_islands, as the runner cycles them); without one, the
 treatment's own starting population (a file or ``prepared:P/H``) when it
-exists, else robot i runs a random initial genome (SPEC 2: ``Genome.random``,
+exists, else robot i runs a random initial genome (docs/spec.md §2: ``Genome.random``,
 H by default, the treatment's network type when one is given) drawn from ``seed``.
 Arena settings and schedule come from ``experiment``/``treatment`` (an
 experiment name or TOML file, as for ``swarmevo run``); without them, the
-default arena (SPEC 4) with every station red blinking from tick 0 (the
-preparation schedule, SPEC 5).
+default arena (docs/spec.md §4) with every station red blinking from tick 0 (the
+preparation schedule, docs/spec.md §5).
 """
 
 from __future__ import annotations
@@ -46,7 +46,7 @@ class Entry:
     """One genome read from a file, with where it came from."""
 
     genome: Any
-    fitness: float | None  # Formula 2 (SPEC 3 step 4); None for a bare genome file
+    fitness: float | None  # Formula 2 (docs/spec.md §3 step 4); None for a bare genome file
     island: int | None
     position: int  # index within its island (0 for a genome file)
     layout: Any  # the file's NeuronLayout
@@ -187,7 +187,7 @@ def make_setup(*, experiment: str | None = None, treatment: str | None = None,
 
 
 def _treatment_population(exp: Any, chosen: Any) -> Path | None:
-    """The starting population file of a treatment (SPEC 5), if it exists yet."""
+    """The starting population file of a treatment (docs/spec.md §5), if it exists yet."""
     if chosen.population.startswith("prepared:"):
         from swarmevo.experiment.populations import prepared_path
 

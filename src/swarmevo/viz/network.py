@@ -1,6 +1,6 @@
-"""Network drawings like the paper's Fig. 3 (SPEC 1-2).
+"""Network drawings like the paper's Fig. 3 (docs/spec.md §1-§2).
 
-Inputs sit in a fixed column on the left, labelled in sensor order (SPEC 4
+Inputs sit in a fixed column on the left, labelled in sensor order (docs/spec.md §4
 "Input order": left/middle/right R, G, B, then proximity left/front/right);
 outputs sit on the right (output 0 = left motor, output 1 = right motor,
 docs/design.md "Neuron ids"). Hidden neurons, labelled with their gene ids,
@@ -10,8 +10,8 @@ feed-forward links run left to right and recurrent ones visibly run back.
 Links are coloured by sign (blue positive, red negative) and their width
 grows with |weight|; both directions of a pair curve to different sides, and
 self-loops are drawn as loops above the neuron. Dangling link genes (an
-endpoint names no neuron of this network: SPEC 1 "Deleting a node gene leaves
-its link genes in place") have no effect (SPEC 2), so they are drawn apart:
+endpoint names no neuron of this network: docs/spec.md §1 "Deleting a node gene leaves
+its link genes in place") have no effect (docs/spec.md §2), so they are drawn apart:
 dashed and grey, to dashed "ghost" boxes in a separate row below the network.
 
 Only the genome's arrays are read (``node_ids``, ``node_bias``, ``link_src``,
@@ -71,7 +71,7 @@ def _default_layout() -> Any:
 
 
 def network_layout(genome: Any, layout: Any = None) -> NetworkLayout:
-    """Compute neuron positions for :func:`draw_network` (SPEC 1 ids, SPEC 2 links)."""
+    """Compute neuron positions for :func:`draw_network` (docs/spec.md §1 ids, docs/spec.md §2 links)."""
     layout = _default_layout() if layout is None else layout
     inputs, outputs = tuple(layout.input_ids), tuple(layout.output_ids)
     hidden = tuple(int(i) for i in np.asarray(genome.node_ids))
@@ -191,7 +191,7 @@ def draw_network(genome: Any, layout: Any = None, ax: Any = None, *,
                  title: str | None = None, show_bias: bool = False) -> Figure:
     """Draw a genome's network like Fig. 3 and return the figure.
 
-    Works for any genome, including the empty one, perceptrons (SPEC 2) and
+    Works for any genome, including the empty one, perceptrons (docs/spec.md §2) and
     large evolved networks. Artists carry ``gid`` strings for inspection:
     ``"node:<id>"`` (neuron circles), ``"ghost:<id>"`` (boxes for missing
     neurons), ``"links"`` and ``"dangling"`` (one line collection each, one

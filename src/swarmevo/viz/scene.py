@@ -2,16 +2,16 @@
 
 The only input is the plain scene dict of ``ArenaBatch.scene(a)`` (docs/design.md,
 "Scene description"), so this module needs no arena code and works on saved
-JSON scenes as well. What is drawn (SPEC 4):
+JSON scenes as well. What is drawn (docs/spec.md §4):
 
 - walls as their stripe segments (black / green), extruded outwards so they
   never hide the floor the robots move on;
 - the obstacle boxes in their shades of green;
-- power stations in their *current* colour (red, blue or black: SPEC 4
+- power stations in their *current* colour (red, blue or black: docs/spec.md §4
   "Appearance"), with a ring showing supply / max_supply and the number;
-- robots as blue discs with a heading tick, the 72-degree view cone (SPEC 4
+- robots as blue discs with a heading tick, the 72-degree view cone (docs/spec.md §4
   "Vision") and the three proximity rays drawn to their hit distance
-  (``d = (1 - value) * range``, SPEC 4 "Proximity");
+  (``d = (1 - value) * range``, docs/spec.md §4 "Proximity");
 - a scale bar, the tick counter and (when the scene carries them) the scores.
 
 Pixel mapping. With ``ax=None`` a figure is made whose single axes fills it
@@ -40,7 +40,7 @@ MARGIN = 0.15
 """Default margin (m) around the arena: room for the walls, counters and scale bar."""
 
 WALL_THICKNESS = 0.04
-"""Drawn wall thickness (m); walls in the model are lines (SPEC 4)."""
+"""Drawn wall thickness (m); walls in the model are lines (docs/spec.md §4)."""
 
 CONE_LENGTH = 0.35
 """Drawn length (m) of the view cone; the sensor itself sees to the first surface."""
@@ -63,7 +63,7 @@ def scene_pixel(
     """(row, col) of the image pixel that contains scene point (x, y).
 
     Valid for figures made by :func:`draw_scene` with ``ax=None`` and the same
-    ``px_per_m`` and ``margin``; y grows upwards in the scene (SPEC, units) and
+    ``px_per_m`` and ``margin``; y grows upwards in the scene (docs/spec.md, units) and
     downwards in the image.
     """
     col = (x + margin) * px_per_m
@@ -128,7 +128,7 @@ def draw_scene(
     trails: Sequence[np.ndarray] | None = None,
     title: str | None = None,
 ) -> Figure:
-    """Draw one scene (SPEC 4, paper Fig. 6) and return its figure.
+    """Draw one scene (docs/spec.md §4, paper Fig. 6) and return its figure.
 
     ``ax=None`` makes a new figure with the fixed pixel mapping described in
     the module docstring; pass an axes to draw into a figure of your own (e.g.
@@ -296,7 +296,7 @@ def _draw_scale_bar(ax: Any, width: float, margin: float) -> None:
 def format_counters(scene: Mapping[str, Any]) -> tuple[str, str]:
     """The tick text and the score text shown above the arena.
 
-    50 ticks = 1 simulated second (SPEC, units).
+    50 ticks = 1 simulated second (docs/spec.md, units).
     """
     tick = int(scene.get("tick", 0))
     left = f"tick {tick:,} ({tick / 50:,.1f} s)"
