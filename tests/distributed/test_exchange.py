@@ -1,4 +1,4 @@
-"""Genome exchange protocol over both transports, and peers that vanish (SPEC 3 migration)."""
+"""Genome exchange protocol over both transports, and peers that vanish (docs/spec.md §3 migration)."""
 
 from __future__ import annotations
 

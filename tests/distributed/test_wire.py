@@ -1,4 +1,4 @@
-"""Wire format of migration messages (SPEC 3 migration; docs/wire-format.md)."""
+"""Wire format of migration messages (docs/spec.md §3 migration; docs/wire-format.md)."""
 
 from __future__ import annotations
 

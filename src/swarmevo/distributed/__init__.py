@@ -1,4 +1,4 @@
-"""swarmevo.distributed: every robot its own process, genomes swapped robot to robot (SPEC 3).
+"""swarmevo.distributed: every robot its own process, genomes swapped robot to robot (docs/spec.md §3).
 
 - ``wire``: the migration wire format (docs/wire-format.md);
 - ``transport``: in-process and ZeroMQ transports; ``exchange``: the protocol;

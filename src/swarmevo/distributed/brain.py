@@ -1,4 +1,4 @@
-"""One robot's brain: its island, its network, its evaluation cycle, its exchanges (SPEC 2, 3).
+"""One robot's brain: its island, its network, its evaluation cycle, its exchanges (docs/spec.md §2, 3).
 
 Per percept, in this order (the in-process runner's order, per island, so
 that a lockstep swarm repeats a simulator run; see ``docs/wire-format.md``):
@@ -8,7 +8,7 @@ that a lockstep swarm repeats a simulator run; see ``docs/wire-format.md``):
    lists encounters in tick order, then pair order, so the blocking
    exchanges of all robots never wait on each other in a cycle);
 3. at an evaluation boundary (world tick a multiple of ``eval_ticks``, so
-   evaluations are aligned across robots, SPEC 4 "Time"): report the finished
+   evaluations are aligned across robots, docs/spec.md §4.2): report the finished
    offspring's score, checkpoint, make the next offspring and its network;
 4. step the network on the sensors and send the motor commands.
 

@@ -1,4 +1,4 @@
-"""The genome exchange protocol between two robots (SPEC 3, "Migration").
+"""The genome exchange protocol between two robots (docs/spec.md §3, "Migration").
 
 ``offer -> answer -> commit`` over any :class:`~swarmevo.distributed.transport.Transport`
 (the message table and failure cases are in ``docs/wire-format.md``). The

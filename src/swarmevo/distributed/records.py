@@ -1,4 +1,4 @@
-"""Fitness records on the wire (SPEC 3: a migrant travels "with its fitness record").
+"""Fitness records on the wire (docs/spec.md §3: a migrant travels "with its fitness record").
 
 The record is the island's ``FitnessRecord`` (Formula 2 state: a member's own
 score and its offspring sums). It is written as a msgpack map of its fields,

@@ -1,4 +1,4 @@
-"""Transports for migration messages between robots (SPEC 3, "Migration").
+"""Transports for migration messages between robots (docs/spec.md §3, "Migration").
 
 A transport moves opaque byte messages (the wire format of ``wire.py``) from
 one robot to another, one way, addressed by a string. The exchange protocol

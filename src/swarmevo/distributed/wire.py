@@ -1,4 +1,4 @@
-"""The genome wire format for migration between robots (SPEC 3, "Migration").
+"""The genome wire format for migration between robots (docs/spec.md §3, "Migration").
 
 One message is one msgpack map (``docs/wire-format.md`` is the language-neutral
 description; this module is its reference implementation). Decoding is
@@ -16,7 +16,7 @@ What is checked on receipt, in this order:
 4. layout: the sender's neuron layout equals ours (ids would mean other neurons);
 5. genome: equal column lengths, at most ``max_links`` / ``id_space`` genes,
    ids in range, finite values with ``|v| <= max_abs``, then
-   ``Genome.from_arrays`` (unique ids and pairs, no link into an input: SPEC 1);
+   ``Genome.from_arrays`` (unique ids and pairs, no link into an input: docs/spec.md §1);
 6. record: every field of ``FitnessRecord`` once, finite, bounded.
 """
 
@@ -184,7 +184,7 @@ def _genome(body: Any, layout: NeuronLayout, limits: WireLimits) -> Genome:
         raise WireError("genome columns differ in length")
     try:
         return Genome.from_arrays(ids, bias, src, dst, weight, layout=layout)
-    except ValueError as e:  # duplicates, links into inputs: SPEC 1 invariants
+    except ValueError as e:  # duplicates, links into inputs: docs/spec.md §1 invariants
         raise WireError(f"invalid genome: {e}") from None
 
 

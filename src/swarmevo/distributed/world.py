@@ -2,7 +2,7 @@
 
 The brain (``brain.py``) talks only to :class:`World`, so it runs unchanged on
 a real robot: implement ``connect``/``sense``/``act`` over the robot's own
-sensor and motor drivers and its range-limited link (SPEC 3 migration range).
+sensor and motor drivers and its range-limited link (docs/spec.md §3 migration range).
 :class:`ArenaClient` is the implementation for the arena server
 (``world_protocol.py``).
 """
@@ -45,7 +45,7 @@ class WorldRestarted(RuntimeError):
 
 @dataclass(frozen=True)
 class Encounter:
-    """Another robot in migration range (SPEC 3): exchange ``xid`` with ``peer``.
+    """Another robot in migration range (docs/spec.md §3): exchange ``xid`` with ``peer``.
 
     Both robots get the same ``xid``; exactly one of them has ``initiator``.
     """
@@ -60,8 +60,8 @@ class Encounter:
 class Percept:
     """One tick as the robot sees it.
 
-    ``sensors``: the 12 inputs of SPEC 4 for this tick; ``points``: performance
-    points gained since the previous percept (SPEC 4 stations); ``encounters``:
+    ``sensors``: the 12 inputs of docs/spec.md §4 for this tick; ``points``: performance
+    points gained since the previous percept (docs/spec.md §4 stations); ``encounters``:
     robots met since the previous percept.
     """
 

@@ -1,4 +1,4 @@
-"""Messages between the arena server and a remote robot (SPEC 4 sensors/motors, SPEC 3 encounters).
+"""Messages between the arena server and a remote robot (docs/spec.md §4 sensors/motors, docs/spec.md §3 encounters).
 
 Every message is one msgpack map with ``"t"`` (type) and ``"v": 2``.
 Transport: ZeroMQ, the server binds a ROUTER socket (CURVE server unless
@@ -21,11 +21,11 @@ server -> robot
 - ``{"t": "welcome", "v": 2, "robot": I, "tick": T, "session": S,
   "max_rate": R}``: joined (or still joined) as robot I; S names this run of
   the server (a new S means the server restarted); R is the most performance
-  points a robot can gain per tick (SPEC 4 stations), for the EA's limits.
+  points a robot can gain per tick (docs/spec.md §4 stations), for the EA's limits.
 - ``{"t": "full", "v": 2}``: no free robot slot, or not now: try again later.
 - ``{"t": "obs", "v": 2, "tick": T, "sensors": [12 floats], "points": P,
   "encounters": [[XID, PEER_ADDRESS, INITIATOR, PEER_KEY], ...]}``: the
-  sensors of tick T (SPEC 4 input order), points gained during tick T-1, and
+  sensors of tick T (docs/spec.md §4 input order), points gained during tick T-1, and
   encounters detected in tick T-1 (INITIATOR true for the lower robot index;
   XID unpredictable; PEER_KEY the peer's authenticated public key, "" when
   insecure).
@@ -112,5 +112,5 @@ def decode(data: Any, sender: str) -> dict[str, Any]:
     if not ok:
         raise ProtocolError(f"malformed {t} message")
     if t == "act":
-        m["motors"] = [min(1.0, max(-1.0, x)) for x in m["motors"]]  # SPEC 4: commands in [-1, 1]
+        m["motors"] = [min(1.0, max(-1.0, x)) for x in m["motors"]]  # docs/spec.md §4: commands in [-1, 1]
     return m
