@@ -4,7 +4,7 @@ VENV   ?= .venv
 BIN     = $(VENV)/bin
 OUT    ?= runs/quick
 
-.PHONY: setup demo test lint bench clean
+.PHONY: setup demo test test-fast lint bench clean
 
 setup: $(VENV)/.installed
 
@@ -19,9 +19,13 @@ demo: setup
 	$(BIN)/swarmevo run quick --out $(OUT)
 	$(BIN)/swarmevo report $(OUT)
 
-# The whole test suite.
+# The whole test suite (what CI runs).
 test: setup
 	$(BIN)/python -m pytest -q -n 2 --dist loadfile
+
+# For development: everything but the soak, multi-process and browser tests (marked slow).
+test-fast: setup
+	$(BIN)/python -m pytest -q -n 2 --dist loadfile -m "not slow"
 
 lint: setup
 	$(BIN)/ruff check src tests

@@ -57,9 +57,10 @@ def run_packed(genomes, x, **sizes):
 def assert_agree(genomes, x, **sizes):
     ref, nets = run_reference(genomes, x, **sizes)
     got, packed = run_packed(genomes, x, **sizes)
-    np.testing.assert_allclose(got, ref, rtol=0, atol=1e-12)
+    # bit for bit (docs/spec.md §2: both sum in genome order)
+    np.testing.assert_array_equal(got, ref)
     for k, n in enumerate(nets):  # the persisting state agrees too, not just the outputs
-        np.testing.assert_allclose(packed.get_state(k), n.activation_array(), rtol=0, atol=1e-12)
+        np.testing.assert_array_equal(packed.get_state(k), n.activation_array())
     assert np.all(np.abs(got) <= 1.0)
 
 

@@ -10,8 +10,15 @@ import swarmevo
 
 
 def test_every_public_name_resolves():
-    for name in swarmevo.__all__:
-        assert getattr(swarmevo, name) is not None
+    """Each name of ``swarmevo.__all__`` is the object its own module defines."""
+    import importlib
+
+    from swarmevo import _EXPORTS
+
+    assert set(swarmevo.__all__) == set(_EXPORTS) | {"__version__"}
+    for name in _EXPORTS:
+        module = importlib.import_module(_EXPORTS[name])
+        assert getattr(swarmevo, name) is getattr(module, name)
 
 
 def test_unknown_attribute_is_an_attribute_error():

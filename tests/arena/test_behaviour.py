@@ -3,10 +3,13 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from swarmevo.arena.batch import ArenaBatch
 from swarmevo.arena.config import ArenaConfig
 from swarmevo.arena.schedule import Change
+
+pytestmark = pytest.mark.slow  # long behaviour runs
 
 SEEDS = [1, 2, 3, 4]
 TICKS = 10_000

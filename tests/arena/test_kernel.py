@@ -57,7 +57,7 @@ def test_observations_match_sensor_function():
         sensors(robot["x"], robot["y"], robot["heading"], robot["radius"], 10 + r, 2.0, 2.0,
                 0.25, wall_col, boxes, box_col, discs, cols, robot["fov"], dirs, 0.1, out,
                 scratch)
-        assert np.allclose(out, obs[r], atol=1e-12)
+        assert np.array_equal(out, obs[r])  # the same function on the same inputs
         assert np.array_equal(np.asarray(robot["sensors"]), obs[r])
 
 

@@ -116,6 +116,7 @@ CASES = {
 }
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", list(CASES))
 @pytest.mark.parametrize("controller", [-1, 0, 1, 2, 3, 4])
 def test_invariants_100k_ticks(case, controller):

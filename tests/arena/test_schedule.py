@@ -46,6 +46,7 @@ def _expected(name, order_rank, n_ticks):
     return np.full((n_ticks, N), BB)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name,n_ticks", [("structural", 2_000_000), ("A", 5_000_000),
                                           ("B", 5_000_000), ("C", 5_000_000),
                                           ("D", 5_000_000)])

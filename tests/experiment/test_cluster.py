@@ -14,6 +14,8 @@ from swarmevo.experiment import load_experiment, run_experiment
 
 from .helpers import assert_same_results, write_tiny
 
+pytestmark = pytest.mark.slow  # a Dask LocalCluster
+
 distributed = pytest.importorskip("distributed")
 
 

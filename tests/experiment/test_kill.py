@@ -19,6 +19,8 @@ from swarmevo.experiment import load_experiment, run_experiment
 
 from .helpers import assert_same_results, write_tiny
 
+pytestmark = pytest.mark.slow  # kills worker processes
+
 SCRIPT = """
 import os, signal, sys
 from pathlib import Path

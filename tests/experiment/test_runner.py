@@ -48,7 +48,25 @@ def test_result_files(tiny):
     pop = json.loads((ref / "populations" / "H-Rec-Struct" / "0.json").read_text())
     assert pop["format"] == "swarmevo-population" and len(pop["islands"]) == 4
     assert (ref / "experiment.toml").exists()
-    assert not list((ref / "checkpoints").glob("*")) if (ref / "checkpoints").exists() else True
+    # a finished run leaves no checkpoint behind (test_checkpoints_are_removed... below
+    # shows they were written)
+    assert not (ref / "checkpoints").exists() or not any((ref / "checkpoints").iterdir())
+
+
+def test_checkpoints_are_written_during_a_run_and_removed_at_its_end(tmp_path):
+    from swarmevo.experiment import storage
+    from swarmevo.experiment.plan import make_batches, plan_runs
+    from swarmevo.experiment.worker import BatchRunner
+
+    exp = load_experiment(write_tiny(tmp_path), replicates=1)
+    results = storage.ResultsDir(tmp_path / "out")
+    batch = make_batches(plan_runs(exp, "main"), 2, "main")[0]
+    runner = BatchRunner(exp, batch, results)
+    stops = iter([False, True])
+    assert runner.run(should_stop=lambda: next(stops), checkpoint_seconds=1e9) is False
+    ckpt = runner.ckpt_path
+    assert ckpt.is_file() and ckpt.parent == tmp_path / "out" / "checkpoints"
+    assert BatchRunner(exp, batch, results).run(checkpoint_seconds=1e9) is True
 
 
 def test_batchings_and_workers_give_identical_results(tiny, tmp_path):

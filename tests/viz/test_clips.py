@@ -38,6 +38,30 @@ def test_blinking_station_changes_colour_between_frames_5_ticks_apart(tmp_path):
     assert seen.count((0, 0, 0)) == len(seen) // 2
 
 
+def test_real_arena_blinking_reaches_the_clip(tmp_path):
+    """The colours come from the compiled arena, not from a fake: a red blinking
+    station at a known place, phase 0, is black in the frames of ticks 0, 10, 20
+    and red in those of ticks 5, 15, 25 (docs/spec.md §4.5)."""
+    from swarmevo.arena.batch import ArenaBatch
+    from swarmevo.arena.config import ArenaConfig
+    from swarmevo.arena.schedule import Change
+
+    cfg = ArenaConfig(boxes=(), n_stations=1, n_robots=1, actuator_noise=0.0)
+    d = ArenaBatch(cfg, [0], [Change(tick=0, mode="red_blinking")]).state_dict()
+    d["state"]["stations"][0] = [[1.0, 1.0]]
+    d["state"]["phase"][0] = [0]
+    d["state"]["pose"][0] = [[0.3, 1.7, 0.0]]
+    batch = ArenaBatch.from_state_dict(d)
+    out = tmp_path / "real.gif"
+    animate(batch, 30, out, stride=5)
+    scene = batch.scene(0)
+    r, c = scene_pixel(scene, 1.0, 1.0)
+    seen = [tuple(img[r, c]) for img in frames(out)]
+    assert len(seen) == 6
+    assert [s == (0, 0, 0) for s in seen] == [True, False] * 3
+    assert all(np.abs(np.subtract(s, (255, 0, 0))).max() <= 12 for s in seen[1::2])
+
+
 def test_stride_1_clip_shows_both_phases_of_blue_blinking(tmp_path):
     out = tmp_path / "blue.gif"
     animate(FakeBatch(phases=(0, 3)), 10, out, stride=1)
