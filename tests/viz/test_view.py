@@ -92,7 +92,8 @@ def served():
 
 def open_page(driver, server):
     driver.get(server.url)
-    wait_for(lambda: js(driver, "window.swarmView && swarmView.frame !== null"),
+    # generous: a cold Numba cache compiles the arena kernel first (about 30 s)
+    wait_for(lambda: js(driver, "window.swarmView && swarmView.frame !== null"), timeout=120,
              what="the first frame")
 
 
@@ -369,12 +370,16 @@ class _ServerWithRobot:
             sock = ctx.socket(zmq.DEALER)
             sock.setsockopt(zmq.LINGER, 0)
             sock.connect(self.server.address)
-            sock.send(wp.encode("hello", migrate="tcp://127.0.0.1:9", slot=-1))
+            hello = wp.encode("hello", migrate="tcp://127.0.0.1:9", slot=-1)
+            joined = False
             try:
                 while not self.done.is_set():
                     if not sock.poll(200):
+                        if not joined:  # as real robots do: ask again until welcomed
+                            sock.send(hello)
                         continue
                     m = wp.decode(sock.recv(), "server")
+                    joined = joined or m["t"] in ("welcome", "obs")
                     if m["t"] == "obs":
                         sock.send(wp.encode("act", tick=m["tick"], motors=[0.6, 0.4]))
                         self.ticks = m["tick"]
@@ -403,7 +408,14 @@ def test_connect_watches_a_running_server(browser, served):
     world = _ServerWithRobot(address)
     try:
         server = served(make_source(connect=address))
-        open_page(browser, server)
+        try:
+            open_page(browser, server)
+        except AssertionError as err:
+            raise AssertionError(f"{err}; robot ticks {world.ticks}, world {world.server.stats}, "
+                                 f"published {world.server.publisher.sent}, view sent "
+                                 f"{server.frames_sent}, view status {server.status!r}, "
+                                 f"page {js(browser, '[swarmView.messages, swarmView.status]')}"
+                                 ) from None
         first = js(browser, "swarmView.tick")
         wait_for(lambda: js(browser, "swarmView.tick") > first + 50, what="published ticks")
         assert "arena server at" in browser.find_element("id", "label").text
