@@ -1,0 +1,429 @@
+"""Recurrent networks built from genomes (docs/spec.md §2).
+
+Two implementations of the same behaviour:
+
+- :class:`Network`: the slow, obvious reference in plain Python, one genome at
+  a time, neurons addressed by id. It is what the tests trust.
+- :func:`pack` + :func:`net_step` / :func:`step_all`: many networks packed into
+  flat arrays (layout in ``docs/design.md``, "Packed networks") and stepped by
+  Numba kernels, for the arena kernel and the runner.
+
+Both sum a neuron's incoming links in genome order, so they agree to the last
+bit, not just to rounding (docs/spec.md §2 networks can be chaotic, and a different
+summation order drifts visibly after a few hundred ticks).
+
+The genome is read by duck typing (docs/spec.md §1, design.md "Genome"): it needs the
+arrays ``node_ids``, ``node_bias``, ``link_src``, ``link_dst``, ``link_weight``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numba import njit, prange
+
+__all__ = [
+    "N_UPDATES",
+    "OUTPUT_BIAS",
+    "Network",
+    "PackedNetworks",
+    "net_step",
+    "pack",
+    "reset_net",
+    "step_all",
+]
+
+N_UPDATES = 5
+"""Synchronous update steps per tick (docs/spec.md §2)."""
+
+OUTPUT_BIAS = -0.5
+"""Fixed bias of output neurons: zero net input gives phi = 0.5, motor 0 (docs/spec.md §2)."""
+
+_N_CHUNKS = 64  # work pieces of step_all; more than any thread count we run on
+
+
+def _sizes(layout: Any, inputs: int, outputs: int, id_space: int) -> tuple[int, int, int]:
+    """(n_inputs, n_outputs, id_space), a layout (NeuronLayout) taking precedence."""
+    if layout is not None:
+        inputs, outputs, id_space = layout.n_inputs, layout.n_outputs, layout.id_space
+    if inputs < 0 or outputs < 0:
+        raise ValueError("inputs and outputs must be >= 0")
+    return int(inputs), int(outputs), int(id_space)
+
+
+def _phi(v: float) -> float:
+    """Formula 1 with the bias already subtracted: clip(v, 0, 1) (docs/spec.md §2)."""
+    return 0.0 if v < 0.0 else (1.0 if v > 1.0 else v)
+
+
+class Network:
+    """One network, built from one genome; the reference implementation (docs/spec.md §2).
+
+    Neurons are addressed by id (docs/spec.md §1): input ``k`` is ``id_space + k``,
+    output ``k`` is ``id_space + inputs + k``, hidden neurons use their node
+    gene ids. ``neuron_ids`` lists every neuron in the packed local order
+    (inputs, outputs, hidden in genome order); ``activations`` maps id ->
+    activation (output activations are phi in [0, 1], not motor commands).
+    """
+
+    def __init__(
+        self,
+        genome: Any,
+        inputs: int = 12,
+        outputs: int = 2,
+        id_space: int = 1000,
+        *,
+        layout: Any = None,
+        output_bias: float = OUTPUT_BIAS,
+    ) -> None:
+        n_in, n_out, id_space = _sizes(layout, inputs, outputs, id_space)
+        self.n_inputs, self.n_outputs, self.id_space = n_in, n_out, id_space
+        self.input_ids: tuple[int, ...] = tuple(id_space + k for k in range(n_in))
+        self.output_ids: tuple[int, ...] = tuple(id_space + n_in + k for k in range(n_out))
+        self.hidden_ids: tuple[int, ...] = tuple(int(i) for i in genome.node_ids)
+        reserved = set(self.input_ids) | set(self.output_ids)
+        if len(set(self.hidden_ids)) != len(self.hidden_ids):
+            raise ValueError("duplicate node gene ids in genome")
+        if reserved.intersection(self.hidden_ids):
+            raise ValueError("a node gene uses an input/output id")
+        self.neuron_ids: tuple[int, ...] = self.input_ids + self.output_ids + self.hidden_ids
+        # bias of every non-input neuron; the computed neurons are exactly these keys
+        self.bias: dict[int, float] = {i: float(output_bias) for i in self.output_ids}
+        self.bias.update(zip(self.hidden_ids, (float(b) for b in genome.node_bias), strict=True))
+        # Only links between existing neurons and not into an input act (docs/spec.md §2);
+        # genome order is kept because it fixes the summation order.
+        exists = set(self.neuron_ids)
+        self.links: list[tuple[int, int, float]] = [
+            (int(s), int(d), float(w))
+            for s, d, w in zip(genome.link_src, genome.link_dst, genome.link_weight, strict=True)
+            if int(s) in exists and int(d) in self.bias
+        ]
+        self.activations: dict[int, float] = {}
+        self.reset()
+
+    def reset(self) -> None:
+        """Every activation to 0, as when the network is built (docs/spec.md §2)."""
+        self.activations = dict.fromkeys(self.neuron_ids, 0.0)
+
+    def activation_array(self) -> np.ndarray:
+        """Activations in ``neuron_ids`` order (= the packed local order)."""
+        return np.array([self.activations[i] for i in self.neuron_ids], dtype=np.float64)
+
+    def step(self, inputs: Sequence[float] | np.ndarray) -> np.ndarray:
+        """One tick: clamp inputs, 5 synchronous updates, motor commands (docs/spec.md §2).
+
+        Returns ``2 * phi(output) - 1`` for each output, in motor order.
+        """
+        values = np.asarray(inputs, dtype=np.float64).reshape(-1)
+        if values.shape[0] != self.n_inputs:
+            raise ValueError(f"expected {self.n_inputs} inputs, got {values.shape[0]}")
+        act = self.activations
+        for nid, x in zip(self.input_ids, values, strict=True):
+            act[nid] = float(x)
+        for _ in range(N_UPDATES):
+            # every sum reads the previous step's activations: synchronous update
+            net_in = dict.fromkeys(self.bias, 0.0)
+            for s, d, w in self.links:
+                net_in[d] += w * act[s]
+            for nid, v in net_in.items():
+                act[nid] = _phi(v - self.bias[nid])
+        return np.array([2.0 * act[i] - 1.0 for i in self.output_ids], dtype=np.float64)
+
+
+# ---------------------------------------------------------------------------
+# Packed form (design.md "Packed networks")
+
+
+@dataclass(frozen=True, eq=False)
+class PackedNetworks:
+    """Many networks in flat arrays; network ``k`` owns neurons
+    ``node_start[k]:node_start[k+1]`` and links ``link_start[k]:link_start[k+1]``.
+
+    Local neuron order: inputs, outputs, hidden (genome order). Links hold
+    local indices and are stably sorted by destination within each network,
+    so every neuron's sum runs in genome order, as in :class:`Network`.
+    ``act`` is the mutable activation state (the arrays themselves are fixed).
+    ``neuron_ids`` gives each packed neuron's id (for inspection and drawing).
+    """
+
+    n_inputs: int
+    n_outputs: int
+    node_start: np.ndarray  # int64[n_nets + 1]
+    bias: np.ndarray  # float64[total]
+    act: np.ndarray  # float64[total]
+    link_start: np.ndarray  # int64[n_nets + 1]
+    link_src: np.ndarray  # int32[total_links]
+    link_dst: np.ndarray  # int32[total_links]
+    link_w: np.ndarray  # float64[total_links]
+    neuron_ids: np.ndarray  # int64[total]
+    row_start: np.ndarray  # int64[total + 1]: links into packed neuron i are row_start[i]:row_start[i+1]
+
+    @property
+    def n_nets(self) -> int:
+        return int(self.node_start.shape[0] - 1)
+
+    @property
+    def max_neurons(self) -> int:
+        """Size a ``net_step`` scratch array needs (at least 1, so it is never empty)."""
+        if self.n_nets == 0:
+            return 1
+        return max(1, int(np.diff(self.node_start).max()))
+
+    def arrays(self) -> tuple[np.ndarray, ...]:
+        """(node_start, bias, act, row_start, link_src, link_w): what the kernels read.
+
+        ``link_start`` and ``link_dst`` are kept for inspection; the kernels
+        use the per-neuron row pointers instead (a compressed-row layout),
+        which saves a load and a compare per link.
+        """
+        return (self.node_start, self.bias, self.act, self.row_start,
+                self.link_src, self.link_w)
+
+    def step(self, inputs: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """One tick of every network: ``inputs (n_nets, n_inputs) -> (n_nets, n_outputs)``.
+
+        ``out``, if given, is a C-contiguous float64 array written in place.
+        """
+        x = np.ascontiguousarray(inputs, dtype=np.float64)
+        if x.shape != (self.n_nets, self.n_inputs):
+            raise ValueError(f"inputs must have shape {(self.n_nets, self.n_inputs)}, got {x.shape}")
+        if out is None:
+            out = np.empty((self.n_nets, self.n_outputs), dtype=np.float64)
+        elif out.shape != (self.n_nets, self.n_outputs) or out.dtype != np.float64:
+            raise ValueError(f"out must be float64 of shape {(self.n_nets, self.n_outputs)}")
+        step_all(*self.arrays(), x, out)
+        return out
+
+    def reset(self, k: int | None = None) -> None:
+        """Activations of network ``k`` (or all) to 0 (docs/spec.md §2)."""
+        if k is None:
+            self.act[:] = 0.0
+        else:
+            reset_net(self._check(k), self.node_start, self.act)
+
+    def get_state(self, k: int | None = None) -> np.ndarray:
+        """Copy of the activations of network ``k`` (or all), for checkpoints."""
+        if k is None:
+            return self.act.copy()
+        k = self._check(k)
+        return self.act[self.node_start[k]:self.node_start[k + 1]].copy()
+
+    def set_state(self, state: np.ndarray, k: int | None = None) -> None:
+        """Restore activations saved by :meth:`get_state` (same ``k``)."""
+        lo, hi = (0, self.act.shape[0]) if k is None else (
+            self.node_start[self._check(k)], self.node_start[k + 1])
+        state = np.asarray(state, dtype=np.float64)
+        if state.shape != (hi - lo,):
+            raise ValueError(f"state must have shape {(hi - lo,)}, got {state.shape}")
+        self.act[lo:hi] = state
+
+    def _check(self, k: int) -> int:
+        if not 0 <= k < self.n_nets:
+            raise IndexError(f"network {k} out of range [0, {self.n_nets})")
+        return int(k)
+
+
+def _concat(parts: list[np.ndarray], dtype: type) -> np.ndarray:
+    return np.concatenate(parts).astype(dtype, copy=False) if parts else np.empty(0, dtype)
+
+
+_TABLE_LIMIT = 1 << 26  # entries of the (net, id) lookup table before falling back to search
+
+
+def _local_indices(node_ids, node_net, node_local, src, dst, link_net, n_nets, id_space, n_fixed):
+    """Local neuron index of every link endpoint (-1: names no neuron of its net).
+
+    Inputs and outputs: local = id - id_space (inputs come first, then
+    outputs). Hidden: the node gene's local index in the same network. Also
+    rejects duplicate node ids within a genome (docs/spec.md §1).
+    """
+    n_ids = id_space + n_fixed
+    key = node_net * n_ids + node_ids  # only used where ids are in [0, n_ids)
+    in_range = all(a.shape[0] == 0 or (a.min() >= 0 and a.max() < n_ids)
+                   for a in (node_ids, src, dst))
+    if in_range and n_nets * n_ids <= _TABLE_LIMIT:
+        # Valid genomes (all ids < n_ids): a dense (net, id) table is one
+        # gather per endpoint, several times faster than sorted search.
+        sorted_key = np.sort(key)
+        if np.any(sorted_key[1:] == sorted_key[:-1]):
+            raise ValueError("duplicate node gene ids in a genome")
+        table = np.full((n_nets, n_ids), -1, np.int32)
+        table[:, id_space:] = np.arange(n_fixed, dtype=np.int32)
+        table[node_net, node_ids] = node_local
+        flat = table.reshape(-1)
+        return (flat[link_net * n_ids + src].astype(np.int64),
+                flat[link_net * n_ids + dst].astype(np.int64))
+    # General ids: compress node ids to ranks among the distinct ones so the
+    # (net, id) key cannot overflow, then look endpoints up by sorted search.
+    uniq = np.unique(node_ids)
+    n_uniq = max(1, uniq.shape[0])
+    node_key = node_net * n_uniq + np.searchsorted(uniq, node_ids)
+    order = np.argsort(node_key, kind="stable")
+    sorted_key = node_key[order]
+    if np.any(sorted_key[1:] == sorted_key[:-1]):
+        raise ValueError("duplicate node gene ids in a genome")
+
+    def lookup(ids: np.ndarray) -> np.ndarray:
+        out = np.full(ids.shape[0], -1, np.int64)
+        fixed = (ids >= id_space) & (ids < n_ids)
+        out[fixed] = ids[fixed] - id_space
+        if sorted_key.shape[0]:
+            rank = np.minimum(np.searchsorted(uniq, ids), uniq.shape[0] - 1)
+            k = link_net * n_uniq + rank
+            p = np.minimum(np.searchsorted(sorted_key, k), sorted_key.shape[0] - 1)
+            hit = (uniq[rank] == ids) & (sorted_key[p] == k)
+            out[hit] = node_local[order[p[hit]]]
+        return out
+
+    return lookup(src), lookup(dst)
+
+
+def pack(
+    genomes: Sequence[Any],
+    layout: Any = None,
+    *,
+    inputs: int = 12,
+    outputs: int = 2,
+    id_space: int = 1000,
+    output_bias: float = OUTPUT_BIAS,
+) -> PackedNetworks:
+    """Pack genomes into one :class:`PackedNetworks`, activations 0 (docs/spec.md §2).
+
+    ``output_bias``: the fixed bias of the output neurons (docs/spec.md §2;
+    the ``output_bias`` setting).
+
+    Vectorised: ids are looked up by sorted search, not per gene in Python.
+    Dangling links and links into inputs are dropped (they have no effect).
+    Raises ValueError for duplicate node ids in a genome or a node gene that
+    uses an input/output id (docs/spec.md §1 forbids both).
+    """
+    n_in, n_out, id_space = _sizes(layout, inputs, outputs, id_space)
+    n_fixed = n_in + n_out
+    n_nets = len(genomes)
+    n_nodes = np.fromiter((g.node_ids.shape[0] for g in genomes), np.int64, n_nets)
+    n_links = np.fromiter((g.link_src.shape[0] for g in genomes), np.int64, n_nets)
+    node_ids = _concat([g.node_ids for g in genomes], np.int64)
+    node_bias = _concat([g.node_bias for g in genomes], np.float64)
+    src = _concat([g.link_src for g in genomes], np.int64)
+    dst = _concat([g.link_dst for g in genomes], np.int64)
+    weight = _concat([g.link_weight for g in genomes], np.float64)
+
+    sizes = n_fixed + n_nodes
+    node_start = np.zeros(n_nets + 1, np.int64)
+    np.cumsum(sizes, out=node_start[1:])
+    total = int(node_start[-1])
+    node_net = np.repeat(np.arange(n_nets, dtype=np.int64), n_nodes)
+    node_first = np.zeros(n_nets + 1, np.int64)  # index of a net's first node gene
+    np.cumsum(n_nodes, out=node_first[1:])
+    node_local = n_fixed + np.arange(node_ids.shape[0], dtype=np.int64) - node_first[node_net]
+    node_pos = node_start[node_net] + node_local  # packed index of each hidden neuron
+
+    if np.any((node_ids >= id_space) & (node_ids < id_space + n_fixed)):
+        raise ValueError("a node gene uses an input/output id")
+
+    bias = np.zeros(total, np.float64)
+    fixed_base = node_start[:-1, None]
+    bias[(fixed_base + n_in + np.arange(n_out)).ravel()] = output_bias
+    bias[node_pos] = node_bias
+    neuron_ids = np.empty(total, np.int64)
+    neuron_ids[(fixed_base + np.arange(n_fixed)).ravel()] = np.tile(
+        id_space + np.arange(n_fixed, dtype=np.int64), n_nets)
+    neuron_ids[node_pos] = node_ids
+
+    link_net = np.repeat(np.arange(n_nets, dtype=np.int64), n_links)
+    ls, ld = _local_indices(node_ids, node_net, node_local, src, dst, link_net,
+                            n_nets, id_space, n_fixed)
+    keep = (ls >= 0) & (ld >= n_in)  # dangling links and links into inputs: no effect
+    ls, ld, kept_net, kept_w = ls[keep], ld[keep], link_net[keep], weight[keep]
+    # Stable sort by (net, dst): each neuron's incoming links stay in genome order.
+    max_size = int(sizes.max()) if n_nets else 1
+    by_dst = np.argsort(kept_net * max_size + ld, kind="stable")
+    link_start = np.zeros(n_nets + 1, np.int64)
+    np.cumsum(np.bincount(kept_net, minlength=n_nets), out=link_start[1:])
+    # Row pointers over packed neurons: sorting by (net, dst) is sorting by
+    # the packed index node_start[net] + dst, so a cumulative count is enough.
+    row_start = np.zeros(total + 1, np.int64)
+    np.cumsum(np.bincount(node_start[kept_net] + ld, minlength=total), out=row_start[1:])
+    return PackedNetworks(
+        n_inputs=n_in,
+        n_outputs=n_out,
+        node_start=node_start,
+        bias=bias,
+        act=np.zeros(total, np.float64),
+        link_start=link_start,
+        link_src=ls[by_dst].astype(np.int32),
+        link_dst=ld[by_dst].astype(np.int32),
+        link_w=np.ascontiguousarray(kept_w[by_dst]),
+        neuron_ids=neuron_ids,
+        row_start=row_start,
+    )
+
+
+# ---------------------------------------------------------------------------
+# Kernels. fastmath stays off: the kernels must reproduce Network bit for bit.
+
+
+@njit(cache=True, fastmath=False, nogil=True)
+def net_step(k, inputs_row, out_row, node_start, bias, act, row_start, link_src, link_w,
+             scratch):
+    """One tick of packed network ``k`` (docs/spec.md §2); allocation-free, callable from njit.
+
+    Clamps ``inputs_row`` into the input neurons, runs 5 synchronous updates
+    in ``act`` and writes ``2 * phi - 1`` of each output into ``out_row``.
+    ``scratch`` is float64 with at least as many entries as network ``k``
+    has neurons. The links into packed neuron ``i`` are
+    ``row_start[i]:row_start[i+1]``, in genome order (as :func:`pack` leaves
+    them), so each sum is accumulated in a register in the same order as
+    :class:`Network`.
+    """
+    s = node_start[k]
+    n = node_start[k + 1] - s
+    n_in = inputs_row.shape[0]
+    for i in range(n_in):
+        act[s + i] = inputs_row[i]
+    for _ in range(N_UPDATES):
+        for i in range(n_in, n):
+            v = 0.0
+            for j in range(row_start[s + i], row_start[s + i + 1]):
+                v += link_w[j] * act[s + link_src[j]]
+            # branch-free clip: with random signs a branch mispredicts often,
+            # and this loop is most of the cost of a robot-tick
+            scratch[i] = min(max(v - bias[s + i], 0.0), 1.0)
+        # new activations only after all sums: synchronous update
+        for i in range(n_in, n):
+            act[s + i] = scratch[i]
+    for j in range(out_row.shape[0]):
+        out_row[j] = 2.0 * act[s + n_in + j] - 1.0
+
+
+@njit(cache=True, fastmath=False, parallel=True)
+def step_all(node_start, bias, act, row_start, link_src, link_w, inputs, out):
+    """One tick of every packed network, prange over chunks of networks.
+
+    ``inputs`` is (n_nets, n_inputs), ``out`` (n_nets, n_outputs). One
+    scratch array per chunk, not per network, keeps allocation out of the
+    inner loop; a fixed chunk count (not numba.get_num_threads(), which would
+    stop the cache) leaves the threading layer enough pieces to balance.
+    """
+    n_nets = node_start.shape[0] - 1
+    if n_nets <= 0:
+        return
+    max_n = 1
+    for k in range(n_nets):
+        max_n = max(max_n, node_start[k + 1] - node_start[k])
+    n_chunks = min(n_nets, _N_CHUNKS)
+    for c in prange(n_chunks):
+        scratch = np.empty(max_n, np.float64)
+        for k in range(c * n_nets // n_chunks, (c + 1) * n_nets // n_chunks):
+            net_step(k, inputs[k], out[k], node_start, bias, act, row_start,
+                     link_src, link_w, scratch)
+
+
+@njit(cache=True, nogil=True)
+def reset_net(k, node_start, act):
+    """Activations of packed network ``k`` to 0 (docs/spec.md §2: as when built)."""
+    for i in range(node_start[k], node_start[k + 1]):
+        act[i] = 0.0
