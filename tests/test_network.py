@@ -10,7 +10,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 from numba import njit
 
-from swarmevo import network as netmod
+from swarmevo.network import packed as netmod
 from swarmevo.genome import Genome, NeuronLayout, mutate
 from swarmevo.network import Network, net_step, pack, reset_net, step_all
 

@@ -1,0 +1,34 @@
+"""Recurrent networks built from genomes (docs/spec.md §2).
+
+``reference.py`` holds :class:`Network`, ``packed.py`` the packed form and
+its compiled kernels; this package re-exports both.
+
+Two implementations of the same behaviour:
+
+- :class:`Network`: the slow, obvious reference in plain Python, one genome at
+  a time, neurons addressed by id. It is what the tests trust.
+- :func:`pack` + :func:`net_step` / :func:`step_all`: many networks packed into
+  flat arrays (layout in ``docs/design.md``, "Packed networks") and stepped by
+  Numba kernels, for the arena kernel and the runner.
+
+Both sum a neuron's incoming links in genome order, so they agree to the last
+bit, not just to rounding (docs/spec.md §2 networks can be chaotic, and a different
+summation order drifts visibly after a few hundred ticks).
+
+The genome is read by duck typing (docs/spec.md §1, design.md "Genome"): it needs the
+arrays ``node_ids``, ``node_bias``, ``link_src``, ``link_dst``, ``link_weight``.
+"""
+
+from swarmevo.network.packed import PackedNetworks, net_step, pack, reset_net, step_all
+from swarmevo.network.reference import N_UPDATES, OUTPUT_BIAS, Network
+
+__all__ = [
+    "N_UPDATES",
+    "OUTPUT_BIAS",
+    "Network",
+    "PackedNetworks",
+    "net_step",
+    "pack",
+    "reset_net",
+    "step_all",
+]
