@@ -542,11 +542,7 @@ def mutate(
     With ``structural=False`` only step 1 runs.
     """
     n_nodes, n = len(genome.node_ids), len(genome.node_ids) + len(genome.link_src)
-    values = np.concatenate((genome.node_bias, genome.link_weight))
-    hit = rng.random(n) < params.point_rate
-    k = int(np.count_nonzero(hit))
-    if k:
-        values[hit] += rng.uniform(-params.point_range, params.point_range, size=k)
+    values = _point_mutations(genome, rng, params)
     ids, src, dst, keys = genome.node_ids, genome.link_src, genome.link_dst, genome._keys
     bias, weight = values[:n_nodes], values[n_nodes:]
     if not params.structural:
@@ -558,23 +554,69 @@ def mutate(
     delete = np.zeros(n, bool)
     delete[struct] = rng.random(m) < params.delete_fraction
     node_delete, link_delete = delete[:n_nodes], delete[n_nodes:]
-    perceptron = params.network == "P"
-    attempts = 1 + params.max_redraws
+    new_ids, new_bias = _new_node_genes(ids, struct[:n_nodes] & ~node_delete, rng, params,
+                                        layout)
+    src, dst, link_delete, add_src, add_dst, relinked = _link_events(
+        genome, struct[n_nodes:], link_delete, rng, params, layout)
+    new_weight = rng.uniform(-params.init_weight_range, params.init_weight_range,
+                             size=len(add_src))
 
-    # 3: new node genes.
+    # 5: deletions, then assembly.
+    sort = bool(new_ids) or relinked
+    if node_delete.any() or new_ids:
+        keep = ~node_delete
+        ids = np.concatenate((ids[keep], np.asarray(new_ids, np.int64)))
+        bias = np.concatenate((bias[keep], new_bias))
+    if link_delete.any() or add_src:
+        keep = ~link_delete
+        src = np.concatenate((src[keep], np.asarray(add_src, np.int64)))
+        dst = np.concatenate((dst[keep], np.asarray(add_dst, np.int64)))
+        weight = np.concatenate((weight[keep], new_weight))
+        keys = None
+    elif sort:
+        keys = None
+    return Genome._make(ids, bias, src, dst, weight, sort=sort, keys=keys)
+
+
+def _point_mutations(genome: Genome, rng: np.random.Generator,
+                     params: MutationParams) -> np.ndarray:
+    """Step 1 of :func:`mutate`: biases then weights, each += U(-range, range) w.p. rate."""
+    n = len(genome.node_ids) + len(genome.link_src)
+    values = np.concatenate((genome.node_bias, genome.link_weight))
+    hit = rng.random(n) < params.point_rate
+    k = int(np.count_nonzero(hit))
+    if k:
+        values[hit] += rng.uniform(-params.point_range, params.point_range, size=k)
+    return values
+
+
+def _new_node_genes(ids: np.ndarray, adding: np.ndarray, rng: np.random.Generator,
+                    params: MutationParams, layout: NeuronLayout) -> tuple[list[int], np.ndarray]:
+    """Step 3 of :func:`mutate`: fresh ids for the node genes that add, and their biases."""
     new_ids: list[int] = []
-    n_new = 0 if perceptron else int(np.count_nonzero(struct[:n_nodes] & ~node_delete))
+    n_new = 0 if params.network == "P" else int(np.count_nonzero(adding))
     if n_new:
-        cands = (rng.random((n_new, attempts)) * layout.id_space).astype(np.int64)
+        cands = (rng.random((n_new, 1 + params.max_redraws)) * layout.id_space).astype(np.int64)
         _, new_ids = _first_free(cands, ~_member(cands.ravel(), ids).reshape(cands.shape))
     new_bias = rng.uniform(-params.init_bias_range, params.init_bias_range, size=len(new_ids))
+    return new_ids, new_bias
 
-    # 4: reconnections and new link genes.
-    link_struct = struct[n_nodes:]
+
+def _link_events(genome: Genome, link_struct: np.ndarray, link_delete: np.ndarray,
+                 rng: np.random.Generator, params: MutationParams, layout: NeuronLayout):
+    """Step 4 of :func:`mutate`: reconnections of dangling links and new link genes.
+
+    Returns ``(src, dst, link_delete, add_src, add_dst, relinked)``: the link ends
+    after reconnection, which links are deleted (a reconnected one is not), the
+    ends of the added links, and whether any pair changed or was added.
+    """
+    ids, src, dst, keys = genome.node_ids, genome.link_src, genome.link_dst, genome._keys
+    perceptron = params.network == "P"
+    attempts = 1 + params.max_redraws
     events = np.flatnonzero(link_struct)
     add_src: list[int] = []
     add_dst: list[int] = []
-    sort = bool(new_ids)
+    relinked = False
     if len(events):
         ev_src, ev_dst = src[events], dst[events]
         src_ok = (ev_src >= layout.id_space) | _member(ev_src, ids)
@@ -604,7 +646,7 @@ def mutate(
         else:
             done, pairs = _first_free(cand, ~_member(cand.ravel(), keys).reshape(cand.shape))
         if done:
-            src, dst, sort = src.copy(), dst.copy(), True
+            src, dst, relinked = src.copy(), dst.copy(), True
             low = (1 << _SHIFT) - 1
             for row, key in zip(done, pairs, strict=True):
                 if is_re[row]:
@@ -612,20 +654,4 @@ def mutate(
                 else:
                     add_src.append(key >> _SHIFT)
                     add_dst.append(key & low)
-    new_weight = rng.uniform(-params.init_weight_range, params.init_weight_range,
-                             size=len(add_src))
-
-    # 5: deletions, then assembly.
-    if node_delete.any() or new_ids:
-        keep = ~node_delete
-        ids = np.concatenate((ids[keep], np.asarray(new_ids, np.int64)))
-        bias = np.concatenate((bias[keep], new_bias))
-    if link_delete.any() or add_src:
-        keep = ~link_delete
-        src = np.concatenate((src[keep], np.asarray(add_src, np.int64)))
-        dst = np.concatenate((dst[keep], np.asarray(add_dst, np.int64)))
-        weight = np.concatenate((weight[keep], new_weight))
-        keys = None
-    elif sort:
-        keys = None
-    return Genome._make(ids, bias, src, dst, weight, sort=sort, keys=keys)
+    return src, dst, link_delete, add_src, add_dst, relinked
