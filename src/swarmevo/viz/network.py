@@ -199,7 +199,25 @@ def draw_network(genome: Any, layout: Any = None, ax: Any = None, *,
     """
     layout = _default_layout() if layout is None else layout
     lay = network_layout(genome, layout)
-    in_labels, out_labels = _labels(layout)
+    fig, ax, x_min = _canvas(lay, ax)
+    _draw_neurons(ax, genome, lay, layout, show_bias)
+    _draw_ghosts(ax, lay, x_min)
+    weights = np.asarray(genome.link_weight, dtype=float)
+    _draw_links(ax, genome, lay, weights)
+    handles = [Line2D([], [], color=POSITIVE, linewidth=2, label="positive weight"),
+               Line2D([], [], color=NEGATIVE, linewidth=2, label="negative weight")]
+    if lay.ghosts:
+        handles.append(Line2D([], [], color=DANGLING, linestyle="--", label="dangling link gene"))
+    ax.legend(handles=handles, loc="upper right", fontsize=7, frameon=False)
+    n_dang = int(lay.dangling.sum())
+    summary = (f"{len(lay.hidden_ids)} hidden, {len(weights) - n_dang} links"
+               + (f", {n_dang} dangling" if n_dang else ""))
+    ax.set_title(f"{title}\n{summary}" if title else summary, fontsize=9)
+    return fig
+
+
+def _canvas(lay: Any, ax: Any) -> tuple[Figure, Any, float]:
+    """The figure and axes sized to the layout (a new figure unless ``ax`` is given)."""
     top = (len(lay.input_ids) - 1) * ROW
     y_min = GHOST_Y - 1.3 if lay.ghosts else -1.0
     x_min, x_max = -2.6, lay.width + 3.4
@@ -215,39 +233,43 @@ def draw_network(genome: Any, layout: Any = None, ax: Any = None, *,
     ax.set_ylim(y_min, top + 1.6)
     ax.set_aspect("equal", adjustable="box")
     ax.set_axis_off()
+    return fig, ax, x_min
 
+
+def _neuron(ax: Any, n: int, xy: tuple[float, float], face: Any) -> None:
+    ax.add_patch(Circle(xy, NODE_R, facecolor=face, edgecolor="black", linewidth=0.8,
+                        zorder=3, gid=f"node:{n}"))
+
+
+def _draw_neurons(ax: Any, genome: Any, lay: Any, layout: Any, show_bias: bool) -> None:
+    """Inputs (labelled on the left), outputs (on the right), hidden neurons with their ids."""
+    in_labels, out_labels = _labels(layout)
     bias = dict(zip((int(i) for i in genome.node_ids), (float(b) for b in genome.node_bias),
                     strict=True))
     for k, n in enumerate(lay.input_ids):
-        c = Circle(lay.pos[n], NODE_R, facecolor=(0.85, 0.85, 0.85), edgecolor="black",
-                   linewidth=0.8, zorder=3, gid=f"node:{n}")
-        ax.add_patch(c)
-
+        _neuron(ax, n, lay.pos[n], (0.85, 0.85, 0.85))
         x, y = lay.pos[n]
         ax.text(x - NODE_R - 0.15, y, in_labels[k], ha="right", va="center", fontsize=8)
     for k, n in enumerate(lay.output_ids):
-        c = Circle(lay.pos[n], NODE_R, facecolor=(0.85, 0.85, 0.85), edgecolor="black",
-                   linewidth=0.8, zorder=3, gid=f"node:{n}")
-        ax.add_patch(c)
-
+        _neuron(ax, n, lay.pos[n], (0.85, 0.85, 0.85))
         x, y = lay.pos[n]
         ax.text(x + NODE_R + 0.15, y, out_labels[k], ha="left", va="center", fontsize=8)
     for n in lay.hidden_ids:
-        c = Circle(lay.pos[n], NODE_R, facecolor="white", edgecolor="black", linewidth=0.8,
-                   zorder=3, gid=f"node:{n}")
-        ax.add_patch(c)
-
+        _neuron(ax, n, lay.pos[n], "white")
         x, y = lay.pos[n]
         ax.text(x, y, str(n), ha="center", va="center", fontsize=6.5, zorder=4)
         if show_bias:
             ax.text(x, y - NODE_R - 0.12, f"b={bias[n]:+.2f}", ha="center", va="top",
                     fontsize=5, color=(0.3, 0.3, 0.3), zorder=4)
+
+
+def _draw_ghosts(ax: Any, lay: Any, x_min: float) -> None:
+    """Dashed boxes, in their own row, for the missing neurons dangling links name."""
     for g, (x, y) in lay.ghosts.items():
         box = FancyBboxPatch((x - NODE_R, y - NODE_R), 2 * NODE_R, 2 * NODE_R,
                              boxstyle="square,pad=0.05", facecolor="white", edgecolor=DANGLING,
                              linestyle="--", linewidth=0.8, zorder=3, gid=f"ghost:{g}")
         ax.add_patch(box)
-
         ax.text(x, y, str(g), ha="center", va="center", fontsize=6, color=DANGLING, zorder=4)
     if lay.ghosts:
         ax.text(x_min + 0.2, GHOST_Y - 0.8,
@@ -255,7 +277,9 @@ def draw_network(genome: Any, layout: Any = None, ax: Any = None, *,
                 ha="left", va="center", fontsize=7, color=DANGLING)
         ax.axhline(GHOST_Y + 1.35, color=DANGLING, linewidth=0.5, linestyle=":")
 
-    weights = np.asarray(genome.link_weight, dtype=float)
+
+def _draw_links(ax: Any, genome: Any, lay: Any, weights: np.ndarray) -> None:
+    """Every link gene, coloured by sign and sized by weight; dangling ones dashed."""
     w_max = max(1.0, float(np.abs(weights).max(initial=0.0)))
     thin = min(1.0, float(np.sqrt(150.0 / max(len(weights), 1))))  # dense nets: thinner lines
     everywhere = {**lay.pos, **lay.ghosts}
@@ -285,14 +309,3 @@ def draw_network(genome: Any, layout: Any = None, ax: Any = None, *,
         ax.add_collection(PolyCollection(grp["heads"], facecolors=grp["colors"],
                                          edgecolors="none", alpha=0.9, zorder=2,
                                          gid=f"{name}-heads"))
-
-    handles = [Line2D([], [], color=POSITIVE, linewidth=2, label="positive weight"),
-               Line2D([], [], color=NEGATIVE, linewidth=2, label="negative weight")]
-    if lay.ghosts:
-        handles.append(Line2D([], [], color=DANGLING, linestyle="--", label="dangling link gene"))
-    ax.legend(handles=handles, loc="upper right", fontsize=7, frameon=False)
-    n_dang = int(lay.dangling.sum())
-    summary = (f"{len(lay.hidden_ids)} hidden, {len(weights) - n_dang} links"
-               + (f", {n_dang} dangling" if n_dang else ""))
-    ax.set_title(f"{title}\n{summary}" if title else summary, fontsize=9)
-    return fig
