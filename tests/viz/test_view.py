@@ -446,3 +446,37 @@ def test_publish_address_errors_are_one_line():
                         publish=f"tcp://127.0.0.1:{busy.getsockname()[1]}")
     with pytest.raises(ValueError, match="expected tcp://HOST:PORT"):
         ArenaServer(bind="tcp://127.0.0.1:0", security=Security(), publish="nonsense")
+
+
+def test_publishing_never_changes_the_simulation():
+    """The publisher reads the scene between ticks (``ArenaBatch.scene``, which
+    senses); an arena stepped so gives exactly the states of one that is not."""
+    import numpy as np
+    import zmq
+
+    from swarmevo.arena.batch import ArenaBatch
+    from swarmevo.arena.config import ArenaConfig
+    from swarmevo.distributed.publish import ScenePublisher
+
+    config = ArenaConfig(sensor_noise=0.05, actuator_noise=0.1)
+    watched, plain = (ArenaBatch(config, [11], [[]]) for _ in range(2))
+    rng = np.random.default_rng(0)
+    ctx = zmq.Context()
+    pub = ScenePublisher(f"tcp://127.0.0.1:{free_port()}", ctx, rate=1000.0)
+    try:
+        for _ in range(300):
+            actions = rng.uniform(-1, 1, (1, config.n_robots, 2))
+            obs_w, obs_p = watched.observations(), plain.observations()
+            assert np.array_equal(obs_w, obs_p)
+            enc = watched.step_actions(actions)
+            plain.step_actions(actions)
+            pub.step(watched, watched.scores[0], zip(enc.robot_a.tolist(), enc.robot_b.tolist(),
+                                                     strict=True), [0, 1])
+        a, b = watched.state_dict(), plain.state_dict()
+        assert a["tick"] == b["tick"] == 300
+        for key, value in b["state"].items():
+            assert np.array_equal(a["state"][key], value), key
+        assert pub.sent > 0
+    finally:
+        pub.close()
+        ctx.term()

@@ -556,11 +556,20 @@ def view(*, host: str = "127.0.0.1", port: int = 8765, speed: float = 1.0,
         raise UsageError(f"--speed must be in [{SPEEDS[0]:g}, {MAX_SPEED:g}], got {speed:g}")
     probe = bind_socket(host, port)  # a busy port is reported before anything is built
     probe.close()
-    source = make_source(**options)
+    if options.get("tick"):
+        say(f"swarmevo view: running to tick {options['tick']:,} first")
+    try:
+        source = make_source(**options)
+    except KeyboardInterrupt:
+        say("swarmevo view: stopped")
+        return
     try:
         server = ViewServer(source, host=host, port=port, speed=speed, paused=paused)
     except BaseException:
         source.close()
         raise
     say(f"swarmevo view: {source.label} at {server.url} (Ctrl-C stops)")
-    server.serve_forever(seconds)
+    try:
+        server.serve_forever(seconds)
+    except KeyboardInterrupt:  # the way to stop it: not an error
+        say("swarmevo view: stopped")
