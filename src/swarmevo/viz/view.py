@@ -513,7 +513,7 @@ class ViewServer:
 def make_source(*, replay: str | Path | None = None, treatment: str | None = None,
                 replicate: int | None = None, connect: str | None = None,
                 experiment: str | None = None, population: str | Path | None = None,
-                seed: int = 0, tick: int = 0, window_ticks: int = 2500) -> Any:
+                seed: int = 0, tick: int = 0, window_ticks: int = 2500, say=None) -> Any:
     """The source the options ask for (see the module docstring); bad options are
     UsageErrors."""
     from swarmevo.viz.live import ReplaySource, SetupSource
@@ -545,6 +545,8 @@ def make_source(*, replay: str | Path | None = None, treatment: str | None = Non
         if src.end is not None and tick > src.end:
             src.close()
             raise UsageError(f"--tick {tick}: the run has {src.end} ticks")
+        if say is not None:
+            say(f"swarmevo view: running to tick {tick:,} first")
         src.advance(tick)
     return src
 
@@ -556,10 +558,8 @@ def view(*, host: str = "127.0.0.1", port: int = 8765, speed: float = 1.0,
         raise UsageError(f"--speed must be in [{SPEEDS[0]:g}, {MAX_SPEED:g}], got {speed:g}")
     probe = bind_socket(host, port)  # a busy port is reported before anything is built
     probe.close()
-    if options.get("tick"):
-        say(f"swarmevo view: running to tick {options['tick']:,} first")
     try:
-        source = make_source(**options)
+        source = make_source(say=say, **options)
     except KeyboardInterrupt:
         say("swarmevo view: stopped")
         return
