@@ -129,3 +129,29 @@ def test_names_without_the_papers_factors_are_not_compared(tmp_path):
     assert pd.read_csv(out / "model.csv").empty
     md = (out / "report.md").read_text()
     assert "has a name from the paper but factors ('P', False, True)" in md
+
+
+def test_report_shows_the_preparation_selection(tmp_path):
+    """docs/spec.md §5.1: the kept pair and every candidate's figure are in the report."""
+    import json
+
+    d = structural_results(tmp_path / "s", replicates=3, evaluations=False)
+    sel = {"P": {"treatment": "P", "replicate": 2, "figure": 100.0,
+                 "last_window_performance": 98},
+           "H": {"treatment": "H", "replicate": 0, "figure": 95.0,
+                 "last_window_performance": 97},
+           "rule": "matched_pair", "judged_windows": 5, "matched": True,
+           "note": "matched pair", "candidates": [
+               {"network": "P", "treatment": "P", "replicate": 2, "figure": 100.0,
+                "last_window_performance": 98},
+               {"network": "H", "treatment": "H", "replicate": 0, "figure": 95.0,
+                "last_window_performance": 97},
+               {"network": "H", "treatment": "H", "replicate": 1, "figure": 0.0,
+                "last_window_performance": 0}]}
+    (d / "preparation" / "prepared").mkdir(parents=True)
+    (d / "preparation" / "prepared" / "selection.json").write_text(json.dumps(sel))
+    out, _ = quiet_report(d, formats=("png",))
+    md = (out / "report.md").read_text()
+    assert "## Prepared populations (embedded preparation)" in md
+    assert "differs by 5.0% of the larger figure (a matched pair)" in md
+    assert "| H | H | 1 | 0 | 0 |" in md  # every candidate, the unchosen zero run too

@@ -130,6 +130,48 @@ def _comparison(comparison: pd.DataFrame, notes: list[str]) -> str:
     return "".join(lines) + "\n"
 
 
+def _selection(directory) -> str:
+    """The preparation's choice of prepared populations (docs/spec.md §5.1), if any:
+    this folder's own ``prepared/selection.json`` or its embedded preparation's."""
+    import json
+    from pathlib import Path
+
+    for where, path in (("", Path(directory) / "prepared" / "selection.json"),
+                        ("embedded ", Path(directory) / "preparation" / "prepared"
+                         / "selection.json")):
+        if not path.is_file():
+            continue
+        try:
+            sel = json.loads(path.read_text("utf-8"))
+        except (OSError, ValueError):
+            return f"## Prepared populations\n\n`{path}` is unreadable.\n\n"
+        lines = [f"## Prepared populations ({where}preparation)\n",
+                 f"Rule `{sel.get('rule', 'best_last_window')}`"
+                 + (f", judged by the mean of the last {sel['judged_windows']} windows"
+                    if "judged_windows" in sel else "") + ". "
+                 + (sel.get("note", "") or "") + "\n"]
+        rows = [{"network": net, "treatment": sel[net]["treatment"],
+                 "replicate": sel[net]["replicate"],
+                 "figure": sel[net].get("figure", float("nan")),
+                 "last window": sel[net].get("last_window_performance", float("nan"))}
+                for net in ("P", "H") if net in sel]
+        if rows:
+            lines.append(table(pd.DataFrame(rows)))
+        if len(rows) == 2 and all(r["figure"] == r["figure"] for r in rows):
+            lo, hi = sorted(r["figure"] for r in rows)
+            lines.append(f"The kept pair differs by {100 * (hi - lo) / hi:.1f}% of the larger "
+                         f"figure ({'a matched pair' if sel.get('matched') else 'not matched'})."
+                         "\n")
+        cands = sel.get("candidates")
+        if cands:
+            df = pd.DataFrame(cands).sort_values(["network", "figure"], ascending=[True, False])
+            lines.append("\nEvery candidate run:\n")
+            lines.append(table(df, ["network", "treatment", "replicate", "figure",
+                                    "last_window_performance"]))
+        return "\n".join(lines) + "\n"
+    return ""
+
+
 def render(res: Results, eps: list[EndpointResult], comparison: pd.DataFrame,
            notes: list[str], files: dict[str, list[str]]) -> str:
     parts = [f"# Report: {res.name}\n\n", _overview(res, eps), "\n"]
@@ -137,6 +179,7 @@ def render(res: Results, eps: list[EndpointResult], comparison: pd.DataFrame,
     parts.append("".join(f"- {w}\n" for w in res.warnings) + "\n" if res.warnings
                  else "None.\n\n")
     parts.append("## Comparison with the paper\n\n" + _comparison(comparison, notes))
+    parts.append(_selection(res.directory))
     parts.append("## Performance over time (Fig. 8, Fig. 12)\n\n")
     parts.append(_figure(files, "performance", "Mean performance per window with 95% "
                          "confidence band; dotted lines and shading: schedule changes; "
