@@ -10,9 +10,9 @@ from hypothesis import given
 from hypothesis import strategies as st
 from numba import njit
 
-from swarmevo.network import packed as netmod
 from swarmevo.genome import Genome, NeuronLayout, mutate
 from swarmevo.network import Network, net_step, pack, reset_net, step_all
+from swarmevo.network import packed as netmod
 
 
 def raw_genome(nodes=(), links=()):

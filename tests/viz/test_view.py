@@ -123,7 +123,7 @@ def test_canvas_shows_the_scene_colours(browser, served):
     for r in robots:  # the centre keeps the robot's colour (heading tick starts at 40 %)
         assert _near(pixel(r["x"], r["y"]), [round(255 * c) for c in r["color"]]), r
     checked = 0
-    for s in stations:  # in their current colour (SPEC 4 appearance: red, blue or black)
+    for s in stations:  # in their current colour (docs/spec.md §4 appearance: red, blue or black)
         if clear_of_robots(s["x"], s["y"], s["radius"]):
             assert _near(pixel(s["x"], s["y"]), [round(255 * c) for c in s["color"]]), s
             checked += 1

@@ -52,7 +52,7 @@ def robot_streams(seed: int) -> tuple[np.random.SeedSequence, np.random.SeedSequ
 def island_params(*, mu: int = 10, network: str = "H", structural: bool = True,
                   recombination: bool = True,
                   similarity_window: tuple[float, float] = (0.5, 0.98)) -> IslandParams:
-    """SPEC 3 defaults, with the treatment switches of SPEC 5."""
+    """docs/spec.md §3 defaults, with the treatment switches of docs/spec.md §5."""
     return IslandParams(mu=mu, recombination=recombination,
                         similarity_window=tuple(similarity_window),
                         mutation=MutationParams(structural=structural, network=network))
@@ -119,7 +119,7 @@ def _island(population: str | Path | None, checkpoint: Path | None, seed: int | 
         from swarmevo.io import load_population
 
         pop = load_population(population, params.layout)
-        k = index % len(pop.islands)  # SPEC 5: robot i starts from island i
+        k = index % len(pop.islands)  # docs/spec.md §5: robot i starts from island i
         return Island(pop.genomes(k), params, isl_ss, pop.records(k))
     prng = np.random.default_rng(pop_ss)
     m = params.mutation

@@ -1,7 +1,7 @@
-"""The foraging arena as a world for remote robots (SPEC 4; docs/spec.md §3.4-§3.5, docs/wire-format.md).
+"""The foraging arena as a world for remote robots (docs/spec.md §3.4-§3.5, §4; docs/wire-format.md).
 
 One arena (``ArenaBatch`` with one seed), stepped with ``observations()`` and
-``step_actions()``; the arena's own encounter detection gives the SPEC 3
+``step_actions()``; the arena's own encounter detection gives the docs/spec.md §3
 migration range and grace. Each tick: send every live robot its 12 sensors,
 points gained and encounters (``world_protocol.py``), collect motor commands,
 step.
@@ -156,7 +156,7 @@ class ArenaServer:
         self._strikes: dict[bytes, int] = {}  # lease losses without acting in between
         self._stop = False
         self._warn = LogLimiter(log)
-        # the most points a robot can gain per tick: one per charge_ticks (SPEC 4)
+        # the most points a robot can gain per tick: one per charge_ticks (docs/spec.md §4)
         self.max_rate = 1.0 / self.config.charge_ticks
         self.stats = {"joins": 0, "drops": 0, "garbage": 0, "banned": 0, "encounters": 0,
                       "exchanges_named": 0, "refused_joins": 0}

@@ -23,7 +23,7 @@ A *source* owns an arena and hands out frames, plain JSON data for the page:
 Frames carry the scene (docs/design.md "Scene description"), each robot's
 score in the current evaluation, each island's best fitness (Formula 2) and
 the size (genes) of that member, the encounters since the last frame
-(migrations, SPEC 3) and new chart points. The watcher of a running
+(migrations, docs/spec.md §3) and new chart points. The watcher of a running
 ``arena-server`` (``--connect``) lives in :mod:`swarmevo.viz.view`; it builds
 the same frames from the scenes the server publishes.
 """
@@ -40,7 +40,7 @@ import numpy as np
 
 from swarmevo.viz.commands import UsageError, make_batch, make_setup
 
-TICKS_PER_SECOND = 50  # SPEC, units: 50 ticks = 1 simulated second
+TICKS_PER_SECOND = 50  # docs/spec.md units: 50 ticks = 1 simulated second
 
 
 def _finite(x: float) -> float | None:

@@ -14,7 +14,7 @@ WebSocket (``/ws``, JSON). Three kinds of source:
   socket (``swarmevo.distributed.publish``). Watching never slows the server.
 
 The first two are simulated here: play, pause and speed (multiples of real
-time, 50 ticks per second, SPEC units) act on the simulation. A watched server
+time, 50 ticks per second, docs/spec.md units) act on the simulation. A watched server
 runs on its own: pause freezes the picture only, and there is no speed.
 
 Messages to the page: ``hello`` (what is shown: label, note, mode, controls),

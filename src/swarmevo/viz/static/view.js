@@ -196,7 +196,7 @@ function draw() {
     });
   }
 
-  // stations in their current colour (SPEC 4 "Appearance"), supply ring from 12 o'clock
+  // stations in their current colour (docs/spec.md §4.5), supply ring from 12 o'clock
   for (const st of s.stations) {
     const frac = Math.min(Math.max(st.supply / (st.max_supply || 1), 0), 1);
     const R = st.radius * 1.45, w = st.radius * 0.3;
