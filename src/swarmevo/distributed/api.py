@@ -27,8 +27,8 @@ from swarmevo.distributed.security import check_address, resolve_security
 from swarmevo.distributed.server import ArenaServer
 from swarmevo.distributed.transport import ZmqTransport
 from swarmevo.distributed.world import ArenaClient
-from swarmevo.genome import Genome, MutationParams
-from swarmevo.island import Island, IslandParams
+from swarmevo.genome import MutationParams
+from swarmevo.island import Island, IslandParams, random_population
 
 __all__ = ["DEFAULT_ADDRESS", "arena_server", "island_params", "robot", "robot_seed",
            "robot_streams", "starting_island"]
@@ -121,12 +121,8 @@ def _island(population: str | Path | None, checkpoint: Path | None, seed: int | 
         pop = load_population(population, params.layout)
         k = index % len(pop.islands)  # docs/spec.md §5: robot i starts from island i
         return Island(pop.genomes(k), params, isl_ss, pop.records(k))
-    prng = np.random.default_rng(pop_ss)
-    m = params.mutation
-    genomes = [Genome.random(prng, m.network, hidden, params.layout,
-                             weight_range=m.init_weight_range, bias_range=m.init_bias_range)
-               for _ in range(params.mu)]
-    return Island(genomes, params, isl_ss)
+    return Island(random_population(params, np.random.default_rng(pop_ss), hidden), params,
+                  isl_ss)
 
 
 def robot(*, connect: str = DEFAULT_ADDRESS, population: str | Path | None = None,
