@@ -103,3 +103,53 @@ def test_io_is_the_only_codec_genome_and_island_do_not_import_it():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          timeout=120)
     assert out.stdout.strip() == "False", out.stderr
+
+
+def _imports(path) -> set[str]:
+    """swarmevo modules a file imports anywhere (functions included), except under
+    ``if TYPE_CHECKING:``."""
+    import ast
+
+    found: set[str] = set()
+
+    def visit(node):
+        if isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test):
+            return
+        if isinstance(node, ast.ImportFrom) and (node.module or "").startswith("swarmevo"):
+            found.add(node.module)
+            found.update(f"{node.module}.{a.name}" for a in node.names)
+        elif isinstance(node, ast.Import):
+            found.update(a.name for a in node.names if a.name.startswith("swarmevo"))
+        for child in ast.iter_child_nodes(node):
+            visit(child)
+
+    visit(ast.parse(path.read_text()))
+    return found
+
+
+@pytest.mark.parametrize("group", [
+    ("swarmevo.genome", "swarmevo.io", "swarmevo.island"),
+    ("swarmevo.arena.config", "swarmevo.arena.layout", "swarmevo.arena.schedule"),
+    ("swarmevo.experiment.config", "swarmevo.experiment.registry",
+     "swarmevo.experiment.scaling"),
+])
+def test_no_import_cycles_among(group):
+    """The core modules import each other in one direction only (no cycle, not even
+    through a function-level import)."""
+    from pathlib import Path
+
+    src = Path(swarmevo.__file__).parent.parent
+    graph = {m: _imports(src / (m.replace(".", "/") + ".py")) & set(group) - {m}
+             for m in group}
+    done: set[str] = set()
+
+    def walk(m, stack):
+        assert m not in stack, f"import cycle: {' -> '.join([*stack, m])}"
+        if m in done:
+            return
+        for d in graph[m]:
+            walk(d, [*stack, m])
+        done.add(m)
+
+    for m in group:
+        walk(m, [])

@@ -127,7 +127,7 @@ def run(
     defaults: Annotated[str | None, typer.Option(help="preset of defaults: v2 (current) or v1 (reproduces the first release)")] = None,
 ) -> None:
     """Run (or resume) an experiment; results go to --out."""
-    from swarmevo.experiment.config import load_experiment
+    from swarmevo.experiment.registry import load_experiment
     from swarmevo.experiment.runner import dry_run as estimate
     from swarmevo.experiment.runner import run_experiment
 

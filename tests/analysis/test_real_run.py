@@ -14,7 +14,7 @@ from swarmevo.analysis import AnalysisWarning, make_report  # noqa: E402
 
 @pytest.mark.slow
 def test_report_on_tiny_real_incremental_run(tmp_path):
-    config = pytest.importorskip("swarmevo.experiment.config")
+    config = pytest.importorskip("swarmevo.experiment.registry")
     runner = pytest.importorskip("swarmevo.experiment.runner")
     exp = config.load_experiment("incremental", scale=0.002, replicates=2)
     runner.run_experiment(exp, tmp_path / "run", workers=1, quiet=True)

@@ -93,7 +93,7 @@ def test_single_replicate_and_missing_windows(tmp_path):
 
 def test_report_on_resolved_builtin_configs(tmp_path):
     """The experiment package's own resolved configs (scale 0.01) read correctly."""
-    config = pytest.importorskip("swarmevo.experiment.config")
+    config = pytest.importorskip("swarmevo.experiment.registry")
     tomli_w = pytest.importorskip("tomli_w")
     for name in ("structural", "incremental"):
         try:

@@ -242,7 +242,7 @@ def free_port() -> int:
 
 @pytest.fixture(scope="module")
 def tiny_run(tmp_path_factory):
-    from swarmevo.experiment.config import load_experiment
+    from swarmevo.experiment.registry import load_experiment
     from swarmevo.experiment.runner import run_experiment
 
     root = tmp_path_factory.mktemp("tiny")

@@ -379,11 +379,3 @@ def read_experiment_file(path: Path, source: str | None = None,
     except tomllib.TOMLDecodeError as err:
         raise ConfigError(f"{source}: not valid TOML: {err}") from None
     return parse_experiment(data, source, base if base is not None else path.parent, defaults)
-
-
-def load_experiment(name_or_path, scale=None, replicates=None, seed=None,
-                    defaults=None) -> Experiment:
-    """See :func:`swarmevo.experiment.registry.load_experiment` (re-exported here)."""
-    from swarmevo.experiment.registry import load_experiment as _load
-
-    return _load(name_or_path, scale=scale, replicates=replicates, seed=seed, defaults=defaults)

@@ -144,7 +144,7 @@ def make_setup(*, experiment: str | None = None, treatment: str | None = None,
     schedule: list = [Change(tick=0, mode="red_blinking")]
     config = None
     if experiment is not None:
-        from swarmevo.experiment.config import load_experiment
+        from swarmevo.experiment.registry import load_experiment
 
         try:
             exp = load_experiment(experiment)

@@ -104,7 +104,7 @@ class SetupSource:
 
 
 def _load_run_experiment(folder: Path):
-    from swarmevo.experiment.config import load_experiment
+    from swarmevo.experiment.registry import load_experiment
 
     path = folder / "experiment.toml"
     if not path.is_file():
