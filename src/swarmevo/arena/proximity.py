@@ -44,17 +44,70 @@ def proximity_dirs(angles) -> np.ndarray:
     return np.ascontiguousarray(np.stack([np.cos(a), np.sin(a)], axis=1))
 
 
+@njit(cache=True, inline="always")
+def _ray(ch, sh, prox_dirs, k):
+    """World direction of ray k for a robot with heading cosine/sine (ch, sh)."""
+    ca = prox_dirs[k, 0]
+    sa = prox_dirs[k, 1]
+    return ch * ca - sh * sa, sh * ca + ch * sa
+
+
+@njit(cache=True)
+def _ray_to_disc(dx, dy, radius, ux, uy, r):
+    """Distance along a ray from the rim to a disc at (dx, dy) from the centre, or
+    infinity when the ray misses it; 0 when the ray starts inside it."""
+    rx = dx - radius * ux  # disc centre relative to the ray origin
+    ry = dy - radius * uy
+    c2 = rx * rx + ry * ry - r * r
+    if c2 <= 0.0:
+        return 0.0
+    b = rx * ux + ry * uy
+    if b <= 0.0:
+        return _INF
+    disc = b * b - c2
+    if disc < 0.0:
+        return _INF
+    return b - math.sqrt(disc)
+
+
+@njit(cache=True)
+def _ray_to_box(ox, oy, ux, uy, x0, y0, x1, y1):
+    """Distance along a ray from (ox, oy) to a box (slab test), or infinity on a miss."""
+    if x0 <= ox <= x1 and y0 <= oy <= y1:
+        return 0.0
+    if ux != 0.0:
+        ta = (x0 - ox) / ux
+        tb = (x1 - ox) / ux
+        lo = min(ta, tb)
+        hi = max(ta, tb)
+    elif x0 <= ox <= x1:
+        lo = -_INF
+        hi = _INF
+    else:
+        return _INF
+    if uy != 0.0:
+        ta = (y0 - oy) / uy
+        tb = (y1 - oy) / uy
+        lo = max(lo, min(ta, tb))
+        hi = min(hi, max(ta, tb))
+    elif not (y0 <= oy <= y1):
+        return _INF
+    if lo > hi or hi < 0.0:
+        return _INF
+    return max(lo, 0.0)
+
+
 @njit(cache=True)
 def _proximity_core(px, py, ch, sh, radius, self_idx, width, height, boxes, discs,
                     prox_dirs, prox_range, out, off):
-    """Fill out[off : off + n_rays]; ch, sh = cos, sin of the heading (docs/spec.md §4.6)."""
+    """Fill out[off : off + n_rays]; ch, sh = cos, sin of the heading (docs/spec.md §4.6).
+
+    The nearest hit per ray is kept in ``out`` (walls first, then the discs and boxes
+    within reach) and mapped to ``1 - d / range`` at the end.
+    """
     n_r = prox_dirs.shape[0]
-    # nearest hit so far per ray, kept in out until the final mapping
     for k in range(n_r):
-        ca = prox_dirs[k, 0]
-        sa = prox_dirs[k, 1]
-        ux = ch * ca - sh * sa
-        uy = sh * ca + ch * sa
+        ux, uy = _ray(ch, sh, prox_dirs, k)
         ox = px + radius * ux
         oy = py + radius * uy
         if ox <= 0.0 or ox >= width or oy <= 0.0 or oy >= height:
@@ -75,31 +128,14 @@ def _proximity_core(px, py, ch, sh, radius, self_idx, width, height, boxes, disc
     for i in range(discs.shape[0]):
         if i == self_idx:
             continue
-        cx = discs[i, 0]
-        cy = discs[i, 1]
         r = discs[i, 2]
-        dx = cx - px
-        dy = cy - py
+        dx = discs[i, 0] - px
+        dy = discs[i, 1] - py
         if dx * dx + dy * dy > (reach + r) * (reach + r):
             continue
         for k in range(n_r):
-            ca = prox_dirs[k, 0]
-            sa = prox_dirs[k, 1]
-            ux = ch * ca - sh * sa
-            uy = sh * ca + ch * sa
-            rx = dx - radius * ux  # disc centre relative to the ray origin
-            ry = dy - radius * uy
-            c2 = rx * rx + ry * ry - r * r
-            if c2 <= 0.0:
-                d = 0.0
-            else:
-                b = rx * ux + ry * uy
-                if b <= 0.0:
-                    continue
-                disc = b * b - c2
-                if disc < 0.0:
-                    continue
-                d = b - math.sqrt(disc)
+            ux, uy = _ray(ch, sh, prox_dirs, k)
+            d = _ray_to_disc(dx, dy, radius, ux, uy, r)
             if d < out[off + k]:
                 out[off + k] = d
     for j in range(boxes.shape[0]):
@@ -112,36 +148,8 @@ def _proximity_core(px, py, ch, sh, radius, self_idx, width, height, boxes, disc
         if gx * gx + gy * gy > reach * reach:
             continue
         for k in range(n_r):
-            ca = prox_dirs[k, 0]
-            sa = prox_dirs[k, 1]
-            ux = ch * ca - sh * sa
-            uy = sh * ca + ch * sa
-            ox = px + radius * ux
-            oy = py + radius * uy
-            if x0 <= ox <= x1 and y0 <= oy <= y1:
-                d = 0.0
-            else:
-                # slab test
-                if ux != 0.0:
-                    ta = (x0 - ox) / ux
-                    tb = (x1 - ox) / ux
-                    lo = min(ta, tb)
-                    hi = max(ta, tb)
-                elif x0 <= ox <= x1:
-                    lo = -_INF
-                    hi = _INF
-                else:
-                    continue
-                if uy != 0.0:
-                    ta = (y0 - oy) / uy
-                    tb = (y1 - oy) / uy
-                    lo = max(lo, min(ta, tb))
-                    hi = min(hi, max(ta, tb))
-                elif not (y0 <= oy <= y1):
-                    continue
-                if lo > hi or hi < 0.0:
-                    continue
-                d = max(lo, 0.0)
+            ux, uy = _ray(ch, sh, prox_dirs, k)
+            d = _ray_to_box(px + radius * ux, py + radius * uy, ux, uy, x0, y0, x1, y1)
             if d < out[off + k]:
                 out[off + k] = d
     for k in range(n_r):

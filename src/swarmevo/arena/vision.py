@@ -250,15 +250,9 @@ def _depth(scratch, c, t, vv, dx, dy, px, py, boxes):
 
 
 @njit(cache=True)
-def _vision_core(px, py, ch, sh, self_idx, width, height, stripe_len, wall_col,
-                 boxes, box_col, discs, disc_col, fov, n_bins, out, off, scratch):
-    """Fill out[off : off + 3*n_bins]; ch, sh = cos, sin of the heading (docs/spec.md §4.6)."""
-    n_d = discs.shape[0]
-    n_b = boxes.shape[0]
-    if n_bins > _MAX_BINS or n_bins < 1:
-        raise ValueError("vision: n_bins must be in 1..16")
-    if scratch.shape[0] < vision_scratch_size(n_d, n_b):
-        raise ValueError("vision: scratch too short, see vision_scratch_size")
+def _bin_tangents(scratch, fov, n_bins):
+    """The tangents of the cone and bin edges, cached in the scratch header (they only
+    change with the field of view); returns (tan of the half angle, its secant)."""
     half = 0.5 * fov
     binw = fov / n_bins
     if not (scratch[0] == _MARK and scratch[1] == fov and scratch[2] == n_bins):
@@ -272,19 +266,14 @@ def _vision_core(px, py, ch, sh, self_idx, width, height, stripe_len, wall_col,
         scratch[1] = fov
         scratch[2] = n_bins
         scratch[0] = _MARK
-    big_t = scratch[3]
-    sec = scratch[4]  # 1/cos(half): cone culling in tan form
-    n_evmax = 2 * (n_d + n_b) + _MAX_BINS + 1
-    et = _HDR + _REC * (n_d + n_b)  # event tangents
-    ea = et + n_evmax  # event angles
-    ep = ea + n_evmax  # perimeter coordinate of the event's wall point, -1: not yet known
-    n_ev = 0
-    for k in range(n_bins + 1):
-        # ascending t = from the right edge leftwards
-        n_ev = _insert(scratch, et, ea, n_ev, scratch[5 + k], binw * k - half)
+    return scratch[3], scratch[4]
 
-    n_c = 0
-    for i in range(n_d):
+
+@njit(cache=True)
+def _disc_candidates(px, py, ch, sh, self_idx, discs, big_t, sec, scratch, et, ea, n_ev, n_c):
+    """Record every disc (station, robot) inside the cone as a candidate with its
+    tangent interval, and its tangents as events; returns (n_ev, n_c)."""
+    for i in range(discs.shape[0]):
         if i == self_idx:
             continue
         r = discs[i, 2]
@@ -324,36 +313,39 @@ def _vision_core(px, py, ch, sh, self_idx, width, height, stripe_len, wall_col,
             n_ev = _insert(scratch, et, ea, n_ev, t_lo, fast_atan(t_lo))
         if t_hi < big_t:
             n_ev = _insert(scratch, et, ea, n_ev, t_hi, fast_atan(t_hi))
+    return n_ev, n_c
 
-    for j in range(n_b):
-        x0 = boxes[j, 0]
-        y0 = boxes[j, 1]
-        x1 = boxes[j, 2]
-        y1 = boxes[j, 3]
-        # silhouette corners from the region the observer is in (outside: 8 regions)
-        inside = False
-        if px < x0:
-            if py < y0:
-                ax, ay, bx, by = x1, y0, x0, y1
-            elif py > y1:
-                ax, ay, bx, by = x0, y0, x1, y1
-            else:
-                ax, ay, bx, by = x0, y0, x0, y1
-        elif px > x1:
-            if py < y0:
-                ax, ay, bx, by = x0, y0, x1, y1
-            elif py > y1:
-                ax, ay, bx, by = x0, y1, x1, y0
-            else:
-                ax, ay, bx, by = x1, y0, x1, y1
-        else:
-            if py < y0:
-                ax, ay, bx, by = x0, y0, x1, y0
-            elif py > y1:
-                ax, ay, bx, by = x0, y1, x1, y1
-            else:
-                inside = True
-                ax, ay, bx, by = x0, y0, x1, y1
+
+@njit(cache=True)
+def _silhouette(px, py, x0, y0, x1, y1):
+    """(inside, ax, ay, bx, by): the two corners bounding a box as seen from the
+    observer's region (outside: one of 8 regions; inside: it fills the view)."""
+    if px < x0:
+        if py < y0:
+            return False, x1, y0, x0, y1
+        if py > y1:
+            return False, x0, y0, x1, y1
+        return False, x0, y0, x0, y1
+    if px > x1:
+        if py < y0:
+            return False, x0, y0, x1, y1
+        if py > y1:
+            return False, x0, y1, x1, y0
+        return False, x1, y0, x1, y1
+    if py < y0:
+        return False, x0, y0, x1, y0
+    if py > y1:
+        return False, x0, y1, x1, y1
+    return True, x0, y0, x1, y1
+
+
+@njit(cache=True)
+def _box_candidates(px, py, ch, sh, boxes, big_t, scratch, et, ea, n_ev, n_c):
+    """Record every box inside the cone as a candidate (id ``-1 - j``) with its
+    silhouette's tangent interval, and those tangents as events; returns (n_ev, n_c)."""
+    for j in range(boxes.shape[0]):
+        inside, ax, ay, bx, by = _silhouette(px, py, boxes[j, 0], boxes[j, 1], boxes[j, 2],
+                                             boxes[j, 3])
         if inside:
             t_lo = -_INF
             t_hi = _INF
@@ -383,7 +375,39 @@ def _vision_core(px, py, ch, sh, self_idx, width, height, stripe_len, wall_col,
             n_ev = _insert(scratch, et, ea, n_ev, t_lo, fast_atan(t_lo))
         if t_hi < big_t:
             n_ev = _insert(scratch, et, ea, n_ev, t_hi, fast_atan(t_hi))
+    return n_ev, n_c
 
+
+@njit(cache=True)
+def _nearest(scratch, n_c, t, vv, dx, dy, px, py, boxes):
+    """(number of candidates covering direction t, the id of the nearest of them);
+    a depth test only where several cover it."""
+    n_cov = 0
+    best_c = 0
+    for m in range(n_c):
+        c = _HDR + _REC * m
+        if scratch[c + 1] < t < scratch[c + 2]:
+            n_cov += 1
+            best_c = int(scratch[c])
+    if n_cov > 1:
+        best = _INF
+        for m in range(n_c):
+            c = _HDR + _REC * m
+            if scratch[c + 1] < t < scratch[c + 2]:
+                s = _depth(scratch, c, t, vv, dx, dy, px, py, boxes)
+                if s < best:
+                    best = s
+                    best_c = int(scratch[c])
+    return n_cov, best_c
+
+
+@njit(cache=True)
+def _shade(px, py, ch, sh, width, height, stripe_len, wall_col, boxes, box_col, disc_col,
+           fov, n_bins, out, off, scratch, et, ea, ep, n_ev, n_c):
+    """Integrate the colour of the nearest surface over every interval between events
+    into its bin, then divide by the bin width: each bin's mean colour."""
+    half = 0.5 * fov
+    binw = fov / n_bins
     for k in range(3 * n_bins):
         out[off + k] = 0.0
     for k in range(n_ev):
@@ -403,23 +427,7 @@ def _vision_core(px, py, ch, sh, self_idx, width, height, stripe_len, wall_col,
         vv = 1.0 + t * t
         dx = ch - t * sh  # world direction of (1, t) in the robot frame
         dy = sh + t * ch
-        # which candidates cover this direction; a depth test only when several do
-        n_cov = 0
-        best_c = 0
-        for m in range(n_c):
-            c = _HDR + _REC * m
-            if scratch[c + 1] < t < scratch[c + 2]:
-                n_cov += 1
-                best_c = int(scratch[c])
-        if n_cov > 1:
-            best = _INF
-            for m in range(n_c):
-                c = _HDR + _REC * m
-                if scratch[c + 1] < t < scratch[c + 2]:
-                    s = _depth(scratch, c, t, vv, dx, dy, px, py, boxes)
-                    if s < best:
-                        best = s
-                        best_c = int(scratch[c])
+        n_cov, best_c = _nearest(scratch, n_c, t, vv, dx, dy, px, py, boxes)
         w = a_b - a_a
         if n_cov > 0:
             if best_c >= 0:
@@ -442,6 +450,39 @@ def _vision_core(px, py, ch, sh, self_idx, width, height, stripe_len, wall_col,
     inv = 1.0 / binw
     for k in range(3 * n_bins):
         out[off + k] *= inv
+
+
+@njit(cache=True)
+def _vision_core(px, py, ch, sh, self_idx, width, height, stripe_len, wall_col,
+                 boxes, box_col, discs, disc_col, fov, n_bins, out, off, scratch):
+    """Fill out[off : off + 3*n_bins]; ch, sh = cos, sin of the heading (docs/spec.md §4.6).
+
+    Steps: the bin edges' tangents; the candidates (discs, then boxes) inside the
+    cone with their tangent intervals, every interval end an event; the colour of
+    the nearest surface integrated over each interval between events.
+    """
+    n_d = discs.shape[0]
+    n_b = boxes.shape[0]
+    if n_bins > _MAX_BINS or n_bins < 1:
+        raise ValueError("vision: n_bins must be in 1..16")
+    if scratch.shape[0] < vision_scratch_size(n_d, n_b):
+        raise ValueError("vision: scratch too short, see vision_scratch_size")
+    half = 0.5 * fov
+    binw = fov / n_bins
+    big_t, sec = _bin_tangents(scratch, fov, n_bins)  # sec = 1/cos(half): cone culling
+    n_evmax = 2 * (n_d + n_b) + _MAX_BINS + 1
+    et = _HDR + _REC * (n_d + n_b)  # event tangents
+    ea = et + n_evmax  # event angles
+    ep = ea + n_evmax  # perimeter coordinate of the event's wall point, -1: not yet known
+    n_ev = 0
+    for k in range(n_bins + 1):
+        # ascending t = from the right edge leftwards
+        n_ev = _insert(scratch, et, ea, n_ev, scratch[5 + k], binw * k - half)
+    n_ev, n_c = _disc_candidates(px, py, ch, sh, self_idx, discs, big_t, sec, scratch, et, ea,
+                                 n_ev, 0)
+    n_ev, n_c = _box_candidates(px, py, ch, sh, boxes, big_t, scratch, et, ea, n_ev, n_c)
+    _shade(px, py, ch, sh, width, height, stripe_len, wall_col, boxes, box_col, disc_col, fov,
+           n_bins, out, off, scratch, et, ea, ep, n_ev, n_c)
 
 
 @njit(cache=True)
