@@ -12,16 +12,13 @@ import json
 import math
 import shutil
 import socket
-import sys
 import time
 from pathlib import Path
 
 import pytest
 
 from swarmevo.viz.view import ConnectSource, ViewServer, make_source
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from experiment.helpers import write_tiny  # noqa: E402
+from tests.experiment.helpers import write_tiny
 
 CHROMIUM = next((p for p in (shutil.which("chromium"), shutil.which("chromium-browser"),
                              "/usr/bin/chromium") if p and Path(p).is_file()), None)
