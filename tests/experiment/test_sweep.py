@@ -116,3 +116,37 @@ def test_run_sweeps_refuses_an_invalid_variant_before_any_work(tmp_path):
         run_sweeps([Sweep("s", path, {"ea.mu": [5, 0]})], tmp_path / "out", workers=1,
                    quiet=True, say=lambda _: None)
     assert not (tmp_path / "out").exists()
+
+
+def test_a_sweep_file_of_two_sweeps_runs_each_in_its_folder_and_reports_both(tmp_path):
+    path = write_tiny(tmp_path, ticks=2500, window=2500)
+    sweep_file = tmp_path / "study.toml"
+    sweep_file.write_text(f"""
+[[sweep]]
+name = "noise"
+experiment = "{path.name}"
+replicates = 1
+[sweep.vary]
+"arena.actuator_noise" = [0.0]
+
+[[sweep]]
+name = "ties"
+experiment = "{path.name}"
+replicates = 1
+[sweep.vary]
+"ea.survivor_ties" = ["replace"]
+""")
+    out = tmp_path / "study"
+    runner = CliRunner()
+    r = runner.invoke(app, ["sweep", str(sweep_file), "--workers", "1", "--out", str(out),
+                            "--quiet"])
+    assert r.exit_code == 0, r.output
+    assert (out / "noise" / "sweep.json").is_file() and (out / "ties" / "sweep.json").is_file()
+    assert (out / "noise" / "arena.actuator_noise=0.0" / "manifest.json").is_file()
+    bad = runner.invoke(app, ["sweep", str(sweep_file), "--vary", "ea.mu=5"])
+    assert bad.exit_code == 2 and "sweep file" in bad.output
+    r = runner.invoke(app, ["report", str(out)])
+    assert r.exit_code == 0, r.output
+    md = (out / "report" / "report.md").read_text()
+    assert "## noise:" in md and "## ties:" in md
+    assert (out / "report" / "noise-treatments.csv").is_file()
