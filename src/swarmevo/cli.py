@@ -109,6 +109,9 @@ def list_cmd() -> None:
     for row in list_experiments():
         table.add_row(str(row["name"]), str(row["runs"]), f"{row['ticks']:,}", str(row["description"]))
     Console().print(table)
+    from swarmevo.experiment.sweep import builtin_sweeps
+
+    typer.echo(f"built-in sweeps (swarmevo sweep NAME): {', '.join(builtin_sweeps())}")
 
 
 @app.command()
