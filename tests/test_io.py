@@ -213,3 +213,52 @@ def test_island_state_keeps_parallel_links():
     back = island_state_from_dict(d)
     assert island_state_to_dict(back) == island_state_to_dict(island)
     assert back.population[0] == g and back.next_offspring is not None
+
+
+@pytest.mark.parametrize(
+    ("mutator", "message"),
+    [
+        (_set(["surplus"], 1), "unknown field 'surplus'"),
+        (_set(["layout", "n_hidden"], 5), "layout: unknown field 'n_hidden'"),
+        (_set(["islands", 0, 1, "record", "age"], 3), "island 0 member 1: record: unknown field 'age'"),
+        (_set(["islands", 0, 0, "genome", "colour"], "red"), "island 0 member 0: unknown field"),
+        (_set(["islands", 0, 0, "genome", "links"], [[1000, 1012, 0.5]] * 100_001),
+         "100001 link genes, more than the 100000"),
+        (_set(["islands", 0, 0, "genome", "nodes", 0, 1], True), "node 0: bias is not a number"),
+        (_set(["islands", 0, 0, "genome", "nodes", 0, 1], "0.5"), "node 0: bias is not a number"),
+        (_set(["islands", 0, 0, "genome", "links", 2], [1000, 1012, 0.5, 1]), "link 2: expected ["),
+        (_set(["islands", 0, 0, "genome", "links", 2], {"src": 1000}), "link 2: expected ["),
+        (_set(["version"], True), "version True is not an integer"),
+        (_set(["layout", "n_outputs"], 2.0), "n_outputs is not an integer"),
+        (_set(["islands"], {}), "islands: expected a list"),
+    ],
+)
+def test_the_file_models_refuse_unknown_fields_long_arrays_and_wrong_types(tmp_path, mutator,
+                                                                          message):
+    path = tmp_path / "x.json"
+    path.write_text(json.dumps(_broken(mutator)))
+    with pytest.raises(GenomeFormatError) as err:
+        load_population(path)
+    assert message in str(err.value) and "\n" not in str(err.value)
+
+
+def test_integer_values_in_a_hand_written_genome_are_numbers():
+    d = genome_to_dict(small_genome())
+    d["nodes"] = [[3, 1]]  # a bias written as 1, not 1.0
+    assert genome_from_dict(d).node_bias.tolist() == [1.0]
+
+
+def test_island_checkpoint_models_refuse_unknown_fields():
+    island = Island.random(IslandParams(mu=3), 1)
+    island.next_offspring()
+    d = island_state_to_dict(island)
+    for key, where in ((("pending", "info"), "pending: info"), (("pending",), "pending"),
+                       ((), "island"), (("members", 0, "record"), "member 0: record")):
+        broken = json.loads(json.dumps(d))
+        target = broken
+        for k in key:
+            target = target[k]
+        target["surplus"] = 1
+        with pytest.raises(GenomeFormatError, match=f"{where}: unknown field 'surplus'"):
+            island_state_from_dict(broken)
+    assert island_state_from_dict(json.loads(json.dumps(d))).state() == island.state()

@@ -14,13 +14,15 @@ Formats (JSON):
   "evaluations"}`` (:func:`island_state_to_dict`).
 
 This module is the only codec: ``genome.py`` and ``island.py`` know no file
-format. Anything malformed raises ``GenomeFormatError`` naming the place and
-the problem, never another exception, and within bounded time and memory:
-files are read only up to ``MAX_FILE_BYTES``, nesting too deep for the JSON
-parser is refused, and layouts and genomes have the
-documented bounds ``MAX_INPUTS``, ``MAX_OUTPUTS``, ``MAX_ID_SPACE``,
-``MAX_NODES`` and ``MAX_LINKS`` (ours; docs/design.md "Genome"). A load either
-returns everything or nothing. Writes are atomic (:func:`atomic_write_bytes`,
+format. The shapes and bounds of the three documents are the models of
+``swarmevo.schema`` (``GenomeDoc``, ``PopulationDoc``, ``IslandDoc``; the
+migration wire shares their genes and records). Anything malformed raises
+``GenomeFormatError`` naming the place and the problem in one line, never
+another exception, and within bounded time and memory: files are read only up
+to ``MAX_FILE_BYTES``, nesting too deep for the JSON parser is refused, and
+layouts and genomes have the documented bounds ``MAX_INPUTS``,
+``MAX_OUTPUTS``, ``MAX_ID_SPACE``, ``MAX_NODES`` and ``MAX_LINKS`` (ours;
+docs/design.md "Genome"). A load either returns everything or nothing. Writes are atomic (:func:`atomic_write_bytes`,
 the one atomic-write helper of the package).
 """
 
@@ -29,7 +31,6 @@ from __future__ import annotations
 import dataclasses
 import functools
 import json
-import math
 import os
 import re
 import reprlib
@@ -42,6 +43,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from swarmevo import schema
 from swarmevo.genome import Genome, MutationParams, NeuronLayout
 from swarmevo.island import (
     FitnessRecord,
@@ -51,6 +53,7 @@ from swarmevo.island import (
     OffspringInfo,
     PendingOffspring,
 )
+from swarmevo.schema import MAX_ID_SPACE, MAX_INPUTS, MAX_LINKS, MAX_NODES, MAX_OUTPUTS
 
 __all__ = [
     "GENOME_FORMAT",
@@ -84,16 +87,6 @@ GENOME_FORMAT = "swarmevo-genome"
 POPULATION_FORMAT = "swarmevo-population"
 ISLAND_FORMAT = "swarmevo-island"
 VERSION = 1
-_MAX_ID = 2**31 - 1
-# Bounds of what a file may declare (ours; docs/design.md "Genome"). The paper's
-# robots have 12 inputs, 2 outputs and genomes of a few hundred genes; these
-# bounds are far above that and keep loading, networks and drawings of any
-# accepted file to seconds and megabytes.
-MAX_INPUTS = 256
-MAX_OUTPUTS = 256
-MAX_ID_SPACE = 1_000_000
-MAX_NODES = 10_000  # node genes of one genome
-MAX_LINKS = 100_000  # link genes of one genome
 MAX_FILE_BYTES = 256 << 20  # a genome or population file (256 MiB; real ones are < 10 MB)
 
 
@@ -119,57 +112,135 @@ def _join(where: str, part: str) -> str:
     return f"{where}: {part}" if where else part
 
 
-def _dict(value: Any, where: str, required: Sequence[str]) -> dict:
-    if not isinstance(value, dict):
-        raise _fail(where, f"expected an object, got {type(value).__name__}")
-    missing = [k for k in required if k not in value]
-    if missing:
-        raise _fail(where, f"missing field {_short(missing[0])}")
-    return value
+# -- from a model's complaint to one line naming the place ------------------------
+_GENES = {"nodes": ("node", ("id", "bias"), "[id, bias]"),
+          "links": ("link", ("src", "dst", "weight"), "[src, dst, weight]")}
+# containers whose name is not part of the place (a member's genome is the member)
+_SILENT = frozenset({"genome"})
 
 
-def _list(value: Any, where: str) -> list:
-    if not isinstance(value, list):
-        raise _fail(where, f"expected a list, got {type(value).__name__}")
-    return value
+def _place(loc: tuple) -> tuple[list[str], str | None, str | None]:
+    """The places of a pydantic location as this module has always named them
+    ("island 2 member 1", "link 17"), the scalar field at its end if any, and
+    the gene shape when the location is inside one gene."""
+    places: list[str] = []
+    what: str | None = None
+    shape: str | None = None
+    i = 0
+    while i < len(loc):
+        part = loc[i]
+        nxt = loc[i + 1] if i + 1 < len(loc) else None
+        if part in _GENES and isinstance(nxt, int):
+            word, names, shape = _GENES[part]
+            places.append(f"{word} {nxt}")
+            if i + 2 < len(loc):
+                what = names[loc[i + 2]] if isinstance(loc[i + 2], int) else str(loc[i + 2])
+            break
+        if part == "islands" and isinstance(nxt, int):
+            member = loc[i + 2] if i + 2 < len(loc) and isinstance(loc[i + 2], int) else None
+            places.append(f"island {nxt}" + ("" if member is None else f" member {member}"))
+            i += 2 if member is None else 3
+            continue
+        if part == "members" and isinstance(nxt, int):
+            places.append(f"member {nxt}")
+            i += 2
+            continue
+        if i == len(loc) - 1 and part not in ("record", "layout", "pending", "info", "last",
+                                                "params", "members", "islands", "nodes",
+                                                "links", "generator", "genome"):
+            what = str(part)
+        elif part not in _SILENT:
+            places.append(str(part))
+        i += 1
+    return places, what, shape
 
 
-def _header(d: Any, fmt: str, where: str) -> dict:
-    d = _dict(d, where, ("format", "version"))
-    if d["format"] != fmt:
-        raise _fail(where, f"format is {_short(d['format'])}, expected {fmt!r}")
-    version = d["version"]
-    if isinstance(version, bool) or not isinstance(version, int):
-        raise _fail(where, f"version {_short(version)} is not an integer")
-    if version != VERSION:
-        raise _fail(where, f"version {version} is not supported (this reads version {VERSION})")
-    return d
+def _message(e: dict[str, Any], what: str | None, shape: str | None) -> str:
+    kind, value, ctx = e["type"], e.get("input"), e.get("ctx") or {}
+    got = type(value).__name__
+    if shape is not None and (what is None or kind == "missing"):
+        return f"expected {shape}"  # a gene of the wrong length or not a list
+    if what == "format" and kind == "literal_error":
+        return f"format is {_short(value)}, expected {ctx.get('expected', '')}"
+    if what == "version":
+        if kind == "int_type":
+            return f"version {_short(value)} is not an integer"
+        return f"version {_short(value)} is not supported (this reads version {VERSION})"
+    if kind in ("model_type", "model_attributes_type", "dict_type"):
+        return f"{what} is not an object" if what else f"expected an object, got {got}"
+    if kind == "list_type":
+        return f"expected a list, got {got}"
+    if kind == "too_long":
+        limit = ctx.get("max_length")
+        return f"{len(value)} {what} genes, more than the {limit} a genome may have"
+    if kind == "int_type":
+        return f"{what} is not an integer: {_short(value)}"
+    if kind in ("greater_than_equal", "less_than_equal"):
+        if isinstance(ctx.get("ge"), float):
+            return f"{what} is negative"
+        bound = ctx.get("le")
+        if kind == "less_than_equal" and bound in (schema.MAX_INPUTS, schema.MAX_OUTPUTS,
+                                                   schema.MAX_ID_SPACE):
+            return f"{what} {value} is above the limit of {bound}"
+        return f"{what} {_short(value)} is out of range"
+    if kind == "float_type":
+        if isinstance(value, int) and not isinstance(value, bool):
+            return f"{what} is out of range"  # an integer of hundreds of digits
+        return f"{what} is not a number: {_short(value)}"
+    if kind == "finite_number":
+        return f"{what} is not a finite number"
+    if kind == "bool_type":
+        return f"{what} is not true or false"
+    return f"{what}: {e.get('msg', 'invalid')}" if what else str(e.get("msg", "invalid"))
 
 
-def _int(value: Any, where: str, what: str) -> int:
-    if isinstance(value, bool) or not isinstance(value, int):
-        raise _fail(where, f"{what} is not an integer: {_short(value)}")
-    if not 0 <= value <= _MAX_ID:
-        raise _fail(where, f"{what} {_short(value)} is out of range")
-    return value
+def _problem(err: schema.ValidationError, where: str) -> GenomeFormatError:
+    e = schema.first_error(err)
+    loc = tuple(e.get("loc", ()))
+    if e["type"] in ("missing", "extra_forbidden") and not (
+            len(loc) >= 3 and loc[-3] in _GENES):  # a gene is a list: "expected [...]"
+        places, _, _ = _place(loc[:-1] + ("",))
+        word = "missing field" if e["type"] == "missing" else "unknown field"
+        return _fail(": ".join(p for p in (where, *places) if p), f"{word} {_short(loc[-1])}")
+    if e["type"] == "too_long" and loc and loc[-1] in _GENES:
+        places, _, _ = _place(loc[:-1])
+        return _fail(": ".join(p for p in (where, *places) if p),
+                     _message(e, _GENES[loc[-1]][0], None))
+    places, what, shape = _place(loc)
+    if e["type"] == "list_type" and what is not None:
+        places, what = [*places, what], None  # "islands: expected a list"
+    return _fail(": ".join(p for p in (where, *places) if p), _message(e, what, shape))
 
 
-def _num(value: Any, where: str, what: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise _fail(where, f"{what} is not a number: {_short(value)}")
+def _validate(model: type[schema.ModelT], data: Any, where: str) -> schema.ModelT:
     try:
-        value = float(value)
-    except OverflowError:  # an integer of hundreds of digits
-        raise _fail(where, f"{what} is out of range") from None
-    if not math.isfinite(value):
-        raise _fail(where, f"{what} is not a finite number")
-    return value
+        return model.model_validate(data)
+    except schema.ValidationError as err:
+        raise _problem(err, where) from None
+    except RecursionError:  # nesting deeper than any format has
+        raise _fail(where, "nested too deeply") from None
 
 
-def _bounded(items: list, limit: int, where: str, what: str) -> list:
-    if len(items) > limit:
-        raise _fail(where, f"{len(items)} {what}, more than the {limit} a genome may have")
-    return items
+def _genome(doc: schema.GenomeDoc, layout: NeuronLayout | None, where: str,
+            parallel_links: bool) -> Genome:
+    try:
+        return Genome.from_arrays(*doc.columns(), layout=layout, parallel_links=parallel_links)
+    except ValueError as e:  # duplicates, links into inputs: docs/spec.md §1.1
+        raise _fail(where, str(e)) from None
+
+
+def _record(doc: schema.RecordDoc, where: str) -> FitnessRecord:
+    try:
+        return FitnessRecord(doc.own_score, doc.offspring_weight_sum, doc.offspring_score_sum)
+    except ValueError as e:
+        raise _fail(where, str(e)) from None
+
+
+def _layout(doc: schema.LayoutDoc, where: str) -> NeuronLayout:
+    try:
+        return NeuronLayout(doc.n_inputs, doc.n_outputs, doc.id_space)
+    except ValueError as e:
+        raise _fail(where, str(e)) from None
 
 
 # -- genomes ----------------------------------------------------------------
@@ -185,33 +256,10 @@ def genome_to_dict(genome: Genome) -> dict[str, Any]:
 
 def genome_from_dict(data: Any, layout: NeuronLayout | None = None, where: str = "",
                      parallel_links: bool = False) -> Genome:
-    """Validated inverse of ``genome_to_dict`` (ids, values, uniqueness, layout);
-    ``parallel_links`` accepts repeated link pairs (docs/spec.md §1)."""
-    d = _header(data, GENOME_FORMAT, where)
-    d = _dict(d, where, ("nodes", "links"))
-    nodes = _bounded(_list(d["nodes"], _join(where, "nodes")), MAX_NODES, where, "node genes")
-    links = _bounded(_list(d["links"], _join(where, "links")), MAX_LINKS, where, "link genes")
-    ids, bias = np.empty(len(nodes), np.int64), np.empty(len(nodes))
-    for i, gene in enumerate(nodes):
-        w = _join(where, f"node {i}")
-        if not isinstance(gene, list) or len(gene) != 2:
-            raise _fail(w, "expected [id, bias]")
-        ids[i] = _int(gene[0], w, "id")
-        bias[i] = _num(gene[1], w, "bias")
-    src, dst = np.empty(len(links), np.int64), np.empty(len(links), np.int64)
-    weight = np.empty(len(links))
-    for i, gene in enumerate(links):
-        w = _join(where, f"link {i}")
-        if not isinstance(gene, list) or len(gene) != 3:
-            raise _fail(w, "expected [src, dst, weight]")
-        src[i] = _int(gene[0], w, "src")
-        dst[i] = _int(gene[1], w, "dst")
-        weight[i] = _num(gene[2], w, "weight")
-    try:
-        return Genome.from_arrays(ids, bias, src, dst, weight, layout=layout,
-                                  parallel_links=parallel_links)
-    except ValueError as e:
-        raise _fail(where, str(e)) from None
+    """Validated inverse of ``genome_to_dict`` (:class:`schema.GenomeDoc`, then
+    uniqueness and layout); ``parallel_links`` accepts repeated link pairs
+    (docs/spec.md §1.1)."""
+    return _genome(_validate(schema.GenomeDoc, data, where), layout, where, parallel_links)
 
 
 def record_to_dict(record: FitnessRecord) -> dict[str, float]:
@@ -223,12 +271,8 @@ def record_to_dict(record: FitnessRecord) -> dict[str, float]:
 
 
 def record_from_dict(data: Any, where: str = "") -> FitnessRecord:
-    names = ("own_score", "offspring_weight_sum", "offspring_score_sum")
-    d = _dict(data, where, names)
-    values = [_num(d[k], where, k) for k in names]
-    if values[1] < 0:
-        raise _fail(where, "offspring_weight_sum is negative")
-    return FitnessRecord(*values)
+    """Validated inverse of ``record_to_dict`` (:class:`schema.RecordDoc`)."""
+    return _record(_validate(schema.RecordDoc, data, where), where)
 
 
 def layout_to_dict(layout: NeuronLayout) -> dict[str, int]:
@@ -239,17 +283,7 @@ def layout_to_dict(layout: NeuronLayout) -> dict[str, int]:
 def layout_from_dict(data: Any, where: str = "") -> NeuronLayout:
     """A validated layout inside the file bounds (``MAX_INPUTS``, ``MAX_OUTPUTS``,
     ``MAX_ID_SPACE``)."""
-    names = ("n_inputs", "n_outputs", "id_space")
-    d = _dict(data, where, names)
-    values = [_int(d[k], where, k) for k in names]
-    for name, value, limit in zip(names, values, (MAX_INPUTS, MAX_OUTPUTS, MAX_ID_SPACE),
-                                  strict=True):
-        if value > limit:
-            raise _fail(where, f"{name} {value} is above the limit of {limit}")
-    try:
-        return NeuronLayout(*values)
-    except ValueError as e:
-        raise _fail(where, str(e)) from None
+    return _layout(_validate(schema.LayoutDoc, data, where), where)
 
 
 # -- island state (checkpoints) -------------------------------------------------
@@ -290,57 +324,43 @@ def island_state_to_dict(island: Island) -> dict[str, Any]:
     }
 
 
-def _info(data: Any, where: str) -> OffspringInfo:
-    names = [f.name for f in dataclasses.fields(OffspringInfo)]
-    d = _dict(data, where, names[:4])
-    unknown = [k for k in d if k not in names]
-    if unknown:
-        raise _fail(where, f"unknown field {_short(unknown[0])}")
-    if not isinstance(d["recombinant"], bool):
-        raise _fail(where, "recombinant is not true or false")
-    for k in ("parent", "mate", "replaced"):
-        if d.get(k) is not None:
-            _int(d[k], where, k)
-    for k in ("mate_similarity", "score"):
-        if d.get(k) is not None:
-            _num(d[k], where, k)
-    return OffspringInfo(**d)
+def _info(doc: schema.InfoDoc) -> OffspringInfo:
+    return OffspringInfo(**doc.model_dump())
 
 
 def island_state_from_dict(data: Any, where: str = "island") -> Island:
-    """Validated inverse of :func:`island_state_to_dict`; raises only ``GenomeFormatError``."""
-    d = _header(data, ISLAND_FORMAT, where)
-    d = _dict(d, where, ("params", "members", "next_serial", "generator", "pending", "last",
-                         "migrations", "evaluations"))
+    """Validated inverse of :func:`island_state_to_dict` (:class:`schema.IslandDoc`,
+    then the island's own invariants); raises only ``GenomeFormatError``."""
+    doc = _validate(schema.IslandDoc, data, where)
     try:
-        raw = _dict(d["params"], _join(where, "params"), ("mutation", "layout"))
+        raw = doc.params
+        if "layout" not in raw or "mutation" not in raw:
+            missing = "layout" if "layout" not in raw else "mutation"
+            raise _fail(_join(where, "params"), f"missing field {missing!r}")
         layout = layout_from_dict(raw["layout"], _join(where, "params: layout"))
-        mutation = _dict(raw["mutation"], _join(where, "params: mutation"), ())
+        if not isinstance(raw["mutation"], dict):
+            raise _fail(_join(where, "params: mutation"),
+                        f"expected an object, got {type(raw['mutation']).__name__}")
         params = IslandParams.from_dict({**raw, "layout": dataclasses.asdict(layout),
-                                         "mutation": dict(mutation)})
+                                         "mutation": dict(raw["mutation"])})
         if not isinstance(params.mutation, MutationParams):
             raise TypeError("mutation is not MutationParams")
         parallel = bool(getattr(params.mutation, "parallel_links", False))
         members = []
-        for k, m in enumerate(_list(d["members"], _join(where, "members"))):
+        for k, m in enumerate(doc.members):
             w = _join(where, f"member {k}")
-            m = _dict(m, w, ("genome", "record", "serial"))
-            members.append((genome_from_dict(m["genome"], params.layout, w, parallel),
-                            record_from_dict(m["record"], _join(w, "record")), m["serial"]))
-        pend = d["pending"]
+            members.append((_genome(m.genome, params.layout, w, parallel),
+                            _record(m.record, _join(w, "record")), m.serial))
         pending = None
-        if pend is not None:
-            w = _join(where, "pending")
-            pend = _dict(pend, w, ("genome", "parent_serials", "weight", "info"))
-            pending = PendingOffspring(
-                genome_from_dict(pend["genome"], params.layout, w, parallel),
-                tuple(_list(pend["parent_serials"], _join(w, "parent_serials"))),
-                pend["weight"], _info(pend["info"], _join(w, "info")))
-        last = None if d["last"] is None else _info(d["last"], _join(where, "last"))
+        if doc.pending is not None:
+            p, w = doc.pending, _join(where, "pending")
+            pending = PendingOffspring(_genome(p.genome, params.layout, w, parallel),
+                                       tuple(p.parent_serials), p.weight, _info(p.info))
+        last = None if doc.last is None else _info(doc.last)
         return Island.from_state(IslandState(
-            params=params, members=tuple(members), next_serial=d["next_serial"],
-            generator=d["generator"], pending=pending, last=last,
-            migrations=d["migrations"], evaluations=d["evaluations"]))
+            params=params, members=tuple(members), next_serial=doc.next_serial,
+            generator=doc.generator, pending=pending, last=last,
+            migrations=doc.migrations, evaluations=doc.evaluations))
     except GenomeFormatError:
         raise
     except (KeyError, TypeError, ValueError, AttributeError, IndexError, OverflowError) as e:
@@ -520,26 +540,22 @@ def population_to_dict(islands: Sequence[IslandLike], metadata: dict[str, Any] |
 
 def population_from_dict(data: Any, layout: NeuronLayout | None = None,
                          where: str = "", parallel_links: bool = False) -> Population:
-    """Validated inverse of ``population_to_dict``; ``layout``, if given, must match;
-    ``parallel_links`` accepts repeated link pairs (docs/spec.md §1)."""
-    d = _header(data, POPULATION_FORMAT, where)
-    d = _dict(d, where, ("layout", "islands"))
-    file_layout = layout_from_dict(d["layout"], _join(where, "layout"))
+    """Validated inverse of ``population_to_dict`` (:class:`schema.PopulationDoc`);
+    ``layout``, if given, must match; ``parallel_links`` accepts repeated link
+    pairs (docs/spec.md §1.1)."""
+    doc = _validate(schema.PopulationDoc, data, where)
+    file_layout = _layout(doc.layout, _join(where, "layout"))
     if layout is not None and layout != file_layout:
         raise _fail(where, f"layout {file_layout} differs from the expected {layout}")
-    metadata = d.get("metadata", {})
-    if not isinstance(metadata, dict):
-        raise _fail(where, "metadata is not an object")
     islands = []
-    for i, island in enumerate(_list(d["islands"], _join(where, "islands"))):
+    for i, island in enumerate(doc.islands):
         members = []
-        for k, m in enumerate(_list(island, _join(where, f"island {i}"))):
+        for k, m in enumerate(island):
             w = _join(where, f"island {i} member {k}")
-            m = _dict(m, w, ("genome", "record"))
-            members.append(Member(genome_from_dict(m["genome"], file_layout, w, parallel_links),
-                                  record_from_dict(m["record"], _join(w, "record"))))
+            members.append(Member(_genome(m.genome, file_layout, w, parallel_links),
+                                  _record(m.record, _join(w, "record"))))
         islands.append(tuple(members))
-    return Population(tuple(islands), file_layout, metadata)
+    return Population(tuple(islands), file_layout, dict(doc.metadata))
 
 
 def save_population(path: str | os.PathLike, islands: Sequence[IslandLike],

@@ -1,0 +1,215 @@
+"""Declarative models of what swarmevo reads from outside: genome, population and
+island files (``io.py``), migration messages (``distributed/wire.py``, docs/spec.md §3.4)
+and world messages (``distributed/world_protocol.py``, docs/spec.md §4).
+
+The models state the shape and the bounds once; each codec turns a
+``pydantic.ValidationError`` into its own error type and wording, so nothing
+of pydantic reaches a caller. What needs the receiver's settings (its neuron
+layout, the wire's ``max_abs``) or the genome's own invariants (unique ids and
+pairs, no link into an input: docs/spec.md §1.1) is checked after the model, by
+``Genome.from_arrays`` and the codecs.
+
+Scalars are strict: ``bool`` is never a number, a string never a number, an
+integer never an id when it is out of range. ``Number`` accepts integers (files
+written by hand say ``1`` for ``1.0``); ``Float64`` does not (the wire always
+sends float 64, an integer there is a foreign encoder).
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Any, Literal, TypeVar
+
+import numpy as np
+from pydantic import (
+    BaseModel,
+    BeforeValidator,
+    ConfigDict,
+    Field,
+    Strict,
+    ValidationError,
+)
+from pydantic_core import PydanticCustomError
+
+__all__ = [
+    "MAX_ID",
+    "MAX_ID_SPACE",
+    "MAX_INPUTS",
+    "MAX_LINKS",
+    "MAX_NODES",
+    "Count",
+    "Float64",
+    "GenomeColumns",
+    "GenomeDoc",
+    "Id",
+    "InfoDoc",
+    "IslandDoc",
+    "LayoutDoc",
+    "MAX_OUTPUTS",
+    "MemberDoc",
+    "Number",
+    "PendingDoc",
+    "PopulationDoc",
+    "PopulationMemberDoc",
+    "RecordDoc",
+    "ValidationError",
+    "first_error",
+]
+
+MAX_ID = 2**31 - 1  # neuron ids are int32 in networks and drawings
+MAX_COUNT = 2**63 - 1  # serials and counters: int64
+# Bounds of what a file may declare (ours; docs/design.md "Genome"). The paper's
+# robots have 12 inputs, 2 outputs and genomes of a few hundred genes; these
+# bounds are far above that and keep loading, networks and drawings of any
+# accepted file to seconds and megabytes.
+MAX_INPUTS = 256
+MAX_OUTPUTS = 256
+MAX_ID_SPACE = 1_000_000
+MAX_NODES = 10_000  # node genes of one genome
+MAX_LINKS = 100_000  # link genes of one genome
+
+
+ModelT = TypeVar("ModelT", bound=BaseModel)
+
+
+def _only_floats(value: Any) -> Any:
+    if not isinstance(value, float):
+        raise PydanticCustomError("float64_type", "Input should be a float")
+    return value
+
+
+Id = Annotated[int, Strict(), Field(ge=0, le=MAX_ID)]
+Count = Annotated[int, Strict(), Field(ge=0, le=MAX_COUNT)]
+Number = Annotated[float, Strict(), Field(allow_inf_nan=False)]
+Float64 = Annotated[float, BeforeValidator(_only_floats), Strict(), Field(allow_inf_nan=False)]
+# Every format is at version 1; a reader of version 1 refuses any other.
+Version = Annotated[int, Strict(), Field(ge=1, le=1)]
+
+
+Columns = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+
+
+def _columns(ids, bias, src, dst, weight) -> Columns:
+    # explicit dtypes: an empty list would otherwise become float64 ids
+    return (np.array(ids, np.int64), np.array(bias, np.float64), np.array(src, np.int64),
+            np.array(dst, np.int64), np.array(weight, np.float64))
+
+
+class _Model(BaseModel):
+    # Unknown fields are refused: a misspelt key must not be silently ignored.
+    model_config = ConfigDict(extra="forbid", frozen=True, hide_input_in_errors=False)
+
+
+# -- genomes (docs/spec.md §1.1) -------------------------------------------------
+class GenomeDoc(_Model):
+    """A genome file, and the genome of every member in population and island
+    files: ``nodes`` are ``[id, bias]``, ``links`` ``[src, dst, weight]``."""
+
+    format: Literal["swarmevo-genome"]
+    version: Version
+    nodes: Annotated[list[tuple[Id, Number]], Field(max_length=MAX_NODES)]
+    links: Annotated[list[tuple[Id, Id, Number]], Field(max_length=MAX_LINKS)]
+
+    def columns(self) -> Columns:
+        """The genes as the columns of ``Genome.from_arrays`` (and of the wire)."""
+        return _columns([n[0] for n in self.nodes], [n[1] for n in self.nodes],
+                        [g[0] for g in self.links], [g[1] for g in self.links],
+                        [g[2] for g in self.links])
+
+
+class GenomeColumns(_Model):
+    """The same genes column by column, the migration wire's encoding
+    (docs/wire-format.md): ``node_id[i]`` has ``node_bias[i]``, link ``i`` is
+    ``link_src[i] -> link_dst[i]`` with ``link_weight[i]``. Array lengths are
+    bounded by the msgpack reader (``WireLimits.max_links``) before this model."""
+
+    node_id: list[Id]
+    node_bias: list[Float64]
+    link_src: list[Id]
+    link_dst: list[Id]
+    link_weight: list[Float64]
+
+    def columns(self) -> Columns:
+        return _columns(self.node_id, self.node_bias, self.link_src, self.link_dst,
+                        self.link_weight)
+
+
+# -- fitness records (docs/spec.md §3.2) ----------------------------------------
+class RecordDoc(_Model):
+    """A member's ``FitnessRecord`` (Formula 2 state), in files and on the wire:
+    every field given, finite, the weight sum not negative."""
+
+    own_score: Number
+    offspring_weight_sum: Annotated[Number, Field(ge=0.0)]
+    offspring_score_sum: Number
+
+
+# -- layouts and populations -----------------------------------------------------
+class LayoutDoc(_Model):
+    """A neuron layout (docs/spec.md §1.1) within the file bounds."""
+
+    n_inputs: Annotated[int, Strict(), Field(ge=1, le=MAX_INPUTS)]
+    n_outputs: Annotated[int, Strict(), Field(ge=1, le=MAX_OUTPUTS)]
+    id_space: Annotated[int, Strict(), Field(ge=1, le=MAX_ID_SPACE)]
+
+
+class PopulationMemberDoc(_Model):
+    genome: GenomeDoc
+    record: RecordDoc
+
+
+class PopulationDoc(_Model):
+    """A population file: island ``i`` is ``islands[i]``, a list of members;
+    ``metadata`` is the writer's own (free form)."""
+
+    format: Literal["swarmevo-population"]
+    version: Version
+    layout: LayoutDoc
+    metadata: dict[Any, Any] = Field(default_factory=dict)
+    islands: list[list[PopulationMemberDoc]]
+
+
+# -- island state (checkpoints, docs/spec.md §3.1) -------------------------------
+class InfoDoc(_Model):
+    """``OffspringInfo``: how an offspring was made and what became of it."""
+
+    recombinant: Annotated[bool, Strict()]
+    mate_similarity: Number | None
+    parent: Id
+    mate: Id | None
+    score: Number | None = None
+    replaced: Id | None = None
+
+
+class MemberDoc(_Model):
+    genome: GenomeDoc
+    record: RecordDoc
+    serial: Count
+
+
+class PendingDoc(_Model):
+    genome: GenomeDoc
+    parent_serials: Annotated[list[Count], Field(max_length=16)]
+    weight: Number
+    info: InfoDoc
+
+
+class IslandDoc(_Model):
+    """A checkpoint of one island. ``params`` is checked by ``IslandParams.from_dict``
+    and ``generator`` (numpy's bit-generator state) by numpy itself."""
+
+    format: Literal["swarmevo-island"]
+    version: Version
+    params: dict[str, Any]
+    members: list[MemberDoc]
+    next_serial: Count
+    generator: dict[str, Any]
+    pending: PendingDoc | None
+    last: InfoDoc | None
+    migrations: Count
+    evaluations: Count
+
+
+def first_error(err: ValidationError) -> dict[str, Any]:
+    """The first problem pydantic found, in field order: each codec reports one
+    problem as one line, as the hand-written checks before did."""
+    return err.errors(include_url=False, include_context=True)[0]
