@@ -36,6 +36,8 @@ __all__ = [
     "MAX_INPUTS",
     "MAX_LINKS",
     "MAX_NODES",
+    "CarrierMessage",
+    "ControlMessage",
     "Count",
     "Float64",
     "GenomeColumns",
@@ -46,6 +48,7 @@ __all__ = [
     "LayoutDoc",
     "MAX_OUTPUTS",
     "MemberDoc",
+    "MigrationMessage",
     "Number",
     "PendingDoc",
     "PopulationDoc",
@@ -207,6 +210,37 @@ class IslandDoc(_Model):
     last: InfoDoc | None
     migrations: Count
     evaluations: Count
+
+
+
+# -- migration messages (docs/spec.md §3.4; docs/wire-format.md) ------------------
+class _Migration(_Model):
+    format: Literal["swarmevo-migration"]
+    v: Version
+    xid: Count
+    # at most WireLimits.max_address characters: the msgpack reader and the decoder
+    # bound it, the limit being the receiver's
+    sender: Annotated[str, Strict(), Field(alias="from", min_length=1)]
+
+
+class ControlMessage(_Migration):
+    """``commit`` / ``abort``: they only name the exchange."""
+
+    kind: Literal["commit", "abort"]
+
+
+class CarrierMessage(_Migration):
+    """``offer`` / ``answer``: a migrant genome with its record, and the sender's
+    neuron layout ``[n_inputs, n_outputs, id_space]`` (ids mean neurons only
+    within one layout)."""
+
+    kind: Literal["offer", "answer"]
+    layout: tuple[Id, Id, Id]
+    genome: GenomeColumns
+    record: RecordDoc
+
+
+MigrationMessage = Annotated[ControlMessage | CarrierMessage, Field(discriminator="kind")]
 
 
 def first_error(err: ValidationError) -> dict[str, Any]:

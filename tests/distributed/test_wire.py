@@ -120,6 +120,18 @@ BAD = {
     "negative weight sum": dict(record__offspring_weight_sum=-1.0),
     "record extra field": dict(record__lies=1.0),
     "record str": dict(record__own_score="1"),
+    # rules of the message model (swarmevo.schema.MigrationMessage)
+    "xid beyond int64": dict(xid=2**63),
+    "sender too long": dict(**{"from": "x" * 257}),
+    "layout too short": dict(layout=[12, 2]),
+    "layout as map": dict(layout={"n_inputs": 12}),
+    "genome extra column": dict(genome__node_age=[1.0] * 5),
+    "genome missing column": dict(genome__link_weight=KeyError),
+    "genome column not array": dict(genome__node_id=5),
+    "bias as str": dict(genome__node_bias=["0.5"] * 5),
+    "record missing field": dict(record__offspring_score_sum=KeyError),
+    "record bool": dict(record__own_score=True),
+    "record not map": dict(record=[3.0, 1.5, 4.5]),
 }
 
 
@@ -145,6 +157,28 @@ def test_huge_array_header_rejected_cheaply():
     body = encode(offer())
     with pytest.raises(WireError):
         decode(body[:-10] + b"\xdd\xff\xff\xff\xff")
+
+
+def test_messages_of_the_model_name_the_rule():
+    assert "unknown message kind" in _error(mutated(kind="steal"))
+    assert "exactly the keys" in _error(mutated(extra=1))
+    assert _error(mutated(genome__node_age=[1.0])).startswith("genome must be a map")
+    assert _error(mutated(genome__link_weight=[1] * 133)) == "genome.link_weight must hold floats"
+    assert "record.own_score must be a number" in _error(mutated(record__own_score=True))
+    assert "layout" in _error(mutated(layout=[12, 2]))
+
+
+def _error(data: bytes) -> str:
+    with pytest.raises(WireError) as err:
+        decode(data)
+    return str(err.value)
+
+
+def test_the_record_model_has_the_fields_of_the_island_record():
+    from swarmevo.distributed.records import record_fields
+    from swarmevo.schema import RecordDoc
+
+    assert tuple(RecordDoc.model_fields) == record_fields()
 
 
 def test_layout_must_match_receiver():

@@ -1,11 +1,11 @@
-"""Fitness records on the wire (docs/spec.md §3: a migrant travels "with its fitness record").
+"""Fitness records on the wire (docs/spec.md §3.4: a migrant travels "with its fitness record").
 
-The record is the island's ``FitnessRecord`` (Formula 2 state: a member's own
-score and its offspring sums). It is written as a msgpack map of its fields,
-so the wire follows the island's definition instead of copying it; the
+The record is the island's ``FitnessRecord`` (docs/spec.md §3.2, Formula 2
+state: a member's own score and its offspring sums). On the wire it is a
+msgpack map of its fields, the same :class:`swarmevo.schema.RecordDoc` that
+population and island files use, so files and wire cannot drift apart; the
 receiver rebuilds it with the island's own constructor, which keeps its own
-invariants. Field values are numbers: integers stay integers, floats go out
-as float 64.
+invariants. Floats go out as float 64.
 """
 
 from __future__ import annotations
@@ -14,9 +14,12 @@ import dataclasses
 import math
 from typing import Any
 
-__all__ = ["record_fields", "record_from_wire", "record_to_wire"]
+from pydantic import ValidationError
 
-_MAX_FIELDS = 16
+from swarmevo.schema import RecordDoc
+
+__all__ = ["record_fields", "record_from_doc", "record_from_wire", "record_problem",
+           "record_to_wire"]
 
 
 def _record_type() -> type:
@@ -43,20 +46,36 @@ def record_to_wire(record: Any) -> dict[str, int | float]:
     return out
 
 
-def record_from_wire(data: Any, max_abs: float) -> Any:
-    """Validated ``FitnessRecord`` from a wire map; raises ValueError."""
-    names = record_fields()
-    if not isinstance(data, dict) or len(data) > _MAX_FIELDS or set(data) != set(names):
-        raise ValueError(f"record must be a map with exactly the keys {list(names)}")
-    values: dict[str, int | float] = {}
-    for name in names:
-        v = data[name]
-        if isinstance(v, bool) or not isinstance(v, int | float):
-            raise ValueError(f"record.{name} must be a number")
+def record_problem(error: dict[str, Any], loc: tuple) -> str:
+    """One line for a ``RecordDoc`` validation error at ``loc`` (inside the record)."""
+    if not loc or error["type"] in ("missing", "extra_forbidden"):
+        return f"record must be a map with exactly the keys {list(record_fields())}"
+    kind, name = error["type"], loc[0]
+    if kind == "finite_number":
+        return f"record.{name} is not finite or too large"
+    if kind == "greater_than_equal":
+        return f"record.{name} is negative"
+    return f"record.{name} must be a number"
+
+
+def record_from_doc(doc: RecordDoc, max_abs: float) -> Any:
+    """The ``FitnessRecord`` of a validated record; raises ValueError beyond ``max_abs``
+    (a bound of the receiver's ``WireLimits``, so not part of the model)."""
+    values = doc.model_dump()
+    for name, v in values.items():
         if not math.isfinite(v) or abs(v) > max_abs:
             raise ValueError(f"record.{name} is not finite or too large")
-        values[name] = v
     try:
         return _record_type()(**values)
     except (TypeError, ValueError) as e:  # the island's own invariants
         raise ValueError(str(e)) from None
+
+
+def record_from_wire(data: Any, max_abs: float) -> Any:
+    """Validated ``FitnessRecord`` from a wire map; raises ValueError."""
+    try:
+        doc = RecordDoc.model_validate(data)
+    except ValidationError as err:
+        e = err.errors(include_url=False)[0]
+        raise ValueError(record_problem(e, tuple(e["loc"]))) from None
+    return record_from_doc(doc, max_abs)

@@ -11,13 +11,16 @@ What is checked on receipt, in this order:
 1. size: at most ``WireLimits.max_bytes`` (before msgpack touches it);
 2. msgpack: well formed, exactly one object, no ext types, bounded
    string/array/map lengths and nesting (msgpack's own limits);
-3. shape: a map with exactly the keys of its ``kind``, right types
-   (``bool`` is not an integer here), version 1, format name;
+3. shape: the model :data:`swarmevo.schema.MigrationMessage`, a map with
+   exactly the keys of its ``kind``, right types (``bool`` is not an integer
+   here, an integer is not a float), version 1, format name;
 4. layout: the sender's neuron layout equals ours (ids would mean other neurons);
-5. genome: equal column lengths, at most ``max_links`` / ``id_space`` genes,
-   ids in range, finite values with ``|v| <= max_abs``, then
-   ``Genome.from_arrays`` (unique ids and pairs, no link into an input: docs/spec.md §1);
-6. record: every field of ``FitnessRecord`` once, finite, bounded.
+5. genome: the columns of :class:`swarmevo.schema.GenomeColumns`, at most
+   ``max_links`` genes, finite values with ``|v| <= max_abs``, then
+   ``Genome.from_arrays`` (equal column lengths, ids in range, unique ids and
+   pairs, no link into an input: docs/spec.md §1.1);
+6. record: :class:`swarmevo.schema.RecordDoc`, the one of population files:
+   every field of ``FitnessRecord`` once, finite, bounded by ``max_abs``.
 """
 
 from __future__ import annotations
@@ -28,9 +31,11 @@ from typing import Any, Literal
 
 import msgpack
 import numpy as np
+from pydantic import TypeAdapter, ValidationError
 
-from swarmevo.distributed.records import record_from_wire, record_to_wire
+from swarmevo.distributed.records import record_from_doc, record_problem, record_to_wire
 from swarmevo.genome import Genome, NeuronLayout
+from swarmevo.schema import ControlMessage, GenomeColumns, MigrationMessage, first_error
 
 __all__ = [
     "FORMAT",
@@ -49,9 +54,6 @@ Kind = Literal["offer", "answer", "commit", "abort"]
 KINDS: tuple[str, ...] = ("offer", "answer", "commit", "abort")
 # offer/answer carry a genome; commit/abort only name the exchange.
 _CARRIES_GENOME = frozenset({"offer", "answer"})
-_BASE_KEYS = frozenset({"format", "v", "kind", "xid", "from"})
-_GENOME_KEYS = ("node_id", "node_bias", "link_src", "link_dst", "link_weight")
-_MAX_XID = 2**63 - 1
 
 
 class WireError(ValueError):
@@ -129,10 +131,6 @@ def encode(msg: Message, layout: NeuronLayout | None = None) -> bytes:
 # -- decoding -----------------------------------------------------------------
 
 
-def _is_int(v: Any) -> bool:
-    return isinstance(v, int) and not isinstance(v, bool)
-
-
 def _unpack(data: Any, limits: WireLimits) -> Any:
     if not isinstance(data, bytes | bytearray | memoryview):
         raise WireError(f"a message must be bytes, got {type(data).__name__}")
@@ -154,72 +152,85 @@ def _unpack(data: Any, limits: WireLimits) -> Any:
         raise WireError(f"not a valid msgpack message: {type(e).__name__}: {e}") from None
 
 
-def _column(values: Any, name: str, kind: str, limits: WireLimits, low: int = 0,
-            high: int = 0) -> np.ndarray:
-    if not isinstance(values, list):
-        raise WireError(f"genome.{name} must be an array")
-    if kind == "id":
-        if not all(_is_int(v) for v in values):
-            raise WireError(f"genome.{name} must hold integers")
-        if any(v < low or v >= high for v in values):
-            raise WireError(f"genome.{name} holds an id outside [{low}, {high})")
-        return np.array(values, dtype=np.int64)
-    if not all(isinstance(v, float) for v in values):
-        raise WireError(f"genome.{name} must hold floats")
-    a = np.array(values, dtype=np.float64)
-    if a.size and not (np.isfinite(a).all() and np.abs(a).max() <= limits.max_abs):
-        raise WireError(f"genome.{name} holds a non-finite or too large value")
-    return a
+_ADAPTER = TypeAdapter(MigrationMessage)
+_GENOME_KEYS = tuple(GenomeColumns.model_fields)
+_CARRIER_KEYS = sorted({"format", "v", "kind", "xid", "from", "layout", "genome", "record"})
+_CONTROL_KEYS = sorted({"format", "v", "kind", "xid", "from"})
 
 
-def _genome(body: Any, layout: NeuronLayout, limits: WireLimits) -> Genome:
-    if not isinstance(body, dict) or set(body) != set(_GENOME_KEYS):
-        raise WireError(f"genome must be a map with exactly the keys {list(_GENOME_KEYS)}")
-    ids = _column(body["node_id"], "node_id", "id", limits, 0, layout.id_space)
-    bias = _column(body["node_bias"], "node_bias", "float", limits)
-    src = _column(body["link_src"], "link_src", "id", limits, 0, layout.n_ids)
-    dst = _column(body["link_dst"], "link_dst", "id", limits, 0, layout.n_ids)
-    weight = _column(body["link_weight"], "link_weight", "float", limits)
-    if len(ids) != len(bias) or not len(src) == len(dst) == len(weight):
-        raise WireError("genome columns differ in length")
-    try:
-        return Genome.from_arrays(ids, bias, src, dst, weight, layout=layout)
-    except ValueError as e:  # duplicates, links into inputs: docs/spec.md §1 invariants
-        raise WireError(f"invalid genome: {e}") from None
+def _problem(e: dict[str, Any], body: dict, _layout: NeuronLayout) -> str:
+    """One line for the first complaint of the message model, worded as the
+    receipt checks of the module docstring."""
+    kind, loc = e["type"], tuple(e.get("loc", ()))
+    if kind in ("union_tag_invalid", "union_tag_not_found"):
+        return f"unknown message kind {_short(body.get('kind'))}"
+    tag, field, rest = loc[0], loc[1] if len(loc) > 1 else None, loc[2:]
+    if field == "format":
+        return f"not a {FORMAT} message"
+    if field == "v":
+        return f"unsupported version {_short(body.get('v'))} (this reader speaks {VERSION})"
+    if field is None or (not rest and kind in ("missing", "extra_forbidden")):
+        keys = _CARRIER_KEYS if tag in _CARRIES_GENOME else _CONTROL_KEYS
+        return f"a {tag} message has exactly the keys {keys}"
+    if field == "xid":
+        return "xid must be an integer in [0, 2**63)"
+    if field == "from":
+        return "from must be a non-empty string"
+    if field == "layout":
+        ours = [_layout.n_inputs, _layout.n_outputs, _layout.id_space]
+        return f"neuron layout {_short(body.get('layout'))} differs from ours {ours!r}"
+    if field == "genome":
+        if not rest or (len(rest) == 1 and kind in ("missing", "extra_forbidden")):
+            return f"genome must be a map with exactly the keys {list(_GENOME_KEYS)}"
+        name = rest[0]
+        if len(rest) == 1:
+            return f"genome.{name} must be an array"
+        if name in ("node_id", "link_src", "link_dst"):
+            if kind == "int_type":
+                return f"genome.{name} must hold integers"
+            return f"genome.{name} holds an id outside [0, 2**31)"
+        if kind == "finite_number":
+            return f"genome.{name} holds a non-finite or too large value"
+        return f"genome.{name} must hold floats"
+    return f"invalid record: {record_problem(e, rest)}"
+
+
+def _short(value: Any) -> str:
+    text = repr(value)  # msgpack bounded every string and array of the message
+    return text if len(text) <= 80 else text[:77] + "..."
 
 
 def decode(data: Any, layout: NeuronLayout | None = None,
            limits: WireLimits | None = None) -> Message:
-    """Validate and decode one message; raises :class:`WireError` and nothing else."""
+    """Validate and decode one message (:data:`swarmevo.schema.MigrationMessage`,
+    then the checks that need the receiver's layout and limits); raises
+    :class:`WireError` and nothing else."""
     layout = NeuronLayout() if layout is None else layout
     limits = WireLimits() if limits is None else limits
     body = _unpack(data, limits)
     if not isinstance(body, dict):
         raise WireError("a message must be a msgpack map")
-    if body.get("format") != FORMAT:
-        raise WireError(f"not a {FORMAT} message")
-    if body.get("v") != VERSION or not _is_int(body.get("v")):
-        raise WireError(f"unsupported version {body.get('v')!r} (this reader speaks {VERSION})")
-    kind = body.get("kind")
-    if kind not in KINDS:
-        raise WireError(f"unknown message kind {kind!r}")
-    expected = _BASE_KEYS | ({"layout", "genome", "record"} if kind in _CARRIES_GENOME else set())
-    if set(body) != expected:
-        raise WireError(f"a {kind} message has exactly the keys {sorted(expected)}")
-    xid, sender = body["xid"], body["from"]
-    if not _is_int(xid) or not 0 <= xid <= _MAX_XID:
-        raise WireError("xid must be an integer in [0, 2**63)")
-    if not isinstance(sender, str) or not 0 < len(sender) <= limits.max_address:
-        raise WireError("from must be a non-empty string")
-    if kind not in _CARRIES_GENOME:
-        return Message(kind, xid, sender)
-    theirs = body["layout"]
-    ours = [layout.n_inputs, layout.n_outputs, layout.id_space]
-    if theirs != ours or not all(_is_int(v) for v in theirs):
-        raise WireError(f"neuron layout {theirs!r} differs from ours {ours!r}")
-    genome = _genome(body["genome"], layout, limits)
     try:
-        record = record_from_wire(body["record"], limits.max_abs)
+        msg = _ADAPTER.validate_python(body)
+    except ValidationError as err:
+        raise WireError(_problem(first_error(err), body, layout)) from None
+    if len(msg.sender) > limits.max_address:
+        raise WireError("from must be a non-empty string")
+    if isinstance(msg, ControlMessage):
+        return Message(msg.kind, msg.xid, msg.sender)
+    ours = (layout.n_inputs, layout.n_outputs, layout.id_space)
+    if msg.layout != ours:
+        raise WireError(f"neuron layout {list(msg.layout)!r} differs from ours {list(ours)!r}")
+    columns = msg.genome.columns()
+    for name, values in zip(_GENOME_KEYS, columns, strict=True):
+        if values.dtype.kind == "f" and values.size and np.abs(values).max() > limits.max_abs:
+            raise WireError(f"genome.{name} holds a non-finite or too large value")
+    try:
+        genome = Genome.from_arrays(*columns, layout=layout)
+    except ValueError as e:  # duplicates, links into inputs: docs/spec.md §1.1 invariants
+        raise WireError(f"invalid genome: {e}") from None
+    try:
+        record = record_from_doc(msg.record, limits.max_abs)
     except ValueError as e:
         raise WireError(f"invalid record: {e}") from None
-    return Message(kind, xid, sender, genome, record)
+    return Message(msg.kind, msg.xid, msg.sender, genome, record)
