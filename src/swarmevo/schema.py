@@ -49,6 +49,8 @@ __all__ = [
     "MAX_OUTPUTS",
     "MemberDoc",
     "MigrationMessage",
+    "RobotMessage",
+    "ServerMessage",
     "Number",
     "PendingDoc",
     "PopulationDoc",
@@ -242,6 +244,68 @@ class CarrierMessage(_Migration):
 
 MigrationMessage = Annotated[ControlMessage | CarrierMessage, Field(discriminator="kind")]
 
+
+# -- world messages (docs/spec.md §3.4 encounters, §4.6 sensors) -------------------
+WORLD_VERSION = 2
+MAX_ADDRESS = 256  # a transport address
+MAX_ENCOUNTERS = 16  # encounters one robot may be told of per tick
+KEY_LEN = 40  # a Z85 CURVE public key
+Address = Annotated[str, Strict(), Field(min_length=1, max_length=MAX_ADDRESS)]
+# the peer's authenticated key, "" when the world runs insecure
+PeerKey = Annotated[str, Strict(), Field(max_length=0)] | Annotated[
+    str, Strict(), Field(min_length=KEY_LEN, max_length=KEY_LEN)]
+Tick = Annotated[int, Strict()]
+
+
+class _World(_Model):
+    v: Annotated[int, Strict(), Field(ge=WORLD_VERSION, le=WORLD_VERSION)]
+
+
+class Hello(_World):
+    t: Literal["hello"]
+    migrate: Address
+    slot: Annotated[int, Strict()]
+
+
+class Act(_World):
+    t: Literal["act"]
+    tick: Tick
+    motors: tuple[Float64, Float64]
+
+
+class Bye(_World):
+    t: Literal["bye"]
+
+
+class Welcome(_World):
+    t: Literal["welcome"]
+    robot: Annotated[int, Strict()]
+    tick: Tick
+    session: Annotated[str, Strict(), Field(min_length=1, max_length=64)]
+    max_rate: Annotated[Number, Field(ge=0)]
+
+
+class Full(_World):
+    t: Literal["full"]
+
+
+class Stop(_World):
+    t: Literal["stop"]
+
+
+class Obs(_World):
+    t: Literal["obs"]
+    tick: Tick
+    sensors: Annotated[tuple[Float64, ...], Field(min_length=12, max_length=12)]
+    points: Number
+    # [XID, PEER_ADDRESS, INITIATOR, PEER_KEY]
+    encounters: Annotated[list[tuple[Annotated[int, Strict()], Annotated[str, Strict()],
+                                     Annotated[bool, Strict()], PeerKey]],
+                          Field(max_length=MAX_ENCOUNTERS)]
+
+
+RobotMessage = Annotated[Hello | Act | Bye, Field(discriminator="t")]
+ServerMessage = Annotated[Welcome | Full | Obs | Stop, Field(discriminator="t")]
 
 def first_error(err: ValidationError) -> dict[str, Any]:
     """The first problem pydantic found, in field order: each codec reports one

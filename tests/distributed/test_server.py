@@ -62,3 +62,46 @@ def test_a_robot_reconnecting_with_a_new_route_keeps_its_slot_in_secure_mode(ser
     server._handle([Authenticated(b"\x01route-two"), Authenticated(HELLO)])
     assert server.live == [0] and server.slots[0].route == b"\x01route-two"
     assert server.stats["joins"] == 1 and server.slots[0].key == key.decode()
+
+
+# -- the world message models (swarmevo.schema Hello ... Stop) ------------------------
+KEY = "k" * 40
+OBS = {"tick": 1, "sensors": [0.0] * 12, "points": 1.0, "encounters": [[1, "a", True, KEY]]}
+
+
+@pytest.mark.parametrize(("side", "t", "fields"), [
+    ("robot", "hello", {"migrate": "", "slot": -1}),
+    ("robot", "hello", {"migrate": "x" * 257, "slot": -1}),
+    ("robot", "hello", {"migrate": "a", "slot": True}),
+    ("robot", "act", {"tick": 3, "motors": [0.5, 1]}),
+    ("robot", "act", {"tick": 3, "motors": [0.5, float("nan")]}),
+    ("robot", "act", {"tick": 3, "motors": [0.5]}),
+    ("robot", "bye", {"surplus": 1}),
+    ("server", "welcome", {"robot": 1, "tick": 0, "session": "s" * 65, "max_rate": 0.1}),
+    ("server", "welcome", {"robot": 1, "tick": 0, "session": "s", "max_rate": -0.1}),
+    ("server", "obs", {**OBS, "sensors": [0.0] * 11}),
+    ("server", "obs", {**OBS, "sensors": [0] * 12}),
+    ("server", "obs", {**OBS, "points": True}),
+    ("server", "obs", {**OBS, "encounters": [[1, "a", True, "k" * 39]]}),
+    ("server", "obs", {**OBS, "encounters": [[1, "a", 1, KEY]]}),
+    ("server", "obs", {**OBS, "encounters": [[1, "a", True]]}),
+])
+def test_world_messages_of_a_wrong_shape_are_refused(side, t, fields):
+    # (an address over 256 characters is already refused by the msgpack reader)
+    with pytest.raises(wp.ProtocolError, match=f"malformed {t} message|not msgpack"):
+        wp.decode(wp.encode(t, **fields), side)
+
+
+@pytest.mark.parametrize(("side", "t"), [("robot", "welcome"), ("server", "hello"),
+                                         ("robot", "steal")])
+def test_each_side_accepts_only_its_own_message_types(side, t):
+    with pytest.raises(wp.ProtocolError, match="unexpected message type"):
+        wp.decode(wp.encode(t), side)
+
+
+def test_valid_world_messages_decode():
+    m = wp.decode(wp.encode("act", tick=3, motors=[0.5, 2.0]), "robot")
+    assert m["motors"] == [0.5, 1.0]  # clamped to [-1, 1] (docs/spec.md §4)
+    assert wp.decode(wp.encode("obs", **OBS), "server")["encounters"] == OBS["encounters"]
+    with pytest.raises(wp.ProtocolError, match="not a version 2"):
+        wp.decode(wp.encode("bye").replace(b"\x02", b"\x03"), "robot")

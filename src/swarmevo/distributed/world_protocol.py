@@ -32,24 +32,31 @@ server -> robot
 - ``{"t": "stop", "v": 2}``: the world has ended.
 
 Anything else, or a field of the wrong type, is rejected (:class:`ProtocolError`).
+The shapes are the models ``Hello`` to ``Stop`` of :mod:`swarmevo.schema`.
 """
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import msgpack
+from pydantic import TypeAdapter, ValidationError
+
+from swarmevo.schema import (
+    MAX_ADDRESS,
+    MAX_ENCOUNTERS,
+    WORLD_VERSION,
+    RobotMessage,
+    ServerMessage,
+    first_error,
+)
 
 __all__ = ["MAX_MESSAGE", "ProtocolError", "decode", "encode"]
 
-VERSION = 2
+VERSION = WORLD_VERSION
 MAX_MESSAGE = 4096  # world messages are tiny; more is garbage or a flood
-_MAX_ENCOUNTERS = 16
-_MAX_ADDRESS = 256
-_KEY_LEN = 40  # Z85 CURVE public key
-_ROBOT_TYPES = frozenset({"hello", "act", "bye"})
-_SERVER_TYPES = frozenset({"welcome", "full", "obs", "stop"})
+# what each side accepts: the models of swarmevo.schema (Hello ... Stop)
+_ACCEPTS = {"robot": TypeAdapter(RobotMessage), "server": TypeAdapter(ServerMessage)}
 
 
 class ProtocolError(ValueError):
@@ -61,19 +68,6 @@ def encode(t: str, **fields: Any) -> bytes:
                          use_single_float=False)
 
 
-def _num(v: Any) -> bool:
-    return isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
-
-
-def _int(v: Any) -> bool:
-    return isinstance(v, int) and not isinstance(v, bool)
-
-
-def _floats(v: Any, n: int) -> bool:
-    return isinstance(v, list) and len(v) == n and all(
-        isinstance(x, float) and math.isfinite(x) for x in v)
-
-
 def decode(data: Any, sender: str) -> dict[str, Any]:
     """Validated message; ``sender`` is ``"robot"`` (what a server accepts) or
     ``"server"`` (what a robot accepts)."""
@@ -81,36 +75,19 @@ def decode(data: Any, sender: str) -> dict[str, Any]:
         raise ProtocolError("message is not bytes or is oversized")
     try:
         m = msgpack.unpackb(data, raw=False, strict_map_key=True, max_bin_len=0,
-                            max_ext_len=0, max_str_len=_MAX_ADDRESS, max_array_len=_MAX_ENCOUNTERS,
+                            max_ext_len=0, max_str_len=MAX_ADDRESS, max_array_len=MAX_ENCOUNTERS,
                             max_map_len=8)
     except Exception as e:  # msgpack raises several types; all mean "garbage"
         raise ProtocolError(f"not msgpack: {type(e).__name__}") from None
-    if not isinstance(m, dict) or m.get("v") != VERSION or not _int(m.get("v")):
+    # the version first: a message of another version may have other types
+    if not isinstance(m, dict) or m.get("v") != VERSION or isinstance(m.get("v"), bool):
         raise ProtocolError(f"not a version {VERSION} world message")
-    t = m.get("t")
-    allowed = _ROBOT_TYPES if sender == "robot" else _SERVER_TYPES
-    if t not in allowed:
-        raise ProtocolError(f"unexpected message type {t!r}")
-    keys = set(m) - {"t", "v"}
-    ok = {
-        "hello": keys == {"migrate", "slot"} and isinstance(m.get("migrate"), str)
-        and 0 < len(m.get("migrate", "")) <= _MAX_ADDRESS and _int(m.get("slot")),
-        "act": keys == {"tick", "motors"} and _int(m.get("tick")) and _floats(m.get("motors"), 2),
-        "bye": not keys,
-        "welcome": keys == {"robot", "tick", "session", "max_rate"} and _int(m.get("robot"))
-        and _int(m.get("tick")) and isinstance(m.get("session"), str)
-        and 0 < len(m["session"]) <= 64 and _num(m.get("max_rate")) and m["max_rate"] >= 0,
-        "full": not keys,
-        "stop": not keys,
-        "obs": keys == {"tick", "sensors", "points", "encounters"} and _int(m.get("tick"))
-        and _floats(m.get("sensors"), 12) and _num(m.get("points"))
-        and isinstance(m.get("encounters"), list)
-        and all(isinstance(e, list) and len(e) == 4 and _int(e[0]) and isinstance(e[1], str)
-                and isinstance(e[2], bool) and isinstance(e[3], str)
-                and len(e[3]) in (0, _KEY_LEN) for e in m["encounters"]),
-    }[t]
-    if not ok:
-        raise ProtocolError(f"malformed {t} message")
-    if t == "act":
+    try:
+        _ACCEPTS["robot" if sender == "robot" else "server"].validate_python(m)
+    except ValidationError as err:
+        if first_error(err)["type"] in ("union_tag_invalid", "union_tag_not_found"):
+            raise ProtocolError(f"unexpected message type {m.get('t')!r}") from None
+        raise ProtocolError(f"malformed {m.get('t')} message") from None
+    if m["t"] == "act":
         m["motors"] = [min(1.0, max(-1.0, x)) for x in m["motors"]]  # docs/spec.md §4: commands in [-1, 1]
     return m
