@@ -208,21 +208,36 @@ def report(
 @usage_guard
 def bench(
     as_json: Annotated[bool, typer.Option("--json", help="print one JSON object")] = False,
-    arenas: Annotated[int, typer.Option(min=1, help="arenas in the batch measurement")] = 64,
-    ticks: Annotated[int | None, typer.Option(min=1, help="ticks per measurement")] = None,
+    arenas: Annotated[int | None, typer.Option(min=1, help="arenas in the batch measurement (default 64; 8 with --quick)")] = None,
+    ticks: Annotated[int | None, typer.Option(min=1, help="ticks per full-tick measurement")] = None,
+    quick: Annotated[bool, typer.Option("--quick", help="tiny sizes, one repeat: a fast, rough run (tests)")] = False,
+    peers: Annotated[bool, typer.Option("--peers", help="also neat-python on the same network (the peers extra); VMAS if importable")] = False,
 ) -> None:
-    """Measure robot-ticks per second of the full compiled tick."""
-    from swarmevo.benchmarks.arena import bench_arena
+    """Measure robot-ticks per second of the full compiled tick, and where the time goes.
 
-    kwargs: dict[str, Any] = {"batch_arenas": arenas}
-    if ticks is not None:
-        kwargs["ticks"] = ticks
-    result = bench_arena(**kwargs)
+    Full tick: single_arena_robot_ticks_per_s (one arena, one thread),
+    batch_robot_ticks_per_s (--arenas arenas, all threads), compile_seconds,
+    and the settings. Breakdown, one thread, microseconds per robot-tick:
+    network_us (one network tick, 5 updates, PackedNetworks.step), vision_us
+    and proximity_us (one call, over robot poses recorded from a real run),
+    physics_stations_us (a tick without sensors and networks: motion,
+    collisions, stations, encounters; ArenaBatch.step_actions) and their
+    sum_of_components_us; python_overhead_us_per_evaluation (one island cycle
+    plus packing the offspring, per robot and evaluation period; split into
+    island_cycle_us_per_evaluation and pack_us_per_evaluation, and spread over
+    evaluation_ticks in python_overhead_us_per_robot_tick). --peers adds
+    neat_ticks_per_s (neat-python's RecurrentNetwork, 5 activate calls per
+    tick, the same 133-link network), batch_over_neat and network_over_neat
+    (swarmevo's robot-ticks/s over neat's), and vmas_* if vmas is importable.
+    """
+    from swarmevo.benchmarks.command import format_lines, run_bench
+
+    result = run_bench(arenas=arenas, ticks=ticks, quick=quick, peers=peers)
     if as_json:
         typer.echo(json.dumps(result))
         return
-    for key, value in result.items():
-        typer.echo(f"{key:36s} {value:,.1f}" if isinstance(value, float) else f"{key:36s} {value}")
+    for line in format_lines(result):
+        typer.echo(line)
 
 
 @app.command()

@@ -4,7 +4,9 @@ Measures robot-ticks per second for the whole tick (sensors, paper-size
 networks: Genome.random "H", 5 hidden neurons, 133 links; motion, collisions,
 stations, encounters) in the default docs/spec.md §4 arena with the structural
 experiment's schedule: one arena on one thread, and a batch on all threads.
-Compile time is measured apart (the first, tiny call) and excluded.
+Compile time is measured apart (the first, tiny call) and excluded; the
+batch is warmed up by one untimed call of the timed size (which compiles the
+parallel kernel) before it is timed.
 """
 
 from __future__ import annotations
@@ -63,7 +65,9 @@ def bench_arena(batch_arenas: int = 64, ticks: int = 5000, seed: int = 0,
     finally:
         numba.set_num_threads(previous)
     batch = _batch(batch_arenas, seed + 1)
-    batch.run(1)
+    # warm-up of the timed call's own size: a big enough batch runs the parallel
+    # kernel, which run(1) (serial, on the calling thread) would not compile
+    batch.run(ticks)
     batch_rate = _rate(batch, ticks, repeats)
     return {
         "single_arena_robot_ticks_per_s": float(single_rate),

@@ -1,0 +1,82 @@
+"""`swarmevo bench`: its JSON keys, the breakdown, the peers (neat-python)."""
+
+from __future__ import annotations
+
+import json
+import sys
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from swarmevo.benchmarks.peers import neat_available
+from swarmevo.cli import app
+
+FULL_TICK_KEYS = ("single_arena_robot_ticks_per_s", "batch_robot_ticks_per_s", "batch_arenas",
+                  "robots_per_arena", "ticks", "repeats", "compile_seconds", "threads")
+BREAKDOWN_KEYS = ("network_us", "vision_us", "proximity_us", "physics_stations_us",
+                  "python_overhead_us_per_evaluation", "island_cycle_us_per_evaluation",
+                  "pack_us_per_evaluation", "python_overhead_us_per_robot_tick",
+                  "sum_of_components_us")
+PEER_KEYS = ("neat_ticks_per_s", "neat_us_per_tick", "batch_over_neat", "network_over_neat")
+
+
+@pytest.mark.slow  # the kernels compile (or load their cache) first: 10 s to a minute
+def test_bench_quick_json_has_every_key():
+    args = ["bench", "--quick", "--json"] + (["--peers"] if neat_available() else [])
+    res = CliRunner().invoke(app, args)
+    assert res.exit_code == 0, res.output
+    out = json.loads(res.output.strip().splitlines()[-1])
+    for key in FULL_TICK_KEYS + BREAKDOWN_KEYS:
+        assert key in out, key
+        assert out[key] > 0, (key, out[key])
+    assert out["ticks"] == 200 and out["batch_arenas"] == 8
+    assert out["evaluation_ticks"] == 2500
+    assert out["sum_of_components_us"] == pytest.approx(
+        out["network_us"] + out["vision_us"] + out["proximity_us"] + out["physics_stations_us"])
+    if neat_available():
+        for key in PEER_KEYS:
+            assert out[key] > 0, (key, out[key])
+        assert out["neat_links"] == 133
+        assert out["neat_max_abs_diff"] < 1e-9  # the same network as swarmevo's
+        assert out["batch_over_neat"] == pytest.approx(
+            out["batch_robot_ticks_per_s"] / out["neat_ticks_per_s"])
+
+
+def test_peers_without_neat_is_one_line_and_exit_2(monkeypatch):
+    monkeypatch.setitem(sys.modules, "neat", None)  # import neat raises ImportError
+    monkeypatch.setitem(sys.modules, "neat.nn", None)
+    res = CliRunner().invoke(app, ["bench", "--quick", "--peers"])
+    assert res.exit_code == 2
+    lines = [line for line in res.output.splitlines() if line.strip()]
+    assert len(lines) == 1, res.output
+    assert "neat-python" in lines[0] and "pip install -e '.[peers]'" in lines[0]
+
+
+@pytest.mark.skipif(not neat_available(), reason="neat-python not installed (the peers extra)")
+def test_neat_network_is_swarmevo_network():
+    from swarmevo.benchmarks.peers import neat_network
+    from swarmevo.genome import Genome
+    from swarmevo.network import Network
+
+    rng = np.random.default_rng(3)
+    genome = Genome.random(rng, "H", hidden=5)
+    net, ref = neat_network(genome), Network(genome)
+    assert sum(len(e[5]) for e in net.node_evals) == 133
+    for x in rng.uniform(0.0, 1.0, (30, 12)):
+        for _ in range(5):
+            phi = net.activate(list(x))
+        np.testing.assert_allclose(2.0 * np.asarray(phi) - 1.0, ref.step(x), atol=1e-12)
+
+
+def test_human_readable_form_has_the_breakdown():
+    from swarmevo.benchmarks.command import format_lines
+
+    result = {"single_arena_robot_ticks_per_s": 4.5e5, "batch_robot_ticks_per_s": 1e6,
+              "threads": 2, "network_us": 0.8, "vision_us": 2.5, "proximity_us": 0.25,
+              "physics_stations_us": 0.9, "python_overhead_us_per_evaluation": 800.0,
+              "neat_ticks_per_s": 3000.0, "batch_over_neat": 333.3}
+    text = "\n".join(format_lines(result))
+    assert text.index("full tick") < text.index("breakdown") < text.index("peers")
+    for key in result:
+        assert key in text
