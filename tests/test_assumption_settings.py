@@ -55,7 +55,9 @@ def test_parallel_links_all_contribute_to_the_network():
     # phi(0.8 * (0.5 - 0.25) + 0.5) = 0.7 -> motor 2 * 0.7 - 1
     assert out[0] == pytest.approx(2 * (0.8 * 0.25 + 0.5) - 1)
     packed = pack([g])
-    assert packed.link_w.shape[0] == 2
+    # one link whose weight is the sum (docs/spec.md §2 "Summation order")
+    assert packed.link_w.tolist() == [0.25]
+    assert packed.step(x[None]).tolist() == [out.tolist()]
 
 
 def test_parallel_pairs_match_as_multisets():

@@ -57,7 +57,7 @@ def run_packed(genomes, x, **sizes):
 def assert_agree(genomes, x, **sizes):
     ref, nets = run_reference(genomes, x, **sizes)
     got, packed = run_packed(genomes, x, **sizes)
-    # bit for bit (docs/spec.md §2: both sum in genome order)
+    # bit for bit (docs/spec.md §2: both sum in the same order)
     np.testing.assert_array_equal(got, ref)
     for k, n in enumerate(nets):  # the persisting state agrees too, not just the outputs
         np.testing.assert_array_equal(packed.get_state(k), n.activation_array())
@@ -264,12 +264,13 @@ def test_state_reset_and_restore():
 
 
 @njit(cache=True)
-def _arena_like(ticks, inputs, out, node_start, bias, act, row_start, src, w):
+def _arena_like(ticks, inputs, out, node_start, bias, act, w_start, dense, row_start, src, w):
     # what the arena kernel does: its own scratch, net_step per robot per tick
     scratch = np.empty(64)
     for _ in range(ticks):
         for k in range(node_start.shape[0] - 1):
-            net_step(k, inputs[k], out[k], node_start, bias, act, row_start, src, w, scratch)
+            net_step(k, inputs[k], out[k], node_start, bias, act, w_start, dense, row_start,
+                     src, w, scratch)
         reset_net(0, node_start, act)
 
 
@@ -319,3 +320,86 @@ def test_invalid_genomes_rejected():
             pack([raw_genome(), g])
     with pytest.raises(ValueError):
         Network(raw_genome()).step(np.zeros(3))
+
+
+# -- docs/spec.md §2 "Summation order": dense and sparse forms, merged pairs ----------
+
+def test_summation_order_is_source_local_order_not_genome_order():
+    # Three links into output 11 whose sum depends on the order: 1e16 + 1 - 1e16
+    # is 0 left to right but 1 in another order. Sources in local order: input
+    # 10, output 11 (self-link), hidden 3; the genome lists them by id (3 first).
+    layout = NeuronLayout(n_inputs=1, n_outputs=1, id_space=10)
+    g = raw_genome([(3, -1.0)], [(3, 11, -1e16), (10, 11, 1e16), (11, 11, 1.0), (10, 3, 1.0)])
+    # tick 1, x = 1: update 1 sums 1e16*1 + 1*0 + (-1e16)*0 = 1e16 -> phi 1;
+    # hidden 3 = clip(1 + 1, 0, 1) = 1. Update 2: ((1e16 + 1) - 1e16) = 0 in
+    # source order (1e16 + 1 rounds to 1e16); the genome order would give 1.
+    net = Network(g, layout=layout)
+    v = 0.0
+    for w, a in ((1e16, 1.0), (1.0, 1.0), (-1e16, 1.0)):
+        v += w * a
+    assert v == 0.0
+    out = net.step([1.0])
+    assert net.rows[11] == [(10, 1e16), (11, 1.0), (3, -1e16)]
+    packed = pack([g], layout)
+    assert packed.step(np.array([[1.0]])).tolist() == [out.tolist()]
+    np.testing.assert_array_equal(packed.get_state(0), net.activation_array())
+
+
+def test_parallel_links_are_one_link_with_the_summed_weight():
+    rng = np.random.default_rng(11)
+    layout = NeuronLayout()
+    base = Genome.random(rng, "H", hidden=3)
+    links = list(zip(base.link_src.tolist(), base.link_dst.tolist(),
+                     base.link_weight.tolist(), strict=True))
+    extra = [(s, d, float(rng.uniform(-2, 2))) for s, d, _ in links[:20]]
+    parallel = raw_genome(list(zip(base.node_ids.tolist(), base.node_bias.tolist(),
+                                   strict=True)), links + extra)
+    merged_links = [(s, d, w + e) for (s, d, w), (_, _, e) in zip(links[:20], extra,
+                                                                   strict=True)]
+    merged = raw_genome(list(zip(base.node_ids.tolist(), base.node_bias.tolist(),
+                                 strict=True)), merged_links + links[20:])
+    x = rng.uniform(0, 1, (40, 1, 12)).repeat(2, axis=1)  # the same inputs for both
+    got, _ = run_packed([parallel, merged], x)
+    np.testing.assert_array_equal(got[:, 0], got[:, 1])
+    assert_agree([parallel, merged], x)
+    assert pack([parallel]).link_w.shape[0] == len(links)
+
+
+@pytest.mark.parametrize("form", ["dense", "sparse"])
+def test_dense_and_sparse_forms_agree_with_the_reference(form, monkeypatch):
+    rng = np.random.default_rng(12)
+    genomes = [random_raw(rng) for _ in range(30)]
+    genomes += [Genome.random(rng, "H", hidden=h) for h in (0, 5, 12)] + [Genome.random(rng, "P")]
+    evolved = Genome.random(rng)
+    for _ in range(20):
+        evolved = mutate(evolved, rng)
+        genomes.append(evolved)
+    if form == "dense":
+        monkeypatch.setattr(netmod, "_DENSE_EXTRA", 10**9)
+    else:
+        monkeypatch.setattr(netmod, "_DENSE_PER_LINK", 0)
+        monkeypatch.setattr(netmod, "_DENSE_EXTRA", -1)
+    packed = pack(genomes)
+    blocks = np.diff(packed.w_start)
+    sizes = np.diff(packed.node_start)
+    if form == "dense":
+        assert np.all(blocks == sizes * (sizes - 12))
+    else:
+        assert packed.w.shape[0] == 0
+    x = rng.uniform(0, 1, (60, len(genomes), 12))
+    assert_agree(genomes, x)
+
+
+def test_pack_chooses_dense_for_paper_sizes_and_sparse_for_large_sparse_nets():
+    rng = np.random.default_rng(13)
+    h = Genome.random(rng, "H", hidden=5)
+    wide = raw_genome([(k, 0.0) for k in range(200)], [(1000, 1012, 1.0), (1000, 5, 1.0)])
+    packed = pack([h, Genome.random(rng, "P"), wide])
+    assert np.diff(packed.w_start).tolist() == [19 * 7, 14 * 2, 0]
+    # the dense block is source-major: W[src, row], row = dst - 12
+    k0 = packed.w[:19 * 7].reshape(19, 7)
+    net = Network(h)
+    local = {nid: i for i, nid in enumerate(net.neuron_ids)}
+    for s, d, w in net.links:
+        assert k0[local[s], local[d] - 12] == w
+    assert np.count_nonzero(k0) == len(net.links)

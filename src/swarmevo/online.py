@@ -236,11 +236,12 @@ class _Actions:
 # -------------------------------------------------------------------- networks
 
 @njit(cache=True, nogil=True)
-def _step_nets(node_start, bias, act, row_start, link_src, link_w, inputs, out, scratch):
+def _step_nets(node_start, bias, act, w_start, w, row_start, link_src, link_w, inputs, out,
+               scratch):
     """One tick of every packed network, on this thread (few networks: no prange)."""
     for k in range(node_start.shape[0] - 1):
-        net_step(k, inputs[k], out[k], node_start, bias, act, row_start, link_src, link_w,
-                 scratch)
+        net_step(k, inputs[k], out[k], node_start, bias, act, w_start, w, row_start, link_src,
+                 link_w, scratch)
 
 
 # ------------------------------------------------------------------------ loop
@@ -345,7 +346,7 @@ def _run(env_fn: Callable[[], Any], *, evaluation_steps: int, evaluations: int,
             else:
                 active = [initial[i][e] for i in range(n)]
             nets = pack(active, layout)
-            node_start, bias, act, row_start, link_src, link_w = nets.arrays()
+            arrays = nets.arrays()
             scratch = np.zeros(nets.max_neurons, np.float64)
             scores = np.zeros(n, np.float64)
             pairs: list[tuple[int, int]] = []
@@ -355,8 +356,7 @@ def _run(env_fn: Callable[[], Any], *, evaluation_steps: int, evaluations: int,
                 inputs[:] = 0.0
                 for a in live:
                     inputs[index[a]] = to_inputs(obs[a])
-                _step_nets(node_start, bias, act, row_start, link_src, link_w, inputs, motors,
-                           scratch)
+                _step_nets(*arrays, inputs, motors, scratch)
                 actions = {a: to_action(motors[index[a]]) for a in live}
                 obs, rewards, terms, truncs, infos = env.step(actions)
                 for a, r in rewards.items():

@@ -4,7 +4,8 @@ Tables are hashed as CSV with every float written in full (17 significant
 digits), sorted by their key columns, so the fingerprint changes exactly when
 a result changes and not when a Parquet writer changes its file layout.
 Regenerate a stored fingerprint with ``python -m tests.experiment.fingerprint
-TOML OUT`` only when results are meant to change (and say so in the commit).
+TOML OUT [PRESET]`` only when results are meant to change (and say so in the
+commit).
 """
 
 from __future__ import annotations
@@ -54,7 +55,8 @@ def main() -> None:  # pragma: no cover - a maintenance tool
     from swarmevo.experiment.runner import run_experiment
 
     toml, out = sys.argv[1], Path(sys.argv[2])
-    run_experiment(load_experiment(toml), out, workers=1, quiet=True)
+    preset = sys.argv[3] if len(sys.argv) > 3 else None
+    run_experiment(load_experiment(toml, defaults=preset), out, workers=1, quiet=True)
     print(json.dumps(digest(out), indent=1, sort_keys=True))
 
 

@@ -1,10 +1,13 @@
-"""Results are reproducible bit for bit: the v1 preset against the fingerprint stored
-from the v1 code, and the current defaults against their own stored fingerprint.
+"""Results are reproducible bit for bit: each preset against its stored fingerprint.
 
-If a change is meant to change results (a new default, another summation order),
-regenerate ``tests/data/fingerprint-v2.json`` with ``python -m
-tests.experiment.fingerprint`` and say so in the commit; ``fingerprint-v1.json``
-must never change: it is what makes the published v1 results reproducible.
+If a change is meant to change results (a new default, another summation
+order), regenerate ``tests/data/fingerprint-PRESET.json`` with ``python -m
+tests.experiment.fingerprint tests/data/fingerprint.toml OUT PRESET`` and say
+so in the commit (and in docs/results/README.md: published results name the
+commit that made them, which reproduces them bit for bit). The fingerprints
+were last regenerated when the network kernel's summation order changed
+(docs/spec.md §2): the v1 preset keeps the v1 settings, and the v1 bits are
+those of commit 0cc5f81.
 """
 
 from __future__ import annotations

@@ -25,14 +25,17 @@ from swarmevo.arena.proximity import proximity_dirs
 from swarmevo.arena.schedule import blink_phases, expand
 from swarmevo.arena.sensors import sensor_scratch_size
 from swarmevo.arena.stations import RECHARGE_RULES, palette
+from swarmevo.network.packed import scratch_size
 
 # Names of the per-arena state arrays, in snapshot order.
 _STATE = ("stations", "pose", "supply", "occupant", "since", "charge", "recharge", "mode",
           "phase", "score", "dispensed", "last_mig", "ev_ptr", "noise_key")
 _EVENTS = ("ev_start", "ev_tick", "ev_station", "ev_mode")
-_NET = ("node_start", "bias", "act", "row_start", "link_src", "link_w")
+_NET = ("node_start", "bias", "act", "w_start", "w", "row_start", "link_src", "link_w")
 # sensing records no encounters: empty buffers of the kernel's types
 _NO_ENCOUNTERS = (np.zeros((1, 1, 3), np.int64), np.zeros(1, np.int64), np.zeros(1, np.int64))
+#: 2: networks with dense weight blocks and links merged and sorted by source.
+_SNAPSHOT_VERSION = 2
 _PARALLEL_WORK = 4096  # robot-ticks per call from which threads pay off
 _MAX_ENCOUNTERS = 1 << 20  # per arena and run() call; more is reported as an error
 
@@ -67,7 +70,8 @@ def _still_networks(n_nets: int, n_in: int = 12, n_out: int = 2) -> dict[str, np
     bias = np.zeros(n_nets * n)
     bias.reshape(n_nets, n)[:, n_in:] = -0.5
     return {"node_start": np.arange(n_nets + 1, dtype=np.int64) * n, "bias": bias,
-            "act": np.zeros(n_nets * n), "row_start": np.zeros(n_nets * n + 1, np.int64),
+            "act": np.zeros(n_nets * n), "w_start": np.zeros(n_nets + 1, np.int64),
+            "w": np.zeros(0), "row_start": np.zeros(n_nets * n + 1, np.int64),
             "link_src": np.zeros(0, np.int32), "link_w": np.zeros(0)}
 
 
@@ -169,8 +173,7 @@ class ArenaBatch:
 
     def _set_net(self, net: dict) -> None:
         self._net = net
-        sizes = np.diff(net["node_start"])
-        n_net = max(1, int(sizes.max()) if sizes.size else 1)
+        n_net = scratch_size(net["node_start"])
         self._params = self._params._replace(net_scratch=n_net)
         n_vis = sensor_scratch_size(self.n_stations + self.n_robots, len(self._geo.boxes))
         self._scratch = np.zeros((self.n_arenas, n_net + n_vis))
@@ -281,7 +284,7 @@ class ArenaBatch:
     # -------------------------------------------------------------- snapshot
     def state_dict(self) -> dict[str, Any]:
         """Exact snapshot (arrays copied; includes network activations; no RNG)."""
-        return {"format": "swarmevo-arena-batch", "version": 1,
+        return {"format": "swarmevo-arena-batch", "version": _SNAPSHOT_VERSION,
                 "config": json.loads(self.config.model_dump_json()), "tick": self._tick,
                 "state": {k: v.copy() for k, v in self._st.items()},
                 "events": {k: v.copy() for k, v in self._ev.items()},
@@ -290,12 +293,17 @@ class ArenaBatch:
     @classmethod
     def from_state_dict(cls, d: dict[str, Any]) -> ArenaBatch:
         """Rebuild a batch from :meth:`state_dict`; it continues bit-identically."""
-        if d.get("format") != "swarmevo-arena-batch" or d.get("version") != 1:
-            raise ValueError("not a swarmevo-arena-batch version 1 snapshot")
+        if d.get("format") != "swarmevo-arena-batch":
+            raise ValueError("not a swarmevo-arena-batch snapshot")
+        if d.get("version") != _SNAPSHOT_VERSION:
+            raise ValueError(
+                f"a swarmevo-arena-batch snapshot of version {d.get('version')!r}: this "
+                f"swarmevo reads version {_SNAPSHOT_VERSION} (version 1 packed its networks "
+                "in the summation order before docs/spec.md §2's present one)")
         self = cls.__new__(cls)
         config = ArenaConfig.model_validate(d["config"])
         # explicit dtypes: a snapshot that went through JSON/msgpack comes back as lists
-        floats = {"stations", "pose", "bias", "act", "link_w"}
+        floats = {"stations", "pose", "bias", "act", "w", "link_w"}
         state = dict(d["state"])
         state.setdefault("noise_key", np.zeros(len(state["pose"]), np.uint64))  # older snapshots
         st = {k: np.array(state[k], dtype=np.float64 if k in floats else

@@ -61,7 +61,8 @@ State = namedtuple("State", [
 #: ``station``, ``mode``.
 Events = namedtuple("Events", ["start", "tick", "station", "mode"])
 #: The arrays of :class:`swarmevo.network.PackedNetworks` that ``net_step`` reads.
-Nets = namedtuple("Nets", ["node_start", "bias", "act", "row_start", "link_src", "link_w"])
+Nets = namedtuple("Nets", [
+    "node_start", "bias", "act", "w_start", "w", "row_start", "link_src", "link_w"])
 #: ``inputs[A, R, 12]``, ``motors[A, R, 2]``, ``scratch[A, n]`` (network scratch,
 #: then vision scratch), ``enc[A, cap, 3]`` (tick, i, j), ``enc_n[A]`` (recorded),
 #: ``enc_lost[A]`` (overflow count).
@@ -151,8 +152,8 @@ def arena_ticks(a, n_ticks, t0, use_networks, actions, p, geo, st, ev, net, buf)
             sense_arena(a, t, p, geo, st, buf)
             for r in range(n_robots):
                 net_step(a * n_robots + r, buf.inputs[a, r], buf.motors[a, r], net.node_start,
-                         net.bias, net.act, net.row_start, net.link_src, net.link_w,
-                         net_scratch)
+                         net.bias, net.act, net.w_start, net.w, net.row_start, net.link_src,
+                         net.link_w, net_scratch)
             m = buf.motors[a]
         else:
             m = actions[a]

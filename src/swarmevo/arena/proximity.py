@@ -52,7 +52,7 @@ def _ray(ch, sh, prox_dirs, k):
     return ch * ca - sh * sa, sh * ca + ch * sa
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _ray_to_disc(dx, dy, radius, ux, uy, r):
     """Distance along a ray from the rim to a disc at (dx, dy) from the centre, or
     infinity when the ray misses it; 0 when the ray starts inside it."""
@@ -70,7 +70,7 @@ def _ray_to_disc(dx, dy, radius, ux, uy, r):
     return b - math.sqrt(disc)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _ray_to_box(ox, oy, ux, uy, x0, y0, x1, y1):
     """Distance along a ray from (ox, oy) to a box (slab test), or infinity on a miss."""
     if x0 <= ox <= x1 and y0 <= oy <= y1:

@@ -249,7 +249,7 @@ def _depth(scratch, c, t, vv, dx, dy, px, py, boxes):
     return max(sx, sy, 0.0)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _bin_tangents(scratch, fov, n_bins):
     """The tangents of the cone and bin edges, cached in the scratch header (they only
     change with the field of view); returns (tan of the half angle, its secant)."""
@@ -269,7 +269,7 @@ def _bin_tangents(scratch, fov, n_bins):
     return scratch[3], scratch[4]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _disc_candidates(px, py, ch, sh, self_idx, discs, big_t, sec, scratch, et, ea, n_ev, n_c):
     """Record every disc (station, robot) inside the cone as a candidate with its
     tangent interval, and its tangents as events; returns (n_ev, n_c)."""
@@ -316,7 +316,7 @@ def _disc_candidates(px, py, ch, sh, self_idx, discs, big_t, sec, scratch, et, e
     return n_ev, n_c
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _silhouette(px, py, x0, y0, x1, y1):
     """(inside, ax, ay, bx, by): the two corners bounding a box as seen from the
     observer's region (outside: one of 8 regions; inside: it fills the view)."""
@@ -339,7 +339,7 @@ def _silhouette(px, py, x0, y0, x1, y1):
     return True, x0, y0, x1, y1
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _box_candidates(px, py, ch, sh, boxes, big_t, scratch, et, ea, n_ev, n_c):
     """Record every box inside the cone as a candidate (id ``-1 - j``) with its
     silhouette's tangent interval, and those tangents as events; returns (n_ev, n_c)."""
@@ -378,7 +378,7 @@ def _box_candidates(px, py, ch, sh, boxes, big_t, scratch, et, ea, n_ev, n_c):
     return n_ev, n_c
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _nearest(scratch, n_c, t, vv, dx, dy, px, py, boxes):
     """(number of candidates covering direction t, the id of the nearest of them);
     a depth test only where several cover it."""
@@ -401,7 +401,7 @@ def _nearest(scratch, n_c, t, vv, dx, dy, px, py, boxes):
     return n_cov, best_c
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _shade(px, py, ch, sh, width, height, stripe_len, wall_col, boxes, box_col, disc_col,
            fov, n_bins, out, off, scratch, et, ea, ep, n_ev, n_c):
     """Integrate the colour of the nearest surface over every interval between events

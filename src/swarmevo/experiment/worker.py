@@ -46,6 +46,8 @@ from swarmevo.experiment.storage import (
     write_checkpoint,
 )
 
+_N_INPUTS = 12  # every arena network reads the 12 sensors (docs/spec.md §4)
+
 ProgressFn = Callable[[str, int], None]  # (batch_id, ticks done in this batch)
 
 
@@ -179,7 +181,8 @@ def _check_arena(got: dict, fresh: dict) -> None:
     net = got.get("networks")
     if not isinstance(net, dict):
         raise CheckpointError("no arena networks")
-    if {"node_start", "row_start", "link_src", "bias", "act", "link_w"} <= set(net):
+    if {"node_start", "w_start", "w", "row_start", "link_src", "bias", "act",
+            "link_w"} <= set(net):
         _check_networks(net, fresh["networks"]["node_start"].shape[0] - 1)
 
 
@@ -198,6 +201,15 @@ def _check_networks(net: dict, n_nets: int) -> None:
         link_net = neuron_net[np.repeat(np.arange(total), np.diff(row_start))]
         src = net["link_src"].astype(np.int64)
         ok = bool(((src >= 0) & (src < sizes[link_net])).all())
+    # dense blocks: each empty or exactly n * (n - 12) weights (net_step's test)
+    w_start, w = net["w_start"], net["w"]
+    ok = ok and w_start.ndim == 1 and w_start.shape[0] == n_nets + 1 and w.ndim == 1 \
+        and w_start[0] == 0 and w_start[-1] == w.shape[0] \
+        and bool((np.diff(w_start) >= 0).all())
+    if ok:
+        sizes = np.diff(node_start)
+        block = np.diff(w_start)
+        ok = bool(((block == 0) | (block == sizes * (sizes - _N_INPUTS))).all())
     if not ok:
         raise CheckpointError("arena networks are not consistent packed networks")
 

@@ -11,7 +11,7 @@ Two implementations of the same behaviour:
   flat arrays (layout in ``docs/design.md``, "Packed networks") and stepped by
   Numba kernels, for the arena kernel and the runner.
 
-Both sum a neuron's incoming links in genome order, so they agree to the last
+Both sum a neuron's inputs in the order of docs/spec.md §2, so they agree to the last
 bit, not just to rounding (docs/spec.md §2 networks can be chaotic, and a different
 summation order drifts visibly after a few hundred ticks).
 

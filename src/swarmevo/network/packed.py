@@ -1,8 +1,23 @@
 """Many networks in flat arrays, stepped by Numba kernels (docs/spec.md §2).
 
-Layout in ``docs/design.md`` ("Packed networks"). Within a network the links
-are stably sorted by destination, so each neuron's sum runs in genome order,
-as in :class:`swarmevo.network.reference.Network`: the two agree to the last bit.
+Layout in ``docs/design.md`` ("Packed networks"). Every neuron's input sum
+runs over its source neurons in local order (inputs, outputs, hidden), with
+the link genes of one pair merged, as in
+:class:`swarmevo.network.reference.Network`: the two agree to the last bit.
+
+Two forms of a network's weights, chosen per network by :func:`pack`:
+
+- dense (most networks): a source-major block ``W[src, row]`` of
+  ``n * r`` weights (``n`` neurons, ``r = n - n_inputs`` computed ones, absent
+  links 0). The inner loop runs over the rows, which are independent sums, so
+  LLVM vectorises it without reordering any sum; the inputs' part of every
+  sum is the same in all 5 updates of a tick and is computed once per tick
+  (a prefix of the same sequential sum, so it changes no bit).
+- sparse (networks with many neurons but few links): compressed rows of
+  links sorted by source, the same sums without the zero terms.
+
+Adding a zero term ``0 * a`` to a sum that started at +0 changes no bit (the
+sum cannot become -0), so both forms give the same bits for finite inputs.
 """
 
 from __future__ import annotations
@@ -25,10 +40,15 @@ class PackedNetworks:
     ``node_start[k]:node_start[k+1]`` and links ``link_start[k]:link_start[k+1]``.
 
     Local neuron order: inputs, outputs, hidden (genome order). Links hold
-    local indices and are stably sorted by destination within each network,
-    so every neuron's sum runs in genome order, as in :class:`Network`.
+    local indices.
     ``act`` is the mutable activation state (the arrays themselves are fixed).
     ``neuron_ids`` gives each packed neuron's id (for inspection and drawing).
+
+    Links are merged per (source, destination) pair (parallel link genes add
+    their weights in genome order) and sorted by (destination, source). A
+    network whose dense block is not empty (``w_start[k + 1] > w_start[k]``)
+    is stepped from the block ``w[w_start[k]:w_start[k + 1]]``, shape
+    ``(n, n - n_inputs)``, source-major; the others from the link rows.
     """
 
     n_inputs: int
@@ -42,6 +62,8 @@ class PackedNetworks:
     link_w: np.ndarray  # float64[total_links]
     neuron_ids: np.ndarray  # int64[total]
     row_start: np.ndarray  # int64[total + 1]: links into packed neuron i are row_start[i]:row_start[i+1]
+    w_start: np.ndarray  # int64[n_nets + 1]: network k's dense block, empty for a sparse one
+    w: np.ndarray  # float64[sum of the dense blocks]
 
     @property
     def n_nets(self) -> int:
@@ -49,19 +71,18 @@ class PackedNetworks:
 
     @property
     def max_neurons(self) -> int:
-        """Size a ``net_step`` scratch array needs (at least 1, so it is never empty)."""
-        if self.n_nets == 0:
-            return 1
-        return max(1, int(np.diff(self.node_start).max()))
+        """Size a ``net_step`` scratch array needs: twice the largest network's
+        neuron count (at least 2, so it is never empty)."""
+        return scratch_size(self.node_start)
 
     def arrays(self) -> tuple[np.ndarray, ...]:
-        """(node_start, bias, act, row_start, link_src, link_w): what the kernels read.
+        """(node_start, bias, act, w_start, w, row_start, link_src, link_w): what
+        the kernels read, in :func:`net_step`'s argument order.
 
         ``link_start`` and ``link_dst`` are kept for inspection; the kernels
-        use the per-neuron row pointers instead (a compressed-row layout),
-        which saves a load and a compare per link.
+        use the per-neuron row pointers instead (a compressed-row layout).
         """
-        return (self.node_start, self.bias, self.act, self.row_start,
+        return (self.node_start, self.bias, self.act, self.w_start, self.w, self.row_start,
                 self.link_src, self.link_w)
 
     def step(self, inputs: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
@@ -106,6 +127,19 @@ class PackedNetworks:
         if not 0 <= k < self.n_nets:
             raise IndexError(f"network {k} out of range [0, {self.n_nets})")
         return int(k)
+
+
+def scratch_size(node_start: np.ndarray) -> int:
+    """Scratch length :func:`net_step` needs for the networks of ``node_start``."""
+    if node_start.shape[0] < 2:
+        return 2
+    return max(2, 2 * int(np.diff(node_start).max()))
+
+
+#: A network is stepped dense while its block has at most this many entries per
+#: link (plus a constant): a dense entry costs a fraction of a sparse link.
+_DENSE_PER_LINK = 4
+_DENSE_EXTRA = 64
 
 
 def _concat(parts: list[np.ndarray], dtype: type) -> np.ndarray:
@@ -220,15 +254,34 @@ def pack(
                             n_nets, id_space, n_fixed)
     keep = (ls >= 0) & (ld >= n_in)  # dangling links and links into inputs: no effect
     ls, ld, kept_net, kept_w = ls[keep], ld[keep], link_net[keep], weight[keep]
-    # Stable sort by (net, dst): each neuron's incoming links stay in genome order.
+    # Sort by (net, dst, src), stably: the link genes of one pair stay in
+    # genome order, and are merged into one link whose weight is their sum.
     max_size = int(sizes.max()) if n_nets else 1
-    by_dst = np.argsort(kept_net * max_size + ld, kind="stable")
+    key = (kept_net * max_size + ld) * max_size + ls
+    by_key = np.argsort(key, kind="stable")
+    key, ls, ld, kept_net, kept_w = (key[by_key], ls[by_key], ld[by_key], kept_net[by_key],
+                                     kept_w[by_key])
+    if key.shape[0] > 1 and np.any(key[1:] == key[:-1]):
+        first = np.ones(key.shape[0], bool)
+        first[1:] = key[1:] != key[:-1]
+        kept_w = _merge_sequential(kept_w, np.flatnonzero(first))
+        ls, ld, kept_net = ls[first], ld[first], kept_net[first]
     link_start = np.zeros(n_nets + 1, np.int64)
     np.cumsum(np.bincount(kept_net, minlength=n_nets), out=link_start[1:])
     # Row pointers over packed neurons: sorting by (net, dst) is sorting by
     # the packed index node_start[net] + dst, so a cumulative count is enough.
     row_start = np.zeros(total + 1, np.int64)
     np.cumsum(np.bincount(node_start[kept_net] + ld, minlength=total), out=row_start[1:])
+    # Dense blocks where they are not much larger than the link list.
+    rows = sizes - n_in
+    block = sizes * rows
+    dense = (rows > 0) & (block <= _DENSE_PER_LINK * np.diff(link_start) + _DENSE_EXTRA)
+    w_start = np.zeros(n_nets + 1, np.int64)
+    np.cumsum(np.where(dense, block, 0), out=w_start[1:])
+    w = np.zeros(int(w_start[-1]), np.float64)
+    in_dense = dense[kept_net]
+    w[w_start[kept_net[in_dense]] + ls[in_dense] * rows[kept_net[in_dense]]
+      + ld[in_dense] - n_in] = kept_w[in_dense]
     return PackedNetworks(
         n_inputs=n_in,
         n_outputs=n_out,
@@ -236,12 +289,27 @@ def pack(
         bias=bias,
         act=np.zeros(total, np.float64),
         link_start=link_start,
-        link_src=ls[by_dst].astype(np.int32),
-        link_dst=ld[by_dst].astype(np.int32),
-        link_w=np.ascontiguousarray(kept_w[by_dst]),
+        link_src=ls.astype(np.int32),
+        link_dst=ld.astype(np.int32),
+        link_w=np.ascontiguousarray(kept_w, dtype=np.float64),
         neuron_ids=neuron_ids,
         row_start=row_start,
+        w_start=w_start,
+        w=w,
     )
+
+
+def _merge_sequential(w: np.ndarray, starts: np.ndarray) -> np.ndarray:
+    """Sum of each run ``w[starts[i]:starts[i+1]]``, added left to right
+    (``np.add.reduceat`` does not promise an order)."""
+    out = np.empty(starts.shape[0], np.float64)
+    ends = np.append(starts[1:], w.shape[0])
+    for i, (lo, hi) in enumerate(zip(starts.tolist(), ends.tolist(), strict=True)):
+        v = float(w[lo])
+        for x in w[lo + 1:hi].tolist():
+            v += x
+        out[i] = v
+    return out
 
 
 # ---------------------------------------------------------------------------
@@ -249,40 +317,74 @@ def pack(
 
 
 @njit(cache=True, fastmath=False, nogil=True)
-def net_step(k, inputs_row, out_row, node_start, bias, act, row_start, link_src, link_w,
-             scratch):
-    """One tick of packed network ``k`` (docs/spec.md §2); allocation-free, callable from njit.
+def _dense_step(s, n, n_in, x, act, bias, w, w0, scratch):
+    """The 5 updates of a dense network (see the module docstring)."""
+    r = n - n_in
+    pre = scratch[:r]  # the inputs' part of every sum, once per tick
+    v = scratch[r:2 * r]  # the sums of one update
+    for i in range(r):
+        pre[i] = 0.0
+    for j in range(n_in):
+        xj = x[j]
+        act[s + j] = xj
+        base = w0 + j * r
+        for i in range(r):  # independent sums: vectorises, same bits
+            pre[i] += w[base + i] * xj
+    for _ in range(N_UPDATES):
+        for i in range(r):
+            v[i] = pre[i]
+        for j in range(n_in, n):
+            aj = act[s + j]
+            base = w0 + j * r
+            for i in range(r):
+                v[i] += w[base + i] * aj
+        # new activations only after all sums: synchronous update; branch-free
+        # clip (with random signs a branch mispredicts often)
+        for i in range(r):
+            act[s + n_in + i] = min(max(v[i] - bias[s + n_in + i], 0.0), 1.0)
 
-    Clamps ``inputs_row`` into the input neurons, runs 5 synchronous updates
-    in ``act`` and writes ``2 * phi - 1`` of each output into ``out_row``.
-    ``scratch`` is float64 with at least as many entries as network ``k``
-    has neurons. The links into packed neuron ``i`` are
-    ``row_start[i]:row_start[i+1]``, in genome order (as :func:`pack` leaves
-    them), so each sum is accumulated in a register in the same order as
-    :class:`Network`.
-    """
-    s = node_start[k]
-    n = node_start[k + 1] - s
-    n_in = inputs_row.shape[0]
-    for i in range(n_in):
-        act[s + i] = inputs_row[i]
+
+@njit(cache=True, fastmath=False, nogil=True)
+def _sparse_step(s, n, n_in, act, bias, row_start, link_src, link_w, scratch):
+    """The 5 updates of a sparse network: each row's links, sorted by source."""
     for _ in range(N_UPDATES):
         for i in range(n_in, n):
             v = 0.0
             for j in range(row_start[s + i], row_start[s + i + 1]):
                 v += link_w[j] * act[s + link_src[j]]
-            # branch-free clip: with random signs a branch mispredicts often,
-            # and this loop is most of the cost of a robot-tick
             scratch[i] = min(max(v - bias[s + i], 0.0), 1.0)
-        # new activations only after all sums: synchronous update
         for i in range(n_in, n):
             act[s + i] = scratch[i]
+
+
+@njit(cache=True, fastmath=False, nogil=True)
+def net_step(k, inputs_row, out_row, node_start, bias, act, w_start, w, row_start, link_src,
+             link_w, scratch):
+    """One tick of packed network ``k`` (docs/spec.md §2); allocation-free, callable from njit.
+
+    Clamps ``inputs_row`` into the input neurons, runs 5 synchronous updates
+    in ``act`` and writes ``2 * phi - 1`` of each output into ``out_row``.
+    ``scratch`` is float64 with at least :func:`scratch_size` entries
+    (twice the largest network's neuron count). Each sum adds its terms in
+    the order of :class:`Network` (sources in local order, from 0), so the
+    two agree bit for bit.
+    """
+    s = node_start[k]
+    n = node_start[k + 1] - s
+    n_in = inputs_row.shape[0]
+    w0 = w_start[k]
+    if n > n_in and w_start[k + 1] - w0 == n * (n - n_in):
+        _dense_step(s, n, n_in, inputs_row, act, bias, w, w0, scratch)
+    else:
+        for i in range(n_in):
+            act[s + i] = inputs_row[i]
+        _sparse_step(s, n, n_in, act, bias, row_start, link_src, link_w, scratch)
     for j in range(out_row.shape[0]):
         out_row[j] = 2.0 * act[s + n_in + j] - 1.0
 
 
 @njit(cache=True, fastmath=False, parallel=True)
-def step_all(node_start, bias, act, row_start, link_src, link_w, inputs, out):
+def step_all(node_start, bias, act, w_start, w, row_start, link_src, link_w, inputs, out):
     """One tick of every packed network, prange over chunks of networks.
 
     ``inputs`` is (n_nets, n_inputs), ``out`` (n_nets, n_outputs). One
@@ -296,11 +398,12 @@ def step_all(node_start, bias, act, row_start, link_src, link_w, inputs, out):
     max_n = 1
     for k in range(n_nets):
         max_n = max(max_n, node_start[k + 1] - node_start[k])
+    max_n *= 2  # scratch_size
     n_chunks = min(n_nets, _N_CHUNKS)
     for c in prange(n_chunks):
         scratch = np.empty(max_n, np.float64)
         for k in range(c * n_nets // n_chunks, (c + 1) * n_nets // n_chunks):
-            net_step(k, inputs[k], out[k], node_start, bias, act, row_start,
+            net_step(k, inputs[k], out[k], node_start, bias, act, w_start, w, row_start,
                      link_src, link_w, scratch)
 
 

@@ -1,7 +1,9 @@
 """The reference network: slow, obvious, one genome at a time (docs/spec.md §2).
 
-Neurons are addressed by id; a neuron's incoming links are summed in genome
-order, which is the order the compiled kernels of :mod:`swarmevo.network.packed`
+Neurons are addressed by id; a neuron's input sum runs over its source
+neurons in local order (inputs, outputs, hidden in genome order), the link
+genes of one pair merged into one link (docs/spec.md §2 "Summation order"),
+which is the order the compiled kernels of :mod:`swarmevo.network.packed`
 follow, so both agree bit for bit. The tests trust this implementation.
 """
 
@@ -67,14 +69,22 @@ class Network:
         # bias of every non-input neuron; the computed neurons are exactly these keys
         self.bias: dict[int, float] = {i: float(output_bias) for i in self.output_ids}
         self.bias.update(zip(self.hidden_ids, (float(b) for b in genome.node_bias), strict=True))
-        # Only links between existing neurons and not into an input act (docs/spec.md §2);
-        # genome order is kept because it fixes the summation order.
+        # Only links between existing neurons and not into an input act (docs/spec.md §2).
         exists = set(self.neuron_ids)
         self.links: list[tuple[int, int, float]] = [
             (int(s), int(d), float(w))
             for s, d, w in zip(genome.link_src, genome.link_dst, genome.link_weight, strict=True)
             if int(s) in exists and int(d) in self.bias
         ]
+        # The summation order (docs/spec.md §2): per neuron, its sources in local
+        # order; the link genes of one pair are one link, weights added in genome order.
+        merged: dict[tuple[int, int], float] = {}
+        for s, d, w in self.links:
+            merged[(s, d)] = merged[(s, d)] + w if (s, d) in merged else w
+        local = {nid: k for k, nid in enumerate(self.neuron_ids)}
+        self.rows: dict[int, list[tuple[int, float]]] = {d: [] for d in self.bias}
+        for (s, d), w in sorted(merged.items(), key=lambda kv: local[kv[0][0]]):
+            self.rows[d].append((s, w))
         self.activations: dict[int, float] = {}
         self.reset()
 
@@ -99,9 +109,12 @@ class Network:
             act[nid] = float(x)
         for _ in range(N_UPDATES):
             # every sum reads the previous step's activations: synchronous update
-            net_in = dict.fromkeys(self.bias, 0.0)
-            for s, d, w in self.links:
-                net_in[d] += w * act[s]
+            net_in = {}
+            for d, row in self.rows.items():
+                v = 0.0
+                for s, w in row:
+                    v += w * act[s]
+                net_in[d] = v
             for nid, v in net_in.items():
                 act[nid] = _phi(v - self.bias[nid])
         return np.array([2.0 * act[i] - 1.0 for i in self.output_ids], dtype=np.float64)
