@@ -178,6 +178,8 @@ def _message(e: dict[str, Any], what: str | None, shape: str | None) -> str:
     if kind in ("greater_than_equal", "less_than_equal"):
         if isinstance(ctx.get("ge"), float):
             return f"{what} is negative"
+        if kind == "greater_than_equal" and ctx.get("ge", 0) > 0:
+            return f"{what} {_short(value)} is below the minimum of {ctx['ge']}"
         bound = ctx.get("le")
         if kind == "less_than_equal" and bound in (schema.MAX_INPUTS, schema.MAX_OUTPUTS,
                                                    schema.MAX_ID_SPACE):

@@ -31,11 +31,13 @@ from pydantic import (
 from pydantic_core import PydanticCustomError
 
 __all__ = [
+    "MAX_COUNT",
     "MAX_ID",
     "MAX_ID_SPACE",
     "MAX_INPUTS",
     "MAX_LINKS",
     "MAX_NODES",
+    "MAX_OUTPUTS",
     "CarrierMessage",
     "ControlMessage",
     "Count",
@@ -46,16 +48,15 @@ __all__ = [
     "InfoDoc",
     "IslandDoc",
     "LayoutDoc",
-    "MAX_OUTPUTS",
     "MemberDoc",
     "MigrationMessage",
-    "RobotMessage",
-    "ServerMessage",
     "Number",
     "PendingDoc",
     "PopulationDoc",
     "PopulationMemberDoc",
     "RecordDoc",
+    "RobotMessage",
+    "ServerMessage",
     "ValidationError",
     "first_error",
 ]
@@ -101,7 +102,7 @@ def _columns(ids, bias, src, dst, weight) -> Columns:
 
 class _Model(BaseModel):
     # Unknown fields are refused: a misspelt key must not be silently ignored.
-    model_config = ConfigDict(extra="forbid", frozen=True, hide_input_in_errors=False)
+    model_config = ConfigDict(extra="forbid", frozen=True)
 
 
 # -- genomes (docs/spec.md §1.1) -------------------------------------------------
