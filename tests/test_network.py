@@ -347,7 +347,6 @@ def test_summation_order_is_source_local_order_not_genome_order():
 
 def test_parallel_links_are_one_link_with_the_summed_weight():
     rng = np.random.default_rng(11)
-    layout = NeuronLayout()
     base = Genome.random(rng, "H", hidden=3)
     links = list(zip(base.link_src.tolist(), base.link_dst.tolist(),
                      base.link_weight.tolist(), strict=True))

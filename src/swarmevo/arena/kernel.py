@@ -71,7 +71,7 @@ Buffers = namedtuple("Buffers", ["inputs", "motors", "scratch", "enc", "enc_n", 
 NEVER = -(1 << 62)  # last migration tick of a robot that never migrated
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _apply_events(a, t, st, ev):
     """Apply arena a's schedule events with tick <= t (in order: later wins)."""
     p = st.ev_ptr[a]
@@ -82,7 +82,7 @@ def _apply_events(a, t, st, ev):
     st.ev_ptr[a] = p
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _refresh_discs(a, t, p, geo, st):
     """Robot rows of the disc list from the poses; station colours at tick t."""
     n_st = st.supply.shape[1]
@@ -110,7 +110,7 @@ def sense_arena(a, t, p, geo, st, buf):
             add_sensor_noise(st.noise_key[a], t, r, pose.shape[1], p.sensor_noise, inputs[a, r])
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _encounters(a, t, p, st, buf):
     """Record migration encounters of arena a at tick t (docs/spec.md §3.4; pairs i < j)."""
     pose, last_mig = st.pose, st.last_mig

@@ -28,7 +28,7 @@ ACTUATOR_SLOT = 0
 SENSOR_SLOT = 1
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def splitmix64(x):
     """One SplitMix64 output for the uint64 ``x`` (Steele, Lea & Flood 2014)."""
     z = x + _GOLDEN
@@ -37,7 +37,7 @@ def splitmix64(x):
     return z ^ (z >> _S31)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def normal_pair(key, t, robot, n_robots, slot):
     """Two independent standard normals for (arena key, tick, robot, slot)."""
     counter = np.uint64(((t * n_robots + robot) * SLOTS + slot) & 0x7FFFFFFFFFFFFFFF)

@@ -32,7 +32,7 @@ def substeps(max_wheel_speed: float, dt: float, robot_radius: float) -> int:
     return max(1, math.ceil(max_wheel_speed * dt / (0.25 * robot_radius)))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _push_circle(px, py, cx, cy, dist, fx, fy):
     """Push (px, py) to distance ``dist`` from (cx, cy); (fx, fy) = fallback direction."""
     dx = px - cx
@@ -48,7 +48,7 @@ def _push_circle(px, py, cx, cy, dist, fx, fy):
     return cx + dx / d * dist, cy + dy / d * dist, True
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _push_box(px, py, x0, y0, x1, y1, r):
     """Push a disc of radius r at (px, py) out of the rectangle [x0,x1]x[y0,y1]."""
     qx = min(max(px, x0), x1)
@@ -73,7 +73,7 @@ def _push_box(px, py, x0, y0, x1, y1, r):
     return px, y1 + r, True
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _free(px, py, i, pose, r, width, height, rects, stations, station_r):
     """True when robot i at (px, py) overlaps nothing by more than SLACK.
 
@@ -104,7 +104,43 @@ def _free(px, py, i, pose, r, width, height, rects, stations, station_r):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
+def _clear(px, py, i, pose, r, width, height, rects, stations, station_r):
+    """True when the first push-out pass of :func:`_resolve` would move nothing: the
+    same comparisons on the same values, so the move it accepts is the same bits.
+
+    Nearly every sub-step of every robot is clear; this one pass then replaces
+    the push-out pass and the overlap test after it.
+    """
+    if min(max(px, r), width - r) != px or min(max(py, r), height - r) != py:
+        return False
+    r2 = r * r
+    for b in range(rects.shape[0]):
+        qx = min(max(px, rects[b, 0]), rects[b, 2])
+        qy = min(max(py, rects[b, 1]), rects[b, 3])
+        dx = px - qx
+        dy = py - qy
+        if dx * dx + dy * dy < r2:
+            return False
+    ds = station_r + r
+    ds2 = ds * ds
+    for s in range(stations.shape[0]):
+        dx = px - stations[s, 0]
+        dy = py - stations[s, 1]
+        if dx * dx + dy * dy < ds2:
+            return False
+    dr = 2 * r
+    dr2 = dr * dr
+    for j in range(pose.shape[0]):
+        if j != i:
+            dx = px - pose[j, 0]
+            dy = py - pose[j, 1]
+            if dx * dx + dy * dy < dr2:
+                return False
+    return True
+
+
+@njit(cache=True, inline="always")
 def _resolve(px, py, ox, oy, i, pose, r, width, height, rects, stations, station_r):
     """Push-out passes; (ox, oy) = old position, for the fallback direction."""
     for _ in range(_PASSES):
@@ -167,11 +203,15 @@ def move_robots(pose, motors, vmax, axle, dt, n_sub, r, width, height, rects, st
             oy = pose[i, 1]
             px = ox + v * h_dt * math.cos(hm)
             py = oy + v * h_dt * math.sin(hm)
-            px, py = _resolve(px, py, ox, oy, i, pose, r, width, height, rects, stations,
-                              station_r)
-            if _free(px, py, i, pose, r, width, height, rects, stations, station_r):
+            if _clear(px, py, i, pose, r, width, height, rects, stations, station_r):
                 pose[i, 0] = px
                 pose[i, 1] = py
+            else:
+                px, py = _resolve(px, py, ox, oy, i, pose, r, width, height, rects, stations,
+                                  station_r)
+                if _free(px, py, i, pose, r, width, height, rects, stations, station_r):
+                    pose[i, 0] = px
+                    pose[i, 1] = py
             h = h + w * h_dt
             # keep headings in [-pi, pi) so state stays bounded over long runs
             if h >= math.pi or h < -math.pi:

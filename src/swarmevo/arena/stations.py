@@ -22,7 +22,7 @@ RECHARGE_NOBODY_IN_RANGE, RECHARGE_NOBODY_CHARGING = 0, 1
 RECHARGE_RULES = ("nobody_in_range", "nobody_charging")
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _in_range(pose, stations, s, cr2, since, t):
     """Update the arrival ticks of station s; True when any robot is in range."""
     anyone = False
@@ -38,7 +38,7 @@ def _in_range(pose, stations, s, cr2, since, t):
     return anyone
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _charge(s, occ, anyone, supply, charge_count, recharge_count, score, max_supply,
             charge_ticks, recharge_ticks, recharge_rule):
     """Charging by the occupant ``occ`` and recharging of station s; points dispensed."""
@@ -64,7 +64,7 @@ def _charge(s, occ, anyone, supply, charge_count, recharge_count, score, max_sup
     return dispensed
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _occupies_any(occupant, r):
     for s in range(occupant.shape[0]):
         if occupant[s] == r:
@@ -72,7 +72,7 @@ def _occupies_any(occupant, r):
     return False
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _preferred(pose, stations, since, occupant, r):
     """The nearest free station that has robot r in range (ties: lowest index), or -1."""
     best, best_d2 = -1, 0.0
@@ -142,7 +142,7 @@ def update_stations(
     return dispensed
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _earliest(since, s, occupant, pose, stations, single_station):
     """The in-range robot that arrived first at station s (ties: lowest index), or -1;
     with ``single_station`` only robots free to take s (see update_stations)."""
@@ -157,7 +157,7 @@ def _earliest(since, s, occupant, pose, stations, single_station):
     return best
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def station_color_code(mode, phase, supply, t, blink_period, blink_black):
     """BLACK, RED or BLUE for a station at tick ``t`` (docs/spec.md §4.5).
 

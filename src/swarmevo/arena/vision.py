@@ -10,7 +10,9 @@ directly (`n_bins=3`); `n_bins=9` gives the pixels themselves.
 The result is exact (up to rounding), not sampled: between consecutive
 angular events (bin edges, disc tangents, box silhouette corners) the visible
 object is constant, so one visibility query per interval, at any direction
-inside it, gives its colour. An interval that shows the arena wall is split at
+inside it, gives its colour. The events are swept in order with each
+candidate's state, so an interval knows which candidates cover it without
+testing them all, and needs a depth test only where several overlap. An interval that shows the arena wall is split at
 the stripe edges it spans, found from the perimeter coordinates of its two
 ends (so only visible stripe edges cost anything).
 
@@ -19,7 +21,7 @@ tangent ``t = y'/x'``: inside the field of view ``x' > 0``, so ``t`` is
 monotonic in angle, needs no atan2 and never wraps. ``atan`` (an inlined
 Cephes version) is taken once per event.
 
-Public functions (all ``@njit(cache=True)``, callable from njit code):
+Public functions (all ``@njit(cache=True, error_model="numpy")``, callable from njit code):
 
 ``vision(px, py, heading, self_idx, width, height, stripe_len, wall_col,
 boxes, box_col, discs, disc_col, fov, out, scratch)``
@@ -76,11 +78,11 @@ _INF = math.inf
 _MIN_DT = 1e-12
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def vision_scratch_size(n_discs, n_boxes):
     """Scratch length for :func:`vision` / :func:`vision_bins` (docs/spec.md §4.6)."""
     n_obj = n_discs + n_boxes
-    return _HDR + _REC * n_obj + 3 * (2 * n_obj + _MAX_BINS + 1)
+    return _HDR + _REC * n_obj + 4 * (2 * n_obj + _MAX_BINS + 1) + n_obj
 
 
 # Cephes atan (|error| <= 1 ulp, checked against math.atan in the tests); inlined
@@ -98,7 +100,7 @@ _AQ4 = 1.945506571482613964425e2
 _MOREBITS = 6.123233995736765886130e-17
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always", error_model="numpy")
 def fast_atan(x):
     """atan(x) for finite x, to 1 ulp (Cephes range reduction and rational fit)."""
     sign = 1.0
@@ -122,20 +124,23 @@ def fast_atan(x):
     return sign * (y + (x * (z * num / den) + x + extra))
 
 
-@njit(cache=True, inline="always")
-def _insert(scratch, et, ea, n, t, a):
-    """Insert event (t, angle a) into the sorted event list of length n."""
+@njit(cache=True, inline="always", error_model="numpy")
+def _insert(scratch, et, ea, ec, n, t, a, code):
+    """Insert event (t, angle a, code) into the sorted event list of length n; code
+    -1: a bin edge, 2m: candidate m starts, 2m + 1: candidate m ends."""
     j = n
     while j > 0 and scratch[et + j - 1] > t:
         scratch[et + j] = scratch[et + j - 1]
         scratch[ea + j] = scratch[ea + j - 1]
+        scratch[ec + j] = scratch[ec + j - 1]
         j -= 1
     scratch[et + j] = t
     scratch[ea + j] = a
+    scratch[ec + j] = code
     return n + 1
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always", error_model="numpy")
 def _perim(px, py, dx, dy, width, height):
     """Perimeter coordinate (CCW from the lower-left corner) where the ray leaves the arena."""
     sx = _INF
@@ -159,7 +164,7 @@ def _perim(px, py, dx, dy, width, height):
     return 2.0 * width + height - x  # top wall, going left
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always", error_model="numpy")
 def _wall_integral(px, py, ch, sh, t_a, a_a, pa, t_b, a_b, pb, width, height, stripe_len,
                    wall_col, out, o):
     """Add the angle-weighted stripe colours of the wall seen over [t_a, t_b] to out[o:o+3].
@@ -224,7 +229,7 @@ def _wall_integral(px, py, ch, sh, t_a, a_a, pa, t_b, a_b, pb, width, height, st
                 ci = 0
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always", error_model="numpy")
 def _depth(scratch, c, t, vv, dx, dy, px, py, boxes):
     """Distance (in units of |(1, t)|) to candidate record c along direction t, known to hit it."""
     code = int(scratch[c])
@@ -249,7 +254,7 @@ def _depth(scratch, c, t, vv, dx, dy, px, py, boxes):
     return max(sx, sy, 0.0)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _bin_tangents(scratch, fov, n_bins):
     """The tangents of the cone and bin edges, cached in the scratch header (they only
     change with the field of view); returns (tan of the half angle, its secant)."""
@@ -269,8 +274,9 @@ def _bin_tangents(scratch, fov, n_bins):
     return scratch[3], scratch[4]
 
 
-@njit(cache=True, inline="always")
-def _disc_candidates(px, py, ch, sh, self_idx, discs, big_t, sec, scratch, et, ea, n_ev, n_c):
+@njit(cache=True, inline="always", error_model="numpy")
+def _disc_candidates(px, py, ch, sh, self_idx, discs, big_t, sec, scratch, et, ea, ec, n_ev,
+                     n_c):
     """Record every disc (station, robot) inside the cone as a candidate with its
     tangent interval, and its tangents as events; returns (n_ev, n_c)."""
     for i in range(discs.shape[0]):
@@ -308,15 +314,15 @@ def _disc_candidates(px, py, ch, sh, self_idx, discs, big_t, sec, scratch, et, e
         scratch[c + 3] = fx
         scratch[c + 4] = fy
         scratch[c + 5] = q
-        n_c += 1
         if -big_t < t_lo:
-            n_ev = _insert(scratch, et, ea, n_ev, t_lo, fast_atan(t_lo))
+            n_ev = _insert(scratch, et, ea, ec, n_ev, t_lo, fast_atan(t_lo), 2.0 * n_c)
         if t_hi < big_t:
-            n_ev = _insert(scratch, et, ea, n_ev, t_hi, fast_atan(t_hi))
+            n_ev = _insert(scratch, et, ea, ec, n_ev, t_hi, fast_atan(t_hi), 2.0 * n_c + 1.0)
+        n_c += 1
     return n_ev, n_c
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _silhouette(px, py, x0, y0, x1, y1):
     """(inside, ax, ay, bx, by): the two corners bounding a box as seen from the
     observer's region (outside: one of 8 regions; inside: it fills the view)."""
@@ -339,8 +345,8 @@ def _silhouette(px, py, x0, y0, x1, y1):
     return True, x0, y0, x1, y1
 
 
-@njit(cache=True, inline="always")
-def _box_candidates(px, py, ch, sh, boxes, big_t, scratch, et, ea, n_ev, n_c):
+@njit(cache=True, inline="always", error_model="numpy")
+def _box_candidates(px, py, ch, sh, boxes, big_t, scratch, et, ea, ec, n_ev, n_c):
     """Record every box inside the cone as a candidate (id ``-1 - j``) with its
     silhouette's tangent interval, and those tangents as events; returns (n_ev, n_c)."""
     for j in range(boxes.shape[0]):
@@ -370,49 +376,73 @@ def _box_candidates(px, py, ch, sh, boxes, big_t, scratch, et, ea, n_ev, n_c):
         scratch[c] = -1 - j
         scratch[c + 1] = t_lo
         scratch[c + 2] = t_hi
-        n_c += 1
         if -big_t < t_lo:
-            n_ev = _insert(scratch, et, ea, n_ev, t_lo, fast_atan(t_lo))
+            n_ev = _insert(scratch, et, ea, ec, n_ev, t_lo, fast_atan(t_lo), 2.0 * n_c)
         if t_hi < big_t:
-            n_ev = _insert(scratch, et, ea, n_ev, t_hi, fast_atan(t_hi))
+            n_ev = _insert(scratch, et, ea, ec, n_ev, t_hi, fast_atan(t_hi), 2.0 * n_c + 1.0)
+        n_c += 1
     return n_ev, n_c
 
 
-@njit(cache=True, inline="always")
-def _nearest(scratch, n_c, t, vv, dx, dy, px, py, boxes):
-    """(number of candidates covering direction t, the id of the nearest of them);
-    a depth test only where several cover it."""
-    n_cov = 0
+@njit(cache=True, inline="always", error_model="numpy")
+def _nearest(scratch, n_c, cs, n_cov, one, t, vv, dx, dy, px, py, boxes):
+    """The id of the nearest of the ``n_cov`` candidates covering direction t (their
+    state ``scratch[cs + m]`` is 1; ``one`` is the candidate when there is only one);
+    a depth test only where several cover it, in candidate order, the first of
+    equal depths winning."""
+    if n_cov == 1:
+        return int(scratch[_HDR + _REC * one])
+    best = _INF
     best_c = 0
     for m in range(n_c):
-        c = _HDR + _REC * m
-        if scratch[c + 1] < t < scratch[c + 2]:
-            n_cov += 1
-            best_c = int(scratch[c])
-    if n_cov > 1:
-        best = _INF
-        for m in range(n_c):
+        if scratch[cs + m] == 1.0:
             c = _HDR + _REC * m
-            if scratch[c + 1] < t < scratch[c + 2]:
-                s = _depth(scratch, c, t, vv, dx, dy, px, py, boxes)
-                if s < best:
-                    best = s
-                    best_c = int(scratch[c])
-    return n_cov, best_c
+            s = _depth(scratch, c, t, vv, dx, dy, px, py, boxes)
+            if s < best:
+                best = s
+                best_c = int(scratch[c])
+    return best_c
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _shade(px, py, ch, sh, width, height, stripe_len, wall_col, boxes, box_col, disc_col,
-           fov, n_bins, out, off, scratch, et, ea, ep, n_ev, n_c):
+           fov, n_bins, out, off, scratch, et, ea, ep, ec, cs, n_ev, n_c, big_t):
     """Integrate the colour of the nearest surface over every interval between events
-    into its bin, then divide by the bin width: each bin's mean colour."""
+    into its bin, then divide by the bin width: each bin's mean colour.
+
+    The events are swept in order, keeping each candidate's state (+1 at its
+    start, -1 at its end; 1 = it covers the interval, exactly when its open
+    tangent interval holds the interval's midpoint), so an interval costs a
+    depth test only where several candidates cover it.
+    """
     half = 0.5 * fov
     binw = fov / n_bins
     for k in range(3 * n_bins):
         out[off + k] = 0.0
     for k in range(n_ev):
         scratch[ep + k] = -1.0
+    n_cov = 0  # candidates with state 1
+    one = 0  # sum of their indices: the candidate itself when n_cov == 1
+    for m in range(n_c):
+        # no start event: it starts left of the cone's right edge
+        on = not (-big_t < scratch[_HDR + _REC * m + 1])
+        scratch[cs + m] = 1.0 if on else 0.0
+        if on:
+            n_cov += 1
+            one += m
     for k in range(n_ev - 1):
+        code = scratch[ec + k]
+        if code >= 0.0:
+            m = int(code) >> 1
+            before = scratch[cs + m]
+            after = before + (-1.0 if int(code) & 1 else 1.0)
+            scratch[cs + m] = after
+            if after == 1.0:
+                n_cov += 1
+                one += m
+            elif before == 1.0:
+                n_cov -= 1
+                one -= m
         t_a = scratch[et + k]
         t_b = scratch[et + k + 1]
         if t_b - t_a < _MIN_DT:
@@ -427,9 +457,9 @@ def _shade(px, py, ch, sh, width, height, stripe_len, wall_col, boxes, box_col, 
         vv = 1.0 + t * t
         dx = ch - t * sh  # world direction of (1, t) in the robot frame
         dy = sh + t * ch
-        n_cov, best_c = _nearest(scratch, n_c, t, vv, dx, dy, px, py, boxes)
         w = a_b - a_a
         if n_cov > 0:
+            best_c = _nearest(scratch, n_c, cs, n_cov, one, t, vv, dx, dy, px, py, boxes)
             if best_c >= 0:
                 out[o] += w * disc_col[best_c, 0]
                 out[o + 1] += w * disc_col[best_c, 1]
@@ -452,7 +482,7 @@ def _shade(px, py, ch, sh, width, height, stripe_len, wall_col, boxes, box_col, 
         out[off + k] *= inv
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _vision_core(px, py, ch, sh, self_idx, width, height, stripe_len, wall_col,
                  boxes, box_col, discs, disc_col, fov, n_bins, out, off, scratch):
     """Fill out[off : off + 3*n_bins]; ch, sh = cos, sin of the heading (docs/spec.md §4.6).
@@ -474,18 +504,20 @@ def _vision_core(px, py, ch, sh, self_idx, width, height, stripe_len, wall_col,
     et = _HDR + _REC * (n_d + n_b)  # event tangents
     ea = et + n_evmax  # event angles
     ep = ea + n_evmax  # perimeter coordinate of the event's wall point, -1: not yet known
+    ec = ep + n_evmax  # event codes (see _insert)
+    cs = ec + n_evmax  # candidate states during the sweep (see _shade)
     n_ev = 0
     for k in range(n_bins + 1):
         # ascending t = from the right edge leftwards
-        n_ev = _insert(scratch, et, ea, n_ev, scratch[5 + k], binw * k - half)
+        n_ev = _insert(scratch, et, ea, ec, n_ev, scratch[5 + k], binw * k - half, -1.0)
     n_ev, n_c = _disc_candidates(px, py, ch, sh, self_idx, discs, big_t, sec, scratch, et, ea,
-                                 n_ev, 0)
-    n_ev, n_c = _box_candidates(px, py, ch, sh, boxes, big_t, scratch, et, ea, n_ev, n_c)
+                                 ec, n_ev, 0)
+    n_ev, n_c = _box_candidates(px, py, ch, sh, boxes, big_t, scratch, et, ea, ec, n_ev, n_c)
     _shade(px, py, ch, sh, width, height, stripe_len, wall_col, boxes, box_col, disc_col, fov,
-           n_bins, out, off, scratch, et, ea, ep, n_ev, n_c)
+           n_bins, out, off, scratch, et, ea, ep, ec, cs, n_ev, n_c, big_t)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def vision_bins(px, py, heading, self_idx, width, height, stripe_len, wall_col,
                 boxes, box_col, discs, disc_col, fov, n_bins, out, scratch):
     """Mean colour of ``n_bins`` equal bins of the view, leftmost first (docs/spec.md §4.6)."""
@@ -494,7 +526,7 @@ def vision_bins(px, py, heading, self_idx, width, height, stripe_len, wall_col,
                  out, 0, scratch)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def vision(px, py, heading, self_idx, width, height, stripe_len, wall_col,
            boxes, box_col, discs, disc_col, fov, out, scratch):
     """Left, middle, right mean RGB into out[0:9] (docs/spec.md §4.6, inputs 1-9)."""
