@@ -14,6 +14,7 @@ from numbers import Integral
 from typing import Any, Literal, NamedTuple
 
 import numpy as np
+from numba import njit
 
 __all__ = [
     "Genome",
@@ -374,16 +375,37 @@ def _ranked(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return _rank(a), _rank(b)
 
 
+@njit(cache=True, nogil=True)
+def _n_common(x, y):
+    """Elements two sorted arrays have in common, as multisets: a value that is
+    ``i`` times in x and ``j`` times in y counts ``min(i, j)`` times, which is
+    the k-th-with-k-th matching of parallel links (see _ranked)."""
+    i = 0
+    j = 0
+    n = 0
+    while i < x.shape[0] and j < y.shape[0]:
+        if x[i] < y[j]:
+            i += 1
+        elif y[j] < x[i]:
+            j += 1
+        else:
+            n += 1
+            i += 1
+            j += 1
+    return n
+
+
 def similarity(a: Genome, b: Genome) -> float:
     """Formula 3: ``2 n_s / (n(A) + n(B))``; similar = same node id or same (src, dst).
 
-    Two empty genomes have similarity 1.0 (docs/spec.md §1, ours).
+    Two empty genomes have similarity 1.0 (docs/spec.md §1, ours). Mate
+    selection computes it mu - 1 times per cycle, so it is one compiled merge
+    over the sorted ids and link keys.
     """
     n = len(a) + len(b)
     if n == 0:
         return 1.0
-    common = int(np.count_nonzero(_match(a.node_ids, b.node_ids)[0]))
-    common += int(np.count_nonzero(_match(*_ranked(a._keys, b._keys))[0]))
+    common = _n_common(a.node_ids, b.node_ids) + _n_common(a._keys, b._keys)
     return 2.0 * common / n
 
 
