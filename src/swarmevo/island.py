@@ -247,6 +247,18 @@ class Island:
         return self._pending.info if self._pending is not None else self._last
 
     @property
+    def serials(self) -> tuple[int, ...]:
+        """Each member's serial, aligned with ``population``: per island, never reused;
+        a member that enters (offspring or immigrant) gets the next one."""
+        return tuple(self._serials)
+
+    @property
+    def active_parents(self) -> tuple[int, ...] | None:
+        """The serials of the active offspring's parents (the selected parent first,
+        then the mate), or None when no offspring is active."""
+        return None if self._pending is None else self._pending.parent_serials
+
+    @property
     def migrations(self) -> int:
         """Completed immigrations into this island."""
         return self._migrations

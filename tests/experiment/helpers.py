@@ -6,6 +6,7 @@ import json
 from pathlib import Path
 
 import pandas as pd
+import pyarrow.parquet as pq
 
 TINY = """
 name = "tiny"
@@ -55,6 +56,8 @@ def read_results(out: Path) -> dict:
                         for p in sorted((out / "populations").rglob("*.json"))},
         "finished": json.loads((out / "manifest.json").read_text())["finished"],
     }
+    for name in ("lineage", "migrations"):  # gene flow: compared as Arrow tables (list columns)
+        res[name] = pq.read_table(out / f"{name}.parquet")
     return res
 
 
@@ -65,3 +68,5 @@ def assert_same_results(a: Path, b: Path) -> None:
     assert ra["populations"].keys() == rb["populations"].keys()
     assert ra["populations"] == rb["populations"]
     assert ra["finished"] == rb["finished"]
+    for name in ("lineage", "migrations"):
+        assert ra[name].equals(rb[name]), name

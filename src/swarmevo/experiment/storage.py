@@ -12,7 +12,8 @@ experiment.toml        resolved config              manifest.json   finished run
 windows.parquet        all finished runs            evaluations.parquet
 populations/<treatment>/<replicate>.json            final populations (4 islands)
 prepared/P.json, H.json, selection.json             only if select_prepared
-parts/<treatment>/<replicate>.{windows,evaluations}.parquet   per finished run
+lineage.parquet, migrations.parquet                 gene flow (all finished runs)
+parts/<treatment>/<replicate>.{windows,evaluations,lineage,migrations}.parquet   per finished run
 checkpoints/<batch>.npz                             unfinished batches (data only)
 plan.json                                           the batches (kept for resume)
 .lock                                               held (flock) while a run uses the folder
@@ -55,6 +56,27 @@ EVALUATION_DTYPES = {
     "score": "float64", "genome_size": "int64", "hidden": "int64", "recombinant": "bool",
     "mate_similarity": "float64", "migrations": "int64",
 }
+# Gene flow (docs/design.md "Results"): one row per member that ever was or might
+# have been in an island, and one per migration. ``event`` orders the rows of
+# both tables within a run (the order the islands saw them); serials are per
+# island (Island.serials), -1 where no serial was given; LIST is a list of int64.
+LIST = "list<int64>"
+LINEAGE_DTYPES = {
+    "treatment": "object", "replicate": "int64", "robot": "int64", "event": "int64",
+    "tick": "int64", "parents": LIST, "serial": "int64", "slot": "int64",
+    "hidden_ids": LIST,
+}
+MIGRATION_DTYPES = {
+    "treatment": "object", "replicate": "int64", "event": "int64", "tick": "int64",
+    "origin": "int64", "destination": "int64", "origin_serial": "int64",
+    "serial": "int64", "slot": "int64", "hidden_ids": LIST,
+}
+# Every result table of a run: its name (parts/<t>/<r>.<name>.parquet, <name>.parquet)
+# and its columns.
+TABLES = {"windows": WINDOW_DTYPES, "evaluations": EVALUATION_DTYPES,
+          "lineage": LINEAGE_DTYPES, "migrations": MIGRATION_DTYPES}
+
+
 def atomic_write_text(path: Path, text: str) -> None:
     atomic_write_bytes(path, text.encode("utf-8"))
 
@@ -66,24 +88,47 @@ def atomic_write_json(path: Path, data: Any, pretty: bool = True) -> None:
 
 
 def frame(rows: dict[str, list] | pd.DataFrame, dtypes: dict[str, str]) -> pd.DataFrame:
-    """A table with exactly the columns and dtypes of the results format."""
+    """A table with exactly the columns and dtypes of the results format
+    (a ``LIST`` column holds one list of ints per row, as Python lists)."""
     df = pd.DataFrame(rows) if not isinstance(rows, pd.DataFrame) else rows
     if df.empty:
-        df = pd.DataFrame({c: pd.Series([], dtype="object" if t == "object" else t)
+        df = pd.DataFrame({c: pd.Series([], dtype="object" if t in ("object", LIST) else t)
                            for c, t in dtypes.items()})
-    df = df[list(dtypes)].astype({c: t for c, t in dtypes.items() if t != "object"})
+    df = df[list(dtypes)].astype({c: t for c, t in dtypes.items() if t not in ("object", LIST)})
     df["treatment"] = df["treatment"].astype(str).astype(object)
+    for c, t in dtypes.items():
+        if t == LIST:
+            df[c] = pd.Series([[int(v) for v in x] for x in df[c]], dtype=object,
+                              index=df.index)
     return df.reset_index(drop=True)
 
 
-def atomic_write_parquet(path: Path, df: pd.DataFrame) -> None:
+def _arrow_schema(dtypes: dict[str, str]):
+    import pyarrow as pa
+
+    kinds = {"object": pa.string(), "int64": pa.int64(), "float64": pa.float64(),
+             "bool": pa.bool_(), LIST: pa.list_(pa.int64())}
+    return pa.schema([(c, kinds[t]) for c, t in dtypes.items()])
+
+
+def atomic_write_parquet(path: Path, df: pd.DataFrame, dtypes: dict[str, str] | None = None
+                         ) -> None:
+    """``df`` as Parquet, atomically. Tables with a ``LIST`` column are written
+    with their exact Arrow schema (``dtypes``), so an empty one keeps its types."""
     buf = io.BytesIO()
-    df.to_parquet(buf, index=False, engine="pyarrow")
+    if dtypes is not None and LIST in dtypes.values():
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        pq.write_table(pa.Table.from_pandas(df, schema=_arrow_schema(dtypes),
+                                            preserve_index=False), buf)
+    else:
+        df.to_parquet(buf, index=False, engine="pyarrow")
     atomic_write_bytes(path, buf.getvalue())
 
 
 CHECKPOINT_FORMAT = "swarmevo-batch-checkpoint"
-CHECKPOINT_VERSION = 2  # version 1 was a pickle; it is never read
+CHECKPOINT_VERSION = 3  # version 1 was a pickle (never read); 2 had no gene-flow rows
 _ARRAY = "$array"
 
 
@@ -241,6 +286,12 @@ class ResultsDir:
     plan = property(lambda self: self.root / "plan.json")
     windows = property(lambda self: self.root / "windows.parquet")
     evaluations = property(lambda self: self.root / "evaluations.parquet")
+    lineage = property(lambda self: self.root / "lineage.parquet")
+    migrations = property(lambda self: self.root / "migrations.parquet")
+
+    def table(self, what: str) -> Path:
+        """The combined file of result table ``what`` (a key of ``TABLES``)."""
+        return self.root / f"{what}.parquet"
     prepared = property(lambda self: self.root / "prepared")
 
     def population(self, treatment: str, replicate: int) -> Path:
@@ -271,8 +322,10 @@ class ResultsDir:
 
     def run_intact(self, treatment: str, replicate: int) -> bool:
         """Whether a finished run's files are all there and readable: both parts
-        (their Parquet footers) and the population file (complete JSON)."""
-        for what in ("windows", "evaluations"):
+        (their Parquet footers) and the population file (complete JSON). A run
+        without its gene-flow parts (written before they existed) is not intact:
+        it is run again, with the same results."""
+        for what in TABLES:
             if parquet_rows(self.part(treatment, replicate, what)) is None:
                 return False
         if not self.population(treatment, replicate).is_file():
@@ -288,10 +341,10 @@ class ResultsDir:
             return False
 
     def combined_intact(self, order: list[tuple[str, int]]) -> bool:
-        """Whether windows.parquet and evaluations.parquet are readable and hold
+        """Whether every combined table (``TABLES``) is readable and holds
         exactly the rows of the parts of ``order``."""
-        for what, path in (("windows", self.windows), ("evaluations", self.evaluations)):
-            rows = parquet_rows(path)
+        for what in TABLES:
+            rows = parquet_rows(self.table(what))
             parts = [parquet_rows(self.part(t, r, what)) for t, r in order]
             if rows is None or None in parts or rows != sum(parts):
                 return False
@@ -309,23 +362,25 @@ class ResultsDir:
 
     # -- per-run parts and the combined tables --------------------------------------
 
-    def write_run(self, treatment: str, replicate: int, windows: pd.DataFrame,
-                  evaluations: pd.DataFrame, population: dict) -> None:
-        """Everything one finished run leaves; the manifest entry comes after."""
-        atomic_write_parquet(self.part(treatment, replicate, "windows"), windows)
-        atomic_write_parquet(self.part(treatment, replicate, "evaluations"), evaluations)
+    def write_run(self, treatment: str, replicate: int, tables: dict[str, pd.DataFrame],
+                  population: dict) -> None:
+        """Everything one finished run leaves (``tables``: one frame per key of
+        ``TABLES``, the population file last); the manifest entry comes after."""
+        if set(tables) != set(TABLES):
+            raise ValueError(f"write_run needs the tables {sorted(TABLES)}")
+        for what, dtypes in TABLES.items():
+            atomic_write_parquet(self.part(treatment, replicate, what), tables[what], dtypes)
         atomic_write_json(self.population(treatment, replicate), population, pretty=False)
 
     def combine(self, order: list[tuple[str, int]]) -> tuple[int, int]:
-        """Rewrite windows.parquet and evaluations.parquet from the parts of the
-        runs in ``order`` (the plan's order, so the files do not depend on which
-        run finished first). Returns the row counts."""
+        """Rewrite every combined table (``TABLES``) from the parts of the runs in
+        ``order`` (the plan's order, so the files do not depend on which run
+        finished first). Returns the row counts of windows and evaluations."""
         counts = []
-        for what, dtypes, path in (("windows", WINDOW_DTYPES, self.windows),
-                                   ("evaluations", EVALUATION_DTYPES, self.evaluations)):
+        for what, dtypes in TABLES.items():
             parts = [pd.read_parquet(self.part(t, r, what)) for t, r in order]
             df = pd.concat(parts, ignore_index=True) if parts else frame({}, dtypes)
             df = frame(df, dtypes)
-            atomic_write_parquet(path, df)
+            atomic_write_parquet(self.table(what), df, dtypes)
             counts.append(len(df))
         return counts[0], counts[1]

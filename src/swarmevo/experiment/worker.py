@@ -37,6 +37,10 @@ from swarmevo.experiment.plan import ARENA, ISLAND, POPULATION, BatchSpec, RunSp
 from swarmevo.experiment.populations import Populations, islands_to_dict, read_populations
 from swarmevo.experiment.storage import (
     EVALUATION_DTYPES,
+    LINEAGE_DTYPES,
+    LIST,
+    MIGRATION_DTYPES,
+    TABLES,
     WINDOW_DTYPES,
     CheckpointError,
     ResultsDir,
@@ -120,15 +124,43 @@ class _Rows:
 
     windows: dict = field(default_factory=lambda: {k: [] for k in WINDOW_DTYPES})
     evals: dict = field(default_factory=lambda: {k: [] for k in EVALUATION_DTYPES})
+    lineage: dict = field(default_factory=lambda: {k: [] for k in LINEAGE_DTYPES})
+    migrations: dict = field(default_factory=lambda: {k: [] for k in MIGRATION_DTYPES})
+
+    def next_event(self) -> int:
+        """The gene-flow event number of the next lineage or migration row."""
+        return len(self.lineage["event"]) + len(self.migrations["event"])
+
+    def tables(self) -> dict:
+        """The run's result tables, keyed as ``storage.TABLES``."""
+        return {"windows": self.windows, "evaluations": self.evals,
+                "lineage": self.lineage, "migrations": self.migrations}
+
+
+# checkpoint part name -> (attribute of _Rows, dtypes)
+_PARTS = {"windows": ("windows", WINDOW_DTYPES), "evals": ("evals", EVALUATION_DTYPES),
+          "lineage": ("lineage", LINEAGE_DTYPES), "migrations": ("migrations", MIGRATION_DTYPES)}
+_OFFSETS = "@offsets"  # a LIST column is saved as its values and their row offsets
 
 
 def _column(values: list, dtype: str) -> np.ndarray:
     return np.array(values, dtype=str if dtype == "object" else dtype)
 
 
+def _columns(rows: dict, dtypes: dict) -> dict:
+    out = {}
+    for k, t in dtypes.items():
+        if t == LIST:
+            out[k] = np.array([v for x in rows[k] for v in x], np.int64)
+            out[k + _OFFSETS] = np.cumsum([0] + [len(x) for x in rows[k]], dtype=np.int64)
+        else:
+            out[k] = _column(rows[k], t)
+    return out
+
+
 def _rows_to_arrays(rows: _Rows) -> dict:
-    return {"windows": {k: _column(rows.windows[k], t) for k, t in WINDOW_DTYPES.items()},
-            "evals": {k: _column(rows.evals[k], t) for k, t in EVALUATION_DTYPES.items()}}
+    return {part: _columns(getattr(rows, attr), dtypes)
+            for part, (attr, dtypes) in _PARTS.items()}
 
 
 def _list(value, what: str) -> list:
@@ -137,13 +169,27 @@ def _list(value, what: str) -> list:
     return value
 
 
+def _list_column(cols: dict, k: str, what: str) -> list:
+    a, off = cols[k], cols[k + _OFFSETS]
+    for x in (a, off):
+        if not isinstance(x, np.ndarray) or x.ndim != 1 or (x.size and x.dtype != np.int64):
+            raise CheckpointError(f"result column {what} is not a list column of int64")
+    if off.size == 0 or off[0] != 0 or off[-1] != a.size or bool((np.diff(off) < 0).any()):
+        raise CheckpointError(f"result column {what} has inconsistent offsets")
+    flat, bounds = a.tolist(), off.tolist()
+    return [flat[i:j] for i, j in zip(bounds[:-1], bounds[1:], strict=True)]
+
+
 def _rows_from_arrays(d) -> _Rows:
     out = _Rows()
-    for part, dtypes, target in (("windows", WINDOW_DTYPES, out.windows),
-                                 ("evals", EVALUATION_DTYPES, out.evals)):
-        cols = d[part]
+    for part, (attr, dtypes) in _PARTS.items():
+        cols, target = d[part], getattr(out, attr)
         lengths = set()
         for k, t in dtypes.items():
+            if t == LIST:
+                target[k] = _list_column(cols, k, f"{part}.{k}")
+                lengths.add(len(target[k]))
+                continue
             a = cols[k]
             if not isinstance(a, np.ndarray) or a.ndim != 1 or (
                     a.size and a.dtype.kind != ("U" if t == "object" else np.dtype(t).kind)):
@@ -241,6 +287,8 @@ class BatchRunner:
                           starting_populations(exp, t, prepared_root, cache))
             for r, t in zip(runs, self.treatments, strict=True)]
         self.rows = [_Rows() for _ in runs]
+        for spec, run, rows in zip(runs, self.islands, self.rows, strict=True):
+            _record_founders(spec, run, rows)
         self.window_start = 0
         self.window_dispensed = np.zeros(len(runs), np.int64)
 
@@ -357,14 +405,17 @@ class BatchRunner:
         self.window_dispensed = dispensed
 
     def _migrate(self, encounters) -> None:
-        """Apply the period's migration encounters in tick order (docs/spec.md §3)."""
+        """Apply the period's migration encounters in tick order (docs/spec.md §3),
+        each half a row of ``migrations`` (i's immigrant first, then j's)."""
         for enc in encounters:
-            for a, i, j in zip(enc.arena.tolist(), enc.robot_a.tolist(), enc.robot_b.tolist(),
-                               strict=True):
+            for a, i, j, tick in zip(enc.arena.tolist(), enc.robot_a.tolist(),
+                                     enc.robot_b.tolist(), enc.tick.tolist(), strict=True):
                 isl_i, isl_j = self.islands[a][i], self.islands[a][j]
                 ti, tj = isl_i.emigrant(), isl_j.emigrant()
-                isl_i.immigrate(tj.genome, tj.record, ti)
-                isl_j.immigrate(ti.genome, ti.record, tj)
+                for src, dst, isl, sent, ticket in ((j, i, isl_i, tj, ti), (i, j, isl_j, ti, tj)):
+                    ok = isl.immigrate(sent.genome, sent.record, ticket)
+                    _record_migration(self.batch.runs[a], self.rows[a], tick, src, dst, sent,
+                                      ticket.slot, isl.serials[ticket.slot] if ok else -1)
 
     def _finish_evaluation(self, t0: int, active, encounters) -> None:
         # migration_timing "encounter": before report. An island does nothing
@@ -381,7 +432,11 @@ class BatchRunner:
                 info = isl.last_offspring
                 genome = active[a][r]
                 score = float(scores[a, r])
-                isl.report(score)
+                parents = isl.active_parents
+                slot = isl.report(score)
+                _record_offspring(spec, self.rows[a], r, t0, parents, genome,
+                                  -1 if slot is None else slot,
+                                  -1 if slot is None else isl.serials[slot])
                 ev["treatment"].append(spec.treatment)
                 ev["replicate"].append(spec.replicate)
                 ev["robot"].append(r)
@@ -401,7 +456,53 @@ class BatchRunner:
                                       strict=True):
             meta = {"experiment": self.exp.name, "treatment": spec.treatment,
                     "replicate": spec.replicate, "network": t.network, "tick": self.arena.tick}
+            tables = rows.tables()
             self.results.write_run(spec.treatment, spec.replicate,
-                                   frame(rows.windows, WINDOW_DTYPES),
-                                   frame(rows.evals, EVALUATION_DTYPES),
+                                   {k: frame(tables[k], dtypes) for k, dtypes in TABLES.items()},
                                    islands_to_dict(run, meta))
+
+
+# -- gene flow rows (storage.LINEAGE_DTYPES, MIGRATION_DTYPES; docs/design.md "Results")
+def _lineage_row(spec: RunSpec, rows: _Rows, robot: int, tick: int, parents, serial: int,
+                 slot: int, genome) -> None:
+    lin = rows.lineage
+    lin["event"].append(rows.next_event())
+    lin["treatment"].append(spec.treatment)
+    lin["replicate"].append(spec.replicate)
+    lin["robot"].append(robot)
+    lin["tick"].append(tick)
+    lin["parents"].append([int(p) for p in parents])
+    lin["serial"].append(int(serial))
+    lin["slot"].append(int(slot))
+    lin["hidden_ids"].append(genome.node_ids.tolist())
+
+
+def _record_founders(spec: RunSpec, run: list, rows: _Rows) -> None:
+    """The initial members: tick 0, no parents, their serials and slots."""
+    for r, isl in enumerate(run):
+        for slot, (genome, serial) in enumerate(zip(isl.population, isl.serials, strict=True)):
+            _lineage_row(spec, rows, r, 0, (), serial, slot, genome)
+
+
+def _record_offspring(spec: RunSpec, rows: _Rows, robot: int, t0: int, parents, genome,
+                      slot: int, serial: int) -> None:
+    """One evaluated offspring: the first tick of its evaluation, its parents'
+    serials (parent, then mate), the slot and serial it got (-1: discarded)."""
+    _lineage_row(spec, rows, robot, t0, parents, serial, slot, genome)
+
+
+def _record_migration(spec: RunSpec, rows: _Rows, tick: int, origin: int, destination: int,
+                      sent, slot: int, serial: int) -> None:
+    """One half of an exchange: ``sent`` (an Emigrant of ``origin``) went to
+    ``destination``'s ``slot`` and got ``serial`` there (-1: refused, stale ticket)."""
+    mig = rows.migrations
+    mig["event"].append(rows.next_event())
+    mig["treatment"].append(spec.treatment)
+    mig["replicate"].append(spec.replicate)
+    mig["tick"].append(int(tick))
+    mig["origin"].append(int(origin))
+    mig["destination"].append(int(destination))
+    mig["origin_serial"].append(int(sent.serial))
+    mig["serial"].append(int(serial))
+    mig["slot"].append(int(slot))
+    mig["hidden_ids"].append(sent.genome.node_ids.tolist())
