@@ -179,6 +179,81 @@ def plot_evolution(res: Results, evo: pd.DataFrame, style: dict[str, tuple[str, 
     return _save(fig, stem, formats)
 
 
+def plot_gene_spread(res: Results, spread: pd.DataFrame, style: dict[str, tuple[str, str]],
+                     stem: Path, formats: tuple[str, ...]) -> list[Path]:
+    """Gene flow: robots carrying a hidden-neuron id against the id's age
+    (median and 90th percentile over ids, per treatment)."""
+    fig = Figure(figsize=(8.0, 3.6), layout="constrained")
+    axes = fig.subplots(1, 2, sharey=True)
+    for ax, (col, title) in zip(axes, (("median", "median over ids"),
+                                       ("p90", "90th percentile over ids")), strict=True):
+        for t in res.treatments:
+            c = spread[spread["treatment"] == t.name]
+            if c.empty:
+                continue
+            colour, ls = style[t.name]
+            ax.step(c["age"], c[col], where="post", color=colour, linestyle=ls,
+                    linewidth=1.4, label=t.name)
+        _tick_axis(ax)
+        ax.set_xlabel("time since the id appeared (ticks)")
+        ax.set_title(title, fontsize=9)
+    axes[0].set_ylabel("robots carrying the id")
+    handles, labels = axes[0].get_legend_handles_labels()
+    if handles:
+        fig.legend(handles, labels, loc="outside lower center", ncol=min(len(labels), 8),
+                   fontsize=7, frameon=False)
+    fig.suptitle(f"{res.name}: spread of hidden-neuron ids (populations at window ends)",
+                 fontsize=10)
+    return _save(fig, stem, formats)
+
+
+def plot_foreign_share(res: Results, foreign: pd.DataFrame, style: dict[str, tuple[str, str]],
+                       stem: Path, formats: tuple[str, ...]) -> list[Path]:
+    """Gene flow: the share of a robot's population whose line started elsewhere."""
+    fig = Figure(figsize=(6.4, 3.6), layout="constrained")
+    ax = fig.subplots()
+    for t in res.treatments:
+        c = foreign[foreign["treatment"] == t.name]
+        if c.empty:
+            continue
+        colour, ls = style[t.name]
+        ax.plot(c["tick"], c["mean"], color=colour, linestyle=ls, linewidth=1.4, label=t.name)
+    _tick_axis(ax)
+    ax.set_xlim(0, res.ticks)
+    ax.set_ylim(0, 1)
+    ax.set_ylabel("foreign share of the population")
+    ax.legend(fontsize=7, frameon=False)
+    ax.set_title(f"{res.name}: members whose line came from another robot "
+                 "(mean over robots and replicates)", fontsize=9)
+    return _save(fig, stem, formats)
+
+
+def plot_genealogy(chain: pd.DataFrame, run: str, stem: Path, formats: tuple[str, ...]
+                   ) -> list[Path]:
+    """Gene flow: the ancestors of one genome, robot against tick; parent steps
+    stay on a robot, migrations jump between robots."""
+    fig = Figure(figsize=(6.4, 3.0), layout="constrained")
+    ax = fig.subplots()
+    c = chain.iloc[::-1]
+    ax.plot(c["tick"], c["robot"], color="#999999", linewidth=0.8, drawstyle="steps-post")
+    marks = {"initial": ("s", OKABE_ITO[6]), "offspring": ("o", OKABE_ITO[4]),
+             "immigrant": ("^", OKABE_ITO[3])}
+    for kind, (marker, colour) in marks.items():
+        k = c[c["kind"] == kind]
+        if len(k):
+            ax.scatter(k["tick"], k["robot"], marker=marker, color=colour, s=18, zorder=3,
+                       label=f"{kind} ({len(k)})")
+    _tick_axis(ax)
+    ax.set_xlim(0, max(int(chain["tick"].max()), 1) * 1.05)
+    robots = sorted(set(chain["robot"].tolist()) | set(chain["origin_robot"][
+        chain["origin_robot"] >= 0].tolist()))
+    ax.set_yticks(robots)
+    ax.set_ylabel("robot")
+    ax.legend(fontsize=7, frameon=False, loc="best")
+    ax.set_title(f"genealogy of the best final genome ({run})", fontsize=9)
+    return _save(fig, stem, formats)
+
+
 def plot_residuals(residuals: np.ndarray, stem: Path, formats: tuple[str, ...]) -> list[Path]:
     """Normal Q-Q plot of the Table II model's residuals (the paper checks one, IV-B)."""
     from scipy import stats

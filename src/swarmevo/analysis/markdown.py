@@ -173,7 +173,8 @@ def _selection(directory) -> str:
 
 
 def render(res: Results, eps: list[EndpointResult], comparison: pd.DataFrame,
-           notes: list[str], files: dict[str, list[str]]) -> str:
+           notes: list[str], files: dict[str, list[str]], extra: str = "") -> str:
+    """report.md; ``extra`` (the gene-flow section, or "") goes before the methods."""
     parts = [f"# Report: {res.name}\n\n", _overview(res, eps), "\n"]
     parts.append("## Warnings\n\n")
     parts.append("".join(f"- {w}\n" for w in res.warnings) + "\n" if res.warnings
@@ -196,5 +197,6 @@ def render(res: Results, eps: list[EndpointResult], comparison: pd.DataFrame,
     parts.append(_figure(files, "evolution", "Mean genome size, hidden neurons, share of "
                          "recombinant offspring and migrations per robot, per window.")
                  or "No evaluations.parquet: left out.\n\n")
+    parts.append(extra)
     parts.append(METHODS.format(window=res.window_ticks))
     return "".join(parts)

@@ -6,10 +6,15 @@ Writes into ``DIR/report/`` (or ``out_dir``):
   paper and every warning;
 - figures, one file per requested format: ``performance`` (Fig. 8/12),
   ``endpoints`` (Fig. 9/11), ``evolution`` (beyond the paper; needs
-  ``evaluations.parquet``), ``model_qq`` (when Table II is fitted);
+  ``evaluations.parquet``), ``model_qq`` (when Table II is fitted), and with
+  the gene-flow tables (``lineage.parquet``, ``migrations.parquet``; older
+  folders have none and get no such section) ``gene_spread``,
+  ``foreign_share`` and ``genealogy`` (``swarmevo.analysis.geneflow``);
 - CSV: ``curves.csv``, ``endpoints.csv`` (every endpoint value),
   ``endpoint_summary.csv``, ``ranksum.csv``, ``kruskal.csv``, ``model.csv``
-  and ``model_fit.csv`` (Table II), ``comparison.csv``, ``evolution.csv``.
+  and ``model_fit.csv`` (Table II), ``comparison.csv``, ``evolution.csv``;
+  with the gene-flow tables also ``gene_spread.csv``, ``foreign_share.csv``
+  and ``genealogy.csv``.
   Tables that do not apply are written with their header only, so scripts
   can rely on the file set.
 
@@ -28,6 +33,7 @@ import pandas as pd
 from swarmevo.analysis import figures, markdown
 from swarmevo.analysis.compare import EndpointResult, compare
 from swarmevo.analysis.curves import evolution_curves, performance_curves
+from swarmevo.analysis.geneflow import gene_flow_section
 from swarmevo.analysis.load import AnalysisWarning, Results, endpoint_values, load_results
 from swarmevo.analysis.model import factorial_cells, fit_table_ii
 from swarmevo.analysis.stats import RankSum, endpoint_kruskal, pairwise_rank_sums, summarise
@@ -127,9 +133,13 @@ def make_report(results_dir: str | Path, formats: tuple[str, ...] | list[str] = 
     comparison, notes = compare(res, eps)
     comparison.to_csv(out / "comparison.csv", index=False)
 
+    flow, flow_files = gene_flow_section(res, style, out, formats)
+    files.update(flow_files)
+
     res.warnings[:] = list(dict.fromkeys(res.warnings))
     text = markdown.render(res, eps, comparison, notes, {k: [p.name for p in v]
-                                                          for k, v in files.items()})
+                                                          for k, v in files.items()},
+                           extra=flow)
     (out / "report.md").write_text(text, encoding="utf-8")
     for w in res.warnings:
         pywarnings.warn(w, AnalysisWarning, stacklevel=2)
