@@ -415,7 +415,6 @@ def _shade(px, py, ch, sh, width, height, stripe_len, wall_col, boxes, box_col, 
     tangent interval holds the interval's midpoint), so an interval costs a
     depth test only where several candidates cover it.
     """
-    half = 0.5 * fov
     binw = fov / n_bins
     for k in range(3 * n_bins):
         out[off + k] = 0.0
@@ -430,9 +429,12 @@ def _shade(px, py, ch, sh, width, height, stripe_len, wall_col, boxes, box_col, 
         if on:
             n_cov += 1
             one += m
+    edges = 0  # bin edges passed: the interval after the j-th lies in bin n_bins - j
     for k in range(n_ev - 1):
         code = scratch[ec + k]
-        if code >= 0.0:
+        if code < 0.0:
+            edges += 1
+        else:
             m = int(code) >> 1
             before = scratch[cs + m]
             after = before + (-1.0 if int(code) & 1 else 1.0)
@@ -449,9 +451,9 @@ def _shade(px, py, ch, sh, width, height, stripe_len, wall_col, boxes, box_col, 
             continue
         a_a = scratch[ea + k]
         a_b = scratch[ea + k + 1]
-        # the interval lies inside one bin (bin edges are events); bins run leftmost first
-        b = int((half - 0.5 * (a_a + a_b)) / binw)
-        b = min(max(b, 0), n_bins - 1)
+        # the interval lies inside one bin (bin edges are events; the sweep starts at
+        # the right edge, and bins run leftmost first)
+        b = min(max(n_bins - edges, 0), n_bins - 1)
         o = off + 3 * b
         t = 0.5 * (t_a + t_b)
         vv = 1.0 + t * t
