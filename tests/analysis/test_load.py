@@ -60,3 +60,14 @@ def test_evaluations_without_a_column_warn(tmp_path):
     res = load_results(d)
     assert res.evaluations is not None and res.evaluations["migrations"].isna().all()
     assert any("no column 'migrations'" in w for w in res.warnings)
+
+
+def test_change_points_of_a_cycle():
+    from swarmevo.analysis.load import _change_points
+
+    points = _change_points([{"kind": "change", "tick": 0, "mode": "red_shining"},
+                             {"kind": "cycle", "start": 0, "end": 25_000, "period": 10_000,
+                              "modes": ["blue_blinking", "red_shining"]}])
+    # the tick-0 switch only sets the start mode; 10k and 20k are changes
+    assert points == (ChangePoint(10_000, 10_000, "red_shining"),
+                      ChangePoint(20_000, 20_000, "blue_blinking"))

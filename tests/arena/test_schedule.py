@@ -7,7 +7,16 @@ import pytest
 
 from swarmevo.arena.batch import ArenaBatch
 from swarmevo.arena.config import ArenaConfig
-from swarmevo.arena.schedule import MODE_CODE, Change, Gradual, ScheduleError, blink_phases, expand
+from swarmevo.arena.schedule import (
+    MODE_CODE,
+    Change,
+    Cycle,
+    Gradual,
+    ScheduleError,
+    blink_phases,
+    expand,
+    parse_entries,
+)
 from swarmevo.experiment.registry import paper_schedule
 
 RS, RB, BB = MODE_CODE["red_shining"], MODE_CODE["red_blinking"], MODE_CODE["blue_blinking"]
@@ -124,3 +133,49 @@ def _rng_of(batch, a):
 def test_blink_phases():
     p = blink_phases(1000, 10, np.random.default_rng(0))
     assert p.min() == 0 and p.max() == 9 and p.dtype == np.int64
+
+
+# -- docs/spec.md §4.5: the cyclic change --------------------------------------------
+
+def test_cycle_switches_every_station_round_the_modes():
+    c = Cycle(start=10, end=45, period=10, modes=("red_blinking", "blue_blinking"))
+    assert c.switches == 4  # 10, 20, 30, 40 (50 is after end)
+    assert c.ticks_and_modes() == [(10, "red_blinking"), (20, "blue_blinking"),
+                                   (30, "red_blinking"), (40, "blue_blinking")]
+    ex = expand([Change(tick=0, mode="red_shining"), c], 3, np.random.default_rng(0))
+    for t, want in ((0, "red_shining"), (9, "red_shining"), (10, "red_blinking"),
+                    (19, "red_blinking"), (20, "blue_blinking"), (35, "red_blinking"),
+                    (49, "blue_blinking"), (10**6, "blue_blinking")):
+        assert ex.mode_names_at(t) == [want] * 3, t
+    # a later entry wins over the cycle at the same tick (stable order)
+    ex = expand([c, Change(tick=20, mode="red_shining", station=1)], 3, np.random.default_rng(0))
+    assert ex.mode_names_at(25) == ["blue_blinking", "red_shining", "blue_blinking"]
+
+
+def test_cycle_from_toml_data_and_its_errors():
+    (c,) = parse_entries([{"kind": "cycle", "start": 0, "end": 100, "period": 50,
+                           "modes": ["red_shining", "blue_blinking"]}])
+    assert isinstance(c, Cycle) and c.switches == 3
+    bad = [({"period": 0}, "greater than or equal to 1"),
+           ({"end": -1}, "greater than or equal to 0"),
+           ({"start": 200}, "ends before it starts"),
+           ({"modes": []}, "at least 1"),
+           ({"modes": ["green"]}, "red_shining"),
+           ({"period": 1, "end": 10**9}, "at most 1,000,000"),
+           ({"every": 3}, "Extra inputs")]
+    base = {"kind": "cycle", "start": 0, "end": 100, "period": 50, "modes": ["red_shining"]}
+    for change, message in bad:
+        with pytest.raises(ValueError, match=message):
+            parse_entries([{**base, **change}])
+
+
+def test_kernel_applies_a_cycle_each_tick():
+    sched = [Change(tick=0, mode="red_shining"),
+             Cycle(start=5, end=40, period=7, modes=("blue_blinking", "red_blinking",
+                                                      "red_shining"))]
+    b = ArenaBatch(ArenaConfig(), [4, 5], sched)
+    ref = expand(sched, b.n_stations, np.random.default_rng(0))  # no gradual: no draws
+    for t in range(45):
+        for a in range(2):
+            assert np.array_equal(b.array("mode")[a], ref.mode_at(t)), (t, a)
+        b.step_actions(np.zeros((2, 4, 2)))

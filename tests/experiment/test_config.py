@@ -251,3 +251,30 @@ def test_population_files(tmp_path):
     (tmp_path / "j.toml").write_text(BASE.format(extra="", treatment='population = "junk.json"'))
     with pytest.raises(ConfigError, match="junk.json"):
         run_experiment(load_experiment(str(tmp_path / "j.toml")), tmp_path / "o4", quiet=True)
+
+
+def test_a_cycle_schedule_in_an_experiment_file_scales_and_round_trips(tmp_path):
+    from swarmevo.arena.schedule import Cycle
+    from swarmevo.experiment.scaling import scale_experiment
+
+    text = write_tiny(tmp_path).read_text()
+    path = tmp_path / "cycle.toml"
+    cycle = ('schedule = [{ kind = "cycle", start = 0, end = 8_000, period = 2_000, '
+             'modes = ["red_shining", "blue_blinking"] }]\n')
+    start = text.index("schedule = [\n")  # the first treatment's schedule
+    end = text.index("]\n", start) + 2
+    path.write_text(text[:start] + cycle + text[end:])
+    exp = load_experiment(path)
+    (c,) = exp.treatments[0].schedule
+    assert isinstance(c, Cycle) and c.switches == 5
+    half = scale_experiment(exp, 0.5)
+    (h,) = half.treatments[0].schedule
+    assert (h.start, h.end, h.period, h.modes) == (0, 4_000, 1_000, c.modes)
+    again = load_experiment_from_resolved(tmp_path, exp)
+    assert again.treatments[0].schedule == exp.treatments[0].schedule
+
+
+def load_experiment_from_resolved(tmp_path, exp):
+    path = tmp_path / "resolved.toml"
+    path.write_text(tomli_w.dumps(exp.resolved()))
+    return load_experiment(path)

@@ -112,6 +112,13 @@ def _change_points(schedule: list[dict]) -> tuple[ChangePoint, ...]:
         kind = entry.get("kind", "change")
         if kind == "gradual":
             points.append(ChangePoint(int(entry["start"]), int(entry["end"]), str(entry["mode"])))
+        elif kind == "cycle":
+            modes = list(entry["modes"])
+            start, period = int(entry["start"]), int(entry["period"])
+            for k in range((int(entry["end"]) - start) // period + 1):
+                tick = start + k * period
+                if tick > 0:
+                    points.append(ChangePoint(tick, tick, str(modes[k % len(modes)])))
         elif int(entry.get("tick", 0)) > 0:
             points.append(ChangePoint(int(entry["tick"]), int(entry["tick"]), str(entry["mode"])))
     return tuple(sorted(set(points), key=lambda c: (c.start, c.end, c.mode)))

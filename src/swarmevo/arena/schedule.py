@@ -1,8 +1,9 @@
 """Appearance schedules: the one schedule entry type, and its expansion into
 per-station events (docs/spec.md §4.5).
 
-A schedule is a list of :class:`Change` / :class:`Gradual` entries, the same
-models in an experiment file (TOML tags ``change`` / ``gradual``), the arena,
+A schedule is a list of :class:`Change` / :class:`Gradual` / :class:`Cycle`
+entries, the same models in an experiment file (TOML tags ``change`` /
+``gradual`` / ``cycle``), the arena,
 scaling and the visualisation. The paper's schedules are those of the built-in
 experiment files (:func:`swarmevo.experiment.registry.paper_schedule`).
 For one arena it expands into events ``(tick, station, mode)`` sorted by tick;
@@ -74,6 +75,44 @@ class Gradual(_Entry):
         return self
 
 
+#: Most switches one cycle entry may expand to (docs/spec.md §4.9 keeps every
+#: input bounded): one every 1,000 ticks over 1e9 ticks.
+MAX_CYCLE_SWITCHES = 1_000_000
+
+
+class Cycle(_Entry):
+    """``{kind = "cycle", start, end, period, modes}``: every station switches to
+    ``modes[0]`` at ``start``, to ``modes[1]`` at ``start + period``, and so on
+    round the list, the last switch at or before ``end`` (docs/spec.md §4.5): a
+    cyclic change, e.g. stations alternating between two appearances."""
+
+    kind: Literal["cycle"] = "cycle"
+    start: _Tick
+    end: _Tick
+    period: Annotated[int, Strict(), Field(ge=1)]
+    modes: Annotated[tuple[Mode, ...], Field(min_length=1, max_length=len(MODES) * 4)]
+
+    @model_validator(mode="after")
+    def _order(self) -> Cycle:
+        if self.end < self.start:
+            raise ValueError(f"end ({self.end}) is before start ({self.start}): the cycle ends "
+                             "before it starts")
+        if self.switches > MAX_CYCLE_SWITCHES:
+            raise ValueError(f"the cycle switches {self.switches:,} times; at most "
+                             f"{MAX_CYCLE_SWITCHES:,} (a longer period or a shorter span)")
+        return self
+
+    @property
+    def switches(self) -> int:
+        """Number of switches: ``start``, ``start + period``, ... up to ``end``."""
+        return (self.end - self.start) // self.period + 1
+
+    def ticks_and_modes(self) -> list[tuple[int, str]]:
+        """``(tick, mode)`` of every switch, in order."""
+        n = len(self.modes)
+        return [(self.start + k * self.period, self.modes[k % n]) for k in range(self.switches)]
+
+
 def _kind(v) -> str | None:
     # the TOML tag; plain data without one is a change (tick) or a gradual (start)
     if isinstance(v, dict):
@@ -82,8 +121,8 @@ def _kind(v) -> str | None:
 
 
 #: One schedule entry, told apart by its ``kind`` (the TOML tag).
-ScheduleEntry = Annotated[Annotated[Change, Tag("change")] | Annotated[Gradual, Tag("gradual")],
-                          Discriminator(_kind)]
+ScheduleEntry = Annotated[Annotated[Change, Tag("change")] | Annotated[Gradual, Tag("gradual")]
+                          | Annotated[Cycle, Tag("cycle")], Discriminator(_kind)]
 _ENTRY = TypeAdapter(ScheduleEntry)
 
 
@@ -91,13 +130,14 @@ class ScheduleError(ValueError):
     """A schedule entry that does not fit the arena (e.g. a station index out of range)."""
 
 
-def parse_entries(entries: Iterable[Change | Gradual | dict]) -> list[Change | Gradual]:
+def parse_entries(entries: Iterable[Change | Gradual | Cycle | dict]
+                  ) -> list[Change | Gradual | Cycle]:
     """Validate entries given as models or plain dicts (as in a TOML file)."""
-    return [e if isinstance(e, Change | Gradual) else _ENTRY.validate_python(e)
+    return [e if isinstance(e, Change | Gradual | Cycle) else _ENTRY.validate_python(e)
             for e in entries]
 
 
-def check_stations(entries: Iterable[Change | Gradual], n_stations: int) -> None:
+def check_stations(entries: Iterable[Change | Gradual | Cycle], n_stations: int) -> None:
     """Raise :class:`ScheduleError` (with the entry's index) for a station that does not exist."""
     for j, e in enumerate(entries):
         if isinstance(e, Change) and e.station is not None and e.station >= n_stations:
@@ -142,6 +182,13 @@ def expand(
     entries = parse_entries(entries)
     check_stations(entries, n_stations)
     for e in entries:
+        if isinstance(e, Cycle):
+            for tick, mode in e.ticks_and_modes():
+                for s in range(n_stations):
+                    ticks.append(tick)
+                    stations.append(s)
+                    modes.append(MODE_CODE[mode])
+            continue
         code = MODE_CODE[e.mode]
         if isinstance(e, Change):
             targets = range(n_stations) if e.station is None else (e.station,)

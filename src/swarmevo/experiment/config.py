@@ -24,10 +24,18 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, Strict, ValidationError, model_validator
 
-from swarmevo.arena.schedule import Change, Gradual, ScheduleEntry, ScheduleError, check_stations
+from swarmevo.arena.schedule import (
+    Change,
+    Cycle,
+    Gradual,
+    ScheduleEntry,
+    ScheduleError,
+    check_stations,
+)
 from swarmevo.experiment.errors import ConfigError
 
-__all__ = ["Change", "Experiment", "EASettings", "Gradual", "Treatment", "parse_experiment"]
+__all__ = ["Change", "Cycle", "Experiment", "EASettings", "Gradual", "Treatment",
+           "parse_experiment"]
 
 SInt = Annotated[int, Strict()]
 SFloat = Annotated[float, Strict()]  # strict floats still take TOML integers

@@ -10,7 +10,7 @@ windows and endpoints keep falling on window ends.
 
 from __future__ import annotations
 
-from swarmevo.experiment.config import Change, Experiment, Gradual
+from swarmevo.experiment.config import Change, Cycle, Experiment, Gradual
 from swarmevo.experiment.errors import ConfigError
 
 
@@ -52,7 +52,11 @@ def scale_experiment(exp: Experiment, factor: float) -> Experiment:
     })
 
 
-def _scale_entry(entry: Change | Gradual, t) -> Change | Gradual:
+def _scale_entry(entry: Change | Gradual | Cycle, t) -> Change | Gradual | Cycle:
     if isinstance(entry, Change):
         return entry.model_copy(update={"tick": t(entry.tick)})
+    if isinstance(entry, Cycle):
+        # validated again: a scaled period below 1 tick would not be a schedule
+        return Cycle(start=t(entry.start), end=t(entry.end), period=max(1, t(entry.period)),
+                     modes=entry.modes)
     return entry.model_copy(update={"start": t(entry.start), "end": t(entry.end)})
