@@ -1,0 +1,140 @@
+"""How a run copes with each environmental change: drop, recovery time, genome size
+(docs/spec.md §5.5, beyond the paper).
+
+For every run (treatment, replicate) and every change point of its schedule
+(:class:`swarmevo.analysis.load.ChangePoint`; a gradual change counts from its
+start):
+
+- ``level``: the mean window performance of the ``before`` full windows that
+  end before the change starts (ours: 3 windows, so one noisy window does not
+  set the level); no such window (a change in the first window) gives no row;
+- ``drop``: ``level`` minus the lowest window performance from the change's
+  start until the next change starts (or the run ends), and ``drop_share`` =
+  ``drop / level`` (NaN for level 0); negative when performance only rose;
+- ``recovery_ticks``: ticks from the change's start to the end of the first
+  window, among those that start at or after the change's start, whose
+  performance is back within ``tolerance`` (10%) of ``level``; 0 when the
+  first such window already is; NaN (``recovered`` False) when none is before
+  the next change or the end (censored: the statistics rank it last);
+- ``final_genome_size`` (per run, when evaluations were recorded): the mean
+  genome size (genes) of the evaluations in the run's last full window.
+
+:func:`recovery_table` gives one row per (run, change); :func:`recovery_summary`
+the per-treatment and per-change medians, the share recovered, and the
+Kruskal-Wallis test across treatments of recovery times (censored runs last,
+as an infinite time) -- the statistics the paper uses for its endpoints.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+import pandas as pd
+from scipy import stats
+
+from swarmevo.analysis.load import ChangePoint, Results
+
+__all__ = ["recovery_summary", "recovery_table", "run_recovery"]
+
+#: Full windows before a change that set its level (ours).
+BEFORE_WINDOWS = 3
+#: Back "within 10%" of the level (the benchmark's definition).
+TOLERANCE = 0.10
+
+RECOVERY_COLUMNS = ("treatment", "replicate", "change", "change_tick", "mode", "level", "drop",
+                    "drop_share", "recovery_ticks", "recovered")
+
+
+def run_recovery(windows: pd.DataFrame, changes: Sequence[ChangePoint], end_tick: int,
+                 before: int = BEFORE_WINDOWS, tolerance: float = TOLERANCE) -> list[dict]:
+    """Rows of :data:`RECOVERY_COLUMNS` (without treatment/replicate) for one run.
+
+    ``windows``: that run's full windows (``tick_first``, ``tick_last``,
+    ``performance``), any order. ``end_tick``: the run's length (the last
+    change's span ends there).
+    """
+    w = windows.sort_values("tick_first")
+    first = w["tick_first"].to_numpy(np.int64)
+    last = w["tick_last"].to_numpy(np.int64)
+    perf = w["performance"].to_numpy(np.float64)
+    starts = sorted({c.start for c in changes})
+    rows = []
+    for k, c in enumerate(sorted(changes, key=lambda c: (c.start, c.end, c.mode))):
+        prior = perf[last < c.start][-before:]
+        if prior.shape[0] == 0:
+            continue
+        level = float(prior.mean())
+        later = [s for s in starts if s > c.start]
+        span_end = later[0] if later else end_tick
+        after = (first >= c.start) & (first < span_end)
+        during = perf[(last >= c.start) & (first < span_end)]
+        low = float(during.min()) if during.shape[0] else math.nan
+        drop = level - low
+        target = (1.0 - tolerance) * level
+        hit = np.flatnonzero(after & (perf >= target))
+        recovered = hit.shape[0] > 0
+        ticks = float(last[hit[0]] + 1 - c.start) if recovered else math.nan
+        if recovered and hit[0] == np.flatnonzero(after)[0]:
+            ticks = 0.0  # the first window after the change is already back
+        rows.append({"change": k, "change_tick": int(c.start), "mode": c.mode, "level": level,
+                     "drop": drop, "drop_share": drop / level if level > 0 else math.nan,
+                     "recovery_ticks": ticks, "recovered": bool(recovered)})
+    return rows
+
+
+def recovery_table(res: Results, before: int = BEFORE_WINDOWS,
+                   tolerance: float = TOLERANCE) -> pd.DataFrame:
+    """One row per (run, change point) of every treatment with changes; plus
+    ``final_genome_size`` per run when the results have evaluations."""
+    rows = []
+    for t in res.treatments:
+        if not t.change_points:
+            continue
+        mine = res.windows[res.windows["treatment"] == t.name]
+        for rep, w in mine.groupby("replicate", sort=True):
+            for row in run_recovery(w, t.change_points, res.ticks, before, tolerance):
+                rows.append({"treatment": t.name, "replicate": int(rep), **row})
+    table = pd.DataFrame(rows, columns=list(RECOVERY_COLUMNS))
+    size = final_genome_size(res)
+    if size is not None:
+        table = table.merge(size, on=["treatment", "replicate"], how="left")
+    return table
+
+
+def final_genome_size(res: Results) -> pd.DataFrame | None:
+    """Mean genome size in each run's last full window, or None without evaluations."""
+    ev = res.evaluations
+    if ev is None or ev.empty or res.windows.empty:
+        return None
+    last = res.windows.groupby(["treatment", "replicate"])["tick_first"].max()
+    ev = ev.join(last.rename("last_first"), on=["treatment", "replicate"])
+    ev = ev[ev["tick"] >= ev["last_first"]]
+    return (ev.groupby(["treatment", "replicate"], as_index=False)["genome_size"].mean()
+            .rename(columns={"genome_size": "final_genome_size"}))
+
+
+def recovery_summary(table: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """(per treatment and change: n, median drop and drop share, share recovered,
+    median recovery ticks among the recovered; per change: Kruskal-Wallis of
+    recovery times across treatments, censored runs as infinitely slow)."""
+    if table.empty:
+        return pd.DataFrame(), pd.DataFrame()
+    g = table.groupby(["change", "change_tick", "mode", "treatment"], sort=True)
+    summary = g.agg(n=("replicate", "size"), median_drop=("drop", "median"),
+                    median_drop_share=("drop_share", "median"),
+                    recovered=("recovered", "mean"),
+                    median_recovery_ticks=("recovery_ticks", "median")).reset_index()
+    tests = []
+    for (change, tick), sub in table.groupby(["change", "change_tick"], sort=True):
+        groups = [np.where(s["recovered"], s["recovery_ticks"], np.inf)
+                  for _, s in sub.groupby("treatment", sort=True)]
+        row = {"change": change, "change_tick": tick, "treatments": len(groups),
+               "H": math.nan, "p": math.nan}
+        pooled = np.concatenate(groups) if groups else np.zeros(0)
+        if len(groups) >= 2 and np.unique(pooled).shape[0] > 1:
+            h, p = stats.kruskal(*groups)
+            row.update(H=float(h), p=float(p))
+        tests.append(row)
+    return summary, pd.DataFrame(tests)
