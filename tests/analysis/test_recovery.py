@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -72,3 +73,24 @@ def test_summary_ranks_censored_runs_last():
     summary, tests = recovery_summary(pd.DataFrame(rows))
     assert summary.set_index("treatment").loc["never", "recovered"] == 0.0
     assert tests.loc[0, "p"] < 0.1 and tests.loc[0, "H"] > 0
+
+
+def test_the_report_has_the_section_and_its_files(tmp_path):
+    from swarmevo.analysis.report import make_report
+
+    out = make_report(incremental_results(tmp_path), formats=("png",))
+    text = (out / "report.md").read_text()
+    assert "## Coping with the changes" in text and "### At tick 11,000: red_blinking" in text
+    for name in ("recovery.csv", "recovery_summary.csv", "recovery_tests.csv"):
+        assert (out / name).is_file()
+    assert len(pd.read_csv(out / "recovery.csv")) == len(recovery_table(load_results(out.parent)))
+
+
+def test_no_section_without_changes(tmp_path):
+    from swarmevo.analysis.recovery import recovery_section
+
+    res = load_results(incremental_results(tmp_path))
+    calm = dataclasses.replace(res, treatments=[dataclasses.replace(t, change_points=())
+                                                for t in res.treatments])
+    assert recovery_section(calm, tmp_path) == ""
+    assert not (tmp_path / "recovery.csv").exists()

@@ -36,7 +36,8 @@ from scipy import stats
 
 from swarmevo.analysis.load import ChangePoint, Results
 
-__all__ = ["recovery_summary", "recovery_table", "run_recovery"]
+__all__ = ["final_genome_size", "recovery_section", "recovery_summary", "recovery_table",
+           "run_recovery"]
 
 #: Full windows before a change that set its level (ours).
 BEFORE_WINDOWS = 3
@@ -117,20 +118,21 @@ def final_genome_size(res: Results) -> pd.DataFrame | None:
 
 def recovery_summary(table: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame]:
     """(per treatment and change: n, median drop and drop share, share recovered,
-    median recovery ticks among the recovered; per change: Kruskal-Wallis of
-    recovery times across treatments, censored runs as infinitely slow)."""
+    median recovery ticks among the recovered; per change (tick and mode, so
+    treatments with the same schedule share it): Kruskal-Wallis of recovery
+    times across treatments, censored runs as infinitely slow)."""
     if table.empty:
         return pd.DataFrame(), pd.DataFrame()
-    g = table.groupby(["change", "change_tick", "mode", "treatment"], sort=True)
+    g = table.groupby(["change_tick", "mode", "treatment"], sort=True)
     summary = g.agg(n=("replicate", "size"), median_drop=("drop", "median"),
                     median_drop_share=("drop_share", "median"),
                     recovered=("recovered", "mean"),
                     median_recovery_ticks=("recovery_ticks", "median")).reset_index()
     tests = []
-    for (change, tick), sub in table.groupby(["change", "change_tick"], sort=True):
+    for (tick, mode), sub in table.groupby(["change_tick", "mode"], sort=True):
         groups = [np.where(s["recovered"], s["recovery_ticks"], np.inf)
                   for _, s in sub.groupby("treatment", sort=True)]
-        row = {"change": change, "change_tick": tick, "treatments": len(groups),
+        row = {"change_tick": tick, "mode": mode, "treatments": len(groups),
                "H": math.nan, "p": math.nan}
         pooled = np.concatenate(groups) if groups else np.zeros(0)
         if len(groups) >= 2 and np.unique(pooled).shape[0] > 1:
@@ -138,3 +140,42 @@ def recovery_summary(table: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame]:
             row.update(H=float(h), p=float(p))
         tests.append(row)
     return summary, pd.DataFrame(tests)
+
+
+def recovery_section(res: Results, out) -> str:
+    """The report's "Coping with the changes" section (markdown), writing
+    ``recovery.csv``, ``recovery_summary.csv`` and ``recovery_tests.csv`` to
+    ``out``; "" when no treatment has a change with a level before it."""
+    from pathlib import Path
+
+    from swarmevo.analysis.markdown import table as md_table
+
+    rows = recovery_table(res)
+    if rows.empty:
+        return ""
+    out = Path(out)
+    summary, tests = recovery_summary(rows)
+    rows.to_csv(out / "recovery.csv", index=False)
+    summary.to_csv(out / "recovery_summary.csv", index=False)
+    tests.to_csv(out / "recovery_tests.csv", index=False)
+    parts = ["## Coping with the changes (docs/spec.md §5.5)\n\n",
+             f"Per change: the drop from the level of the {BEFORE_WINDOWS} windows before it, "
+             f"the share of runs back within {TOLERANCE:.0%} of that level before the next "
+             "change, and the median recovery time of those runs; Kruskal-Wallis across "
+             "treatments with the runs that never recover ranked last.\n\n"]
+    for (tick, mode), sub in summary.groupby(["change_tick", "mode"], sort=True):
+        parts.append(f"### At tick {tick:,}: {mode}\n\n")
+        parts.append(md_table(sub, ["treatment", "n", "median_drop", "median_drop_share",
+                                    "recovered", "median_recovery_ticks"]) + "\n")
+        test = tests[(tests["change_tick"] == tick) & (tests["mode"] == mode)]
+        if len(test) and not math.isnan(float(test["p"].iloc[0])):
+            parts.append(f"Kruskal-Wallis over {int(test['treatments'].iloc[0])} treatments: "
+                         f"H = {float(test['H'].iloc[0]):.2f}, "
+                         f"p = {float(test['p'].iloc[0]):.3g}.\n\n")
+    if "final_genome_size" in rows.columns:
+        size = (rows.drop_duplicates(["treatment", "replicate"])
+                .groupby("treatment", as_index=False)["final_genome_size"].median())
+        parts.append("Median final genome size (genes, last window):\n\n"
+                     + md_table(size, ["treatment", "final_genome_size"]) + "\n")
+    parts.append("Data: `recovery.csv`, `recovery_summary.csv`, `recovery_tests.csv`.\n\n")
+    return "".join(parts)

@@ -15,6 +15,10 @@ Writes into ``DIR/report/`` (or ``out_dir``):
   and ``model_fit.csv`` (Table II), ``comparison.csv``, ``evolution.csv``;
   with the gene-flow tables also ``gene_spread.csv``, ``foreign_share.csv``
   and ``genealogy.csv``.
+  When a treatment's schedule has changes: ``recovery.csv`` (per run and
+  change: level, drop, recovery time; docs/spec.md §5.5),
+  ``recovery_summary.csv`` and ``recovery_tests.csv``, and the section
+  "Coping with the changes" (``swarmevo.analysis.recovery``).
   Tables that do not apply are written with their header only, so scripts
   can rely on the file set.
 
@@ -36,6 +40,7 @@ from swarmevo.analysis.curves import evolution_curves, performance_curves
 from swarmevo.analysis.geneflow import gene_flow_section
 from swarmevo.analysis.load import AnalysisWarning, Results, endpoint_values, load_results
 from swarmevo.analysis.model import factorial_cells, fit_table_ii
+from swarmevo.analysis.recovery import recovery_section
 from swarmevo.analysis.stats import RankSum, endpoint_kruskal, pairwise_rank_sums, summarise
 from swarmevo.experiment.errors import UsageError
 
@@ -135,11 +140,12 @@ def make_report(results_dir: str | Path, formats: tuple[str, ...] | list[str] = 
 
     flow, flow_files = gene_flow_section(res, style, out, formats)
     files.update(flow_files)
+    coping = recovery_section(res, out)
 
     res.warnings[:] = list(dict.fromkeys(res.warnings))
     text = markdown.render(res, eps, comparison, notes, {k: [p.name for p in v]
                                                           for k, v in files.items()},
-                           extra=flow)
+                           extra=coping + flow)
     (out / "report.md").write_text(text, encoding="utf-8")
     for w in res.warnings:
         pywarnings.warn(w, AnalysisWarning, stacklevel=2)
