@@ -281,3 +281,20 @@ def test_log_limiter_reports_what_it_held_back(caplog):
         clock[0] = 11.0
         assert lim.warning("bad %d", 9)
     assert caplog.records[-1].getMessage() == "bad 9 (and 3 more like it not logged)"
+
+
+def test_size_bound_cannot_ratchet_past_the_ceiling():
+    # an island that already holds a big member (say, an accepted immigrant) still
+    # refuses a genome 4 times as big once the absolute ceiling is passed
+    rng = np.random.default_rng(3)
+    big = Genome.random(rng, "H", hidden=40)  # 42 x 54 = 2,268 links + 40 nodes
+    isl = Island([big] * 10, IslandParams(), 0)
+    limits = ImmigrationLimits()
+    assert limits.check(big, FitnessRecord(1.0), isl) is None
+    bigger = Genome.random(rng, "H", hidden=60)  # 62 x 74 + 60 = 4,648 > 4,096 genes
+    why = limits.check(bigger, FitnessRecord(1.0), isl)
+    assert why is not None and "ceiling is 4096" in why
+    # without the ceiling the relative bound alone (4 x 2,308) would have let it in
+    assert ImmigrationLimits(max_genes=10**9).check(bigger, FitnessRecord(1.0), isl) is None
+    with pytest.raises(ValueError, match="max_genes"):
+        ImmigrationLimits(max_genes=10)

@@ -53,7 +53,10 @@ class ImmigrationLimits:
     """What an immigrant may be, judged against our own island (docs/spec.md §3.4).
 
     - size: at most ``max_growth`` times the genes (``len(genome)``) of our
-      largest member, and never refused below ``size_floor`` genes;
+      largest member, never refused below ``size_floor`` genes, and never
+      more than ``max_genes`` (an absolute ceiling: without it a chain of
+      accepted immigrants, each ``max_growth`` times the last, could grow a
+      population without bound);
     - record: with ``max_score`` set (the most points one evaluation period
       can earn), a record must be one a robot can earn in the periods it
       claims: ``min_score <= own_score <= max_score`` and
@@ -63,12 +66,18 @@ class ImmigrationLimits:
 
     max_growth: float = 4.0
     size_floor: int = 64
+    #: the paper's genomes have a few hundred genes; 4,096 leaves room for long
+    #: structural evolution (docs/spec.md §3.4)
+    max_genes: int = 4096
     max_score: float | None = None
     min_score: float = 0.0
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.max_growth) and self.max_growth >= 1.0):
             raise ValueError("ImmigrationLimits.max_growth must be a finite number >= 1")
+        if isinstance(self.max_genes, bool) or not isinstance(self.max_genes, int) \
+                or self.max_genes < self.size_floor:
+            raise ValueError("ImmigrationLimits.max_genes must be an integer >= size_floor")
         if self.max_score is not None and not (math.isfinite(self.max_score)
                                                and self.max_score >= self.min_score):
             raise ValueError("ImmigrationLimits.max_score must be finite and >= min_score")
@@ -76,9 +85,10 @@ class ImmigrationLimits:
     def check(self, genome: Genome, record: Any, island: Island) -> str | None:
         """Why ``genome``/``record`` may not immigrate into ``island``, or None."""
         largest = max(len(g) for g in island.population)
-        bound = max(self.size_floor, math.ceil(self.max_growth * largest))
+        bound = min(self.max_genes, max(self.size_floor, math.ceil(self.max_growth * largest)))
         if len(genome) > bound:
-            return f"genome of {len(genome)} genes exceeds {bound} (our largest has {largest})"
+            return (f"genome of {len(genome)} genes exceeds {bound} (our largest has {largest}, "
+                    f"the ceiling is {self.max_genes})")
         if self.max_score is not None:
             lo, hi, w = self.min_score, self.max_score, record.offspring_weight_sum
             slack = 1e-9 * max(1.0, abs(hi), abs(lo)) * (1.0 + w)
