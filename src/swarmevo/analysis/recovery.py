@@ -17,7 +17,8 @@ start):
   first such window already is; NaN (``recovered`` False) when none is before
   the next change or the end (censored: the statistics rank it last);
 - ``final_genome_size`` (per run, when evaluations were recorded): the mean
-  genome size (genes) of the evaluations in the run's last full window.
+  over the robots of the genome size (genes) of each robot's last evaluated
+  offspring.
 
 :func:`recovery_table` gives one row per (run, change); :func:`recovery_summary`
 the per-treatment and per-change medians, the share recovered, and the
@@ -105,14 +106,13 @@ def recovery_table(res: Results, before: int = BEFORE_WINDOWS,
 
 
 def final_genome_size(res: Results) -> pd.DataFrame | None:
-    """Mean genome size in each run's last full window, or None without evaluations."""
+    """Per run, the mean over robots of the size of each robot's last evaluated
+    offspring, or None without evaluations."""
     ev = res.evaluations
-    if ev is None or ev.empty or res.windows.empty:
+    if ev is None or ev.empty:
         return None
-    last = res.windows.groupby(["treatment", "replicate"])["tick_first"].max()
-    ev = ev.join(last.rename("last_first"), on=["treatment", "replicate"])
-    ev = ev[ev["tick"] >= ev["last_first"]]
-    return (ev.groupby(["treatment", "replicate"], as_index=False)["genome_size"].mean()
+    last = ev.loc[ev.groupby(["treatment", "replicate", "robot"])["tick"].idxmax()]
+    return (last.groupby(["treatment", "replicate"], as_index=False)["genome_size"].mean()
             .rename(columns={"genome_size": "final_genome_size"}))
 
 

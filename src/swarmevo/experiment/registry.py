@@ -16,7 +16,7 @@ from swarmevo.experiment.errors import ConfigError
 from swarmevo.experiment.scaling import scale_experiment
 
 #: Listed in this order by ``swarmevo list`` (the order one would run them in).
-BUILTIN_ORDER = ("quick", "prepare", "structural", "incremental")
+BUILTIN_ORDER = ("quick", "prepare", "structural", "incremental", "changes")
 
 
 @dataclass(frozen=True)
