@@ -36,14 +36,13 @@ restored robot continues bit-identically.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from swarmevo.genome import Genome, MutationParams, NeuronLayout, mutate
-from swarmevo.island import _generator
+from swarmevo.island import _finite, _generator
 
 __all__ = ["Broadcast", "MedeaParams", "MedeaRobot", "MedeaState"]
 
@@ -99,12 +98,7 @@ class MedeaState:
 
 
 def _score(value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise ValueError(f"score is not a number: {value!r}")
-    value = float(value)
-    if not math.isfinite(value):
-        raise ValueError("score is not a finite number")
-    return value
+    return _finite(value, "score")
 
 
 class MedeaRobot:
