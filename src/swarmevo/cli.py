@@ -128,6 +128,7 @@ def run(
     dry_run: Annotated[bool, typer.Option("--dry-run", help="estimate size and time, run nothing")] = False,
     checkpoint_seconds: Annotated[float | None, typer.Option(min=1.0, help="seconds of work between checkpoints")] = None,
     defaults: Annotated[str | None, typer.Option(help="preset of defaults: v2 (current) or v1 (reproduces the first release)")] = None,
+    batch_size: Annotated[int | None, typer.Option(min=1, help="runs per compiled batch (fixed when the folder is first used; small batches finish runs sooner)")] = None,
 ) -> None:
     """Run (or resume) an experiment; results go to --out."""
     from swarmevo.experiment.registry import load_experiment
@@ -142,7 +143,8 @@ def run(
         return
     out_dir = out if out is not None else Path("runs") / config.name
     summary = run_experiment(config, out_dir, workers=workers, scheduler=scheduler,
-                             quiet=quiet, checkpoint_seconds=checkpoint_seconds)
+                             quiet=quiet, checkpoint_seconds=checkpoint_seconds,
+                             batch_size=batch_size)
     if not quiet and summary is not None:
         typer.echo(str(summary))
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import tomllib
 from pathlib import Path
 
@@ -278,3 +279,22 @@ def load_experiment_from_resolved(tmp_path, exp):
     path = tmp_path / "resolved.toml"
     path.write_text(tomli_w.dumps(exp.resolved()))
     return load_experiment(path)
+
+
+def test_cli_batch_size_fixes_the_plan_and_a_later_value_is_ignored(tmp_path):
+    from typer.testing import CliRunner
+
+    from swarmevo.cli import app
+
+    exp = write_tiny(tmp_path, ticks=2500, window=500)
+    out = tmp_path / "out"
+    r = CliRunner().invoke(app, ["run", str(exp), "--quiet", "--workers", "1",
+                                 "--batch-size", "1", "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    plan = json.loads((out / "plan.json").read_text())
+    assert [len(b["runs"]) for b in plan["batches"]] == [1] * 6  # 2 treatments x 3
+    r = CliRunner().invoke(app, ["run", str(exp), "--quiet", "--workers", "1",
+                                 "--batch-size", "4", "--out", str(out)])
+    assert r.exit_code == 0 and json.loads((out / "plan.json").read_text()) == plan
+    bad = CliRunner().invoke(app, ["run", str(exp), "--batch-size", "0", "--out", str(out)])
+    assert bad.exit_code == 2
