@@ -174,7 +174,10 @@ def test_silent_member_loses_its_slot_and_is_refused(make_swarm):
     log = text(s.out / "server.log")
     assert "welcome" in kinds and "full" in kinds
     assert "refused for" in log and summary["drops"] >= 2
-    assert summary["joins"] - 2 <= 3  # it got in a few times, then no more
+    # it got in a few times, then no more: counted from its own welcomes (the
+    # server's join count also has the honest robots' rejoins, which a loaded
+    # machine causes when a robot misses robot_timeout)
+    assert kinds.count("welcome") <= 3
 
 
 def test_a_member_gone_silent_loses_its_lease_long_before_robot_timeout(make_swarm):

@@ -88,3 +88,16 @@ def test_reported_hostile_configs_exit_2_with_one_line(tmp_path, toml):
 def test_scale_inf_is_a_usage_error(tmp_path):
     r = CliRunner().invoke(app, ["run", "quick", "--scale", "inf", "--dry-run"])
     assert r.exit_code == 2 and "--scale" in r.output
+
+
+def test_a_population_name_too_long_for_the_file_system_is_one_line():
+    # found by the fuzz test above: os.stat raised "File name too long"
+    for value in ("x" * 5000, "a\x00b", "~nosuchuser_zz/x.json"):
+        try:
+            parse_experiment(_config("treatment", "population", value), "fuzz.toml")
+        except ConfigError as err:
+            text = str(err)
+            assert text.startswith("fuzz.toml: treatments[0].population") and "\n" not in text
+            assert len(text) < 2000
+        else:
+            raise AssertionError(f"{value[:20]!r} was accepted")

@@ -353,19 +353,30 @@ def _resolve_paths(exp: Experiment, source: str, base: Path | None) -> Experimen
         if t.population == "random" or t.population.startswith("prepared:"):
             treatments.append(t)
             continue
-        path = Path(t.population).expanduser()
-        path = path if path.is_absolute() else base / path
-        if not path.is_file():
-            raise ConfigError(
-                f"{source}: treatments[{k}].population: population file {str(path)!r} not found"
-            )
-        treatments.append(t.model_copy(update={"population": str(path.resolve())}))
+        where = f"{source}: treatments[{k}].population"
+        try:
+            path = Path(t.population).expanduser()
+            path = path if path.is_absolute() else base / path
+            found = path.is_file()
+            resolved = str(path.resolve()) if found else ""
+        except (OSError, RuntimeError, ValueError) as err:
+            # a name too long for the file system, a symlink loop, a NUL byte:
+            # the user's input, so one line, not a traceback
+            raise ConfigError(f"{where}: {t.population[:80]!r}... is not a usable path "
+                              f"({type(err).__name__}: {str(err)[:120]})") from None
+        if not found:
+            raise ConfigError(f"{where}: population file {str(path)!r} not found")
+        treatments.append(t.model_copy(update={"population": resolved}))
     prep = exp.preparation
     if prep is not None:
         prep = _resolve_paths(prep, source, base)
-    prepared_dir = Path(exp.prepared_dir).expanduser()
-    if not prepared_dir.is_absolute():
-        prepared_dir = Path.cwd() / prepared_dir
+    try:
+        prepared_dir = Path(exp.prepared_dir).expanduser()
+        if not prepared_dir.is_absolute():
+            prepared_dir = Path.cwd() / prepared_dir
+    except (OSError, RuntimeError, ValueError) as err:
+        raise ConfigError(f"{source}: prepared_dir is not a usable path "
+                          f"({type(err).__name__})") from None
     return exp.model_copy(update={"treatments": tuple(treatments), "preparation": prep,
                                   "prepared_dir": str(prepared_dir)})
 
