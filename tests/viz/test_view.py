@@ -69,6 +69,22 @@ def wait_for(fn, timeout: float = 20.0, what: str = "condition"):
     raise AssertionError(f"timed out after {timeout} s waiting for {what}")
 
 
+def settle(driver, quiet: float = 0.5, timeout: float = 20.0) -> None:
+    """Wait until no frame has arrived for ``quiet`` seconds: after a pause, frames
+    already on their way still land (more so on a loaded machine)."""
+    end = time.monotonic() + timeout
+    last = js(driver, "swarmView.frames")
+    since = time.monotonic()
+    while time.monotonic() < end:
+        time.sleep(0.05)
+        now = js(driver, "swarmView.frames")
+        if now != last:
+            last, since = now, time.monotonic()
+        elif time.monotonic() - since >= quiet:
+            return
+    raise AssertionError(f"frames kept arriving for {timeout} s after the pause")
+
+
 def js(driver, expr: str):
     return driver.execute_script(f"return {expr};")
 
@@ -107,6 +123,7 @@ def test_canvas_shows_the_scene_colours(browser, served):
     open_page(browser, server)
     browser.find_element("id", "play").click()  # pause
     wait_for(lambda: js(browser, "swarmView.frame.paused === true"), what="paused")
+    settle(browser)
     scene = js(browser, "(swarmView.redraw(), swarmView.frame.scene)")
     robots, stations = scene["robots"], scene["stations"]
     assert len(robots) == 4 and stations
