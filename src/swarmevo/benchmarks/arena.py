@@ -18,6 +18,7 @@ import numpy as np
 
 from swarmevo.arena.batch import ArenaBatch
 from swarmevo.arena.config import ArenaConfig
+from swarmevo.benchmarks.network import best_seconds
 from swarmevo.experiment.registry import paper_schedule
 
 
@@ -36,12 +37,8 @@ def _batch(n_arenas: int, seed: int) -> ArenaBatch:
 
 def _rate(batch: ArenaBatch, ticks: int, repeats: int) -> float:
     """Best of ``repeats`` timings (the machine may be shared), robot-ticks/s."""
-    best = float("inf")
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        batch.run(ticks)
-        best = min(best, time.perf_counter() - t0)
-    return batch.n_arenas * batch.n_robots * ticks / best
+    return batch.n_arenas * batch.n_robots * ticks / best_seconds(lambda: batch.run(ticks),
+                                                                   repeats)
 
 
 def bench_arena(batch_arenas: int = 64, ticks: int = 5000, seed: int = 0,

@@ -48,7 +48,8 @@ from swarmevo.arena.batch import ArenaBatch
 from swarmevo.arena.config import ArenaConfig
 from swarmevo.arena.layout import box_arrays
 from swarmevo.arena.proximity import proximity, proximity_dirs
-from swarmevo.arena.vision import vision
+from swarmevo.arena.vision import vision, vision_scratch_size
+from swarmevo.benchmarks.network import best_seconds
 
 __all__ = ["Recording", "bench_breakdown", "one_thread", "record_scenes"]
 
@@ -80,12 +81,7 @@ def _schedule() -> list:
 
 
 def _vision_scratch(n_discs: int, n_boxes: int) -> np.ndarray:
-    try:
-        from swarmevo.arena.vision import vision_scratch_size
-        size = int(vision_scratch_size(n_discs, n_boxes))
-    except (ImportError, TypeError):  # pragma: no cover - a kernel rewrite renamed it
-        size = 0
-    return np.zeros(max(size, 64 * (n_discs + n_boxes) + 256))
+    return np.zeros(int(vision_scratch_size(n_discs, n_boxes)))
 
 
 @dataclass(frozen=True)
@@ -165,15 +161,6 @@ def _loop_proximity(poses, discs, n_st, radius, width, height, boxes, dirs, prox
     return acc
 
 
-def _best(fn, repeats: int) -> float:
-    best = float("inf")
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t0)
-    return best
-
-
 def bench_sensors_recorded(rec: Recording, repeats: int = 3) -> dict[str, float]:
     """``vision_us`` and ``proximity_us``: microseconds per call over the recorded frames."""
     c = rec.config
@@ -186,8 +173,8 @@ def bench_sensors_recorded(rec: Recording, repeats: int = 3) -> dict[str, float]
     _loop_vision(rec.poses[:1], *vis[1:])  # compiles or loads the cache
     _loop_proximity(rec.poses[:1], *prox[1:])
     calls = rec.poses.shape[0] * rec.poses.shape[1]
-    return {"vision_us": _best(lambda: _loop_vision(*vis), repeats) / calls * 1e6,
-            "proximity_us": _best(lambda: _loop_proximity(*prox), repeats) / calls * 1e6}
+    return {"vision_us": best_seconds(lambda: _loop_vision(*vis), repeats) / calls * 1e6,
+            "proximity_us": best_seconds(lambda: _loop_proximity(*prox), repeats) / calls * 1e6}
 
 
 def bench_network_step(rec: Recording, n_nets: int = 1024, ticks: int = 200, seed: int = 0,
@@ -207,7 +194,7 @@ def bench_network_step(rec: Recording, n_nets: int = 1024, ticks: int = 200, see
         for t in range(ticks):
             p.step(xs[t % len(xs)], out)
 
-    return {"network_us": _best(run, repeats) / (ticks * p.n_nets) * 1e6}
+    return {"network_us": best_seconds(run, repeats) / (ticks * p.n_nets) * 1e6}
 
 
 def _step_actions_median(n_arenas: int, ticks: int, seed: int) -> float:

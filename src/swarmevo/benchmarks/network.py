@@ -110,7 +110,8 @@ def _random_structures(rng: np.random.Generator, n: int, hidden: int, density: f
     return out
 
 
-def _best(fn, repeats: int) -> float:
+def best_seconds(fn, repeats: int) -> float:
+    """The fastest of ``repeats`` calls of ``fn`` (the machine may be shared), seconds."""
     best = float("inf")
     for _ in range(repeats):
         t0 = time.perf_counter()
@@ -131,7 +132,7 @@ def bench_networks(n: int = 1600, ticks: int = 500, seed: int = 0, repeats: int 
     """
     rng = np.random.default_rng(seed)
     genomes = [Genome.random(rng) for _ in range(n)]
-    pack_s = _best(lambda: pack(genomes), repeats)
+    pack_s = best_seconds(lambda: pack(genomes), repeats)
     p = pack(genomes)
     x = rng.uniform(0.0, 1.0, (n, p.n_inputs))
     out = np.empty((n, p.n_outputs))
@@ -154,12 +155,12 @@ def bench_networks(n: int = 1600, ticks: int = 500, seed: int = 0, repeats: int 
     threads = numba.get_num_threads()
     result = {"n": n, "ticks": ticks, "links_per_net": int(p.link_start[1] - p.link_start[0]),
               "pack_s": pack_s, "compile_s": compile_s, "threads": threads}
-    result["serial_net_ticks_per_s"] = n * ticks / _best(serial, repeats)
-    result["prange_net_ticks_per_s"] = n * ticks / _best(parallel, repeats)
-    result["batched_prange_net_ticks_per_s"] = n * ticks / _best(batched, repeats)
+    result["serial_net_ticks_per_s"] = n * ticks / best_seconds(serial, repeats)
+    result["prange_net_ticks_per_s"] = n * ticks / best_seconds(parallel, repeats)
+    result["batched_prange_net_ticks_per_s"] = n * ticks / best_seconds(batched, repeats)
     numba.set_num_threads(1)
     try:
-        result["prange_1thread_net_ticks_per_s"] = n * ticks / _best(parallel, repeats)
+        result["prange_1thread_net_ticks_per_s"] = n * ticks / best_seconds(parallel, repeats)
     finally:
         numba.set_num_threads(threads)
     return result
@@ -189,9 +190,9 @@ def bench_dense_vs_sparse(
         _run_dense(1, x, out_d, p.node_start, p.bias, act_d, mat_start, mat, p.max_neurons)
         # one tick from the same state: the forms agree to rounding
         diff = float(np.abs(out_s - out_d).max())
-        sparse_s = _best(lambda p=p, x=x, o=out_s: _run_serial(
+        sparse_s = best_seconds(lambda p=p, x=x, o=out_s: _run_serial(
             ticks, x, o, *p.arrays(), p.max_neurons), repeats)
-        dense_s = _best(lambda p=p, x=x, o=out_d, a=act_d, ms=mat_start, m=mat: _run_dense(
+        dense_s = best_seconds(lambda p=p, x=x, o=out_d, a=act_d, ms=mat_start, m=mat: _run_dense(
             ticks, x, o, p.node_start, p.bias, a, ms, m, p.max_neurons), repeats)
         rows.append({"hidden": hidden, "density": density,
                      "links_per_net": p.link_w.shape[0] / n,
