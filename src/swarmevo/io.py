@@ -72,6 +72,10 @@ __all__ = [
     "genome_to_dict",
     "island_state_from_dict",
     "island_state_to_dict",
+    "medea_state_to_dict",
+    "mu1_state_to_dict",
+    "robot_state_from_dict",
+    "robot_state_to_dict",
     "load_genome",
     "load_population",
     "population_from_dict",
@@ -369,6 +373,127 @@ def island_state_from_dict(data: Any, where: str = "island") -> Island:
         raise _fail(where, f"malformed island state ({type(e).__name__}: {e})") from None
 
 
+# -- baseline robots (docs/spec.md §3.6, §3.7) ------------------------------------
+MU1_FORMAT = "swarmevo-mu1online"
+MEDEA_FORMAT = "swarmevo-medea"
+
+
+def mu1_state_to_dict(robot) -> dict[str, Any]:
+    """Everything of a :class:`~swarmevo.mu1online.Mu1Online` robot as JSON-able
+    data; :func:`robot_state_from_dict` continues it bit-identically."""
+    st = robot.state()
+    return {
+        "format": MU1_FORMAT, "version": VERSION,
+        "params": dataclasses.asdict(st.params),
+        "members": [{"genome": genome_to_dict(g), "sigma": sigma, "score_sum": total,
+                     "evaluations": count, "serial": serial}
+                    for g, sigma, total, count, serial in st.members],
+        "next_serial": st.next_serial,
+        "pending": None if st.pending is None else {
+            "kind": st.pending[0], "slot": st.pending[1], "genome": genome_to_dict(st.pending[2]),
+            "sigma": st.pending[3], "parents": list(st.pending[4])},
+        "generator": _plain(st.generator),
+        "evaluations": st.evaluations,
+    }
+
+
+def _mu1_from_doc(doc: schema.Mu1OnlineDoc, where: str):
+    from swarmevo.mu1online import Mu1Online, Mu1OnlineParams, Mu1OnlineState
+
+    params = Mu1OnlineParams(**doc.params)
+    members = tuple((_genome(m.genome, NeuronLayout(), _join(where, f"member {k}"), False),
+                     m.sigma, m.score_sum, m.evaluations, m.serial)
+                    for k, m in enumerate(doc.members))
+    pending = None
+    if doc.pending is not None:
+        p = doc.pending
+        pending = (p.kind, p.slot, _genome(p.genome, NeuronLayout(), _join(where, "pending"),
+                                            False), p.sigma, tuple(p.parents))
+    return Mu1Online.from_state(Mu1OnlineState(
+        params=params, members=members, next_serial=doc.next_serial, pending=pending,
+        generator=doc.generator, evaluations=doc.evaluations))
+
+
+def medea_state_to_dict(robot) -> dict[str, Any]:
+    """Everything of a :class:`~swarmevo.medea.MedeaRobot` as JSON-able data;
+    :func:`robot_state_from_dict` continues it bit-identically."""
+    st = robot.state()
+    return {
+        "format": MEDEA_FORMAT, "version": VERSION,
+        "params": {"task_selection": st.params.task_selection,
+                   "tournament": st.params.tournament,
+                   "mutation": dataclasses.asdict(st.params.mutation),
+                   "layout": layout_to_dict(st.params.layout)},
+        "active": None if st.active is None else genome_to_dict(st.active),
+        "serial": st.serial, "next_serial": st.next_serial,
+        "received": [{"sender": sender, "genome": genome_to_dict(g), "score": score,
+                      "serial": serial} for sender, g, score, serial in st.received],
+        "generator": _plain(st.generator),
+        "lifetimes": st.lifetimes, "adoptions": st.adoptions,
+        "last_score": st.last_score, "parent": st.parent,
+        "adopted_from": None if st.adopted_from is None else list(st.adopted_from),
+    }
+
+
+def _medea_from_doc(doc: schema.MedeaDoc, where: str):
+    from swarmevo.medea import MedeaParams, MedeaRobot, MedeaState
+
+    raw = doc.params
+    if set(raw) != {"task_selection", "tournament", "mutation", "layout"}:
+        raise _fail(_join(where, "params"), "expected the fields task_selection, tournament, "
+                    "mutation and layout")
+    layout = layout_from_dict(raw["layout"], _join(where, "params: layout"))
+    if not isinstance(raw["mutation"], dict) or not isinstance(raw["task_selection"], bool):
+        raise _fail(_join(where, "params"), "mutation must be an object, task_selection a bool")
+    params = MedeaParams(task_selection=raw["task_selection"], tournament=raw["tournament"],
+                         mutation=MutationParams(**raw["mutation"]), layout=layout)
+    parallel = bool(getattr(params.mutation, "parallel_links", False))
+    active = None if doc.active is None else _genome(doc.active, layout,
+                                                     _join(where, "active"), parallel)
+    received = tuple((r.sender, _genome(r.genome, layout, _join(where, f"received {k}"),
+                                        parallel), r.score, r.serial)
+                     for k, r in enumerate(doc.received))
+    return MedeaRobot.from_state(MedeaState(
+        params=params, active=active, serial=doc.serial, next_serial=doc.next_serial,
+        received=received, generator=doc.generator, lifetimes=doc.lifetimes,
+        adoptions=doc.adoptions, last_score=doc.last_score, parent=doc.parent,
+        adopted_from=None if doc.adopted_from is None else tuple(doc.adopted_from)))
+
+
+def robot_state_to_dict(robot) -> dict[str, Any]:
+    """The checkpoint document of any on-board algorithm's robot: an
+    :class:`~swarmevo.island.Island` (the paper's), a ``Mu1Online`` or a ``MedeaRobot``."""
+    from swarmevo.medea import MedeaRobot
+    from swarmevo.mu1online import Mu1Online
+
+    if isinstance(robot, Island):
+        return island_state_to_dict(robot)
+    if isinstance(robot, Mu1Online):
+        return mu1_state_to_dict(robot)
+    if isinstance(robot, MedeaRobot):
+        return medea_state_to_dict(robot)
+    raise TypeError(f"no checkpoint format for {type(robot).__name__}")
+
+
+def robot_state_from_dict(data: Any, where: str = "robot"):
+    """Validated inverse of :func:`robot_state_to_dict`, told apart by ``format``;
+    raises only ``GenomeFormatError``."""
+    kind = data.get("format") if isinstance(data, dict) else None
+    if kind == MU1_FORMAT:
+        model, build = schema.Mu1OnlineDoc, _mu1_from_doc
+    elif kind == MEDEA_FORMAT:
+        model, build = schema.MedeaDoc, _medea_from_doc
+    else:
+        return island_state_from_dict(data, where)
+    doc = _validate(model, data, where)
+    try:
+        return build(doc, where)
+    except GenomeFormatError:
+        raise
+    except (KeyError, TypeError, ValueError, AttributeError, IndexError, OverflowError) as e:
+        raise _fail(where, f"malformed robot state ({type(e).__name__}: {e})") from None
+
+
 # -- files ------------------------------------------------------------------
 TMP_MARK = ".tmp-"  # in the name of every temporary file of an atomic write
 _umask_lock = threading.Lock()
@@ -519,7 +644,9 @@ IslandLike = Island | Sequence[Member] | Sequence[tuple[Genome, FitnessRecord]]
 
 
 def _members(island: IslandLike) -> list[tuple[Genome, FitnessRecord]]:
-    if isinstance(island, Island):
+    if isinstance(island, Island) or (hasattr(island, "population")
+                                      and hasattr(island, "records")):
+        # an island, or a baseline robot (its members and their scores as records)
         return list(zip(island.population, island.records, strict=True))
     return [(g, r) for g, r in island]
 

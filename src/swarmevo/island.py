@@ -19,7 +19,7 @@ import numpy as np
 from swarmevo.genome import Genome, MutationParams, NeuronLayout, mutate, recombine, similarity
 
 __all__ = ["Emigrant", "FitnessRecord", "Island", "IslandParams", "IslandState", "OffspringInfo",
-           "PendingOffspring", "random_population"]
+           "PendingOffspring", "random_genome", "random_population"]
 
 
 def _finite(value: Any, what: str) -> float:
@@ -149,15 +149,21 @@ class _Pending:
     info: OffspringInfo
 
 
+def random_genome(mutation: MutationParams, layout: NeuronLayout, rng: np.random.Generator,
+                  hidden: int = 5) -> Genome:
+    """One random initial genome (docs/spec.md §1.5) of ``mutation``'s network type and
+    initial ranges: the one place initial genomes of every algorithm are made."""
+    return Genome.random(rng, mutation.network, hidden, layout,
+                         weight_range=mutation.init_weight_range,
+                         bias_range=mutation.init_bias_range,
+                         output_links=mutation.perceptron_links == "output_output")
+
+
 def random_population(params: IslandParams, rng: np.random.Generator,
                       hidden: int = 5) -> list[Genome]:
     """``mu`` random initial genomes (docs/spec.md §1.5) for ``params``'s network type,
-    drawn one after another from ``rng``: the one place initial populations are made."""
-    m = params.mutation
-    return [Genome.random(rng, m.network, hidden, params.layout,
-                          weight_range=m.init_weight_range, bias_range=m.init_bias_range,
-                          output_links=m.perceptron_links == "output_output")
-            for _ in range(params.mu)]
+    drawn one after another from ``rng``."""
+    return [random_genome(params.mutation, params.layout, rng, hidden) for _ in range(params.mu)]
 
 
 class Island:

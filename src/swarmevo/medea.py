@@ -42,7 +42,7 @@ from typing import Any
 import numpy as np
 
 from swarmevo.genome import Genome, MutationParams, NeuronLayout, mutate
-from swarmevo.island import _finite, _generator
+from swarmevo.island import FitnessRecord, OffspringInfo, _finite, _generator
 
 __all__ = ["Broadcast", "MedeaParams", "MedeaRobot", "MedeaState"]
 
@@ -95,6 +95,9 @@ class MedeaState:
     adoptions: int
     last_score: float | None
     parent: int | None
+    #: ``(sender, sender's serial)`` of the genome adopted at the end of the last
+    #: lifetime, None when it ended otherwise (or none has ended)
+    adopted_from: tuple[int, int] | None = None
 
 
 def _score(value: Any) -> float:
@@ -119,6 +122,7 @@ class MedeaRobot:
         self._adoptions = 0
         self._last_score: float | None = None
         self._parent: int | None = None  # the sender serial the active genome came from
+        self._adopted_from: tuple[int, int] | None = None
         self._score_so_far = 0.0
 
     # -- read access ---------------------------------------------------------
@@ -149,6 +153,50 @@ class MedeaRobot:
     def adoptions(self) -> int:
         """Lifetimes that ended by adopting a received genome."""
         return self._adoptions
+
+    @property
+    def adopted_from(self) -> tuple[int, int] | None:
+        """``(sender, sender's serial)`` of the genome adopted at the end of the last
+        lifetime; None if that lifetime ended without an adoption."""
+        return self._adopted_from
+
+    # -- the runner's view (the names of :class:`swarmevo.island.Island`) ------
+    @property
+    def population(self) -> tuple[Genome, ...]:
+        """The active genome, or nothing while inactive: a population of at most one."""
+        return () if self._active is None else (self._active,)
+
+    @property
+    def serials(self) -> tuple[int, ...]:
+        return () if self._active is None else (self._serial,)
+
+    @property
+    def records(self) -> tuple[FitnessRecord, ...]:
+        """The last lifetime's score as the member's own score (population files)."""
+        if self._active is None:
+            return ()
+        return (FitnessRecord(0.0 if self._last_score is None else self._last_score),)
+
+    @property
+    def evaluations(self) -> int:
+        return self._lifetimes
+
+    @property
+    def migrations(self) -> int:
+        """Genomes taken from other robots: every adoption."""
+        return self._adoptions
+
+    @property
+    def active_parents(self) -> tuple[int, ...]:
+        """The running genome is a member itself, not an offspring: its own serial
+        (empty while inactive)."""
+        return self.serials
+
+    @property
+    def last_offspring(self) -> OffspringInfo:
+        """For the evaluation records: no recombination, no mate."""
+        return OffspringInfo(recombinant=False, mate_similarity=None,
+                             parent=self._serial if self._active is not None else -1, mate=None)
 
     # -- the cycle -----------------------------------------------------------
     def next_offspring(self) -> Genome:
@@ -187,8 +235,9 @@ class MedeaRobot:
         """
         self._last_score = _score(score)
         self._lifetimes += 1
-        entries = list(self._received.values())
+        entries = [(g, sc, se, sender) for sender, (g, sc, se) in self._received.items()]
         self._received = {}
+        self._adopted_from = None
         if not entries:
             self._active = None
             self._parent = None
@@ -205,6 +254,7 @@ class MedeaRobot:
             pick = entries[int(rng.integers(len(entries)))]
         self._active = mutate(pick[0], rng, self._params.mutation, self._params.layout)
         self._parent = pick[2]
+        self._adopted_from = (pick[3], pick[2])
         self._serial = self._next_serial
         self._next_serial += 1
         self._adoptions += 1
@@ -217,7 +267,8 @@ class MedeaRobot:
             next_serial=self._next_serial,
             received=tuple((s, g, sc, se) for s, (g, sc, se) in self._received.items()),
             generator=self._rng.bit_generator.state, lifetimes=self._lifetimes,
-            adoptions=self._adoptions, last_score=self._last_score, parent=self._parent)
+            adoptions=self._adoptions, last_score=self._last_score, parent=self._parent,
+            adopted_from=self._adopted_from)
 
     @classmethod
     def from_state(cls, state: MedeaState) -> MedeaRobot:
@@ -232,4 +283,6 @@ class MedeaRobot:
         robot._lifetimes, robot._adoptions = int(state.lifetimes), int(state.adoptions)
         robot._last_score = None if state.last_score is None else _score(state.last_score)
         robot._parent = state.parent
+        robot._adopted_from = None if state.adopted_from is None else (
+            int(state.adopted_from[0]), int(state.adopted_from[1]))
         return robot

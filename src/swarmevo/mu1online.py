@@ -38,9 +38,9 @@ from typing import Any
 import numpy as np
 
 from swarmevo.genome import Genome
-from swarmevo.island import _finite, _generator
+from swarmevo.island import FitnessRecord, OffspringInfo, _finite, _generator
 
-__all__ = ["Mu1Online", "Mu1OnlineParams", "Mu1OnlineState"]
+__all__ = ["Mu1Online", "Mu1OnlineParams", "Mu1OnlineState", "same_topology"]
 
 SIGMA_MIN = 1e-5
 SIGMA_MAX = 10.0
@@ -73,7 +73,7 @@ class Mu1OnlineState:
     params: Mu1OnlineParams
     members: tuple[tuple[Genome, float, float, int, int], ...]
     next_serial: int
-    pending: tuple[str, int, Genome, float] | None
+    pending: tuple[str, int, Genome, float, tuple[int, ...]] | None
     generator: dict[str, Any]
     evaluations: int
 
@@ -103,7 +103,7 @@ class Mu1Online:
         self._count = [0] * params.mu
         self._serials = list(range(params.mu))
         self._next_serial = params.mu
-        self._pending: tuple[str, int, Genome, float] | None = None
+        self._pending: tuple[str, int, Genome, float, tuple[int, ...]] | None = None
         self._evaluations = 0
 
     @classmethod
@@ -111,11 +111,8 @@ class Mu1Online:
                hidden: int = 5) -> Mu1Online:
         """``mu`` members of one random topology with their own random weights."""
         gen = np.random.default_rng(rng)
-        base = Genome.random(gen, network, hidden)
-        members = [base] + [_with_values(base, gen.uniform(-1, 1, base.link_weight.shape[0]),
-                                         gen.uniform(-1, 1, base.node_bias.shape[0]))
-                            for _ in range(params.mu - 1)]
-        return cls(members, params, gen)
+        return cls(same_topology(Genome.random(gen, network, hidden), params.mu, gen),
+                   params, gen)
 
     # -- read access ---------------------------------------------------------
     @property
@@ -140,6 +137,32 @@ class Mu1Online:
         return self._evaluations
 
     @property
+    def records(self) -> tuple[FitnessRecord, ...]:
+        """Every member's mean score as its own score (population files)."""
+        return tuple(FitnessRecord(f) for f in self.fitness)
+
+    @property
+    def migrations(self) -> int:
+        """(mu+1)-online exchanges nothing: always 0."""
+        return 0
+
+    @property
+    def active_parents(self) -> tuple[int, ...] | None:
+        """Serials of the active offspring's parents (one when both tournaments
+        picked the same member), or of the member being re-evaluated."""
+        return None if self._pending is None else self._pending[4]
+
+    @property
+    def last_offspring(self) -> OffspringInfo | None:
+        """For the evaluation records: recombinant when two different members
+        were averaged; no similarity (the topology is shared)."""
+        if self._pending is None:
+            return None
+        parents = self._pending[4]
+        return OffspringInfo(recombinant=len(parents) == 2, mate_similarity=None,
+                             parent=parents[0], mate=parents[1] if len(parents) == 2 else None)
+
+    @property
     def reevaluating(self) -> bool | None:
         """True while a member is being re-evaluated, False for an offspring, None idle."""
         return None if self._pending is None else self._pending[0] == "re"
@@ -157,7 +180,7 @@ class Mu1Online:
         p, rng = self._params, self._rng
         if rng.random() < p.reevaluation:
             k = int(rng.integers(p.mu))
-            self._pending = ("re", k, self._genomes[k], self._sigma[k])
+            self._pending = ("re", k, self._genomes[k], self._sigma[k], (self._serials[k],))
             return self._genomes[k]
         a = self._tournament()
         b = self._tournament() if p.crossover else a
@@ -170,7 +193,8 @@ class Mu1Online:
         sigma = min(max(sigma * math.exp(tau * rng.standard_normal()), SIGMA_MIN), SIGMA_MAX)
         z = rng.standard_normal(n)
         child = _with_values(ga, w + sigma * z[:w.shape[0]], bias + sigma * z[w.shape[0]:])
-        self._pending = ("new", -1, child, sigma)
+        parents = (self._serials[a],) if a == b else (self._serials[a], self._serials[b])
+        self._pending = ("new", -1, child, sigma, parents)
         return child
 
     def _tournament(self) -> int:
@@ -184,7 +208,7 @@ class Mu1Online:
         if self._pending is None:
             raise RuntimeError("no active offspring: call next_offspring() first")
         score = _finite(score, "score")
-        kind, slot, genome, sigma = self._pending
+        kind, slot, genome, sigma, _ = self._pending
         self._pending = None
         self._evaluations += 1
         if kind == "re":
@@ -226,6 +250,17 @@ class Mu1Online:
         robot._rng = _generator(state.generator)
         robot._evaluations = int(state.evaluations)
         return robot
+
+
+def same_topology(base: Genome, mu: int, rng: np.random.Generator, weight_range: float = 1.0,
+                  bias_range: float = 1.0) -> list[Genome]:
+    """``base`` and ``mu - 1`` genomes of its topology with weights and biases drawn
+    uniformly from ``[-range, range]`` (links first, then biases, one genome after
+    another): a (mu+1)-online starting population."""
+    return [base] + [_with_values(base, rng.uniform(-weight_range, weight_range,
+                                                    base.link_weight.shape[0]),
+                                  rng.uniform(-bias_range, bias_range, base.node_bias.shape[0]))
+                     for _ in range(mu - 1)]
 
 
 def _with_values(base: Genome, weights: np.ndarray, bias: np.ndarray) -> Genome:

@@ -49,12 +49,17 @@ __all__ = [
     "IslandDoc",
     "LayoutDoc",
     "MemberDoc",
+    "MedeaDoc",
     "MigrationMessage",
     "Number",
+    "Mu1MemberDoc",
+    "Mu1OnlineDoc",
+    "Mu1PendingDoc",
     "PendingDoc",
     "PopulationDoc",
     "PopulationMemberDoc",
     "RecordDoc",
+    "ReceivedDoc",
     "RobotMessage",
     "ServerMessage",
     "ValidationError",
@@ -217,6 +222,67 @@ class IslandDoc(_Model):
 
 
 # -- migration messages (docs/spec.md §3.4; docs/wire-format.md) ------------------
+# -- baseline robots' checkpoints (docs/spec.md §3.6, §3.7) ---------------------
+class Mu1MemberDoc(_Model):
+    """A (mu+1)-online member: genome, step size, score sum over its evaluations."""
+
+    genome: GenomeDoc
+    sigma: Number
+    score_sum: Number
+    evaluations: Count
+    serial: Count
+
+
+class Mu1PendingDoc(_Model):
+    kind: Literal["new", "re"]
+    slot: Annotated[int, Strict(), Field(ge=-1, le=MAX_COUNT)]
+    genome: GenomeDoc
+    sigma: Number
+    parents: Annotated[list[Count], Field(min_length=1, max_length=2)]
+
+
+class Mu1OnlineDoc(_Model):
+    """A checkpoint of one (mu+1)-online robot (``Mu1Online.state()``); its
+    ``params`` are checked by ``Mu1OnlineParams`` itself."""
+
+    format: Literal["swarmevo-mu1online"]
+    version: Version
+    params: dict[str, Any]
+    members: Annotated[list[Mu1MemberDoc], Field(min_length=2)]
+    next_serial: Count
+    pending: Mu1PendingDoc | None
+    generator: dict[str, Any]
+    evaluations: Count
+
+
+class ReceivedDoc(_Model):
+    """A genome an mEDEA/MONEE robot received in its current lifetime."""
+
+    sender: Count
+    genome: GenomeDoc
+    score: Number
+    serial: Annotated[int, Strict(), Field(ge=-1, le=MAX_COUNT)]
+
+
+class MedeaDoc(_Model):
+    """A checkpoint of one mEDEA/MONEE robot (``MedeaRobot.state()``); ``params``
+    holds ``task_selection``, ``tournament``, ``mutation`` and ``layout``."""
+
+    format: Literal["swarmevo-medea"]
+    version: Version
+    params: dict[str, Any]
+    active: GenomeDoc | None
+    serial: Count
+    next_serial: Count
+    received: Annotated[list[ReceivedDoc], Field(max_length=1024)]
+    generator: dict[str, Any]
+    lifetimes: Count
+    adoptions: Count
+    last_score: Number | None
+    parent: Annotated[int, Strict(), Field(ge=-1, le=MAX_COUNT)] | None
+    adopted_from: tuple[Count, Annotated[int, Strict(), Field(ge=-1, le=MAX_COUNT)]] | None
+
+
 class _Migration(_Model):
     format: Literal["swarmevo-migration"]
     v: Version

@@ -9,7 +9,10 @@ every robot is known at every moment:
 - an offspring row with ``serial >= 0`` entered its robot's population in
   ``slot`` (survivor selection) at the end of its evaluation period;
 - a migration row with ``serial >= 0`` put the origin's member into the
-  destination's ``slot``.
+  destination's ``slot`` (an mEDEA/MONEE adoption is such a row, the genome
+  mutated on arrival);
+- an offspring row with ``serial == -1`` and ``slot >= 0`` empties that slot
+  (an mEDEA/MONEE robot gone inactive, docs/spec.md §3.6).
 
 Definitions (ours, the analysis only):
 
@@ -104,16 +107,18 @@ def replay_run(lineage: pd.DataFrame, migrations: pd.DataFrame, evaluation_ticks
     samples = [0] + list(range(W, ticks + 1, W))  # window ends: ages are multiples of W
     carriers, foreign = [], []
 
-    left: dict[Key, tuple[int, int]] = {}  # member -> (tick, robot) of the immigrant that took its place
+    left: dict[Key, int] = {}  # member -> the tick at which it left its population
 
-    def put(robot: int, slot: int, m: Member) -> None:
-        old = pop[robot].get(slot)
-        if m.kind == "immigrant" and old is not None:
-            left[old] = (m.tick, m.origin[0])
+    def take(robot: int, slot: int, end: int) -> None:
+        old = pop[robot].pop(slot, None)
         if old is not None:
+            left[old] = end
             o = out.members[old]
             np.subtract.at(count[robot], list(o.hidden_ids), 1)
             n_foreign[robot] -= o.home != robot
+
+    def put(robot: int, slot: int, m: Member, end: int) -> None:
+        take(robot, slot, end)
         pop[robot][slot] = (m.robot, m.serial)
         out.members[(m.robot, m.serial)] = m
         np.add.at(count[robot], list(m.hidden_ids), 1)
@@ -133,7 +138,7 @@ def replay_run(lineage: pd.DataFrame, migrations: pd.DataFrame, evaluation_ticks
             robot = int(row.robot)
             if len(row.parents) == 0:
                 put(robot, int(row.slot), Member(robot, int(row.serial), "initial", 0, event,
-                                                 robot, _ids(row.hidden_ids)))
+                                                 robot, _ids(row.hidden_ids)), end)
                 continue
             parents = tuple((robot, int(p)) for p in row.parents)
             first = out.members.get(parents[0])
@@ -142,13 +147,15 @@ def replay_run(lineage: pd.DataFrame, migrations: pd.DataFrame, evaluation_ticks
             if int(row.serial) >= 0:
                 put(robot, int(row.slot), Member(
                     robot, int(row.serial), "offspring", int(row.tick), event,
-                    robot if first is None else first.home, _ids(row.hidden_ids), parents))
+                    robot if first is None else first.home, _ids(row.hidden_ids), parents), end)
+            elif int(row.slot) >= 0:
+                take(robot, int(row.slot), end)
         else:
             origin: Key = (int(row.origin), int(row.origin_serial))
             # both members of an exchange are chosen before either moves: the second
-            # half's member may just have been replaced by the first half's immigrant
-            if origin not in pop[origin[0]].values() and left.get(origin) != (
-                    int(row.tick), int(row.destination)):
+            # half's member may just have been replaced by the first half's immigrant;
+            # mEDEA robots all adopt at the same lifetime end (so at the same ``end``)
+            if origin not in pop[origin[0]].values() and left.get(origin) != end:
                 out.stale_origins += 1
             sent = out.members.get(origin)
             if int(row.serial) >= 0:
@@ -156,7 +163,7 @@ def replay_run(lineage: pd.DataFrame, migrations: pd.DataFrame, evaluation_ticks
                 put(dst, int(row.slot), Member(
                     dst, int(row.serial), "immigrant", int(row.tick), event,
                     origin[0] if sent is None else sent.home, _ids(row.hidden_ids),
-                    origin=origin))
+                    origin=origin), end)
     while k < len(samples):
         sample()
         k += 1

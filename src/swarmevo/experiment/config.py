@@ -85,6 +85,11 @@ class EASettings(_Strict):
     perceptron_links: Literal["input_output", "output_output"] = "input_output"
     output_bias: SFloat = Field(default=-0.5, ge=-10.0, le=10.0)
     migration_timing: Literal["encounter", "period_end"] = "encounter"
+    # the baselines' own settings (docs/spec.md §3.6-§3.7), used by treatments
+    # whose algorithm is theirs
+    mu1_reevaluation: SFloat = Field(default=0.2, ge=0.0, le=1.0)
+    mu1_sigma_init: SFloat = Field(default=1.0, ge=1e-5, le=10.0)
+    monee_tournament: SInt = Field(default=2, ge=1, le=1000)
 
     @model_validator(mode="after")
     def _rules(self) -> EASettings:
@@ -96,17 +101,23 @@ class EASettings(_Strict):
             raise ValueError(re.sub(r"^(MutationParams|IslandParams)\.", "@", str(err))) from None
         return self
 
-    def island_params(self, network: str, structural: bool, recombination: bool):
-        """The :class:`~swarmevo.island.IslandParams` of a treatment with these factors."""
-        from swarmevo.genome import MutationParams, NeuronLayout
-        from swarmevo.island import IslandParams
+    def mutation_params(self, network: str, structural: bool):
+        """The :class:`~swarmevo.genome.MutationParams` of a treatment with these factors."""
+        from swarmevo.genome import MutationParams
 
-        mutation = MutationParams(
+        return MutationParams(
             point_rate=self.point_rate, point_range=self.point_range,
             structural_rate=self.structural_rate, delete_fraction=self.delete_fraction,
             init_weight_range=self.init_weight_range, init_bias_range=self.init_bias_range,
             structural=structural, network=network, max_redraws=self.max_redraws,
             link_pairs=self.link_pairs, perceptron_links=self.perceptron_links)
+
+    def island_params(self, network: str, structural: bool, recombination: bool):
+        """The :class:`~swarmevo.island.IslandParams` of a treatment with these factors."""
+        from swarmevo.genome import NeuronLayout
+        from swarmevo.island import IslandParams
+
+        mutation = self.mutation_params(network, structural)
         return IslandParams(mu=self.mu, recombination=recombination,
                             similarity_window=tuple(self.similarity_window), mutation=mutation,
                             layout=NeuronLayout(), survivor_ties=self.survivor_ties)
@@ -121,6 +132,8 @@ class Treatment(_Strict):
     recombination: SBool = True
     population: SStr = "random"
     schedule: tuple[ScheduleEntry, ...] = ()
+    #: the on-board algorithm (docs/spec.md §3.6-§3.7): the paper's island EA or a baseline
+    algorithm: Literal["paper", "mu1-online", "medea", "monee"] = "paper"
 
     @model_validator(mode="after")
     def _check(self) -> Treatment:
@@ -137,6 +150,14 @@ class Treatment(_Strict):
                 f"population {pop!r} holds {pop[-1]} networks but the treatment's network is "
                 f"{self.network}"
             )
+        if self.algorithm == "mu1-online":
+            # docs/spec.md §3.7: weights of one fixed topology, its own initial population
+            if self.structural:
+                raise ValueError("algorithm 'mu1-online' evolves the weights of a fixed topology: "
+                                 "set structural = false")
+            if pop != "random":
+                raise ValueError("algorithm 'mu1-online' starts from random weights of one "
+                                 "topology: set population = \"random\"")
         return self
 
 

@@ -102,20 +102,20 @@ def _check_start(exp: Experiment, t: Treatment, genomes: list) -> None:
 
 def build_islands(exp: Experiment, t: Treatment, spec: RunSpec, n_robots: int,
                   start: Populations | None) -> list:
-    from swarmevo.island import Island, random_population
+    """One robot per arena robot, of the treatment's algorithm (swarmevo.algorithms):
+    robot ``r`` starts from island ``r`` of ``start`` (round-robin) or random genomes."""
+    from swarmevo.algorithms import make_robot
 
-    params = island_params(exp, t)
-    islands = []
+    robots = []
     for r in range(n_robots):
-        if start is None:
-            genomes = random_population(params, spec.rng(exp.seed, POPULATION, r),
-                                        exp.ea.initial_hidden)
-            records = None
-        else:
-            genomes, records = start[r % len(start)]
-            _check_start(exp, t, genomes)
-        islands.append(Island(genomes, params, spec.rng(exp.seed, ISLAND, r), records))
-    return islands
+        given = None
+        if start is not None:
+            given = start[r % len(start)]
+            _check_start(exp, t, given[0])
+        robots.append(make_robot(t.algorithm, exp.ea, t.network, t.structural, t.recombination,
+                                 spec.rng(exp.seed, POPULATION, r),
+                                 spec.rng(exp.seed, ISLAND, r), given))
+    return robots
 
 
 @dataclass
@@ -300,7 +300,7 @@ class BatchRunner:
 
     def _restore(self) -> None:
         from swarmevo.arena.batch import ArenaBatch
-        from swarmevo.io import GenomeFormatError, island_state_from_dict
+        from swarmevo.io import GenomeFormatError, robot_state_from_dict
 
         path = self.ckpt_path
         try:
@@ -316,7 +316,7 @@ class BatchRunner:
             _check_arena(self.arena.state_dict(), ArenaBatch(
                 self.exp.arena_config, [r.seed(self.exp.seed, ARENA) for r in self.batch.runs],
                 [arena_schedule(t) for t in self.treatments]).state_dict())
-            self.islands = [[island_state_from_dict(d, f"run {a} island {r}")
+            self.islands = [[robot_state_from_dict(d, f"run {a} island {r}")
                              for r, d in enumerate(_list(run, "islands"))]
                             for a, run in enumerate(islands)]
             if any(len(run) != self.arena.n_robots for run in self.islands):
@@ -336,11 +336,11 @@ class BatchRunner:
                 "batch from its start") from None
 
     def checkpoint(self) -> None:
-        from swarmevo.io import island_state_to_dict
+        from swarmevo.io import robot_state_to_dict
 
         write_checkpoint(self.ckpt_path, {
             "tick": self.arena.tick, "arena": self.arena.state_dict(),
-            "islands": [[island_state_to_dict(isl) for isl in run] for run in self.islands],
+            "islands": [[robot_state_to_dict(isl) for isl in run] for run in self.islands],
             "rows": [_rows_to_arrays(r) for r in self.rows],
             "window_start": int(self.window_start),
             "window_dispensed": np.asarray(self.window_dispensed, np.int64)},
@@ -410,33 +410,64 @@ class BatchRunner:
         for enc in encounters:
             for a, i, j, tick in zip(enc.arena.tolist(), enc.robot_a.tolist(),
                                      enc.robot_b.tolist(), enc.tick.tolist(), strict=True):
+                if self.treatments[a].algorithm != "paper":
+                    continue
                 isl_i, isl_j = self.islands[a][i], self.islands[a][j]
                 ti, tj = isl_i.emigrant(), isl_j.emigrant()
                 for src, dst, isl, sent, ticket in ((j, i, isl_i, tj, ti), (i, j, isl_j, ti, tj)):
                     ok = isl.immigrate(sent.genome, sent.record, ticket)
-                    _record_migration(self.batch.runs[a], self.rows[a], tick, src, dst, sent,
-                                      ticket.slot, isl.serials[ticket.slot] if ok else -1)
+                    _record_migration(self.batch.runs[a], self.rows[a], tick, src, dst,
+                                      sent.serial, sent.genome, ticket.slot,
+                                      isl.serials[ticket.slot] if ok else -1)
+
+    def _broadcast(self, encounters) -> None:
+        """The encounters of the algorithms without islands (swarmevo.algorithms.meet):
+        mEDEA/MONEE robots hear each other's genome and this lifetime's score."""
+        from swarmevo.algorithms import meet
+
+        scores = self.arena.scores
+        for enc in encounters:
+            for a, i, j in zip(enc.arena.tolist(), enc.robot_a.tolist(), enc.robot_b.tolist(),
+                               strict=True):
+                algorithm = self.treatments[a].algorithm
+                if algorithm in ("medea", "monee"):
+                    run = self.islands[a]
+                    meet(algorithm, run[i], run[j], i, j, float(scores[a, i]),
+                         float(scores[a, j]))
 
     def _finish_evaluation(self, t0: int, active, encounters) -> None:
         # migration_timing "encounter": before report. An island does nothing
         # between choosing its offspring and report, so this is exactly what
         # applying each migration at its encounter tick gives. "period_end":
-        # after survivor selection (docs/spec.md §6).
+        # after survivor selection (docs/spec.md §6). mEDEA/MONEE hear the
+        # lifetime's broadcasts before its end either way (docs/spec.md §3.6).
         at_encounter = self.exp.ea.migration_timing == "encounter"
         if at_encounter:
             self._migrate(encounters)
+        self._broadcast(encounters)
         scores = self.arena.scores
+        t_end = t0 + self.exp.ea.evaluation_ticks
         for a, (spec, run) in enumerate(zip(self.batch.runs, self.islands, strict=True)):
             ev = self.rows[a].evals
+            medea = self.treatments[a].algorithm in ("medea", "monee")
             for r, isl in enumerate(run):
                 info = isl.last_offspring
                 genome = active[a][r]
                 score = float(scores[a, r])
-                parents = isl.active_parents
-                slot = isl.report(score)
-                _record_offspring(spec, self.rows[a], r, t0, parents, genome,
-                                  -1 if slot is None else slot,
-                                  -1 if slot is None else isl.serials[slot])
+                if medea:
+                    before = isl.serials
+                    if isl.report(score):
+                        sender, origin_serial = isl.adopted_from
+                        _record_migration(spec, self.rows[a], t_end - 1, sender, r,
+                                          origin_serial, isl.active, 0, isl.serial)
+                    elif before:  # went inactive: its slot is empty (docs/design.md "Results")
+                        _lineage_row(spec, self.rows[a], r, t0, before, -1, 0, genome)
+                else:
+                    parents = isl.active_parents
+                    slot = isl.report(score)
+                    _record_offspring(spec, self.rows[a], r, t0, parents, genome,
+                                      -1 if slot is None else slot,
+                                      -1 if slot is None else isl.serials[slot])
                 ev["treatment"].append(spec.treatment)
                 ev["replicate"].append(spec.replicate)
                 ev["robot"].append(r)
@@ -492,9 +523,11 @@ def _record_offspring(spec: RunSpec, rows: _Rows, robot: int, t0: int, parents, 
 
 
 def _record_migration(spec: RunSpec, rows: _Rows, tick: int, origin: int, destination: int,
-                      sent, slot: int, serial: int) -> None:
-    """One half of an exchange: ``sent`` (an Emigrant of ``origin``) went to
-    ``destination``'s ``slot`` and got ``serial`` there (-1: refused, stale ticket)."""
+                      origin_serial: int, genome, slot: int, serial: int) -> None:
+    """One half of an exchange: member ``origin_serial`` of ``origin`` (its genome
+    ``genome``) went to ``destination``'s ``slot`` and got ``serial`` there (-1:
+    refused, stale ticket). An mEDEA/MONEE adoption is one such row: the
+    adopted genome (mutated on arrival) at the lifetime's last tick."""
     mig = rows.migrations
     mig["event"].append(rows.next_event())
     mig["treatment"].append(spec.treatment)
@@ -502,7 +535,7 @@ def _record_migration(spec: RunSpec, rows: _Rows, tick: int, origin: int, destin
     mig["tick"].append(int(tick))
     mig["origin"].append(int(origin))
     mig["destination"].append(int(destination))
-    mig["origin_serial"].append(int(sent.serial))
+    mig["origin_serial"].append(int(origin_serial))
     mig["serial"].append(int(serial))
     mig["slot"].append(int(slot))
-    mig["hidden_ids"].append(sent.genome.node_ids.tolist())
+    mig["hidden_ids"].append(genome.node_ids.tolist())
