@@ -397,6 +397,7 @@ def robot(
     key: Annotated[Path | None, typer.Option(help="this robot's key file (from `swarmevo keys`)")] = None,
     swarm: Annotated[Path | None, typer.Option(help="swarm file: the server and robot keys")] = None,
     insecure: Annotated[bool, typer.Option("--insecure", help="no authentication or encryption (loopback only)")] = False,
+    algorithm: Annotated[str, typer.Option(help="on-board algorithm: paper, mu1-online, medea or monee (docs/spec.md §3.8)")] = "paper",
 ) -> None:
     """One robot brain: its island, its network, its evaluations and its migrations."""
     from swarmevo.distributed import robot as run_robot
@@ -410,7 +411,7 @@ def robot(
                            network=network, structural=structural, recombination=recombination,
                            log_path=log_path, migrate_bind=migrate_bind,
                            migrate_advertise=migrate_advertise, max_ticks=max_ticks, key=key,
-                           swarm=swarm, insecure=insecure)
+                           swarm=swarm, insecure=insecure, algorithm=algorithm)
     except WorldGone as exc:
         typer.echo(f"swarmevo: error: {exc}", err=True)
         raise typer.Exit(1) from None
@@ -428,11 +429,14 @@ def swarm(
     eval_ticks: Annotated[int, typer.Option(min=1, help="ticks per evaluation period")] = 2500,
     population: Annotated[Path | None, typer.Option(help="population file: robot i starts from island i")] = None,
     insecure: Annotated[bool, typer.Option("--insecure", help="no keys: plain TCP on loopback")] = False,
+    algorithm: Annotated[str, typer.Option(help="every robot's on-board algorithm: paper, mu1-online, medea or monee")] = "paper",
 ) -> None:
     """Start an arena server and N robot processes here (keys made in OUT/keys); stop them all cleanly."""
     from swarmevo.distributed import swarm as run_swarm
 
     kwargs: dict[str, Any] = {"eval_ticks": eval_ticks}
+    if algorithm != "paper":
+        kwargs["algorithm"] = algorithm
     if population is not None:
         kwargs["population"] = str(population)
     result = run_swarm(robots=robots, seed=seed, ticks=ticks, out=out, realtime=realtime,

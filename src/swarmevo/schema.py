@@ -38,6 +38,7 @@ __all__ = [
     "MAX_LINKS",
     "MAX_NODES",
     "MAX_OUTPUTS",
+    "BroadcastMessage",
     "CarrierMessage",
     "ControlMessage",
     "Count",
@@ -309,7 +310,20 @@ class CarrierMessage(_Migration):
     record: RecordDoc
 
 
-MigrationMessage = Annotated[ControlMessage | CarrierMessage, Field(discriminator="kind")]
+class BroadcastMessage(_Migration):
+    """``broadcast`` (mEDEA/MONEE, docs/spec.md §3.6): the sender's active genome,
+    the task score of its current lifetime so far and the genome's serial in the
+    sender; one-way, nothing answers it."""
+
+    kind: Literal["broadcast"]
+    layout: tuple[Id, Id, Id]
+    genome: GenomeColumns
+    score: Float64
+    serial: Count
+
+
+MigrationMessage = Annotated[ControlMessage | CarrierMessage | BroadcastMessage,
+                             Field(discriminator="kind")]
 
 
 # -- world messages (docs/spec.md §3.4 encounters, §4.6 sensors) -------------------

@@ -7,6 +7,10 @@ Seeds (no global randomness): the arena server's arena is ``ArenaBatch(config,
 ``SeedSequence(S, spawn_key=(1,))``; ``swarm(seed=S)`` gives the server ``S``
 and robot ``k`` the seed :func:`robot_seed` ``(S, k)``.
 
+``algorithm`` (docs/spec.md §3.8): ``"paper"`` (the island EA, the default),
+``"mu1-online"``, ``"medea"`` or ``"monee"``; a baseline robot is
+:func:`swarmevo.algorithms.make_robot`'s, from the same two streams.
+
 Security (docs/wire-format.md, "Security"): both take ``key`` (this
 member's key file) and ``swarm`` (the swarm file), or ``insecure=True``,
 which is refused unless every address is loopback.
@@ -30,8 +34,8 @@ from swarmevo.distributed.world import ArenaClient
 from swarmevo.genome import MutationParams
 from swarmevo.island import Island, IslandParams, random_population
 
-__all__ = ["DEFAULT_ADDRESS", "arena_server", "island_params", "robot", "robot_seed",
-           "robot_streams", "starting_island"]
+__all__ = ["DEFAULT_ADDRESS", "arena_server", "baseline_settings", "island_params", "robot",
+           "robot_seed", "robot_streams", "starting_island", "starting_robot"]
 
 DEFAULT_ADDRESS = "tcp://127.0.0.1:5570"
 log = logging.getLogger(__name__)
@@ -108,6 +112,55 @@ def starting_island(population: str | Path | None, seed: int | None, params: Isl
     return _island(population, None, seed, params, index, hidden)
 
 
+def baseline_settings(*, mu: int = 10, similarity_window: tuple[float, float] = (0.5, 0.98),
+                      hidden: int = 5, mu1_reevaluation: float = 0.2,
+                      mu1_sigma_init: float = 1.0, monee_tournament: int = 2):
+    """The experiment's ``EASettings`` a baseline robot is made from (the other
+    keys at their defaults, as :func:`island_params` leaves them)."""
+    from swarmevo.experiment.config import EASettings
+
+    return EASettings(mu=mu, similarity_window=tuple(similarity_window), initial_hidden=hidden,
+                      mu1_reevaluation=mu1_reevaluation, mu1_sigma_init=mu1_sigma_init,
+                      monee_tournament=monee_tournament)
+
+
+def starting_robot(algorithm: str, population: str | Path | None, seed: int | None,
+                   params: IslandParams, index: int, hidden: int = 5,
+                   checkpoint: Path | None = None, **settings: Any):
+    """The robot of ``algorithm`` a robot process starts from: its ``checkpoint``
+    if that exists, else :func:`starting_island` (the paper's) or
+    ``make_robot``'s baseline from ``population`` (island ``index % islands``)
+    or random genomes. Every mistake is a one-line ValueError (launchers check
+    this before starting anything). ``settings``: :func:`baseline_settings`'s."""
+    resume = checkpoint is not None and checkpoint.exists()
+    if algorithm == "paper" and not resume:
+        return starting_island(population, seed, params, index, hidden)
+    from swarmevo.algorithms import ALGORITHMS, make_robot
+
+    if algorithm not in ALGORITHMS:
+        raise ValueError(f"--algorithm must be one of {', '.join(ALGORITHMS)}, got "
+                         f"{str(algorithm)[:40]!r}")
+    if resume:
+        log.info("resuming from checkpoint %s", checkpoint)
+        return load_checkpoint(checkpoint, params, algorithm)
+    isl_ss, pop_ss = robot_streams(seed) if seed is not None else (
+        np.random.SeedSequence(), np.random.SeedSequence())
+    ea = baseline_settings(mu=params.mu, similarity_window=params.similarity_window,
+                           hidden=hidden, **settings)
+    start = None
+    if population is not None:
+        from swarmevo.io import load_population
+
+        pop = load_population(population, params.layout)
+        if not pop.islands:
+            raise ValueError(f"{population}: the population file has no islands")
+        k = index % len(pop.islands)
+        start = (pop.genomes(k), pop.records(k))
+    m = params.mutation
+    return make_robot(algorithm, ea, m.network, m.structural, params.recombination,
+                      np.random.default_rng(pop_ss), np.random.default_rng(isl_ss), start)
+
+
 def _island(population: str | Path | None, checkpoint: Path | None, seed: int | None,
             params: IslandParams, index: int, hidden: int) -> Island:
     if checkpoint is not None and checkpoint.exists():
@@ -135,7 +188,8 @@ def robot(*, connect: str = DEFAULT_ADDRESS, population: str | Path | None = Non
           reconnect_timeout: float = 60.0, slot: int = -1, max_ticks: int | None = None,
           max_growth: float = 4.0, key: str | Path | None = None,
           swarm: str | Path | None = None, insecure: bool = False,
-          stop_when=None) -> dict[str, Any]:
+          stop_when=None, algorithm: str = "paper", mu1_reevaluation: float = 0.2,
+          mu1_sigma_init: float = 1.0, monee_tournament: int = 2) -> dict[str, Any]:
     """One robot brain against the arena server at ``connect``; returns a summary.
 
     Starts from ``checkpoint`` if that file exists, else from ``population``
@@ -148,6 +202,9 @@ def robot(*, connect: str = DEFAULT_ADDRESS, population: str | Path | None = Non
     Immigrants larger than ``max_growth`` times our largest member, or with a
     record no robot can earn, are refused (``ImmigrationLimits``).
     ``stop_when``: polled; True ends the robot cleanly (checkpoint written).
+    ``algorithm``: the on-board algorithm (module docstring); its checkpoint
+    must be of the same one. ``mu1_reevaluation``, ``mu1_sigma_init`` and
+    ``monee_tournament``: the baselines' ``[ea]`` keys (docs/spec.md §3.8).
     """
     check_address(connect, "--connect", bind=False)
     check_address(migrate_bind, "--migrate-bind", bind=True)
@@ -160,8 +217,11 @@ def robot(*, connect: str = DEFAULT_ADDRESS, population: str | Path | None = Non
                            recombination=recombination, similarity_window=similarity_window)
     ckpt = None if checkpoint is None else Path(checkpoint)
     resume = ckpt is not None and ckpt.exists()
-    if not resume:  # check the population file before we join anything
-        starting_island(population, seed, params, max(slot, 0), hidden)
+    settings = {"mu1_reevaluation": mu1_reevaluation, "mu1_sigma_init": mu1_sigma_init,
+                "monee_tournament": monee_tournament}
+    if algorithm != "paper" or not resume:  # check the population file before we join anything
+        starting_robot(algorithm, population, seed, params, max(slot, 0), hidden, ckpt,
+                       **settings)
     transport = ZmqTransport(migrate_bind, advertise=migrate_advertise, security=security)
     try:
         world = ArenaClient(connect, slot=slot, idle_timeout=idle_timeout,
@@ -172,7 +232,11 @@ def robot(*, connect: str = DEFAULT_ADDRESS, population: str | Path | None = Non
         raise
     try:
         index = world.connect(transport.address)
-        island = _island(population, ckpt, seed, params, index, hidden)
+        if algorithm == "paper":
+            island = _island(population, ckpt, seed, params, index, hidden)
+        else:
+            island = starting_robot(algorithm, population, seed, params, index, hidden, ckpt,
+                                    **settings)
         # the most a robot can earn in one period, or our own starting records
         # if they claim more (a population from runs with longer periods)
         own = max([max(r.own_score, r.fitness) for r in island.records], default=0.0)

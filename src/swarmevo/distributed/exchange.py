@@ -13,6 +13,15 @@ Whole islands: an island is only touched through ``Island.emigrant()`` (which
 changes nothing) and ``Island.immigrate(genome, record, ticket)``, called once
 the peer's genome has arrived and been validated, into the sent member's place.
 
+Broadcasts (mEDEA/MONEE, docs/spec.md §3.6): ``endpoint.broadcast(xid, peer,
+sent)`` sends one ``broadcast`` (``sent``: the active genome, this lifetime's
+score, its serial) or, from an inactive robot, one ``abort`` ("nothing to
+send"), and waits for the peer's one message; nothing answers either. The
+robot is never touched here: the caller gets the validated genome, score and
+serial and hands them to ``MedeaRobot.receive``. The same identity check and
+the same :class:`ImmigrationLimits` (size, and the score as an ``own_score``)
+apply as for migrants.
+
 Who sent a message is what the transport vouches for (``recv_from``: the
 CURVE key that authenticated the connection, or the in-process sender), not
 the message's ``from`` field; only a transport that cannot tell (insecure
@@ -35,17 +44,18 @@ from typing import Any, Literal
 from swarmevo.distributed.logs import LogLimiter
 from swarmevo.distributed.transport import Transport
 from swarmevo.distributed.wire import Message, WireError, WireLimits, decode, encode
-from swarmevo.genome import Genome
+from swarmevo.genome import Genome, NeuronLayout
 from swarmevo.island import Emigrant, Island
 
-__all__ = ["Endpoint", "ImmigrationLimits", "Outcome", "exchange_in_process"]
+__all__ = ["Endpoint", "ImmigrationLimits", "Outcome", "exchange_in_process", "robot_layout"]
 
 log = logging.getLogger(__name__)
 
-Outcome = Literal["done", "timeout", "rejected", "aborted", "stale", "refused"]
-"""done: we immigrated the peer's genome; stale: it arrived but our sent member
-had been replaced meanwhile, so the island dropped it (Island.immigrate);
-refused: it failed :class:`ImmigrationLimits`."""
+Outcome = Literal["done", "timeout", "rejected", "aborted", "stale", "refused", "silent"]
+"""done: we immigrated the peer's genome (a broadcast: we heard it); stale: it
+arrived but our sent member had been replaced meanwhile, so the island dropped
+it (Island.immigrate); refused: it failed :class:`ImmigrationLimits`; silent:
+the peer of a broadcast encounter was inactive (it sent an ``abort``)."""
 
 
 @dataclass(frozen=True)
@@ -84,11 +94,9 @@ class ImmigrationLimits:
 
     def check(self, genome: Genome, record: Any, island: Island) -> str | None:
         """Why ``genome``/``record`` may not immigrate into ``island``, or None."""
-        largest = max(len(g) for g in island.population)
-        bound = min(self.max_genes, max(self.size_floor, math.ceil(self.max_growth * largest)))
-        if len(genome) > bound:
-            return (f"genome of {len(genome)} genes exceeds {bound} (our largest has {largest}, "
-                    f"the ceiling is {self.max_genes})")
+        why = self._size(genome, island)
+        if why is not None:
+            return why
         if self.max_score is not None:
             lo, hi, w = self.min_score, self.max_score, record.offspring_weight_sum
             slack = 1e-9 * max(1.0, abs(hi), abs(lo)) * (1.0 + w)
@@ -99,7 +107,34 @@ class ImmigrationLimits:
                         f"in {w} periods")
         return None
 
-_EARLY_MAX = 32  # offers that arrive before the world told us of the encounter
+    def check_broadcast(self, genome: Genome, score: float, robot: Any) -> str | None:
+        """Why a broadcast genome with ``score`` (its sender's score of one lifetime
+        so far) may not reach ``robot``, or None. An inactive robot has no member
+        to measure against: only the ceiling ``max_genes`` bounds it then."""
+        why = self._size(genome, robot)
+        if why is not None:
+            return why
+        if self.max_score is not None and not self.min_score <= score <= self.max_score:
+            return f"own score {score} outside [{self.min_score}, {self.max_score}]"
+        return None
+
+    def _size(self, genome: Genome, robot: Any) -> str | None:
+        members = robot.population
+        largest = max((len(g) for g in members), default=0)
+        bound = self.max_genes if not members else min(
+            self.max_genes, max(self.size_floor, math.ceil(self.max_growth * largest)))
+        if len(genome) > bound:
+            return (f"genome of {len(genome)} genes exceeds {bound} (our largest has {largest}, "
+                    f"the ceiling is {self.max_genes})")
+        return None
+
+def robot_layout(robot: Any) -> NeuronLayout:
+    """The neuron layout of an island or a baseline robot ((mu+1)-online has no
+    parameter for it: its genomes use the default one)."""
+    return getattr(getattr(robot, "params", None), "layout", None) or NeuronLayout()
+
+
+_EARLY_MAX = 32  # offers (broadcasts) that arrive before the world told us of the encounter
 
 
 @dataclass
@@ -112,6 +147,7 @@ class _Exchange:
     received: Message | None = None  # responder: the validated offer, held until commit
     outcome: Outcome | None = None
     key: str = ""  # the identity the transport must report for the peer
+    broadcast: bool = False  # a broadcast encounter (mEDEA/MONEE), not a migration
 
 
 class Endpoint:
@@ -136,14 +172,16 @@ class Endpoint:
         self.timeout = timeout
         self.limits = WireLimits() if limits is None else limits
         self.immigration = ImmigrationLimits() if immigration is None else immigration
-        self.layout = island.params.layout
+        self.layout = robot_layout(island)
         self.clock = clock
         self._open: dict[int, _Exchange] = {}
-        self._early: OrderedDict[int, tuple[float, bytes, str | None]] = OrderedDict()
+        # xid -> (arrival, bytes, origin, kind)
+        self._early: OrderedDict[int, tuple[float, bytes, str | None, str]] = OrderedDict()
         self.outcomes: dict[int, Outcome] = {}
         self.rejected = 0  # messages that failed validation (for logs and tests)
         self.refused = 0  # valid immigrants refused by the EA limits
         self.refusals: dict[str, int] = {}  # ... by kind ("size", "record")
+        self.heard: dict[int, Message] = {}  # broadcasts received, until broadcast() returns
         self._warn = LogLimiter(log)
 
     @property
@@ -165,7 +203,7 @@ class Endpoint:
             self._send(ex, "offer", ex.ticket)
         else:
             early = self._early.pop(ex.xid, None)
-            if early is not None:
+            if early is not None and early[3] == "offer":
                 self._on_message(early[1], early[2])
 
     def done(self, xid: int) -> bool:
@@ -185,6 +223,34 @@ class Endpoint:
         self.begin(xid, peer, initiator, key)
         return self.wait(xid)
 
+    def begin_broadcast(self, xid: int, peer: str, sent: Any, key: str | None = None) -> None:
+        """Start broadcast encounter ``xid`` with ``peer``: send ``sent`` (with
+        ``genome``, ``score`` and ``serial``, as ``MedeaRobot.broadcast`` gives)
+        or, for None (an inactive robot), an ``abort``; then listen for the peer's."""
+        if xid in self._open or xid in self.outcomes:
+            self._warn.warning("exchange %d already known; ignored", xid)
+            return
+        ex = _Exchange(int(xid), peer, False, self.clock() + self.timeout, key=key or peer,
+                       broadcast=True)
+        self._open[ex.xid] = ex
+        if sent is None:
+            self._send(ex, "abort")
+        else:
+            self._deliver(ex, Message("broadcast", ex.xid, self.address, sent.genome,
+                                      score=float(sent.score), serial=int(sent.serial)))
+        early = self._early.pop(ex.xid, None)
+        if early is not None:
+            self._on_message(early[1], early[2])
+
+    def broadcast(self, xid: int, peer: str, sent: Any, key: str | None = None
+                  ) -> tuple[Outcome, Message | None]:
+        """Blocking: ``begin_broadcast`` and pump until the peer's message is in
+        (or the encounter timed out); returns the outcome and, for ``"done"``,
+        the validated ``broadcast`` message (genome, score, serial)."""
+        self.begin_broadcast(xid, peer, sent, key)
+        outcome = self.wait(xid)
+        return outcome, self.heard.pop(xid, None)
+
     def wait(self, xid: int) -> Outcome:
         ex = self._open.get(xid)
         if ex is None and xid not in self.outcomes:
@@ -202,30 +268,36 @@ class Endpoint:
 
     # -- internals -----------------------------------------------------------
     def _send(self, ex: _Exchange, kind: str, ticket: Emigrant | None = None) -> None:
-        msg = Message(kind, ex.xid, self.address,  # type: ignore[arg-type]
-                      None if ticket is None else ticket.genome,
-                      None if ticket is None else ticket.record)
+        self._deliver(ex, Message(kind, ex.xid, self.address,  # type: ignore[arg-type]
+                                  None if ticket is None else ticket.genome,
+                                  None if ticket is None else ticket.record))
+
+    def _deliver(self, ex: _Exchange, msg: Message) -> None:
         key = None if ex.key == ex.peer else ex.key
         if not self.transport.send(ex.peer, encode(msg, self.layout), key):
-            log.info("exchange %d: %s to %s not delivered", ex.xid, kind, ex.peer)
+            log.info("exchange %d: %s to %s not delivered", ex.xid, msg.kind, ex.peer)
 
     def _finish(self, ex: _Exchange, outcome: Outcome) -> None:
         ex.outcome = outcome
         self._open.pop(ex.xid, None)
         self.outcomes[ex.xid] = outcome
-        if outcome not in ("done", "stale"):
-            # Drop queued messages to a peer that failed us (ZeroMQ queues).
+        # Drop queued messages to a peer that failed us (ZeroMQ queues); a
+        # broadcast only when the peer went silent: our own message may still
+        # be on its way to a peer that answered, refused or not.
+        if outcome == "timeout" if ex.broadcast else outcome not in ("done", "stale"):
             self.transport.forget(ex.peer)
         if len(self.outcomes) > 1024:  # bounded memory on a long-lived robot
             for old in list(self.outcomes)[:512]:
                 del self.outcomes[old]
+        while len(self.heard) > 64:  # heard by pump() but never collected by broadcast()
+            del self.heard[next(iter(self.heard))]
 
     def _expire(self) -> None:
         now = self.clock()
         for ex in [e for e in self._open.values() if now >= e.deadline]:
             log.info("exchange %d with %s timed out", ex.xid, ex.peer)
             self._finish(ex, "timeout")
-        for xid in [x for x, (t, _, _) in self._early.items() if now - t > self.timeout]:
+        for xid in [x for x, (t, *_) in self._early.items() if now - t > self.timeout]:
             del self._early[xid]
 
     def _immigrate(self, ex: _Exchange, msg: Message) -> None:
@@ -238,13 +310,16 @@ class Endpoint:
         why = self.immigration.check(msg.genome, msg.record, self.island)
         if why is None:
             return False
-        self.refused += 1
-        kind = "size" if why.startswith("genome") else "record"
-        self.refusals[kind] = self.refusals.get(kind, 0) + 1
-        self._warn.warning("exchange %d: refused the immigrant from %s: %s", ex.xid, ex.peer, why)
+        self._refused(ex, "immigrant", why)
         self._send(ex, "abort")
         self._finish(ex, "refused")
         return True
+
+    def _refused(self, ex: _Exchange, what: str, why: str) -> None:
+        self.refused += 1
+        kind = "size" if why.startswith("genome") else "record"
+        self.refusals[kind] = self.refusals.get(kind, 0) + 1
+        self._warn.warning("exchange %d: refused the %s from %s: %s", ex.xid, what, ex.peer, why)
 
     def _reject(self, msg: str, *args: object) -> None:
         self.rejected += 1
@@ -257,9 +332,9 @@ class Endpoint:
             return self._reject("rejected a migration message: %s", e)
         ex = self._open.get(msg.xid)
         if ex is None:
-            if msg.kind == "offer" and msg.xid not in self.outcomes:
+            if msg.kind in ("offer", "broadcast", "abort") and msg.xid not in self.outcomes:
                 # The peer heard of the encounter before we did: keep it briefly.
-                self._early[msg.xid] = (self.clock(), data, origin)
+                self._early[msg.xid] = (self.clock(), data, origin, msg.kind)
                 while len(self._early) > _EARLY_MAX:
                     self._early.popitem(last=False)
             return
@@ -270,7 +345,9 @@ class Endpoint:
         if who != expected:
             return self._reject("exchange %d: message from %s, expected %s", msg.xid, who,
                                 expected)
-        if msg.kind == "abort":
+        if ex.broadcast:
+            self._on_broadcast(ex, msg)
+        elif msg.kind == "abort":
             self._finish(ex, "aborted")
         elif ex.initiator and msg.kind == "answer" and ex.outcome is None:
             if not self._refuse(ex, msg):
@@ -283,6 +360,21 @@ class Endpoint:
                 self._send(ex, "answer", ex.ticket)
         elif not ex.initiator and msg.kind == "commit" and ex.received is not None:
             self._immigrate(ex, ex.received)
+        else:
+            self._reject("exchange %d: unexpected %s", msg.xid, msg.kind)
+
+    def _on_broadcast(self, ex: _Exchange, msg: Message) -> None:
+        """The peer's one message of a broadcast encounter (identity checked)."""
+        if msg.kind == "abort":
+            self._finish(ex, "silent")
+        elif msg.kind == "broadcast":
+            why = self.immigration.check_broadcast(msg.genome, msg.score, self.island)
+            if why is None:
+                self.heard[ex.xid] = msg
+                self._finish(ex, "done")
+                return
+            self._refused(ex, "broadcast", why)
+            self._finish(ex, "refused")
         else:
             self._reject("exchange %d: unexpected %s", msg.xid, msg.kind)
 

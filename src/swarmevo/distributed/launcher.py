@@ -23,7 +23,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from swarmevo.distributed.api import island_params, robot_seed, starting_island
+from swarmevo.distributed.api import island_params, robot_seed, starting_robot
 from swarmevo.distributed.security import (
     KeyPair,
     SwarmFile,
@@ -170,15 +170,12 @@ def _check_inputs(robots: int, seed: int, robot_kwargs: dict[str, Any], out: Pat
     eval_ticks = robot_kwargs.get("eval_ticks", 2500)
     if not isinstance(eval_ticks, int) or eval_ticks < 1:
         raise ValueError("--eval-ticks must be a positive integer")
+    settings = {k: robot_kwargs[k] for k in (
+        "mu1_reevaluation", "mu1_sigma_init", "monee_tournament") if k in robot_kwargs}
     for k in range(robots):
-        ckpt = out / f"robot-{k}.checkpoint.json"
-        if ckpt.exists():
-            from swarmevo.distributed.brain import load_checkpoint
-
-            load_checkpoint(ckpt, params)
-        else:
-            starting_island(population, robot_seed(seed, k), params, k,
-                            robot_kwargs.get("hidden", 5))
+        starting_robot(robot_kwargs.get("algorithm", "paper"), population, robot_seed(seed, k),
+                       params, k, robot_kwargs.get("hidden", 5),
+                       out / f"robot-{k}.checkpoint.json", **settings)
 
 
 class _Signalled(Exception):

@@ -1,4 +1,5 @@
-"""The genome wire format for migration between robots (docs/spec.md §3, "Migration").
+"""The genome wire format between robots: migration (docs/spec.md §3.4) and the
+broadcasts of mEDEA/MONEE (docs/spec.md §3.6).
 
 One message is one msgpack map (``docs/wire-format.md`` is the language-neutral
 description; this module is its reference implementation). Decoding is
@@ -20,7 +21,9 @@ What is checked on receipt, in this order:
    ``Genome.from_arrays`` (equal column lengths, ids in range, unique ids and
    pairs, no link into an input: docs/spec.md §1.1);
 6. record: :class:`swarmevo.schema.RecordDoc`, the one of population files:
-   every field of ``FitnessRecord`` once, finite, bounded by ``max_abs``.
+   every field of ``FitnessRecord`` once, finite, bounded by ``max_abs``;
+   a ``broadcast`` has no record but a ``score`` (finite float 64, at most
+   ``max_abs``) and a ``serial`` (an integer in ``[0, 2**63)``).
 """
 
 from __future__ import annotations
@@ -35,7 +38,13 @@ from pydantic import TypeAdapter, ValidationError
 
 from swarmevo.distributed.records import record_from_doc, record_problem, record_to_wire
 from swarmevo.genome import Genome, NeuronLayout
-from swarmevo.schema import ControlMessage, GenomeColumns, MigrationMessage, first_error
+from swarmevo.schema import (
+    BroadcastMessage,
+    ControlMessage,
+    GenomeColumns,
+    MigrationMessage,
+    first_error,
+)
 
 __all__ = [
     "FORMAT",
@@ -50,9 +59,10 @@ __all__ = [
 
 FORMAT = "swarmevo-migration"
 VERSION = 1
-Kind = Literal["offer", "answer", "commit", "abort"]
-KINDS: tuple[str, ...] = ("offer", "answer", "commit", "abort")
-# offer/answer carry a genome; commit/abort only name the exchange.
+Kind = Literal["offer", "answer", "commit", "abort", "broadcast"]
+KINDS: tuple[str, ...] = ("offer", "answer", "commit", "abort", "broadcast")
+# offer/answer carry a genome and its record, broadcast a genome, a score and a
+# serial; commit/abort only name the exchange.
 _CARRIES_GENOME = frozenset({"offer", "answer"})
 
 
@@ -86,7 +96,8 @@ class Message:
 
     ``xid`` names the exchange (given by the world with the encounter),
     ``sender`` is the transport address of the robot that sent it.
-    ``genome`` and ``record`` are set for ``offer`` and ``answer`` only.
+    ``genome`` and ``record`` are set for ``offer`` and ``answer`` only;
+    ``genome``, ``score`` and ``serial`` for ``broadcast`` only.
     """
 
     kind: Kind
@@ -94,6 +105,8 @@ class Message:
     sender: str
     genome: Genome | None = None
     record: Any = None
+    score: float | None = None
+    serial: int | None = None
 
 
 # -- encoding -----------------------------------------------------------------
@@ -115,17 +128,26 @@ def encode(msg: Message, layout: NeuronLayout | None = None) -> bytes:
     if msg.kind in _CARRIES_GENOME:
         if msg.genome is None or msg.record is None:
             raise ValueError(f"a {msg.kind} message needs a genome and a record")
-        g = msg.genome
-        body["layout"] = [layout.n_inputs, layout.n_outputs, layout.id_space]
-        body["genome"] = {
-            "node_id": g.node_ids.tolist(),
-            "node_bias": g.node_bias.tolist(),
-            "link_src": g.link_src.tolist(),
-            "link_dst": g.link_dst.tolist(),
-            "link_weight": g.link_weight.tolist(),
-        }
+        _put_genome(body, msg.genome, layout)
         body["record"] = record_to_wire(msg.record)
+    elif msg.kind == "broadcast":
+        if msg.genome is None or msg.score is None or msg.serial is None:
+            raise ValueError("a broadcast message needs a genome, a score and a serial")
+        _put_genome(body, msg.genome, layout)
+        body["score"] = float(msg.score)
+        body["serial"] = int(msg.serial)
     return msgpack.packb(body, use_bin_type=True, use_single_float=False)
+
+
+def _put_genome(body: dict[str, Any], g: Genome, layout: NeuronLayout) -> None:
+    body["layout"] = [layout.n_inputs, layout.n_outputs, layout.id_space]
+    body["genome"] = {
+        "node_id": g.node_ids.tolist(),
+        "node_bias": g.node_bias.tolist(),
+        "link_src": g.link_src.tolist(),
+        "link_dst": g.link_dst.tolist(),
+        "link_weight": g.link_weight.tolist(),
+    }
 
 
 # -- decoding -----------------------------------------------------------------
@@ -156,6 +178,8 @@ _ADAPTER = TypeAdapter(MigrationMessage)
 _GENOME_KEYS = tuple(GenomeColumns.model_fields)
 _CARRIER_KEYS = sorted({"format", "v", "kind", "xid", "from", "layout", "genome", "record"})
 _CONTROL_KEYS = sorted({"format", "v", "kind", "xid", "from"})
+_BROADCAST_KEYS = sorted({"format", "v", "kind", "xid", "from", "layout", "genome", "score",
+                          "serial"})
 
 
 def _problem(e: dict[str, Any], body: dict, _layout: NeuronLayout) -> str:
@@ -170,12 +194,17 @@ def _problem(e: dict[str, Any], body: dict, _layout: NeuronLayout) -> str:
     if field == "v":
         return f"unsupported version {_short(body.get('v'))} (this reader speaks {VERSION})"
     if field is None or (not rest and kind in ("missing", "extra_forbidden")):
-        keys = _CARRIER_KEYS if tag in _CARRIES_GENOME else _CONTROL_KEYS
+        keys = _CARRIER_KEYS if tag in _CARRIES_GENOME else (
+            _BROADCAST_KEYS if tag == "broadcast" else _CONTROL_KEYS)
         return f"a {tag} message has exactly the keys {keys}"
     if field == "xid":
         return "xid must be an integer in [0, 2**63)"
     if field == "from":
         return "from must be a non-empty string"
+    if field == "score":
+        return "score must be a finite float"
+    if field == "serial":
+        return "serial must be an integer in [0, 2**63)"
     if field == "layout":
         ours = [_layout.n_inputs, _layout.n_outputs, _layout.id_space]
         return f"neuron layout {_short(body.get('layout'))} differs from ours {ours!r}"
@@ -218,6 +247,21 @@ def decode(data: Any, layout: NeuronLayout | None = None,
         raise WireError("from must be a non-empty string")
     if isinstance(msg, ControlMessage):
         return Message(msg.kind, msg.xid, msg.sender)
+    genome = _genome(msg, layout, limits)
+    if isinstance(msg, BroadcastMessage):
+        if abs(msg.score) > limits.max_abs:
+            raise WireError("score must be a finite float")
+        return Message(msg.kind, msg.xid, msg.sender, genome, score=msg.score,
+                       serial=msg.serial)
+    try:
+        record = record_from_doc(msg.record, limits.max_abs)
+    except ValueError as e:
+        raise WireError(f"invalid record: {e}") from None
+    return Message(msg.kind, msg.xid, msg.sender, genome, record)
+
+
+def _genome(msg: Any, layout: NeuronLayout, limits: WireLimits) -> Genome:
+    """The genome of a validated message that carries one (checks 4 and 5)."""
     ours = (layout.n_inputs, layout.n_outputs, layout.id_space)
     if msg.layout != ours:
         raise WireError(f"neuron layout {list(msg.layout)!r} differs from ours {list(ours)!r}")
@@ -226,11 +270,6 @@ def decode(data: Any, layout: NeuronLayout | None = None,
         if values.dtype.kind == "f" and values.size and np.abs(values).max() > limits.max_abs:
             raise WireError(f"genome.{name} holds a non-finite or too large value")
     try:
-        genome = Genome.from_arrays(*columns, layout=layout)
+        return Genome.from_arrays(*columns, layout=layout)
     except ValueError as e:  # duplicates, links into inputs: docs/spec.md §1.1 invariants
         raise WireError(f"invalid genome: {e}") from None
-    try:
-        record = record_from_doc(msg.record, limits.max_abs)
-    except ValueError as e:
-        raise WireError(f"invalid record: {e}") from None
-    return Message(msg.kind, msg.xid, msg.sender, genome, record)
