@@ -57,6 +57,7 @@ class Treatment:
     structural: bool
     recombination: bool
     change_points: tuple[ChangePoint, ...] = ()
+    algorithm: str = "paper"  # docs/spec.md §3.8 (older folders: the paper's)
 
     @property
     def factors(self) -> tuple[str, bool, bool]:
@@ -106,7 +107,8 @@ def format_ticks(tick: int) -> str:
 
 
 def _change_points(schedule: list[dict]) -> tuple[ChangePoint, ...]:
-    """Ticks where any mode changes; the tick-0 entry only sets the start mode."""
+    """Ticks where any mode changes or a station moves (mode ``"relocate"``); the
+    tick-0 entries only set the start."""
     points = []
     for entry in schedule or []:
         kind = entry.get("kind", "change")
@@ -120,7 +122,8 @@ def _change_points(schedule: list[dict]) -> tuple[ChangePoint, ...]:
                 if tick > 0:
                     points.append(ChangePoint(tick, tick, str(modes[k % len(modes)])))
         elif int(entry.get("tick", 0)) > 0:
-            points.append(ChangePoint(int(entry["tick"]), int(entry["tick"]), str(entry["mode"])))
+            mode = "relocate" if kind == "relocate" else str(entry["mode"])
+            points.append(ChangePoint(int(entry["tick"]), int(entry["tick"]), mode))
     return tuple(sorted(set(points), key=lambda c: (c.start, c.end, c.mode)))
 
 
@@ -132,6 +135,7 @@ def _treatments(config: dict) -> list[Treatment]:
                 name=str(t["name"]), network=str(t["network"]).upper(),
                 structural=bool(t["structural"]), recombination=bool(t["recombination"]),
                 change_points=_change_points(t.get("schedule", [])),
+                algorithm=str(t.get("algorithm", "paper")),
             ))
         except KeyError as err:
             raise ResultsError(f"experiment.toml: treatment {t.get('name', '?')!r} lacks {err}") from None

@@ -22,7 +22,13 @@ from swarmevo.arena.layout import box_arrays, place_robots, place_stations
 from swarmevo.arena.noise import noise_key
 from swarmevo.arena.physics import substeps
 from swarmevo.arena.proximity import proximity_dirs
-from swarmevo.arena.schedule import blink_phases, expand
+from swarmevo.arena.schedule import (
+    RELOCATE,
+    ScheduleError,
+    blink_phases,
+    check_relocations,
+    expand,
+)
 from swarmevo.arena.sensors import sensor_scratch_size
 from swarmevo.arena.stations import RECHARGE_RULES, palette
 from swarmevo.network.packed import scratch_size
@@ -30,7 +36,7 @@ from swarmevo.network.packed import scratch_size
 # Names of the per-arena state arrays, in snapshot order.
 _STATE = ("stations", "pose", "supply", "occupant", "since", "charge", "recharge", "mode",
           "phase", "score", "dispensed", "last_mig", "ev_ptr", "noise_key")
-_EVENTS = ("ev_start", "ev_tick", "ev_station", "ev_mode")
+_EVENTS = ("ev_start", "ev_tick", "ev_station", "ev_mode", "ev_x", "ev_y")
 _NET = ("node_start", "bias", "act", "w_start", "w", "row_start", "link_src", "link_w")
 # sensing records no encounters: empty buffers of the kernel's types
 _NO_ENCOUNTERS = (np.zeros((1, 1, 3), np.int64), np.zeros(1, np.int64), np.zeros(1, np.int64))
@@ -62,6 +68,12 @@ def _child(ss: np.random.SeedSequence, k: int) -> np.random.Generator:
     # reused and always gives the same arena.
     return np.random.default_rng(np.random.SeedSequence(
         ss.entropy, spawn_key=(*ss.spawn_key, k), pool_size=ss.pool_size))
+
+
+def station_layout(config: ArenaConfig, seed: int | np.random.SeedSequence) -> np.ndarray:
+    """The initial station centres ``(n_stations, 2)`` of the arena of ``seed``, as
+    :class:`ArenaBatch` places them (without building the arena)."""
+    return place_stations(config, _child(_seed_sequence(seed), 0))
 
 
 def _still_networks(n_nets: int, n_in: int = 12, n_out: int = 2) -> dict[str, np.ndarray]:
@@ -109,9 +121,16 @@ class ArenaBatch:
             ss = _seed_sequence(seed)
             layout_rng = _child(ss, 0)
             st["stations"][a] = place_stations(c, layout_rng)
-            st["pose"][a] = place_robots(c, layout_rng, st["stations"][a])
+            sched = expand(schedules[a], S, _child(ss, 2))
+            if (sched.mode == RELOCATE).any():
+                try:
+                    check_relocations(schedules[a], c, st["stations"][a])
+                except ScheduleError as err:
+                    raise ScheduleError(f"arena {a}: {err}") from None
+            # robots start clear of the stations as they stand at tick 0
+            st["pose"][a] = place_robots(c, layout_rng, sched.positions_at(0, st["stations"][a]))
             st["phase"][a] = blink_phases(S, c.blink_period, _child(ss, 1))
-            expanded.append(expand(schedules[a], S, _child(ss, 2)))
+            expanded.append(sched)
             # its own stream (child 3): drawn even when the noise is off, so
             # switching noise on changes nothing else of the arena
             st["noise_key"][a] = noise_key(_child(ss, 3))
@@ -128,6 +147,8 @@ class ArenaBatch:
         ev = {"ev_start": np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)}
         for name, attr in (("ev_tick", "tick"), ("ev_station", "station"), ("ev_mode", "mode")):
             ev[name] = np.concatenate([getattr(e, attr) for e in expanded]).astype(np.int64)
+        for name, attr in (("ev_x", "x"), ("ev_y", "y")):
+            ev[name] = np.concatenate([getattr(e, attr) for e in expanded]).astype(np.float64)
         st["ev_ptr"][:] = ev["ev_start"][:-1]
         self._setup(c, 0, st, ev, _still_networks(n_a * R))
         K.init_events(self._state, self._events, 0)
@@ -168,7 +189,7 @@ class ArenaBatch:
         self._state = K.State(**{k: st[k] for k in K.State._fields
                                  if k not in ("discs", "disc_col")},
                               discs=self._discs, disc_col=self._disc_col)
-        self._events = K.Events(ev["ev_start"], ev["ev_tick"], ev["ev_station"], ev["ev_mode"])
+        self._events = K.Events(*(ev[name] for name in _EVENTS))
         self._set_net(net)
 
     def _set_net(self, net: dict) -> None:
@@ -309,7 +330,11 @@ class ArenaBatch:
         st = {k: np.array(state[k], dtype=np.float64 if k in floats else
                           (np.uint64 if k == "noise_key" else np.int64))
               for k in _STATE}
-        ev = {k: np.array(d["events"][k], dtype=np.int64) for k in _EVENTS}
+        events = dict(d["events"])
+        for k in ("ev_x", "ev_y"):  # older snapshots had mode events only
+            events.setdefault(k, np.full(len(events["ev_tick"]), np.nan))
+        ev = {k: np.array(events[k], dtype=np.float64 if k in ("ev_x", "ev_y") else np.int64)
+              for k in _EVENTS}
         net = {k: np.array(d["networks"][k], dtype=np.float64 if k in floats else
                            (np.int32 if k == "link_src" else np.int64))
                for k in _NET}

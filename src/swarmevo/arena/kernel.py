@@ -19,8 +19,8 @@ stations:
 - :class:`Params`: the scalar settings of :class:`~swarmevo.arena.config.ArenaConfig`
   the tick needs (the same for every arena);
 - :class:`Geometry`: walls, boxes and colours, shared by all arenas;
-- :class:`State`: everything that changes (poses, stations, scores, the
-  schedule pointer, the noise keys);
+- :class:`State`: everything that changes (poses, station centres (moved by
+  relocation events), supplies, scores, the schedule pointer, the noise keys);
 - :class:`Events`: each arena's schedule events, sorted by tick, concatenated;
 - :class:`Nets`: the packed networks (robot r of arena a drives network a*R + r);
 - :class:`Buffers`: work arrays and the encounter records.
@@ -58,8 +58,9 @@ State = namedtuple("State", [
     "stations", "pose", "discs", "disc_col", "supply", "occupant", "since", "charge",
     "recharge", "mode", "phase", "score", "dispensed", "last_mig", "ev_ptr", "noise_key"])
 #: ``start[A + 1]`` (arena a's events are ``start[a]:start[a + 1]``), ``tick``,
-#: ``station``, ``mode``.
-Events = namedtuple("Events", ["start", "tick", "station", "mode"])
+#: ``station``, ``mode`` (a code of schedule.MODES, or schedule.RELOCATE: move the
+#: station to ``x``, ``y``; float64, NaN for mode events).
+Events = namedtuple("Events", ["start", "tick", "station", "mode", "x", "y"])
 #: The arrays of :class:`swarmevo.network.PackedNetworks` that ``net_step`` reads.
 Nets = namedtuple("Nets", [
     "node_start", "bias", "act", "w_start", "w", "row_start", "link_src", "link_w"])
@@ -73,11 +74,21 @@ NEVER = -(1 << 62)  # last migration tick of a robot that never migrated
 
 @njit(cache=True, inline="always")
 def _apply_events(a, t, st, ev):
-    """Apply arena a's schedule events with tick <= t (in order: later wins)."""
+    """Apply arena a's schedule events with tick <= t (in order: later wins).
+
+    A relocation (mode < 0) moves the station's centre in the state and in the
+    vision's disc list; the ranges follow at the next station update."""
     p = st.ev_ptr[a]
     end = ev.start[a + 1]
     while p < end and ev.tick[p] <= t:
-        st.mode[a, ev.station[p]] = ev.mode[p]
+        s = ev.station[p]
+        if ev.mode[p] >= 0:
+            st.mode[a, s] = ev.mode[p]
+        else:
+            st.stations[a, s, 0] = ev.x[p]
+            st.stations[a, s, 1] = ev.y[p]
+            st.discs[a, s, 0] = ev.x[p]
+            st.discs[a, s, 1] = ev.y[p]
         p += 1
     st.ev_ptr[a] = p
 

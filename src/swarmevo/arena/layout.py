@@ -129,6 +129,36 @@ def _place_discs(
     return placed
 
 
+def station_gaps(config: ArenaConfig) -> tuple[float, float]:
+    """``(margin, spacing)`` of a station centre (docs/spec.md §4.1): its least
+    distance from the walls and from any box (radius + ``station_clearance``),
+    and from another station's centre (``station_min_spacing``, never overlapping)."""
+    r = config.station_radius
+    return r + config.station_clearance, max(config.station_min_spacing, 2 * r)
+
+
+def station_spot_problem(config: ArenaConfig, x: float, y: float,
+                         others: dict[int, tuple[float, float]]) -> str | None:
+    """Why a station centred at ``(x, y)`` breaks the placement rules of
+    :func:`place_stations` (walls, boxes, the stations ``others``: index -> centre),
+    or None when it may stand there."""
+    margin, spacing = station_gaps(config)
+    if not (margin <= x <= config.width - margin and margin <= y <= config.height - margin):
+        return (f"a centre must lie {margin:g} m clear of the walls, x in [{margin:g}, "
+                f"{config.width - margin:g}] and y in [{margin:g}, {config.height - margin:g}]")
+    rects, _ = box_arrays(config)
+    for b, rect in enumerate(rects):
+        d = float(_box_distance(np.array([x]), np.array([y]), rect[None])[0])
+        if d < margin:
+            return f"it would be {d:.3g} m from box {b}, at least {margin:g} m needed"
+    for o, (ox, oy) in sorted(others.items()):
+        d2 = (x - ox) ** 2 + (y - oy) ** 2
+        if d2 < spacing * spacing:
+            return (f"it would be {d2 ** 0.5:.3g} m from station {o} at ({ox:g}, {oy:g}), "
+                    f"centres at least {spacing:g} m apart")
+    return None
+
+
 def place_stations(config: ArenaConfig, rng: np.random.Generator) -> np.ndarray:
     """Random station centres ``(n_stations, 2)`` (docs/spec.md §4.1).
 
@@ -137,9 +167,9 @@ def place_stations(config: ArenaConfig, rng: np.random.Generator) -> np.ndarray:
     """
     r = config.station_radius
     gap = config.station_clearance
-    spacing = max(config.station_min_spacing, 2 * r)
+    margin, spacing = station_gaps(config)
     for _ in range(_RESTARTS):
-        out = _place_discs(rng, config.n_stations, r + gap, config, r + gap,
+        out = _place_discs(rng, config.n_stations, margin, config, margin,
                            np.empty((0, 2)), 0.0, spacing)
         if out is not None:
             return out

@@ -30,7 +30,7 @@ from swarmevo.arena.schedule import (
     Gradual,
     ScheduleEntry,
     ScheduleError,
-    check_stations,
+    check_relocations,
 )
 from swarmevo.experiment.errors import ConfigError
 
@@ -320,7 +320,7 @@ def _loc(loc: tuple) -> str:
     for part in loc:
         if isinstance(part, int):
             out += f"[{part}]"
-        elif isinstance(prev, int) and part in ("change", "gradual"):
+        elif isinstance(prev, int) and part in ("change", "gradual", "cycle", "relocate"):
             pass  # the discriminated-union tag pydantic adds to the path
         else:
             out += ("." if out else "") + str(part)
@@ -359,10 +359,9 @@ def parse_experiment(data: dict[str, Any], source: str, base: Path | None = None
 
 
 def _check_stations(exp: Experiment, source: str, prefix: str) -> None:
-    n = exp.arena_config.n_stations
     for k, t in enumerate(exp.treatments):
-        try:
-            check_stations(t.schedule, n)
+        try:  # station indices, and where relocated stations land (docs/spec.md §4.5)
+            check_relocations(t.schedule, exp.arena_config)
         except ScheduleError as err:
             raise ConfigError(f"{source}: {prefix}treatments[{k}].{err}") from None
 

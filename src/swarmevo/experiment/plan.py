@@ -74,7 +74,32 @@ def plan_runs(exp: Experiment, stage: str = "main") -> list[RunSpec]:
     keys = [treatment_key(t.name) for t in exp.treatments]
     if len(set(keys)) != len(keys):  # 1 in ~10^8 for a handful of names; still, be sure
         raise ConfigError("two treatment names hash to the same seed key; rename one")
-    return [RunSpec(stage, t.name, k) for k in range(exp.replicates) for t in exp.treatments]
+    runs = [RunSpec(stage, t.name, k) for k in range(exp.replicates) for t in exp.treatments]
+    check_run_relocations(exp, runs)
+    return runs
+
+
+def check_run_relocations(exp: Experiment, runs: list[RunSpec]) -> None:
+    """Raise :class:`ConfigError` when a relocation of some run's schedule lands too
+    near one of that run's own stations (docs/spec.md §4.5): their initial places
+    are random per replicate, so an experiment file alone cannot tell."""
+    from swarmevo.arena.batch import station_layout
+    from swarmevo.arena.schedule import Relocate, ScheduleError, check_relocations
+
+    moving = {t.name: (k, t) for k, t in enumerate(exp.treatments)
+              if any(isinstance(e, Relocate) for e in t.schedule)}
+    for run in runs:
+        if run.treatment not in moving:
+            continue
+        k, t = moving[run.treatment]
+        stations = station_layout(exp.arena_config, run.seed(exp.seed, ARENA))
+        try:
+            check_relocations(t.schedule, exp.arena_config, stations)
+        except ScheduleError as err:
+            raise ConfigError(
+                f"treatments[{k}] ({t.name}), replicate {run.replicate}: {err}, where that "
+                "replicate's stations stand (they are random per replicate: move every "
+                "station, or choose places clear of them)") from None
 
 
 def default_batch_size(n_runs: int, workers: int, cores: int | None = None) -> int:

@@ -10,7 +10,8 @@ windows and endpoints keep falling on window ends.
 
 from __future__ import annotations
 
-from swarmevo.experiment.config import Change, Cycle, Experiment, Gradual
+from swarmevo.arena.schedule import Entry, Relocate
+from swarmevo.experiment.config import Change, Cycle, Experiment
 from swarmevo.experiment.errors import ConfigError
 
 
@@ -52,8 +53,8 @@ def scale_experiment(exp: Experiment, factor: float) -> Experiment:
     })
 
 
-def _scale_entry(entry: Change | Gradual | Cycle, t) -> Change | Gradual | Cycle:
-    if isinstance(entry, Change):
+def _scale_entry(entry: Entry, t) -> Entry:
+    if isinstance(entry, Change | Relocate):
         return entry.model_copy(update={"tick": t(entry.tick)})
     if isinstance(entry, Cycle):
         # validated again: a scaled period below 1 tick would not be a schedule
