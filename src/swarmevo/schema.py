@@ -49,18 +49,18 @@ __all__ = [
     "InfoDoc",
     "IslandDoc",
     "LayoutDoc",
-    "MemberDoc",
     "MedeaDoc",
+    "MemberDoc",
     "MigrationMessage",
-    "Number",
     "Mu1MemberDoc",
     "Mu1OnlineDoc",
     "Mu1PendingDoc",
+    "Number",
     "PendingDoc",
     "PopulationDoc",
     "PopulationMemberDoc",
-    "RecordDoc",
     "ReceivedDoc",
+    "RecordDoc",
     "RobotMessage",
     "ServerMessage",
     "ValidationError",
@@ -222,7 +222,6 @@ class IslandDoc(_Model):
 
 
 
-# -- migration messages (docs/spec.md §3.4; docs/wire-format.md) ------------------
 # -- baseline robots' checkpoints (docs/spec.md §3.6, §3.7) ---------------------
 class Mu1MemberDoc(_Model):
     """A (mu+1)-online member: genome, step size, score sum over its evaluations."""
@@ -284,6 +283,7 @@ class MedeaDoc(_Model):
     adopted_from: tuple[Count, Annotated[int, Strict(), Field(ge=-1, le=MAX_COUNT)]] | None
 
 
+# -- migration messages (docs/spec.md §3.4; docs/wire-format.md) ------------------
 class _Migration(_Model):
     format: Literal["swarmevo-migration"]
     v: Version

@@ -168,3 +168,31 @@ def test_baselines_resume_bit_identically(tmp_path, finished):
     assert kinds == {"Island", "Mu1Online", "MedeaRobot"}
     run_experiment(exp, out, workers=1, quiet=True, batch_size=8)
     assert_same_results(ref, out)
+
+
+@pytest.mark.filterwarnings("ignore::swarmevo.analysis.load.AnalysisWarning")
+def test_report_puts_the_algorithms_side_by_side(finished, tmp_path):
+    from scipy import stats
+
+    from swarmevo.analysis.report import make_report
+
+    out, _ = finished
+    report = make_report(out, formats=("png",), out_dir=tmp_path / "report")
+    text = (report / "report.md").read_text()
+    assert "## Algorithms side by side" in text
+    table = pd.read_csv(report / "algorithms.csv")
+    assert list(table["algorithm"]) == ["paper", "mu1-online", "medea", "monee"]
+    assert table["z_vs_paper"].isna().tolist() == [True, False, False, False]
+    # the medians and the rank-sum p are those of the last full windows themselves
+    w = pd.read_parquet(out / "windows.parquet")
+    last = w[w["window"] == w["window"].max()]
+    for row in table.itertuples():
+        mine = last[last["treatment"] == row.treatment]["performance"]
+        assert row.median_last_window == pytest.approx(mine.median())
+        if row.algorithm != "paper":
+            paper = last[last["treatment"] == "paper"]["performance"]
+            if np.ptp(np.concatenate([mine, paper])) > 0:
+                p = stats.mannwhitneyu(mine, paper, method="asymptotic").pvalue
+                assert row.p_vs_paper == pytest.approx(p)
+    kw = pd.read_csv(report / "algorithm_tests.csv")
+    assert len(kw) == 1 and kw["treatments"].iloc[0] == 4

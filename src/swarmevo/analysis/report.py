@@ -19,6 +19,9 @@ Writes into ``DIR/report/`` (or ``out_dir``):
   change: level, drop, recovery time; docs/spec.md §5.5),
   ``recovery_summary.csv`` and ``recovery_tests.csv``, and the section
   "Coping with the changes" (``swarmevo.analysis.recovery``).
+  When treatments of one schedule run different algorithms (docs/spec.md §3.8):
+  ``algorithms.csv``, ``algorithm_tests.csv`` and the section "Algorithms side
+  by side" (``swarmevo.analysis.algorithms``).
   Tables that do not apply are written with their header only, so scripts
   can rely on the file set.
 
@@ -37,6 +40,7 @@ import pandas as pd
 from swarmevo.analysis import figures, markdown
 from swarmevo.analysis.compare import EndpointResult, compare
 from swarmevo.analysis.curves import evolution_curves, performance_curves
+from swarmevo.analysis.algorithms import algorithm_section
 from swarmevo.analysis.geneflow import gene_flow_section
 from swarmevo.analysis.load import AnalysisWarning, Results, endpoint_values, load_results
 from swarmevo.analysis.model import factorial_cells, fit_table_ii
@@ -141,11 +145,12 @@ def make_report(results_dir: str | Path, formats: tuple[str, ...] | list[str] = 
     flow, flow_files = gene_flow_section(res, style, out, formats)
     files.update(flow_files)
     coping = recovery_section(res, out)
+    side_by_side = algorithm_section(res, out)
 
     res.warnings[:] = list(dict.fromkeys(res.warnings))
     text = markdown.render(res, eps, comparison, notes, {k: [p.name for p in v]
                                                           for k, v in files.items()},
-                           extra=coping + flow)
+                           extra=side_by_side + coping + flow)
     (out / "report.md").write_text(text, encoding="utf-8")
     for w in res.warnings:
         pywarnings.warn(w, AnalysisWarning, stacklevel=2)
