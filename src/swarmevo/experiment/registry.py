@@ -16,7 +16,7 @@ from swarmevo.experiment.errors import ConfigError
 from swarmevo.experiment.scaling import scale_experiment
 
 #: Listed in this order by ``swarmevo list`` (the order one would run them in).
-BUILTIN_ORDER = ("quick", "prepare", "structural", "incremental", "changes")
+BUILTIN_ORDER = ("quick", "prepare", "structural", "incremental", "changes", "benchmark")
 
 
 @dataclass(frozen=True)
