@@ -1,4 +1,5 @@
-"""The arena's assumption settings (docs/spec.md §4, §6): noise, start, occupancy, recharge.
+"""The arena's assumption settings (docs/spec.md §4, §6): noise, start, occupancy, recharge,
+robot contacts.
 
 The first test is the regression test of the zero-input trap that the v1
 defaults created: a perceptron whose 12 inputs are all exactly 0 commands
@@ -184,3 +185,25 @@ def test_recharge_whenever_nobody_charges_refills_an_occupied_empty_station():
     for _ in range(25):
         b.step_actions(np.zeros((1, 1, 2)))
     assert b.scores.tolist() == [[21]]  # the occupant charges again
+
+
+def test_push_contacts_let_a_robot_push_another_block_does_not():
+    """robot_contacts: robot 0 drives 100 ticks at full speed (2 mm per tick) into robot 1,
+    1 cm ahead and at rest. "block": it stops at contact. "push": after 5 ticks
+    they touch; then each tick's 2 mm overlap is shared, and the pair moves on at
+    half speed (equal masses)."""
+    r = ArenaConfig().robot_radius
+    start = np.array([[0.5, 1.0, 0.0], [0.5 + 2 * r + 0.01, 1.0, 0.0]])
+    drive = np.array([[[1.0, 1.0], [0.0, 0.0]]])
+    end = {}
+    for contacts in ("block", "push"):
+        cfg = ArenaConfig(n_robots=2, actuator_noise=0.0, robot_contacts=contacts, **EMPTY)
+        b = _placed(cfg, start)
+        for _ in range(100):
+            b.step_actions(drive)
+        end[contacts] = b.array("pose")[0]
+    assert np.array_equal(end["block"][1], start[1])
+    assert end["block"][0, 0] == pytest.approx(0.51, abs=1e-9)
+    assert end["push"][1, 0] == pytest.approx(start[1, 0] + 95 * 0.001, abs=1e-6)
+    assert end["push"][0, 0] == pytest.approx(0.51 + 95 * 0.001, abs=1e-6)
+    assert end["push"][1, 1] == pytest.approx(1.0, abs=1e-12) and end["push"][1, 2] == 0.0

@@ -36,8 +36,10 @@ def _steer(px, py, h, tx, ty):
 
 
 @njit(cache=True)
-def _run(pose, n_ticks, controller, rand, vmax, axle, dt, n_sub, r, w, h, rects, stations, sr):
-    """Drive and check; returns (worst overlap, worst step, ticks outside, ticks in a box)."""
+def _run(pose, n_ticks, controller, rand, vmax, axle, dt, n_sub, r, w, h, rects, stations, sr,
+         contacts=0):
+    """Drive and check; returns (worst overlap, worst step, ticks outside, ticks in a box).
+    ``contacts``: physics.CONTACTS code (0 "block")."""
     n = pose.shape[0]
     motors = np.zeros((n, 2))
     old = np.zeros((n, 2))
@@ -72,7 +74,7 @@ def _run(pose, n_ticks, controller, rand, vmax, axle, dt, n_sub, r, w, h, rects,
             old[i, 0] = pose[i, 0]
             old[i, 1] = pose[i, 1]
         move_robots(pose, motors, vmax, axle, dt, n_sub, r, w, h, rects, stations, sr,
-                    0.0, NO_KEY, 0)
+                    0.0, NO_KEY, 0, contacts)
         for i in range(n):
             x, y = pose[i, 0], pose[i, 1]
             step = math.sqrt((x - old[i, 0]) ** 2 + (y - old[i, 1]) ** 2)

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from swarmevo.experiment import OutputDirError, load_experiment, run_experiment
+from swarmevo.experiment.config import without_added_defaults
 from swarmevo.experiment.plan import make_batches, plan_runs
 from swarmevo.experiment.storage import ResultsDir, read_checkpoint, write_checkpoint
 from swarmevo.experiment.worker import BatchRunner
@@ -174,3 +175,24 @@ def test_tampered_arena_arrays_are_refused(tiny, tmp_path):
         with pytest.raises(OutputDirError, match=r"main-0000\.npz cannot be used") as err:
             BatchRunner(exp, batches[0], results)
         assert part != "networks" or "(arena networks are not consistent" in str(err.value)
+
+
+def test_a_folder_saved_before_robot_contacts_existed_resumes(tiny, tmp_path):
+    """arena.robot_contacts came later (config.ADDED_SETTINGS): a folder whose
+    experiment.toml lacks it meant "block", and its checkpoints carry the
+    fingerprint of a config without it."""
+    exp, ref, folder = tiny
+    out = tmp_path / "old"
+    results, _ = _stopped(exp, out)
+    text = results.config.read_text()
+    assert text.count('robot_contacts = "block"\n') == 1
+    results.config.write_text(text.replace('robot_contacts = "block"\n', ""))
+    path = write_tiny(folder, ticks=5000, name="push.toml")
+    path.write_text(path.read_text().replace("[arena]\n", '[arena]\nrobot_contacts = "push"\n', 1))
+    with pytest.raises(OutputDirError, match=r"'arena.robot_contacts' differs"):
+        run_experiment(load_experiment(path), out, workers=1, quiet=True)
+    run_experiment(exp, out, workers=1, quiet=True)
+    assert_same_results(out, ref)
+    assert "robot_contacts" not in without_added_defaults(exp.resolved())["arena"]
+    assert without_added_defaults(load_experiment(path).resolved())["arena"][
+        "robot_contacts"] == "push"

@@ -79,7 +79,7 @@ def test_builtin_assumption_study_covers_every_setting():
                 "arena.sensor_noise", "arena.proximity_range", "arena.charge_range_extra",
                 "arena.recharge_rule", "arena.migration_range", "arena.migration_grace",
                 "ea.mu", "ea.similarity_window", "preparation.structural",
-                "ea.perceptron_links", "ea.migration_timing"):
+                "ea.perceptron_links", "ea.migration_timing", "arena.robot_contacts"):
         assert key in keys
     vs = variants(sweeps[0])
     assert len(vs) == 1 + sum(len(v) for v in sweeps[0].vary.values())

@@ -20,7 +20,7 @@ from swarmevo.arena import kernel as K
 from swarmevo.arena.config import ArenaConfig
 from swarmevo.arena.layout import box_arrays, place_robots, place_stations
 from swarmevo.arena.noise import noise_key
-from swarmevo.arena.physics import substeps
+from swarmevo.arena.physics import CONTACTS, substeps
 from swarmevo.arena.proximity import proximity_dirs
 from swarmevo.arena.schedule import (
     RELOCATE,
@@ -173,7 +173,8 @@ class ArenaBatch:
             recharge_ticks=c.recharge_ticks, blink_period=c.blink_period,
             blink_black=c.blink_black_ticks, grace=c.migration_grace, net_scratch=1,
             single_station=bool(c.single_station),
-            recharge_rule=RECHARGE_RULES.index(c.recharge_rule))
+            recharge_rule=RECHARGE_RULES.index(c.recharge_rule),
+            contacts=CONTACTS.index(c.robot_contacts))
         boxes, box_col = box_arrays(c)
         self._geo = K.Geometry(np.array(c.stripe_colors, dtype=np.float64), boxes, box_col,
                                palette(c), proximity_dirs(c.proximity_angles))

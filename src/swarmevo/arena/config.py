@@ -162,6 +162,12 @@ class ArenaConfig(_Frozen):
     migration_range: SFloat = 0.25
     migration_grace: SInt = 2500
 
+    # robot-robot contacts (docs/spec.md §4.2): "block" = robots never push each
+    # other (kinematic; a squeezed robot keeps its position); "push" = a robot
+    # driving into another pushes it by half the overlap along the line of
+    # centres when the pushed one has room (equal masses, no friction or spin)
+    robot_contacts: Literal["block", "push"] = "block"
+
     # physics: overlap_tolerance is the promise the collision tests check
     # (docs/spec.md §4: at most 1 mm after a tick); the resolution itself is far
     # stricter (physics.SLACK, 1e-7 m), so any positive value is kept.

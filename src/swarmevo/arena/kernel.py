@@ -40,12 +40,13 @@ from swarmevo.network import net_step
 
 #: Scalar settings. Lengths in m, times in ticks (``dt`` in s), ``fov`` in rad;
 #: ``net_scratch``: the network part of each arena's scratch row;
-#: ``single_station``: bool; ``recharge_rule``: a code of stations.RECHARGE_RULES.
+#: ``single_station``: bool; ``recharge_rule``: a code of stations.RECHARGE_RULES;
+#: ``contacts``: a code of physics.CONTACTS.
 Params = namedtuple("Params", [
     "width", "height", "stripe", "robot_r", "station_r", "vmax", "axle", "dt",
     "charge_range", "fov", "prox_range", "mig_range", "act_noise", "sensor_noise",
     "substeps", "max_supply", "charge_ticks", "recharge_ticks", "blink_period",
-    "blink_black", "grace", "net_scratch", "single_station", "recharge_rule"])
+    "blink_black", "grace", "net_scratch", "single_station", "recharge_rule", "contacts"])
 #: ``wall_col[n_col, 3]``, ``boxes[n_b, 4]`` (x0, y0, x1, y1), ``box_col[n_b, 3]``,
 #: ``palette[3, 3]`` (black, red, blue), ``prox_dirs[3, 2]``.
 Geometry = namedtuple("Geometry", ["wall_col", "boxes", "box_col", "palette", "prox_dirs"])
@@ -170,7 +171,7 @@ def arena_ticks(a, n_ticks, t0, use_networks, actions, p, geo, st, ev, net, buf)
             m = actions[a]
         move_robots(st.pose[a], m, p.vmax, p.axle, p.dt, p.substeps, p.robot_r, p.width,
                     p.height, geo.boxes, st.stations[a], p.station_r, p.act_noise,
-                    st.noise_key[a], t)
+                    st.noise_key[a], t, p.contacts)
         st.dispensed[a] += update_stations(
             st.pose[a], st.stations[a], p.charge_range, st.supply[a], st.occupant[a],
             st.since[a], st.charge[a], st.recharge[a], st.score[a], t, p.max_supply,

@@ -10,6 +10,21 @@ not moved in between, the invariant "no overlap beyond a tiny slack" holds
 after every robot's move, hence after every tick -- no tolerance is used up.
 Displacements are limited to a quarter radius per sub-step (more sub-steps at
 high speeds), so nothing can tunnel through a robot or a wall.
+
+Robot contacts (``robot_contacts``, docs/spec.md §4.2): with "block" (the
+default, above) robots never push each other. With "push", before the
+resolution above, each robot j that robot i's new position overlaps is pushed
+along the contact normal (i's new centre to j's) by half the overlap and i is
+pushed back by the other half (equal masses, no friction or spin), provided
+j's new position overlaps nothing (walls, boxes, stations, the other robots
+with i at its pushed-back position); otherwise j stays. One level only: j
+pushes nobody. i is then resolved as with "block". A sub-step starts
+overlap-free and moves i at most a quarter radius, so the overlap is at most a
+quarter radius (a larger one, after an earlier push-back, pushes nobody) and j
+moves at most half of it: nothing tunnels. j's new position overlaps nothing,
+i's old position included; i's final position is accepted only when it overlaps
+nothing, else i keeps its old position; so the invariant holds with either
+setting. A pushed robot's heading does not change.
 """
 
 from __future__ import annotations
@@ -25,6 +40,9 @@ _PASSES = 4
 # Overlap accepted after resolution (m). Far below docs/spec.md §4's 1 mm so rounding
 # can never accumulate into a visible overlap.
 SLACK = 1e-7
+#: ``ArenaConfig.robot_contacts``; the kernel gets the index (0 = "block").
+CONTACTS = ("block", "push")
+CONTACTS_PUSH = 1
 
 
 def substeps(max_wheel_speed: float, dt: float, robot_radius: float) -> int:
@@ -167,9 +185,52 @@ def _resolve(px, py, ox, oy, i, pose, r, width, height, rects, stations, station
     return px, py
 
 
+@njit(cache=True, inline="always")
+def _push_robots(px, py, i, pose, r, width, height, rects, stations, station_r):
+    """Push the robots that robot i at (px, py) overlaps ("push" contacts, see the
+    module docstring); returns i's pushed-back position. ``pose[i]`` holds i's old
+    position before and after (it is i's pushed-back position only while j's new
+    position is checked)."""
+    ox = pose[i, 0]
+    oy = pose[i, 1]
+    d_min = 2 * r
+    lo2 = (d_min - SLACK) ** 2
+    max_overlap = 0.25 * r + SLACK
+    for j in range(pose.shape[0]):
+        if j == i:
+            continue
+        dx = pose[j, 0] - px
+        dy = pose[j, 1] - py
+        d2 = dx * dx + dy * dy
+        if d2 >= d_min * d_min:
+            continue
+        d = math.sqrt(d2)
+        if d_min - d > max_overlap:
+            continue  # not from one sub-step's move: left to the resolution
+        half = 0.5 * (d_min - d)
+        ux = dx / d
+        uy = dy / d
+        qx = pose[j, 0] + ux * half
+        qy = pose[j, 1] + uy * half
+        if (qx - ox) ** 2 + (qy - oy) ** 2 < lo2:
+            continue  # j would overlap i's old position, where i stays if refused
+        bx = px - ux * half
+        by = py - uy * half
+        pose[i, 0] = bx
+        pose[i, 1] = by
+        if _free(qx, qy, j, pose, r, width, height, rects, stations, station_r):
+            pose[j, 0] = qx
+            pose[j, 1] = qy
+            px = bx
+            py = by
+        pose[i, 0] = ox
+        pose[i, 1] = oy
+    return px, py
+
+
 @njit(cache=True)
 def move_robots(pose, motors, vmax, axle, dt, n_sub, r, width, height, rects, stations, station_r,
-                noise_sd, noise_key, t):
+                noise_sd, noise_key, t, contacts=0):
     """Move every robot of one arena by one tick (in place).
 
     ``pose[n, 3]`` = x, y, heading; ``motors[n, 2]`` = left, right commands in
@@ -177,7 +238,8 @@ def move_robots(pose, motors, vmax, axle, dt, n_sub, r, width, height, rects, st
     §4.1 drive). With ``noise_sd > 0`` each wheel's speed gets Gaussian noise of
     sd ``noise_sd * vmax`` from the arena's stream (``noise_key``, tick ``t``),
     clipped to [-vmax, vmax] (§4.3 actuator noise). The pose integrates the
-    unicycle with the mid-step heading.
+    unicycle with the mid-step heading. ``contacts``: index into :data:`CONTACTS`
+    (0 "block": robots do not push each other; 1 "push": see the module docstring).
     """
     h_dt = dt / n_sub
     n = pose.shape[0]
@@ -207,6 +269,9 @@ def move_robots(pose, motors, vmax, axle, dt, n_sub, r, width, height, rects, st
                 pose[i, 0] = px
                 pose[i, 1] = py
             else:
+                if contacts == CONTACTS_PUSH:
+                    px, py = _push_robots(px, py, i, pose, r, width, height, rects, stations,
+                                          station_r)
                 px, py = _resolve(px, py, ox, oy, i, pose, r, width, height, rects, stations,
                                   station_r)
                 if _free(px, py, i, pose, r, width, height, rects, stations, station_r):

@@ -293,6 +293,38 @@ class Experiment(_Strict):
         return data
 
 
+#: Settings added after results folders were first written, with the value the
+#: code before them had: a saved config without one meant that value. Resuming
+#: such a folder (its experiment.toml, its checkpoints) stays possible.
+ADDED_SETTINGS: dict[str, dict[str, Any]] = {"arena": {"robot_contacts": "block"}}
+
+
+def _added_settings(resolved: dict[str, Any], fill: bool) -> dict[str, Any]:
+    out = dict(resolved)
+    for section, keys in ADDED_SETTINGS.items():
+        if isinstance(out.get(section), dict):
+            out[section] = part = dict(out[section])
+            for key, value in keys.items():
+                if fill:
+                    part.setdefault(key, value)
+                elif part.get(key, value) == value:
+                    part.pop(key, None)
+    if isinstance(out.get("preparation"), dict):
+        out["preparation"] = _added_settings(out["preparation"], fill)
+    return out
+
+
+def with_added_settings(resolved: dict[str, Any]) -> dict[str, Any]:
+    """A saved resolved config with the :data:`ADDED_SETTINGS` it lacks filled in."""
+    return _added_settings(resolved, True)
+
+
+def without_added_defaults(resolved: dict[str, Any]) -> dict[str, Any]:
+    """A resolved config without the :data:`ADDED_SETTINGS` that have their old
+    value: what the code before them resolved (its checkpoints' fingerprint)."""
+    return _added_settings(resolved, False)
+
+
 def format_validation_error(err: ValidationError) -> str:
     """Pydantic errors as ``key: problem`` phrases joined into one line."""
     parts = []

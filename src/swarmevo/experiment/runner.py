@@ -21,7 +21,7 @@ from pathlib import Path
 
 import tomli_w
 
-from swarmevo.experiment.config import Experiment
+from swarmevo.experiment.config import Experiment, with_added_settings
 from swarmevo.experiment.errors import ExperimentInterrupted, OutputDirError, UsageError
 from swarmevo.experiment.local import StopFlag, execute_in_process, execute_pool
 from swarmevo.experiment.plan import BatchSpec, default_batch_size, make_batches, plan_runs
@@ -89,7 +89,8 @@ def claim_output(results: ResultsDir, exp: Experiment) -> None:
     resolved = _normal(exp.resolved())
     if results.config.exists():
         try:
-            old = _normal(tomllib.loads(results.config.read_text("utf-8")))
+            saved = tomllib.loads(results.config.read_text("utf-8"))
+            old = _normal(with_added_settings(saved))
         except (OSError, ValueError) as err:
             raise OutputDirError(f"{results.config}: unreadable ({err}); use another --out") from None
         # A reworded description is not another experiment.

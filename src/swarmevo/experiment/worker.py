@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from swarmevo.experiment.config import Experiment, Treatment
+from swarmevo.experiment.config import Experiment, Treatment, without_added_defaults
 from swarmevo.experiment.errors import ConfigError, OutputDirError
 from swarmevo.experiment.plan import ARENA, ISLAND, POPULATION, BatchSpec, RunSpec
 from swarmevo.experiment.populations import Populations, islands_to_dict, read_populations
@@ -294,8 +294,11 @@ class BatchRunner:
 
     def _fingerprints(self) -> dict[str, str]:
         """SHA-256 of the resolved experiment (a reworded description is the same
-        experiment, as for the results folder) and of the batch."""
-        return {"experiment": fingerprint({**self.exp.resolved(), "description": ""}),
+        experiment, as for the results folder; settings added later count only
+        where they differ from the old behaviour, so older checkpoints resume) and
+        of the batch."""
+        resolved = without_added_defaults(self.exp.resolved())
+        return {"experiment": fingerprint({**resolved, "description": ""}),
                 "batch": fingerprint(self.batch.to_dict())}
 
     def _restore(self) -> None:
