@@ -38,9 +38,9 @@ from pathlib import Path
 import pandas as pd
 
 from swarmevo.analysis import figures, markdown
+from swarmevo.analysis.algorithms import algorithm_section
 from swarmevo.analysis.compare import EndpointResult, compare
 from swarmevo.analysis.curves import evolution_curves, performance_curves
-from swarmevo.analysis.algorithms import algorithm_section
 from swarmevo.analysis.geneflow import gene_flow_section
 from swarmevo.analysis.load import AnalysisWarning, Results, endpoint_values, load_results
 from swarmevo.analysis.model import factorial_cells, fit_table_ii
