@@ -30,8 +30,9 @@ from __future__ import annotations
 
 from collections import namedtuple
 
-from numba import njit, prange
+from numba import prange
 
+from swarmevo._jit import kernel
 from swarmevo.arena.noise import add_sensor_noise
 from swarmevo.arena.physics import move_robots
 from swarmevo.arena.sensors import sensors
@@ -73,7 +74,7 @@ Buffers = namedtuple("Buffers", ["inputs", "motors", "scratch", "enc", "enc_n", 
 NEVER = -(1 << 62)  # last migration tick of a robot that never migrated
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def _apply_events(a, t, st, ev):
     """Apply arena a's schedule events with tick <= t (in order: later wins).
 
@@ -94,7 +95,7 @@ def _apply_events(a, t, st, ev):
     st.ev_ptr[a] = p
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def _refresh_discs(a, t, p, geo, st):
     """Robot rows of the disc list from the poses; station colours at tick t."""
     n_st = st.supply.shape[1]
@@ -105,7 +106,7 @@ def _refresh_discs(a, t, p, geo, st):
         st.discs[a, n_st + r, 1] = st.pose[a, r, 1]
 
 
-@njit(cache=True)
+@kernel()
 def sense_arena(a, t, p, geo, st, buf):
     """Fill ``buf.inputs[a]`` with the 12 sensor values of every robot at tick t
     (with sensor noise when its sd is positive, docs/spec.md §4.3)."""
@@ -122,7 +123,7 @@ def sense_arena(a, t, p, geo, st, buf):
             add_sensor_noise(st.noise_key[a], t, r, pose.shape[1], p.sensor_noise, inputs[a, r])
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def _encounters(a, t, p, st, buf):
     """Record migration encounters of arena a at tick t (docs/spec.md §3.4; pairs i < j)."""
     pose, last_mig = st.pose, st.last_mig
@@ -148,7 +149,7 @@ def _encounters(a, t, p, st, buf):
                     buf.enc_lost[a] += 1
 
 
-@njit(cache=True)
+@kernel()
 def arena_ticks(a, n_ticks, t0, use_networks, actions, p, geo, st, ev, net, buf):
     """Advance arena ``a`` by ``n_ticks`` ticks starting at tick ``t0``.
 
@@ -180,14 +181,14 @@ def arena_ticks(a, n_ticks, t0, use_networks, actions, p, geo, st, ev, net, buf)
         _apply_events(a, t + 1, st, ev)
 
 
-@njit(cache=True, parallel=True)
+@kernel(parallel=True)
 def run_ticks(n_ticks, t0, use_networks, actions, p, geo, st, ev, net, buf):
     """:func:`arena_ticks` for every arena, one ``prange`` iteration per arena."""
     for a in prange(st.pose.shape[0]):
         arena_ticks(a, n_ticks, t0, use_networks, actions, p, geo, st, ev, net, buf)
 
 
-@njit(cache=True)
+@kernel()
 def run_ticks_serial(n_ticks, t0, use_networks, actions, p, geo, st, ev, net, buf):
     """Same as :func:`run_ticks` on the calling thread: no thread start-up cost
     per call, for one arena or one tick at a time (env, benchmarks)."""
@@ -195,14 +196,14 @@ def run_ticks_serial(n_ticks, t0, use_networks, actions, p, geo, st, ev, net, bu
         arena_ticks(a, n_ticks, t0, use_networks, actions, p, geo, st, ev, net, buf)
 
 
-@njit(cache=True, parallel=True)
+@kernel(parallel=True)
 def sense_all(t, p, geo, st, buf):
     """Sensors of every robot of every arena at tick t (no state change but buffers)."""
     for a in prange(st.pose.shape[0]):
         sense_arena(a, t, p, geo, st, buf)
 
 
-@njit(cache=True)
+@kernel()
 def sense_all_serial(t, p, geo, st, buf):
     """:func:`sense_all` on the calling thread."""
     for a in range(st.pose.shape[0]):

@@ -15,7 +15,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+
+from swarmevo._jit import kernel
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 _M1 = np.uint64(0xBF58476D1CE4E5B9)
@@ -28,7 +29,7 @@ ACTUATOR_SLOT = 0
 SENSOR_SLOT = 1
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def splitmix64(x):
     """One SplitMix64 output for the uint64 ``x`` (Steele, Lea & Flood 2014)."""
     z = x + _GOLDEN
@@ -37,7 +38,7 @@ def splitmix64(x):
     return z ^ (z >> _S31)
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def normal_pair(key, t, robot, n_robots, slot):
     """Two independent standard normals for (arena key, tick, robot, slot)."""
     counter = np.uint64(((t * n_robots + robot) * SLOTS + slot) & 0x7FFFFFFFFFFFFFFF)
@@ -50,7 +51,7 @@ def normal_pair(key, t, robot, n_robots, slot):
     return rad * math.cos(ang), rad * math.sin(ang)
 
 
-@njit(cache=True)
+@kernel()
 def add_sensor_noise(key, t, robot, n_robots, sd, values):
     """``values[k] += N(0, sd)``, clipped to [0, 1] (docs/spec.md §4.3)."""
     n = values.shape[0]

@@ -31,8 +31,7 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
-
+from swarmevo._jit import kernel
 from swarmevo.arena.noise import ACTUATOR_SLOT, normal_pair
 
 # Push-out passes per sub-step; a robot in a corner touching two things needs 2-3.
@@ -50,7 +49,7 @@ def substeps(max_wheel_speed: float, dt: float, robot_radius: float) -> int:
     return max(1, math.ceil(max_wheel_speed * dt / (0.25 * robot_radius)))
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def _push_circle(px, py, cx, cy, dist, fx, fy):
     """Push (px, py) to distance ``dist`` from (cx, cy); (fx, fy) = fallback direction."""
     dx = px - cx
@@ -66,7 +65,7 @@ def _push_circle(px, py, cx, cy, dist, fx, fy):
     return cx + dx / d * dist, cy + dy / d * dist, True
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def _push_box(px, py, x0, y0, x1, y1, r):
     """Push a disc of radius r at (px, py) out of the rectangle [x0,x1]x[y0,y1]."""
     qx = min(max(px, x0), x1)
@@ -91,7 +90,7 @@ def _push_box(px, py, x0, y0, x1, y1, r):
     return px, y1 + r, True
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def _free(px, py, i, pose, r, width, height, rects, stations, station_r):
     """True when robot i at (px, py) overlaps nothing by more than SLACK.
 
@@ -122,7 +121,7 @@ def _free(px, py, i, pose, r, width, height, rects, stations, station_r):
     return True
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def _clear(px, py, i, pose, r, width, height, rects, stations, station_r):
     """True when the first push-out pass of :func:`_resolve` would move nothing: the
     same comparisons on the same values, so the move it accepts is the same bits.
@@ -158,7 +157,7 @@ def _clear(px, py, i, pose, r, width, height, rects, stations, station_r):
     return True
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def _resolve(px, py, ox, oy, i, pose, r, width, height, rects, stations, station_r):
     """Push-out passes; (ox, oy) = old position, for the fallback direction."""
     for _ in range(_PASSES):
@@ -185,7 +184,7 @@ def _resolve(px, py, ox, oy, i, pose, r, width, height, rects, stations, station
     return px, py
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def _push_robots(px, py, i, pose, r, width, height, rects, stations, station_r):
     """Push the robots that robot i at (px, py) overlaps ("push" contacts, see the
     module docstring); returns i's pushed-back position. ``pose[i]`` holds i's old
@@ -228,7 +227,7 @@ def _push_robots(px, py, i, pose, r, width, height, rects, stations, station_r):
     return px, py
 
 
-@njit(cache=True)
+@kernel()
 def move_robots(pose, motors, vmax, axle, dt, n_sub, r, width, height, rects, stations, station_r,
                 noise_sd, noise_key, t, contacts=0):
     """Move every robot of one arena by one tick (in place).

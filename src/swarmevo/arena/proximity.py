@@ -8,7 +8,7 @@ solid is seen: walls, boxes, stations, other robots. Ray ``k`` starts at
 A ray that starts inside or on another object (robots may overlap by about
 1 mm, docs/spec.md §4 motion), or outside the arena, has ``d = 0`` (value 1).
 
-Public functions (``@njit(cache=True)``, callable from njit code):
+Public functions (``@kernel()`` (:mod:`swarmevo._jit`: njit, cached, no reference counting), callable from njit code):
 
 ``proximity(px, py, heading, radius, self_idx, width, height, boxes, discs,
 prox_dirs, prox_range, out)``
@@ -33,7 +33,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+
+from swarmevo._jit import kernel
 
 _INF = math.inf
 
@@ -44,7 +45,7 @@ def proximity_dirs(angles) -> np.ndarray:
     return np.ascontiguousarray(np.stack([np.cos(a), np.sin(a)], axis=1))
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def _ray(ch, sh, prox_dirs, k):
     """World direction of ray k for a robot with heading cosine/sine (ch, sh)."""
     ca = prox_dirs[k, 0]
@@ -52,7 +53,7 @@ def _ray(ch, sh, prox_dirs, k):
     return ch * ca - sh * sa, sh * ca + ch * sa
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def _ray_to_disc(dx, dy, radius, ux, uy, r):
     """Distance along a ray from the rim to a disc at (dx, dy) from the centre, or
     infinity when the ray misses it; 0 when the ray starts inside it."""
@@ -70,7 +71,7 @@ def _ray_to_disc(dx, dy, radius, ux, uy, r):
     return b - math.sqrt(disc)
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def _ray_to_box(ox, oy, ux, uy, x0, y0, x1, y1):
     """Distance along a ray from (ox, oy) to a box (slab test), or infinity on a miss."""
     if x0 <= ox <= x1 and y0 <= oy <= y1:
@@ -97,7 +98,7 @@ def _ray_to_box(ox, oy, ux, uy, x0, y0, x1, y1):
     return max(lo, 0.0)
 
 
-@njit(cache=True)
+@kernel()
 def _proximity_core(px, py, ch, sh, radius, self_idx, width, height, boxes, discs,
                     prox_dirs, prox_range, out, off):
     """Fill out[off : off + n_rays]; ch, sh = cos, sin of the heading (docs/spec.md §4.6).
@@ -157,7 +158,7 @@ def _proximity_core(px, py, ch, sh, radius, self_idx, width, height, boxes, disc
         out[off + k] = 1.0 - d / prox_range if d < prox_range else 0.0
 
 
-@njit(cache=True)
+@kernel()
 def proximity(px, py, heading, radius, self_idx, width, height, boxes, discs,
               prox_dirs, prox_range, out):
     """Proximity values into out[0:n_rays] (docs/spec.md §4.6, inputs 10-12)."""

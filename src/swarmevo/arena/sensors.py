@@ -6,7 +6,7 @@ Input order (docs/spec.md §4): left R, G, B, middle R, G, B, right R, G, B (vis
 
 ``sensors(px, py, heading, radius, self_idx, width, height, stripe_len,
 wall_col, boxes, box_col, discs, disc_col, fov, prox_dirs, prox_range, out,
-scratch)`` (``@njit(cache=True)``) fills ``out[0:9 + n_prox]``; the cosine and
+scratch)`` (``@kernel()`` (:mod:`swarmevo._jit`: njit, cached, no reference counting)) fills ``out[0:9 + n_prox]``; the cosine and
 sine of the heading are computed once for both sensors. Arguments are those
 of :func:`~swarmevo.arena.vision.vision` and
 :func:`~swarmevo.arena.proximity.proximity`:
@@ -34,8 +34,7 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
-
+from swarmevo._jit import kernel
 from swarmevo.arena.proximity import _proximity_core
 from swarmevo.arena.vision import _vision_core, vision_scratch_size
 
@@ -51,7 +50,7 @@ def sensor_scratch_size(n_discs: int, n_boxes: int) -> int:
     return int(vision_scratch_size(n_discs, n_boxes))
 
 
-@njit(cache=True)
+@kernel()
 def sensors(px, py, heading, radius, self_idx, width, height, stripe_len, wall_col,
             boxes, box_col, discs, disc_col, fov, prox_dirs, prox_range, out, scratch):
     """The 12 inputs of one robot in docs/spec.md §4 order into out[0:12]."""

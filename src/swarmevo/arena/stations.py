@@ -11,7 +11,8 @@ allocate nothing.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+
+from swarmevo._jit import kernel
 
 # Station colours for the kernel and the scene: black, red, blue.
 BLACK, RED, BLUE = 0, 1, 2
@@ -22,7 +23,7 @@ RECHARGE_NOBODY_IN_RANGE, RECHARGE_NOBODY_CHARGING = 0, 1
 RECHARGE_RULES = ("nobody_in_range", "nobody_charging")
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def _in_range(pose, stations, s, cr2, since, t):
     """Update the arrival ticks of station s; True when any robot is in range."""
     anyone = False
@@ -38,7 +39,7 @@ def _in_range(pose, stations, s, cr2, since, t):
     return anyone
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def _charge(s, occ, anyone, supply, charge_count, recharge_count, score, max_supply,
             charge_ticks, recharge_ticks, recharge_rule):
     """Charging by the occupant ``occ`` and recharging of station s; points dispensed."""
@@ -64,7 +65,7 @@ def _charge(s, occ, anyone, supply, charge_count, recharge_count, score, max_sup
     return dispensed
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def _occupies_any(occupant, r):
     for s in range(occupant.shape[0]):
         if occupant[s] == r:
@@ -72,7 +73,7 @@ def _occupies_any(occupant, r):
     return False
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def _preferred(pose, stations, since, occupant, r):
     """The nearest free station that has robot r in range (ties: lowest index), or -1."""
     best, best_d2 = -1, 0.0
@@ -86,7 +87,7 @@ def _preferred(pose, stations, since, occupant, r):
     return best
 
 
-@njit(cache=True)
+@kernel()
 def update_stations(
     pose, stations, charge_range, supply, occupant, since, charge_count,
     recharge_count, score, t, max_supply, charge_ticks, recharge_ticks,
@@ -142,7 +143,7 @@ def update_stations(
     return dispensed
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def _earliest(since, s, occupant, pose, stations, single_station):
     """The in-range robot that arrived first at station s (ties: lowest index), or -1;
     with ``single_station`` only robots free to take s (see update_stations)."""
@@ -157,7 +158,7 @@ def _earliest(since, s, occupant, pose, stations, single_station):
     return best
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def station_color_code(mode, phase, supply, t, blink_period, blink_black):
     """BLACK, RED or BLUE for a station at tick ``t`` (docs/spec.md §4.5).
 
@@ -173,7 +174,7 @@ def station_color_code(mode, phase, supply, t, blink_period, blink_black):
     return RED if mode == 1 else BLUE
 
 
-@njit(cache=True)
+@kernel()
 def fill_station_colors(modes, phases, supply, t, blink_period, blink_black, palette, out):
     """Write every station's RGB colour at tick ``t`` into ``out[n_stations, 3]``.
 

@@ -21,7 +21,7 @@ tangent ``t = y'/x'``: inside the field of view ``x' > 0``, so ``t`` is
 monotonic in angle, needs no atan2 and never wraps. ``atan`` (an inlined
 Cephes version) is taken once per event.
 
-Public functions (all ``@njit(cache=True, error_model="numpy")``, callable from njit code):
+Public functions (all ``@kernel(error_model="numpy")``, see :mod:`swarmevo._jit`, callable from njit code):
 
 ``vision(px, py, heading, self_idx, width, height, stripe_len, wall_col,
 boxes, box_col, discs, disc_col, fov, out, scratch)``
@@ -62,7 +62,7 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
+from swarmevo._jit import kernel
 
 _MAX_BINS = 16
 # scratch header: a cache of what depends on (fov, n_bins) only, so that the
@@ -78,7 +78,7 @@ _INF = math.inf
 _MIN_DT = 1e-12
 
 
-@njit(cache=True, error_model="numpy")
+@kernel(error_model="numpy")
 def vision_scratch_size(n_discs, n_boxes):
     """Scratch length for :func:`vision` / :func:`vision_bins` (docs/spec.md §4.6)."""
     n_obj = n_discs + n_boxes
@@ -100,7 +100,7 @@ _AQ4 = 1.945506571482613964425e2
 _MOREBITS = 6.123233995736765886130e-17
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@kernel(inline="always", error_model="numpy")
 def fast_atan(x):
     """atan(x) for finite x, to 1 ulp (Cephes range reduction and rational fit)."""
     sign = 1.0
@@ -124,7 +124,7 @@ def fast_atan(x):
     return sign * (y + (x * (z * num / den) + x + extra))
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@kernel(inline="always", error_model="numpy")
 def _insert(scratch, et, ea, ec, n, t, a, code):
     """Insert event (t, angle a, code) into the sorted event list of length n; code
     -1: a bin edge, 2m: candidate m starts, 2m + 1: candidate m ends."""
@@ -140,7 +140,7 @@ def _insert(scratch, et, ea, ec, n, t, a, code):
     return n + 1
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@kernel(inline="always", error_model="numpy")
 def _perim(px, py, dx, dy, width, height):
     """Perimeter coordinate (CCW from the lower-left corner) where the ray leaves the arena."""
     sx = _INF
@@ -164,7 +164,7 @@ def _perim(px, py, dx, dy, width, height):
     return 2.0 * width + height - x  # top wall, going left
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@kernel(inline="always", error_model="numpy")
 def _wall_integral(px, py, ch, sh, t_a, a_a, pa, t_b, a_b, pb, width, height, stripe_len,
                    wall_col, out, o):
     """Add the angle-weighted stripe colours of the wall seen over [t_a, t_b] to out[o:o+3].
@@ -229,7 +229,7 @@ def _wall_integral(px, py, ch, sh, t_a, a_a, pa, t_b, a_b, pb, width, height, st
                 ci = 0
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@kernel(inline="always", error_model="numpy")
 def _depth(scratch, c, t, vv, dx, dy, px, py, boxes):
     """Distance (in units of |(1, t)|) to candidate record c along direction t, known to hit it."""
     code = int(scratch[c])
@@ -254,7 +254,7 @@ def _depth(scratch, c, t, vv, dx, dy, px, py, boxes):
     return max(sx, sy, 0.0)
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@kernel(inline="always", error_model="numpy")
 def _bin_tangents(scratch, fov, n_bins):
     """The tangents of the cone and bin edges, cached in the scratch header (they only
     change with the field of view); returns (tan of the half angle, its secant)."""
@@ -274,7 +274,7 @@ def _bin_tangents(scratch, fov, n_bins):
     return scratch[3], scratch[4]
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@kernel(inline="always", error_model="numpy")
 def _disc_candidates(px, py, ch, sh, self_idx, discs, big_t, sec, scratch, et, ea, ec, n_ev,
                      n_c):
     """Record every disc (station, robot) inside the cone as a candidate with its
@@ -322,7 +322,7 @@ def _disc_candidates(px, py, ch, sh, self_idx, discs, big_t, sec, scratch, et, e
     return n_ev, n_c
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@kernel(inline="always", error_model="numpy")
 def _silhouette(px, py, x0, y0, x1, y1):
     """(inside, ax, ay, bx, by): the two corners bounding a box as seen from the
     observer's region (outside: one of 8 regions; inside: it fills the view)."""
@@ -345,7 +345,7 @@ def _silhouette(px, py, x0, y0, x1, y1):
     return True, x0, y0, x1, y1
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@kernel(inline="always", error_model="numpy")
 def _box_candidates(px, py, ch, sh, boxes, big_t, scratch, et, ea, ec, n_ev, n_c):
     """Record every box inside the cone as a candidate (id ``-1 - j``) with its
     silhouette's tangent interval, and those tangents as events; returns (n_ev, n_c)."""
@@ -384,7 +384,7 @@ def _box_candidates(px, py, ch, sh, boxes, big_t, scratch, et, ea, ec, n_ev, n_c
     return n_ev, n_c
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@kernel(inline="always", error_model="numpy")
 def _nearest(scratch, n_c, cs, n_cov, one, t, vv, dx, dy, px, py, boxes):
     """The id of the nearest of the ``n_cov`` candidates covering direction t (their
     state ``scratch[cs + m]`` is 1; ``one`` is the candidate when there is only one);
@@ -404,7 +404,7 @@ def _nearest(scratch, n_c, cs, n_cov, one, t, vv, dx, dy, px, py, boxes):
     return best_c
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@kernel(inline="always", error_model="numpy")
 def _shade(px, py, ch, sh, width, height, stripe_len, wall_col, boxes, box_col, disc_col,
            fov, n_bins, out, off, scratch, et, ea, ep, ec, cs, n_ev, n_c, big_t):
     """Integrate the colour of the nearest surface over every interval between events
@@ -484,7 +484,7 @@ def _shade(px, py, ch, sh, width, height, stripe_len, wall_col, boxes, box_col, 
         out[off + k] *= inv
 
 
-@njit(cache=True, error_model="numpy")
+@kernel(error_model="numpy")
 def _vision_core(px, py, ch, sh, self_idx, width, height, stripe_len, wall_col,
                  boxes, box_col, discs, disc_col, fov, n_bins, out, off, scratch):
     """Fill out[off : off + 3*n_bins]; ch, sh = cos, sin of the heading (docs/spec.md §4.6).
@@ -519,7 +519,7 @@ def _vision_core(px, py, ch, sh, self_idx, width, height, stripe_len, wall_col,
            n_bins, out, off, scratch, et, ea, ep, ec, cs, n_ev, n_c, big_t)
 
 
-@njit(cache=True, error_model="numpy")
+@kernel(error_model="numpy")
 def vision_bins(px, py, heading, self_idx, width, height, stripe_len, wall_col,
                 boxes, box_col, discs, disc_col, fov, n_bins, out, scratch):
     """Mean colour of ``n_bins`` equal bins of the view, leftmost first (docs/spec.md §4.6)."""
@@ -528,7 +528,7 @@ def vision_bins(px, py, heading, self_idx, width, height, stripe_len, wall_col,
                  out, 0, scratch)
 
 
-@njit(cache=True, error_model="numpy")
+@kernel(error_model="numpy")
 def vision(px, py, heading, self_idx, width, height, stripe_len, wall_col,
            boxes, box_col, discs, disc_col, fov, out, scratch):
     """Left, middle, right mean RGB into out[0:9] (docs/spec.md §4.6, inputs 1-9)."""

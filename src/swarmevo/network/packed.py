@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 from numba import njit, prange
 
+from swarmevo._jit import kernel
 from swarmevo.network.reference import N_UPDATES, OUTPUT_BIAS, _sizes
 
 _N_CHUNKS = 64  # work pieces of step_all; more than any thread count we run on
@@ -316,7 +317,7 @@ def _merge_sequential(w: np.ndarray, starts: np.ndarray) -> np.ndarray:
 # Kernels. fastmath stays off: the kernels must reproduce Network bit for bit.
 
 
-@njit(cache=True, fastmath=False, nogil=True)
+@kernel(fastmath=False, nogil=True)
 def _dense_step(s, n, n_in, x, act, bias, w, w0, scratch):
     """The 5 updates of a dense network (see the module docstring)."""
     r = n - n_in
@@ -344,7 +345,7 @@ def _dense_step(s, n, n_in, x, act, bias, w, w0, scratch):
             act[s + n_in + i] = min(max(v[i] - bias[s + n_in + i], 0.0), 1.0)
 
 
-@njit(cache=True, fastmath=False, nogil=True)
+@kernel(fastmath=False, nogil=True)
 def _sparse_step(s, n, n_in, act, bias, row_start, link_src, link_w, scratch):
     """The 5 updates of a sparse network: each row's links, sorted by source."""
     for _ in range(N_UPDATES):
@@ -357,7 +358,7 @@ def _sparse_step(s, n, n_in, act, bias, row_start, link_src, link_w, scratch):
             act[s + i] = scratch[i]
 
 
-@njit(cache=True, fastmath=False, nogil=True)
+@kernel(fastmath=False, nogil=True)
 def net_step(k, inputs_row, out_row, node_start, bias, act, w_start, w, row_start, link_src,
              link_w, scratch):
     """One tick of packed network ``k`` (docs/spec.md §2); allocation-free, callable from njit.
@@ -407,7 +408,7 @@ def step_all(node_start, bias, act, w_start, w, row_start, link_src, link_w, inp
                      link_src, link_w, scratch)
 
 
-@njit(cache=True, nogil=True)
+@kernel(nogil=True)
 def reset_net(k, node_start, act):
     """Activations of packed network ``k`` to 0 (docs/spec.md §2: as when built)."""
     for i in range(node_start[k], node_start[k + 1]):
