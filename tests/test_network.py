@@ -389,6 +389,25 @@ def test_dense_and_sparse_forms_agree_with_the_reference(form, monkeypatch):
     assert_agree(genomes, x)
 
 
+@pytest.mark.parametrize("last_hidden", [0, 5, 6, 13])
+def test_dense_row_blocks_agree_with_the_reference(last_hidden, monkeypatch):
+    """The dense step's 8-row blocks, with every tail length (2 to 21 rows), and the
+    row-by-row path of the pack's last network (whose block would read past ``w``)
+    agree bit for bit with the reference."""
+    monkeypatch.setattr(netmod, "_DENSE_EXTRA", 10**9)
+    rng = np.random.default_rng(21)
+    genomes = [Genome.random(rng, "H", hidden=h) for h in range(20)]
+    genomes.append(Genome.random(rng, "H", hidden=last_hidden))
+    packed = pack(genomes)
+    sizes = np.diff(packed.node_start)
+    assert np.all(np.diff(packed.w_start) == sizes * (sizes - 12))
+    assert set((sizes - 12) % 8) == set(range(8))
+    x = rng.uniform(0, 1, (30, len(genomes), 12))
+    assert_agree(genomes, x)
+    assert_agree(genomes[-1:], x[:, -1:])  # alone: the row-by-row path only
+    assert_agree(genomes[-2:], x[:, -2:])
+
+
 def test_pack_chooses_dense_for_paper_sizes_and_sparse_for_large_sparse_nets():
     rng = np.random.default_rng(13)
     h = Genome.random(rng, "H", hidden=5)

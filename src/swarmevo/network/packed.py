@@ -317,32 +317,113 @@ def _merge_sequential(w: np.ndarray, starts: np.ndarray) -> np.ndarray:
 # Kernels. fastmath stays off: the kernels must reproduce Network bit for bit.
 
 
+# Indices in the steps below are uint64 on purpose: Numba wraps a negative
+# signed index around (a compare, a conditional move and an add on every
+# access), which tripled the instruction count of the inner loops; it cannot
+# do that for an unsigned index. uint64 and int64 mixed would give float64,
+# so every index term is converted first.
+_U = np.uint64
+
+
+@kernel(fastmath=False, nogil=True, inline="always")
+def _dense_rows_scalar(s, n, n_in, act, bias, w, w0, pre, v):
+    """One update of a dense network, row by row (the reference order; used for the
+    last block of the packed array, where the 8-row block would read past its end)."""
+    r = n - n_in
+    for i in range(r):
+        acc = pre[_U(i)]
+        for j in range(n_in, n):
+            acc += w[_U(w0 + j * r + i)] * act[_U(s + j)]
+        v[_U(i)] = acc
+
+
+@kernel(fastmath=False, nogil=True, inline="always")
+def _store8(out, i0, r, a0, a1, a2, a3, a4, a5, a6, a7):
+    """out[i0 + k] = a_k for the rows k that exist (i0 + k < r)."""
+    out[_U(i0)] = a0
+    if i0 + 1 < r:
+        out[_U(i0 + 1)] = a1
+    if i0 + 2 < r:
+        out[_U(i0 + 2)] = a2
+    if i0 + 3 < r:
+        out[_U(i0 + 3)] = a3
+    if i0 + 4 < r:
+        out[_U(i0 + 4)] = a4
+    if i0 + 5 < r:
+        out[_U(i0 + 5)] = a5
+    if i0 + 6 < r:
+        out[_U(i0 + 6)] = a6
+    if i0 + 7 < r:
+        out[_U(i0 + 7)] = a7
+
+
 @kernel(fastmath=False, nogil=True)
 def _dense_step(s, n, n_in, x, act, bias, w, w0, scratch):
-    """The 5 updates of a dense network (see the module docstring)."""
+    """The 5 updates of a dense network (see the module docstring).
+
+    The rows go in blocks of 8, each row's sum in its own scalar accumulator:
+    eight independent chains in registers, every one adding its terms in the
+    reference order (so the same bits). A block may read up to 7 weights past
+    its column (the next column's, or the next network's): finite numbers into
+    accumulators that are never stored. Only where that would leave the array
+    (the very last block of ``w``) the rows go one by one.
+    """
     r = n - n_in
     pre = scratch[:r]  # the inputs' part of every sum, once per tick
     v = scratch[r:2 * r]  # the sums of one update
-    for i in range(r):
-        pre[i] = 0.0
+    blocked = w0 + n * r + 7 <= w.shape[0]
     for j in range(n_in):
-        xj = x[j]
-        act[s + j] = xj
-        base = w0 + j * r
-        for i in range(r):  # independent sums: vectorises, same bits
-            pre[i] += w[base + i] * xj
+        act[_U(s + j)] = x[_U(j)]
+    for i0 in range(0, r, 8):
+        a0 = a1 = a2 = a3 = a4 = a5 = a6 = a7 = 0.0
+        if blocked:
+            for j in range(n_in):
+                b = _U(w0 + j * r + i0)
+                xj = x[_U(j)]
+                a0 += w[b] * xj
+                a1 += w[b + _U(1)] * xj
+                a2 += w[b + _U(2)] * xj
+                a3 += w[b + _U(3)] * xj
+                a4 += w[b + _U(4)] * xj
+                a5 += w[b + _U(5)] * xj
+                a6 += w[b + _U(6)] * xj
+                a7 += w[b + _U(7)] * xj
+            _store8(pre, i0, r, a0, a1, a2, a3, a4, a5, a6, a7)
+        else:
+            for i in range(i0, min(i0 + 8, r)):
+                acc = 0.0
+                for j in range(n_in):
+                    acc += w[_U(w0 + j * r + i)] * x[_U(j)]
+                pre[_U(i)] = acc
     for _ in range(N_UPDATES):
-        for i in range(r):
-            v[i] = pre[i]
-        for j in range(n_in, n):
-            aj = act[s + j]
-            base = w0 + j * r
-            for i in range(r):
-                v[i] += w[base + i] * aj
+        if blocked:
+            for i0 in range(0, r, 8):
+                a0 = pre[_U(i0)]
+                a1 = pre[_U(i0 + 1)] if i0 + 1 < r else 0.0
+                a2 = pre[_U(i0 + 2)] if i0 + 2 < r else 0.0
+                a3 = pre[_U(i0 + 3)] if i0 + 3 < r else 0.0
+                a4 = pre[_U(i0 + 4)] if i0 + 4 < r else 0.0
+                a5 = pre[_U(i0 + 5)] if i0 + 5 < r else 0.0
+                a6 = pre[_U(i0 + 6)] if i0 + 6 < r else 0.0
+                a7 = pre[_U(i0 + 7)] if i0 + 7 < r else 0.0
+                for j in range(n_in, n):
+                    b = _U(w0 + j * r + i0)
+                    aj = act[_U(s + j)]
+                    a0 += w[b] * aj
+                    a1 += w[b + _U(1)] * aj
+                    a2 += w[b + _U(2)] * aj
+                    a3 += w[b + _U(3)] * aj
+                    a4 += w[b + _U(4)] * aj
+                    a5 += w[b + _U(5)] * aj
+                    a6 += w[b + _U(6)] * aj
+                    a7 += w[b + _U(7)] * aj
+                _store8(v, i0, r, a0, a1, a2, a3, a4, a5, a6, a7)
+        else:
+            _dense_rows_scalar(s, n, n_in, act, bias, w, w0, pre, v)
         # new activations only after all sums: synchronous update; branch-free
         # clip (with random signs a branch mispredicts often)
         for i in range(r):
-            act[s + n_in + i] = min(max(v[i] - bias[s + n_in + i], 0.0), 1.0)
+            act[_U(s + n_in + i)] = min(max(v[_U(i)] - bias[_U(s + n_in + i)], 0.0), 1.0)
 
 
 @kernel(fastmath=False, nogil=True)
@@ -351,11 +432,11 @@ def _sparse_step(s, n, n_in, act, bias, row_start, link_src, link_w, scratch):
     for _ in range(N_UPDATES):
         for i in range(n_in, n):
             v = 0.0
-            for j in range(row_start[s + i], row_start[s + i + 1]):
-                v += link_w[j] * act[s + link_src[j]]
-            scratch[i] = min(max(v - bias[s + i], 0.0), 1.0)
+            for j in range(row_start[_U(s + i)], row_start[_U(s + i + 1)]):
+                v += link_w[_U(j)] * act[_U(s + link_src[_U(j)])]
+            scratch[_U(i)] = min(max(v - bias[_U(s + i)], 0.0), 1.0)
         for i in range(n_in, n):
-            act[s + i] = scratch[i]
+            act[_U(s + i)] = scratch[_U(i)]
 
 
 @kernel(fastmath=False, nogil=True)
