@@ -23,9 +23,18 @@ from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
 from numba import njit
 
-__all__ = ["kernel"]
+__all__ = ["U", "kernel"]
+
+#: The index type of the kernels' hot array accesses, ``a[U(i)]``. Numba wraps a
+#: negative signed index around (a compare, a conditional move and an add on
+#: every access: they tripled the instructions of the network's inner loop and
+#: cost 15% of the whole tick); an unsigned index it takes as it is. Convert the
+#: finished index, never mix uint64 and int64 in arithmetic (Numba makes that
+#: float64), and only where the index cannot be negative.
+U = np.uint64
 
 
 def kernel(**options: Any):

@@ -16,6 +16,7 @@ import math
 
 import numpy as np
 
+from swarmevo._jit import U as _U
 from swarmevo._jit import kernel
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
@@ -58,9 +59,9 @@ def add_sensor_noise(key, t, robot, n_robots, sd, values):
     for p in range((n + 1) // 2):
         z0, z1 = normal_pair(key, t, robot, n_robots, SENSOR_SLOT + p)
         k = 2 * p
-        values[k] = min(max(values[k] + sd * z0, 0.0), 1.0)
+        values[_U(k)] = min(max(values[_U(k)] + sd * z0, 0.0), 1.0)
         if k + 1 < n:
-            values[k + 1] = min(max(values[k + 1] + sd * z1, 0.0), 1.0)
+            values[_U(k + 1)] = min(max(values[_U(k + 1)] + sd * z1, 0.0), 1.0)
 
 
 def noise_key(rng: np.random.Generator) -> np.uint64:

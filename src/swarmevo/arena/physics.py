@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import math
 
+from swarmevo._jit import U as _U
 from swarmevo._jit import kernel
 from swarmevo.arena.noise import ACTUATOR_SLOT, normal_pair
 
@@ -102,21 +103,21 @@ def _free(px, py, i, pose, r, width, height, rects, stations, station_r):
         return False
     lo2 = lo * lo
     for b in range(rects.shape[0]):
-        if rects[b, 0] < px < rects[b, 2] and rects[b, 1] < py < rects[b, 3]:
+        if rects[_U(b), 0] < px < rects[_U(b), 2] and rects[_U(b), 1] < py < rects[_U(b), 3]:
             return False
-        qx = min(max(px, rects[b, 0]), rects[b, 2])
-        qy = min(max(py, rects[b, 1]), rects[b, 3])
+        qx = min(max(px, rects[_U(b), 0]), rects[_U(b), 2])
+        qy = min(max(py, rects[_U(b), 1]), rects[_U(b), 3])
         if (px - qx) ** 2 + (py - qy) ** 2 < lo2:
             return False
     ds = station_r + r - SLACK
     ds2 = ds * ds
     for s in range(stations.shape[0]):
-        if (px - stations[s, 0]) ** 2 + (py - stations[s, 1]) ** 2 < ds2:
+        if (px - stations[_U(s), 0]) ** 2 + (py - stations[_U(s), 1]) ** 2 < ds2:
             return False
     dr = 2 * r - SLACK
     dr2 = dr * dr
     for j in range(pose.shape[0]):
-        if j != i and (px - pose[j, 0]) ** 2 + (py - pose[j, 1]) ** 2 < dr2:
+        if j != i and (px - pose[_U(j), 0]) ** 2 + (py - pose[_U(j), 1]) ** 2 < dr2:
             return False
     return True
 
@@ -133,8 +134,8 @@ def _clear(px, py, i, pose, r, width, height, rects, stations, station_r):
         return False
     r2 = r * r
     for b in range(rects.shape[0]):
-        qx = min(max(px, rects[b, 0]), rects[b, 2])
-        qy = min(max(py, rects[b, 1]), rects[b, 3])
+        qx = min(max(px, rects[_U(b), 0]), rects[_U(b), 2])
+        qy = min(max(py, rects[_U(b), 1]), rects[_U(b), 3])
         dx = px - qx
         dy = py - qy
         if dx * dx + dy * dy < r2:
@@ -142,16 +143,16 @@ def _clear(px, py, i, pose, r, width, height, rects, stations, station_r):
     ds = station_r + r
     ds2 = ds * ds
     for s in range(stations.shape[0]):
-        dx = px - stations[s, 0]
-        dy = py - stations[s, 1]
+        dx = px - stations[_U(s), 0]
+        dy = py - stations[_U(s), 1]
         if dx * dx + dy * dy < ds2:
             return False
     dr = 2 * r
     dr2 = dr * dr
     for j in range(pose.shape[0]):
         if j != i:
-            dx = px - pose[j, 0]
-            dy = py - pose[j, 1]
+            dx = px - pose[_U(j), 0]
+            dy = py - pose[_U(j), 1]
             if dx * dx + dy * dy < dr2:
                 return False
     return True
@@ -168,16 +169,19 @@ def _resolve(px, py, ox, oy, i, pose, r, width, height, rects, stations, station
         if nx != px or ny != py:
             px, py, moved = nx, ny, True
         for b in range(rects.shape[0]):
-            px, py, hit = _push_box(px, py, rects[b, 0], rects[b, 1], rects[b, 2], rects[b, 3], r)
+            ub = _U(b)
+            px, py, hit = _push_box(px, py, rects[ub, 0], rects[ub, 1], rects[ub, 2], rects[ub, 3],
+                                    r)
             moved |= hit
         for s in range(stations.shape[0]):
-            px, py, hit = _push_circle(px, py, stations[s, 0], stations[s, 1], station_r + r,
-                                       ox - stations[s, 0], oy - stations[s, 1])
+            us = _U(s)
+            px, py, hit = _push_circle(px, py, stations[us, 0], stations[us, 1], station_r + r,
+                                       ox - stations[us, 0], oy - stations[us, 1])
             moved |= hit
         for j in range(pose.shape[0]):
             if j != i:
-                px, py, hit = _push_circle(px, py, pose[j, 0], pose[j, 1], 2 * r,
-                                           ox - pose[j, 0], oy - pose[j, 1])
+                px, py, hit = _push_circle(px, py, pose[_U(j), 0], pose[_U(j), 1], 2 * r,
+                                           ox - pose[_U(j), 0], oy - pose[_U(j), 1])
                 moved |= hit
         if not moved:
             break
@@ -190,16 +194,16 @@ def _push_robots(px, py, i, pose, r, width, height, rects, stations, station_r):
     module docstring); returns i's pushed-back position. ``pose[i]`` holds i's old
     position before and after (it is i's pushed-back position only while j's new
     position is checked)."""
-    ox = pose[i, 0]
-    oy = pose[i, 1]
+    ox = pose[_U(i), 0]
+    oy = pose[_U(i), 1]
     d_min = 2 * r
     lo2 = (d_min - SLACK) ** 2
     max_overlap = 0.25 * r + SLACK
     for j in range(pose.shape[0]):
         if j == i:
             continue
-        dx = pose[j, 0] - px
-        dy = pose[j, 1] - py
+        dx = pose[_U(j), 0] - px
+        dy = pose[_U(j), 1] - py
         d2 = dx * dx + dy * dy
         if d2 >= d_min * d_min:
             continue
@@ -209,21 +213,21 @@ def _push_robots(px, py, i, pose, r, width, height, rects, stations, station_r):
         half = 0.5 * (d_min - d)
         ux = dx / d
         uy = dy / d
-        qx = pose[j, 0] + ux * half
-        qy = pose[j, 1] + uy * half
+        qx = pose[_U(j), 0] + ux * half
+        qy = pose[_U(j), 1] + uy * half
         if (qx - ox) ** 2 + (qy - oy) ** 2 < lo2:
             continue  # j would overlap i's old position, where i stays if refused
         bx = px - ux * half
         by = py - uy * half
-        pose[i, 0] = bx
-        pose[i, 1] = by
+        pose[_U(i), 0] = bx
+        pose[_U(i), 1] = by
         if _free(qx, qy, j, pose, r, width, height, rects, stations, station_r):
-            pose[j, 0] = qx
-            pose[j, 1] = qy
+            pose[_U(j), 0] = qx
+            pose[_U(j), 1] = qy
             px = bx
             py = by
-        pose[i, 0] = ox
-        pose[i, 1] = oy
+        pose[_U(i), 0] = ox
+        pose[_U(i), 1] = oy
     return px, py
 
 
@@ -243,8 +247,8 @@ def move_robots(pose, motors, vmax, axle, dt, n_sub, r, width, height, rects, st
     h_dt = dt / n_sub
     n = pose.shape[0]
     for i in range(n):
-        ml = motors[i, 0]
-        mr = motors[i, 1]
+        ml = motors[_U(i), 0]
+        mr = motors[_U(i), 1]
         ml = 0.0 if ml != ml else min(max(ml, -1.0), 1.0)
         mr = 0.0 if mr != mr else min(max(mr, -1.0), 1.0)
         if noise_sd > 0.0:
@@ -258,15 +262,15 @@ def move_robots(pose, motors, vmax, axle, dt, n_sub, r, width, height, rects, st
             v = 0.5 * vmax * (ml + mr)
             w = vmax * (mr - ml) / axle
         for _ in range(n_sub):
-            h = pose[i, 2]
+            h = pose[_U(i), 2]
             hm = h + 0.5 * w * h_dt
-            ox = pose[i, 0]
-            oy = pose[i, 1]
+            ox = pose[_U(i), 0]
+            oy = pose[_U(i), 1]
             px = ox + v * h_dt * math.cos(hm)
             py = oy + v * h_dt * math.sin(hm)
             if _clear(px, py, i, pose, r, width, height, rects, stations, station_r):
-                pose[i, 0] = px
-                pose[i, 1] = py
+                pose[_U(i), 0] = px
+                pose[_U(i), 1] = py
             else:
                 if contacts == CONTACTS_PUSH:
                     px, py = _push_robots(px, py, i, pose, r, width, height, rects, stations,
@@ -274,10 +278,10 @@ def move_robots(pose, motors, vmax, axle, dt, n_sub, r, width, height, rects, st
                 px, py = _resolve(px, py, ox, oy, i, pose, r, width, height, rects, stations,
                                   station_r)
                 if _free(px, py, i, pose, r, width, height, rects, stations, station_r):
-                    pose[i, 0] = px
-                    pose[i, 1] = py
+                    pose[_U(i), 0] = px
+                    pose[_U(i), 1] = py
             h = h + w * h_dt
             # keep headings in [-pi, pi) so state stays bounded over long runs
             if h >= math.pi or h < -math.pi:
                 h -= 2 * math.pi * math.floor((h + math.pi) / (2 * math.pi))
-            pose[i, 2] = h
+            pose[_U(i), 2] = h

@@ -8,7 +8,7 @@ solid is seen: walls, boxes, stations, other robots. Ray ``k`` starts at
 A ray that starts inside or on another object (robots may overlap by about
 1 mm, docs/spec.md §4 motion), or outside the arena, has ``d = 0`` (value 1).
 
-Public functions (``@kernel()`` (:mod:`swarmevo._jit`: njit, cached, no reference counting), callable from njit code):
+Public functions (``@kernel()``, see :mod:`swarmevo._jit`; callable from njit code):
 
 ``proximity(px, py, heading, radius, self_idx, width, height, boxes, discs,
 prox_dirs, prox_range, out)``
@@ -34,6 +34,7 @@ import math
 
 import numpy as np
 
+from swarmevo._jit import U as _U
 from swarmevo._jit import kernel
 
 _INF = math.inf
@@ -48,8 +49,8 @@ def proximity_dirs(angles) -> np.ndarray:
 @kernel(inline="always")
 def _ray(ch, sh, prox_dirs, k):
     """World direction of ray k for a robot with heading cosine/sine (ch, sh)."""
-    ca = prox_dirs[k, 0]
-    sa = prox_dirs[k, 1]
+    ca = prox_dirs[_U(k), 0]
+    sa = prox_dirs[_U(k), 1]
     return ch * ca - sh * sa, sh * ca + ch * sa
 
 
@@ -112,7 +113,7 @@ def _proximity_core(px, py, ch, sh, radius, self_idx, width, height, boxes, disc
         ox = px + radius * ux
         oy = py + radius * uy
         if ox <= 0.0 or ox >= width or oy <= 0.0 or oy >= height:
-            out[off + k] = 0.0
+            out[_U(off + k)] = 0.0
             continue
         s = _INF
         if ux > 0.0:
@@ -123,27 +124,27 @@ def _proximity_core(px, py, ch, sh, radius, self_idx, width, height, boxes, disc
             s = min(s, (height - oy) / uy)
         elif uy < 0.0:
             s = min(s, -oy / uy)
-        out[off + k] = s
+        out[_U(off + k)] = s
     # only objects within reach of some ray are tested: one distance check each
     reach = radius + prox_range
     for i in range(discs.shape[0]):
         if i == self_idx:
             continue
-        r = discs[i, 2]
-        dx = discs[i, 0] - px
-        dy = discs[i, 1] - py
+        r = discs[_U(i), 2]
+        dx = discs[_U(i), 0] - px
+        dy = discs[_U(i), 1] - py
         if dx * dx + dy * dy > (reach + r) * (reach + r):
             continue
         for k in range(n_r):
             ux, uy = _ray(ch, sh, prox_dirs, k)
             d = _ray_to_disc(dx, dy, radius, ux, uy, r)
-            if d < out[off + k]:
-                out[off + k] = d
+            if d < out[_U(off + k)]:
+                out[_U(off + k)] = d
     for j in range(boxes.shape[0]):
-        x0 = boxes[j, 0]
-        y0 = boxes[j, 1]
-        x1 = boxes[j, 2]
-        y1 = boxes[j, 3]
+        x0 = boxes[_U(j), 0]
+        y0 = boxes[_U(j), 1]
+        x1 = boxes[_U(j), 2]
+        y1 = boxes[_U(j), 3]
         gx = max(x0 - px, 0.0, px - x1)
         gy = max(y0 - py, 0.0, py - y1)
         if gx * gx + gy * gy > reach * reach:
@@ -151,11 +152,11 @@ def _proximity_core(px, py, ch, sh, radius, self_idx, width, height, boxes, disc
         for k in range(n_r):
             ux, uy = _ray(ch, sh, prox_dirs, k)
             d = _ray_to_box(px + radius * ux, py + radius * uy, ux, uy, x0, y0, x1, y1)
-            if d < out[off + k]:
-                out[off + k] = d
+            if d < out[_U(off + k)]:
+                out[_U(off + k)] = d
     for k in range(n_r):
-        d = out[off + k]
-        out[off + k] = 1.0 - d / prox_range if d < prox_range else 0.0
+        d = out[_U(off + k)]
+        out[_U(off + k)] = 1.0 - d / prox_range if d < prox_range else 0.0
 
 
 @kernel()

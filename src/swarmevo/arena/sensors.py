@@ -6,7 +6,7 @@ Input order (docs/spec.md §4): left R, G, B, middle R, G, B, right R, G, B (vis
 
 ``sensors(px, py, heading, radius, self_idx, width, height, stripe_len,
 wall_col, boxes, box_col, discs, disc_col, fov, prox_dirs, prox_range, out,
-scratch)`` (``@kernel()`` (:mod:`swarmevo._jit`: njit, cached, no reference counting)) fills ``out[0:9 + n_prox]``; the cosine and
+scratch)`` (``@kernel()``, :mod:`swarmevo._jit`) fills ``out[0:9 + n_prox]``; the cosine and
 sine of the heading are computed once for both sensors. Arguments are those
 of :func:`~swarmevo.arena.vision.vision` and
 :func:`~swarmevo.arena.proximity.proximity`:

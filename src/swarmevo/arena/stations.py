@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from swarmevo._jit import U as _U
 from swarmevo._jit import kernel
 
 # Station colours for the kernel and the scene: black, red, blue.
@@ -28,14 +29,14 @@ def _in_range(pose, stations, s, cr2, since, t):
     """Update the arrival ticks of station s; True when any robot is in range."""
     anyone = False
     for r in range(pose.shape[0]):
-        dx = pose[r, 0] - stations[s, 0]
-        dy = pose[r, 1] - stations[s, 1]
+        dx = pose[_U(r), 0] - stations[_U(s), 0]
+        dy = pose[_U(r), 1] - stations[_U(s), 1]
         if dx * dx + dy * dy <= cr2:
             anyone = True
-            if since[s, r] < 0:
-                since[s, r] = t
+            if since[_U(s), _U(r)] < 0:
+                since[_U(s), _U(r)] = t
         else:
-            since[s, r] = -1
+            since[_U(s), _U(r)] = -1
     return anyone
 
 
@@ -44,31 +45,31 @@ def _charge(s, occ, anyone, supply, charge_count, recharge_count, score, max_sup
             charge_ticks, recharge_ticks, recharge_rule):
     """Charging by the occupant ``occ`` and recharging of station s; points dispensed."""
     dispensed = 0
-    charging = occ >= 0 and supply[s] > 0
+    charging = occ >= 0 and supply[_U(s)] > 0
     if charging:
-        charge_count[s] += 1
-        if charge_count[s] >= charge_ticks:
-            charge_count[s] = 0
-            supply[s] -= 1
-            score[occ] += 1
+        charge_count[_U(s)] += 1
+        if charge_count[_U(s)] >= charge_ticks:
+            charge_count[_U(s)] = 0
+            supply[_U(s)] -= 1
+            score[_U(occ)] += 1
             dispensed = 1
     else:
-        charge_count[s] = 0
+        charge_count[_U(s)] = 0
     busy = anyone if recharge_rule == RECHARGE_NOBODY_IN_RANGE else charging
-    if not busy and supply[s] < max_supply:
-        recharge_count[s] += 1
-        if recharge_count[s] >= recharge_ticks:
-            recharge_count[s] = 0
-            supply[s] += 1
+    if not busy and supply[_U(s)] < max_supply:
+        recharge_count[_U(s)] += 1
+        if recharge_count[_U(s)] >= recharge_ticks:
+            recharge_count[_U(s)] = 0
+            supply[_U(s)] += 1
     else:
-        recharge_count[s] = 0
+        recharge_count[_U(s)] = 0
     return dispensed
 
 
 @kernel(inline="always")
 def _occupies_any(occupant, r):
     for s in range(occupant.shape[0]):
-        if occupant[s] == r:
+        if occupant[_U(s)] == r:
             return True
     return False
 
@@ -78,9 +79,9 @@ def _preferred(pose, stations, since, occupant, r):
     """The nearest free station that has robot r in range (ties: lowest index), or -1."""
     best, best_d2 = -1, 0.0
     for s in range(stations.shape[0]):
-        if since[s, r] >= 0 and occupant[s] < 0:
-            dx = pose[r, 0] - stations[s, 0]
-            dy = pose[r, 1] - stations[s, 1]
+        if since[_U(s), _U(r)] >= 0 and occupant[_U(s)] < 0:
+            dx = pose[_U(r), 0] - stations[_U(s), 0]
+            dy = pose[_U(r), 1] - stations[_U(s), 1]
             d2 = dx * dx + dy * dy
             if best < 0 or d2 < best_d2:
                 best, best_d2 = s, d2
@@ -115,31 +116,31 @@ def update_stations(
     if not single_station:
         for s in range(stations.shape[0]):
             anyone = _in_range(pose, stations, s, cr2, since, t)
-            occ = occupant[s]
-            if occ >= 0 and since[s, occ] < 0:
+            occ = occupant[_U(s)]
+            if occ >= 0 and since[_U(s), _U(occ)] < 0:
                 occ = -1  # the occupant left range
             if occ < 0:
                 occ = _earliest(since, s, occupant, pose, stations, False)
-                charge_count[s] = 0  # a new occupant (or none) starts from zero
-            occupant[s] = occ
+                charge_count[_U(s)] = 0  # a new occupant (or none) starts from zero
+            occupant[_U(s)] = occ
             dispensed += _charge(s, occ, anyone, supply, charge_count, recharge_count, score,
                                  max_supply, charge_ticks, recharge_ticks, recharge_rule)
         return dispensed
     for s in range(stations.shape[0]):
         _in_range(pose, stations, s, cr2, since, t)
-        occ = occupant[s]
-        if occ >= 0 and since[s, occ] < 0:
-            occupant[s] = -1
+        occ = occupant[_U(s)]
+        if occ >= 0 and since[_U(s), _U(occ)] < 0:
+            occupant[_U(s)] = -1
     for s in range(stations.shape[0]):
-        if occupant[s] < 0:
-            occupant[s] = _earliest(since, s, occupant, pose, stations, True)
-            charge_count[s] = 0
+        if occupant[_U(s)] < 0:
+            occupant[_U(s)] = _earliest(since, s, occupant, pose, stations, True)
+            charge_count[_U(s)] = 0
     for s in range(stations.shape[0]):
         anyone = False
         for r in range(pose.shape[0]):
-            anyone |= since[s, r] >= 0
-        dispensed += _charge(s, occupant[s], anyone, supply, charge_count, recharge_count, score,
-                             max_supply, charge_ticks, recharge_ticks, recharge_rule)
+            anyone |= since[_U(s), _U(r)] >= 0
+        dispensed += _charge(s, occupant[_U(s)], anyone, supply, charge_count, recharge_count,
+                             score, max_supply, charge_ticks, recharge_ticks, recharge_rule)
     return dispensed
 
 
@@ -149,7 +150,7 @@ def _earliest(since, s, occupant, pose, stations, single_station):
     with ``single_station`` only robots free to take s (see update_stations)."""
     best = -1
     for r in range(since.shape[1]):
-        if since[s, r] < 0 or (best >= 0 and since[s, r] >= since[s, best]):
+        if since[_U(s), _U(r)] < 0 or (best >= 0 and since[_U(s), _U(r)] >= since[_U(s), _U(best)]):
             continue
         if single_station and (_occupies_any(occupant, r)
                                or _preferred(pose, stations, since, occupant, r) != s):
@@ -181,10 +182,11 @@ def fill_station_colors(modes, phases, supply, t, blink_period, blink_black, pal
     ``palette[3, 3]`` holds the RGB of BLACK, RED and BLUE.
     """
     for s in range(modes.shape[0]):
-        c = station_color_code(modes[s], phases[s], supply[s], t, blink_period, blink_black)
-        out[s, 0] = palette[c, 0]
-        out[s, 1] = palette[c, 1]
-        out[s, 2] = palette[c, 2]
+        us = _U(s)
+        c = station_color_code(modes[us], phases[us], supply[us], t, blink_period, blink_black)
+        out[_U(s), 0] = palette[_U(c), 0]
+        out[_U(s), 1] = palette[_U(c), 1]
+        out[_U(s), 2] = palette[_U(c), 2]
 
 
 def palette(config) -> np.ndarray:

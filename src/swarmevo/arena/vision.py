@@ -12,8 +12,8 @@ angular events (bin edges, disc tangents, box silhouette corners) the visible
 object is constant, so one visibility query per interval, at any direction
 inside it, gives its colour. The events are swept in order with each
 candidate's state, so an interval knows which candidates cover it without
-testing them all, and needs a depth test only where several overlap. An interval that shows the arena wall is split at
-the stripe edges it spans, found from the perimeter coordinates of its two
+testing them all, and needs a depth test only where several overlap. An
+interval that shows the arena wall is split at the stripe edges it spans, found from the perimeter coordinates of its two
 ends (so only visible stripe edges cost anything).
 
 Directions are handled in the robot frame (x' forward, y' left) by their
@@ -21,7 +21,8 @@ tangent ``t = y'/x'``: inside the field of view ``x' > 0``, so ``t`` is
 monotonic in angle, needs no atan2 and never wraps. ``atan`` (an inlined
 Cephes version) is taken once per event.
 
-Public functions (all ``@kernel(error_model="numpy")``, see :mod:`swarmevo._jit`, callable from njit code):
+Public functions (all ``@kernel(error_model="numpy")``, see :mod:`swarmevo._jit`; callable
+from njit code):
 
 ``vision(px, py, heading, self_idx, width, height, stripe_len, wall_col,
 boxes, box_col, discs, disc_col, fov, out, scratch)``
@@ -62,6 +63,7 @@ from __future__ import annotations
 
 import math
 
+from swarmevo._jit import U as _U
 from swarmevo._jit import kernel
 
 _MAX_BINS = 16
@@ -129,14 +131,14 @@ def _insert(scratch, et, ea, ec, n, t, a, code):
     """Insert event (t, angle a, code) into the sorted event list of length n; code
     -1: a bin edge, 2m: candidate m starts, 2m + 1: candidate m ends."""
     j = n
-    while j > 0 and scratch[et + j - 1] > t:
-        scratch[et + j] = scratch[et + j - 1]
-        scratch[ea + j] = scratch[ea + j - 1]
-        scratch[ec + j] = scratch[ec + j - 1]
+    while j > 0 and scratch[_U(et + j - 1)] > t:
+        scratch[_U(et + j)] = scratch[_U(et + j - 1)]
+        scratch[_U(ea + j)] = scratch[_U(ea + j - 1)]
+        scratch[_U(ec + j)] = scratch[_U(ec + j - 1)]
         j -= 1
-    scratch[et + j] = t
-    scratch[ea + j] = a
-    scratch[ec + j] = code
+    scratch[_U(et + j)] = t
+    scratch[_U(ea + j)] = a
+    scratch[_U(ec + j)] = code
     return n + 1
 
 
@@ -212,9 +214,9 @@ def _wall_integral(px, py, ch, sh, t_a, a_a, pa, t_b, a_b, pb, width, height, st
             a_e = min(max(fast_atan(t_e), a_prev), a_b)
             t_prev = t_e
         w = a_e - a_prev
-        out[o] += w * wall_col[ci, 0]
-        out[o + 1] += w * wall_col[ci, 1]
-        out[o + 2] += w * wall_col[ci, 2]
+        out[_U(o)] += w * wall_col[_U(ci), 0]
+        out[_U(o + 1)] += w * wall_col[_U(ci), 1]
+        out[_U(o + 2)] += w * wall_col[_U(ci), 2]
         if e >= pb:
             return
         a_prev = a_e
@@ -232,25 +234,25 @@ def _wall_integral(px, py, ch, sh, t_a, a_a, pa, t_b, a_b, pb, width, height, st
 @kernel(inline="always", error_model="numpy")
 def _depth(scratch, c, t, vv, dx, dy, px, py, boxes):
     """Distance (in units of |(1, t)|) to candidate record c along direction t, known to hit it."""
-    code = int(scratch[c])
+    code = int(scratch[_U(c)])
     if code >= 0:
-        q = scratch[c + 5]
+        q = scratch[_U(c + 5)]
         if q <= 0.0:
             return 0.0
-        bb = scratch[c + 3] + t * scratch[c + 4]
+        bb = scratch[_U(c + 3)] + t * scratch[_U(c + 4)]
         disc = max(bb * bb - vv * q, 0.0)
         return (bb - math.sqrt(disc)) / vv
     j = -1 - code
     sx = -_INF
     if dx > 0.0:
-        sx = (boxes[j, 0] - px) / dx
+        sx = (boxes[_U(j), 0] - px) / dx
     elif dx < 0.0:
-        sx = (boxes[j, 2] - px) / dx
+        sx = (boxes[_U(j), 2] - px) / dx
     sy = -_INF
     if dy > 0.0:
-        sy = (boxes[j, 1] - py) / dy
+        sy = (boxes[_U(j), 1] - py) / dy
     elif dy < 0.0:
-        sy = (boxes[j, 3] - py) / dy
+        sy = (boxes[_U(j), 3] - py) / dy
     return max(sx, sy, 0.0)
 
 
@@ -266,8 +268,8 @@ def _bin_tangents(scratch, fov, n_bins):
         scratch[4] = math.sqrt(1.0 + big_t * big_t)
         scratch[5] = -big_t
         for k in range(1, n_bins):
-            scratch[5 + k] = math.tan(binw * k - half)
-        scratch[5 + n_bins] = big_t
+            scratch[_U(5 + k)] = math.tan(binw * k - half)
+        scratch[_U(5 + n_bins)] = big_t
         scratch[1] = fov
         scratch[2] = n_bins
         scratch[0] = _MARK
@@ -282,9 +284,9 @@ def _disc_candidates(px, py, ch, sh, self_idx, discs, big_t, sec, scratch, et, e
     for i in range(discs.shape[0]):
         if i == self_idx:
             continue
-        r = discs[i, 2]
-        rx = discs[i, 0] - px
-        ry = discs[i, 1] - py
+        r = discs[_U(i), 2]
+        rx = discs[_U(i), 0] - px
+        ry = discs[_U(i), 1] - py
         fx = rx * ch + ry * sh
         fy = ry * ch - rx * sh
         # outside the cone: behind, or beyond either edge line by more than r
@@ -308,12 +310,12 @@ def _disc_candidates(px, py, ch, sh, self_idx, discs, big_t, sec, scratch, et, e
         if t_lo >= big_t or t_hi <= -big_t:
             continue
         c = _HDR + _REC * n_c
-        scratch[c] = i
-        scratch[c + 1] = t_lo
-        scratch[c + 2] = t_hi
-        scratch[c + 3] = fx
-        scratch[c + 4] = fy
-        scratch[c + 5] = q
+        scratch[_U(c)] = i
+        scratch[_U(c + 1)] = t_lo
+        scratch[_U(c + 2)] = t_hi
+        scratch[_U(c + 3)] = fx
+        scratch[_U(c + 4)] = fy
+        scratch[_U(c + 5)] = q
         if -big_t < t_lo:
             n_ev = _insert(scratch, et, ea, ec, n_ev, t_lo, fast_atan(t_lo), 2.0 * n_c)
         if t_hi < big_t:
@@ -350,8 +352,9 @@ def _box_candidates(px, py, ch, sh, boxes, big_t, scratch, et, ea, ec, n_ev, n_c
     """Record every box inside the cone as a candidate (id ``-1 - j``) with its
     silhouette's tangent interval, and those tangents as events; returns (n_ev, n_c)."""
     for j in range(boxes.shape[0]):
-        inside, ax, ay, bx, by = _silhouette(px, py, boxes[j, 0], boxes[j, 1], boxes[j, 2],
-                                             boxes[j, 3])
+        uj = _U(j)
+        inside, ax, ay, bx, by = _silhouette(px, py, boxes[uj, 0], boxes[uj, 1], boxes[uj, 2],
+                                             boxes[uj, 3])
         if inside:
             t_lo = -_INF
             t_hi = _INF
@@ -373,9 +376,9 @@ def _box_candidates(px, py, ch, sh, boxes, big_t, scratch, et, ea, ec, n_ev, n_c
         if t_lo >= big_t or t_hi <= -big_t:
             continue
         c = _HDR + _REC * n_c
-        scratch[c] = -1 - j
-        scratch[c + 1] = t_lo
-        scratch[c + 2] = t_hi
+        scratch[_U(c)] = -1 - j
+        scratch[_U(c + 1)] = t_lo
+        scratch[_U(c + 2)] = t_hi
         if -big_t < t_lo:
             n_ev = _insert(scratch, et, ea, ec, n_ev, t_lo, fast_atan(t_lo), 2.0 * n_c)
         if t_hi < big_t:
@@ -391,16 +394,16 @@ def _nearest(scratch, n_c, cs, n_cov, one, t, vv, dx, dy, px, py, boxes):
     a depth test only where several cover it, in candidate order, the first of
     equal depths winning."""
     if n_cov == 1:
-        return int(scratch[_HDR + _REC * one])
+        return int(scratch[_U(_HDR + _REC * one)])
     best = _INF
     best_c = 0
     for m in range(n_c):
-        if scratch[cs + m] == 1.0:
+        if scratch[_U(cs + m)] == 1.0:
             c = _HDR + _REC * m
             s = _depth(scratch, c, t, vv, dx, dy, px, py, boxes)
             if s < best:
                 best = s
-                best_c = int(scratch[c])
+                best_c = int(scratch[_U(c)])
     return best_c
 
 
@@ -417,40 +420,40 @@ def _shade(px, py, ch, sh, width, height, stripe_len, wall_col, boxes, box_col, 
     """
     binw = fov / n_bins
     for k in range(3 * n_bins):
-        out[off + k] = 0.0
+        out[_U(off + k)] = 0.0
     for k in range(n_ev):
-        scratch[ep + k] = -1.0
+        scratch[_U(ep + k)] = -1.0
     n_cov = 0  # candidates with state 1
     one = 0  # sum of their indices: the candidate itself when n_cov == 1
     for m in range(n_c):
         # no start event: it starts left of the cone's right edge
-        on = not (-big_t < scratch[_HDR + _REC * m + 1])
-        scratch[cs + m] = 1.0 if on else 0.0
+        on = not (-big_t < scratch[_U(_HDR + _REC * m + 1)])
+        scratch[_U(cs + m)] = 1.0 if on else 0.0
         if on:
             n_cov += 1
             one += m
     edges = 0  # bin edges passed: the interval after the j-th lies in bin n_bins - j
     for k in range(n_ev - 1):
-        code = scratch[ec + k]
+        code = scratch[_U(ec + k)]
         if code < 0.0:
             edges += 1
         else:
             m = int(code) >> 1
-            before = scratch[cs + m]
+            before = scratch[_U(cs + m)]
             after = before + (-1.0 if int(code) & 1 else 1.0)
-            scratch[cs + m] = after
+            scratch[_U(cs + m)] = after
             if after == 1.0:
                 n_cov += 1
                 one += m
             elif before == 1.0:
                 n_cov -= 1
                 one -= m
-        t_a = scratch[et + k]
-        t_b = scratch[et + k + 1]
+        t_a = scratch[_U(et + k)]
+        t_b = scratch[_U(et + k + 1)]
         if t_b - t_a < _MIN_DT:
             continue
-        a_a = scratch[ea + k]
-        a_b = scratch[ea + k + 1]
+        a_a = scratch[_U(ea + k)]
+        a_b = scratch[_U(ea + k + 1)]
         # the interval lies inside one bin (bin edges are events; the sweep starts at
         # the right edge, and bins run leftmost first)
         b = min(max(n_bins - edges, 0), n_bins - 1)
@@ -463,25 +466,25 @@ def _shade(px, py, ch, sh, width, height, stripe_len, wall_col, boxes, box_col, 
         if n_cov > 0:
             best_c = _nearest(scratch, n_c, cs, n_cov, one, t, vv, dx, dy, px, py, boxes)
             if best_c >= 0:
-                out[o] += w * disc_col[best_c, 0]
-                out[o + 1] += w * disc_col[best_c, 1]
-                out[o + 2] += w * disc_col[best_c, 2]
+                out[_U(o)] += w * disc_col[_U(best_c), 0]
+                out[_U(o + 1)] += w * disc_col[_U(best_c), 1]
+                out[_U(o + 2)] += w * disc_col[_U(best_c), 2]
             else:
                 j = -1 - best_c
-                out[o] += w * box_col[j, 0]
-                out[o + 1] += w * box_col[j, 1]
-                out[o + 2] += w * box_col[j, 2]
+                out[_U(o)] += w * box_col[_U(j), 0]
+                out[_U(o + 1)] += w * box_col[_U(j), 1]
+                out[_U(o + 2)] += w * box_col[_U(j), 2]
         else:
-            pa = scratch[ep + k]
+            pa = scratch[_U(ep + k)]
             if pa < 0.0:
                 pa = _perim(px, py, ch - t_a * sh, sh + t_a * ch, width, height)
             pb = _perim(px, py, ch - t_b * sh, sh + t_b * ch, width, height)
-            scratch[ep + k + 1] = pb
+            scratch[_U(ep + k + 1)] = pb
             _wall_integral(px, py, ch, sh, t_a, a_a, pa, t_b, a_b, pb, width, height,
                            stripe_len, wall_col, out, o)
     inv = 1.0 / binw
     for k in range(3 * n_bins):
-        out[off + k] *= inv
+        out[_U(off + k)] *= inv
 
 
 @kernel(error_model="numpy")
@@ -511,7 +514,7 @@ def _vision_core(px, py, ch, sh, self_idx, width, height, stripe_len, wall_col,
     n_ev = 0
     for k in range(n_bins + 1):
         # ascending t = from the right edge leftwards
-        n_ev = _insert(scratch, et, ea, ec, n_ev, scratch[5 + k], binw * k - half, -1.0)
+        n_ev = _insert(scratch, et, ea, ec, n_ev, scratch[_U(5 + k)], binw * k - half, -1.0)
     n_ev, n_c = _disc_candidates(px, py, ch, sh, self_idx, discs, big_t, sec, scratch, et, ea,
                                  ec, n_ev, 0)
     n_ev, n_c = _box_candidates(px, py, ch, sh, boxes, big_t, scratch, et, ea, ec, n_ev, n_c)

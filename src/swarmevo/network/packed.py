@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 from numba import njit, prange
 
+from swarmevo._jit import U as _U
 from swarmevo._jit import kernel
 from swarmevo.network.reference import N_UPDATES, OUTPUT_BIAS, _sizes
 
@@ -317,12 +318,7 @@ def _merge_sequential(w: np.ndarray, starts: np.ndarray) -> np.ndarray:
 # Kernels. fastmath stays off: the kernels must reproduce Network bit for bit.
 
 
-# Indices in the steps below are uint64 on purpose: Numba wraps a negative
-# signed index around (a compare, a conditional move and an add on every
-# access), which tripled the instruction count of the inner loops; it cannot
-# do that for an unsigned index. uint64 and int64 mixed would give float64,
-# so every index term is converted first.
-_U = np.uint64
+# Indices in the steps below are uint64 (swarmevo._jit.U): no wraparound code.
 
 
 @kernel(fastmath=False, nogil=True, inline="always")
