@@ -25,7 +25,12 @@ from typing import Any
 import numpy as np
 
 from swarmevo.arena.config import ArenaConfig
-from swarmevo.distributed.brain import RobotBrain, checkpoint_tick, load_checkpoint
+from swarmevo.distributed.brain import (
+    RobotBrain,
+    checkpoint_tick,
+    drop_orphan_rows,
+    load_checkpoint,
+)
 from swarmevo.distributed.exchange import Endpoint, ImmigrationLimits
 from swarmevo.distributed.security import check_address, resolve_security
 from swarmevo.distributed.server import ArenaServer
@@ -246,9 +251,11 @@ def robot(*, connect: str = DEFAULT_ADDRESS, population: str | Path | None = Non
                                                           max_score=max_score))
         log.info("robot %d at %s (migration %s)%s", index, connect, transport.address,
                  " without authentication" if security.insecure else f" as {security.key.name}")
+        resume_tick = checkpoint_tick(ckpt) if resume else 0
+        if resume and log_path is not None:
+            drop_orphan_rows(log_path, resume_tick)  # a kill between row and checkpoint
         brain = RobotBrain(world, island, endpoint, eval_ticks=eval_ticks, checkpoint=ckpt,
-                           log_path=log_path, robot=index,
-                           resume_tick=checkpoint_tick(ckpt) if resume else 0)
+                           log_path=log_path, robot=index, resume_tick=resume_tick)
         summary = brain.run(max_ticks, stop_when)
         if ckpt is not None:
             from swarmevo.distributed.brain import save_checkpoint

@@ -48,8 +48,8 @@ from swarmevo.genome import Genome
 from swarmevo.island import Island, IslandParams, IslandState
 from swarmevo.network import Network
 
-__all__ = ["RobotBrain", "algorithm_of", "checkpoint_tick", "load_checkpoint", "save_checkpoint",
-           "sender_id"]
+__all__ = ["RobotBrain", "algorithm_of", "checkpoint_tick", "drop_orphan_rows", "load_checkpoint",
+           "save_checkpoint", "sender_id"]
 
 log = logging.getLogger(__name__)
 CHECKPOINT_KIND = "swarmevo-robot-checkpoint"
@@ -131,6 +131,42 @@ def checkpoint_tick(path: str | Path) -> int:
 
     v = load_population(path).metadata.get("tick", 0)
     return v if isinstance(v, int) and not isinstance(v, bool) and v >= 0 else 0
+
+
+def drop_orphan_rows(log_path: str | Path, resume_tick: int) -> int:
+    """Make ``evaluations.jsonl`` agree with the checkpoint a robot resumes from.
+
+    At a boundary the robot appends the finished evaluation's row and then
+    writes its checkpoint; a robot killed between the two leaves a row for an
+    evaluation its checkpoint does not know (the resumed island redoes it, so
+    the row count would run ahead of the evaluation counter). Rows of
+    evaluations that started at or after the checkpoint's swarm time
+    (``tick >= resume_tick``) and a line cut off by the kill are dropped; the
+    file is replaced atomically. Returns the number of lines dropped.
+    """
+    import os
+
+    path = Path(log_path)
+    if not path.exists():
+        return 0
+    kept, dropped = [], 0
+    for line in path.read_text(encoding="utf-8", errors="replace").splitlines():
+        try:
+            row = json.loads(line)
+            tick = row.get("tick") if isinstance(row, dict) else None
+        except ValueError:
+            tick = None
+        if isinstance(tick, int) and not isinstance(tick, bool) and tick < resume_tick:
+            kept.append(line)
+        else:
+            dropped += 1
+    if dropped:
+        tmp = path.with_name(path.name + ".tmp")
+        tmp.write_text("".join(k + "\n" for k in kept), encoding="utf-8")
+        os.replace(tmp, path)
+        log.warning("%s: dropped %d row(s) the checkpoint of tick %d does not know", path,
+                    dropped, resume_tick)
+    return dropped
 
 
 def _jsonable(x: Any) -> Any:
