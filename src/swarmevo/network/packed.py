@@ -334,6 +334,24 @@ def _dense_rows_scalar(s, n, n_in, act, bias, w, w0, pre, v):
 
 
 @kernel(fastmath=False, nogil=True, inline="always")
+def _accumulate8(w, w0, r, i0, src, off, j_lo, j_hi, a0, a1, a2, a3, a4, a5, a6, a7):
+    """Add ``w[src j, row i0 + k] * src[off + j]`` for j = j_lo..j_hi-1, in that order,
+    to the accumulators of rows i0..i0+7 (see :func:`_dense_step`)."""
+    for j in range(j_lo, j_hi):
+        b = _U(w0 + j * r + i0)
+        v = src[_U(off + j)]
+        a0 += w[b] * v
+        a1 += w[b + _U(1)] * v
+        a2 += w[b + _U(2)] * v
+        a3 += w[b + _U(3)] * v
+        a4 += w[b + _U(4)] * v
+        a5 += w[b + _U(5)] * v
+        a6 += w[b + _U(6)] * v
+        a7 += w[b + _U(7)] * v
+    return a0, a1, a2, a3, a4, a5, a6, a7
+
+
+@kernel(fastmath=False, nogil=True, inline="always")
 def _store8(out, i0, r, a0, a1, a2, a3, a4, a5, a6, a7):
     """out[i0 + k] = a_k for the rows k that exist (i0 + k < r)."""
     out[_U(i0)] = a0
@@ -373,17 +391,8 @@ def _dense_step(s, n, n_in, x, act, bias, w, w0, scratch):
     for i0 in range(0, r, 8):
         a0 = a1 = a2 = a3 = a4 = a5 = a6 = a7 = 0.0
         if blocked:
-            for j in range(n_in):
-                b = _U(w0 + j * r + i0)
-                xj = x[_U(j)]
-                a0 += w[b] * xj
-                a1 += w[b + _U(1)] * xj
-                a2 += w[b + _U(2)] * xj
-                a3 += w[b + _U(3)] * xj
-                a4 += w[b + _U(4)] * xj
-                a5 += w[b + _U(5)] * xj
-                a6 += w[b + _U(6)] * xj
-                a7 += w[b + _U(7)] * xj
+            a0, a1, a2, a3, a4, a5, a6, a7 = _accumulate8(
+                w, w0, r, i0, x, 0, 0, n_in, a0, a1, a2, a3, a4, a5, a6, a7)
             _store8(pre, i0, r, a0, a1, a2, a3, a4, a5, a6, a7)
         else:
             for i in range(i0, min(i0 + 8, r)):
@@ -402,17 +411,8 @@ def _dense_step(s, n, n_in, x, act, bias, w, w0, scratch):
                 a5 = pre[_U(i0 + 5)] if i0 + 5 < r else 0.0
                 a6 = pre[_U(i0 + 6)] if i0 + 6 < r else 0.0
                 a7 = pre[_U(i0 + 7)] if i0 + 7 < r else 0.0
-                for j in range(n_in, n):
-                    b = _U(w0 + j * r + i0)
-                    aj = act[_U(s + j)]
-                    a0 += w[b] * aj
-                    a1 += w[b + _U(1)] * aj
-                    a2 += w[b + _U(2)] * aj
-                    a3 += w[b + _U(3)] * aj
-                    a4 += w[b + _U(4)] * aj
-                    a5 += w[b + _U(5)] * aj
-                    a6 += w[b + _U(6)] * aj
-                    a7 += w[b + _U(7)] * aj
+                a0, a1, a2, a3, a4, a5, a6, a7 = _accumulate8(
+                    w, w0, r, i0, act, s, n_in, n, a0, a1, a2, a3, a4, a5, a6, a7)
                 _store8(v, i0, r, a0, a1, a2, a3, a4, a5, a6, a7)
         else:
             _dense_rows_scalar(s, n, n_in, act, bias, w, w0, pre, v)
