@@ -12,9 +12,10 @@ from typer.testing import CliRunner
 from swarmevo.benchmarks.peers import neat_available
 from swarmevo.cli import app
 
-FULL_TICK_KEYS = ("single_arena_robot_ticks_per_s", "batch_robot_ticks_per_s", "batch_arenas",
+FULL_TICK_KEYS = ("single_arena_robot_ticks_per_s", "batch_robot_ticks_per_s",
+                  "batch_evolved_robot_ticks_per_s", "batch_arenas",
                   "robots_per_arena", "ticks", "repeats", "compile_seconds", "threads")
-BREAKDOWN_KEYS = ("network_us", "vision_us", "proximity_us", "physics_stations_us",
+BREAKDOWN_KEYS = ("network_us", "network_evolved_us", "vision_us", "proximity_us", "physics_stations_us",
                   "python_overhead_us_per_evaluation", "island_cycle_us_per_evaluation",
                   "pack_us_per_evaluation", "python_overhead_us_per_robot_tick",
                   "sum_of_components_us")
@@ -80,3 +81,26 @@ def test_human_readable_form_has_the_breakdown():
     assert text.index("full tick") < text.index("breakdown") < text.index("peers")
     for key in result:
         assert key in text
+
+
+def test_evolved_networks_are_the_shipped_prepared_population():
+    """The evolved networks of the benchmark are the v2.1 preparation's H population
+    (a copy of the published file), and they are what the docstrings say: sparse, with
+    hidden neurons that have no path to an output."""
+    from pathlib import Path
+
+    import numpy as np
+
+    from swarmevo.benchmarks.breakdown import evolved_genomes
+    from swarmevo.network import pack
+
+    genomes = evolved_genomes()
+    assert len(genomes) == 40
+    assert 20 < np.mean([g.n_nodes for g in genomes]) < 30
+    docs = Path(__file__).resolve().parents[1] / "docs/results/v2.1-prepare/H.json"
+    shipped = Path(__file__).resolve().parents[1] / "src/swarmevo/benchmarks/data/evolved-H.json"
+    assert docs.read_bytes() == shipped.read_bytes()
+    packed = pack(genomes)
+    assert not np.diff(packed.w_start).any()  # all sparse
+    dead = sum(int((~packed.live_mask(k)).sum()) for k in range(packed.n_nets))
+    assert 0.3 < dead / sum(g.n_nodes for g in genomes) < 0.7

@@ -60,8 +60,18 @@ def assert_agree(genomes, x, **sizes):
     # bit for bit (docs/spec.md §2: both sum in the same order)
     np.testing.assert_array_equal(got, ref)
     for k, n in enumerate(nets):  # the persisting state agrees too, not just the outputs
-        np.testing.assert_array_equal(packed.get_state(k), n.activation_array())
+        assert_same_state(packed, k, n)
     assert np.all(np.abs(got) <= 1.0)
+
+
+def assert_same_state(packed, k, net):
+    """Every activation the packed form computes equals the reference's; the rest
+    (hidden neurons with no path to an output, docs/spec.md §2) stay 0."""
+    live = packed.live_mask(k)
+    state = packed.get_state(k)
+    np.testing.assert_array_equal(state[live], net.activation_array()[live])
+    assert not state[~live].any()
+    assert live[:packed.n_inputs + packed.n_outputs].all()
 
 
 # -- docs/spec.md §2 by hand -----------------------------------------------------------
@@ -264,13 +274,14 @@ def test_state_reset_and_restore():
 
 
 @njit(cache=True)
-def _arena_like(ticks, inputs, out, node_start, bias, act, w_start, dense, row_start, src, w):
+def _arena_like(ticks, inputs, out, node_start, bias, act, w_start, dense, row_start, src, w,
+                live_start, live_rows, row_split):
     # what the arena kernel does: its own scratch, net_step per robot per tick
     scratch = np.empty(64)
     for _ in range(ticks):
         for k in range(node_start.shape[0] - 1):
             net_step(k, inputs[k], out[k], node_start, bias, act, w_start, dense, row_start,
-                     src, w, scratch)
+                     src, w, live_start, live_rows, row_split, scratch)
         reset_net(0, node_start, act)
 
 
@@ -342,7 +353,7 @@ def test_summation_order_is_source_local_order_not_genome_order():
     assert net.rows[11] == [(10, 1e16), (11, 1.0), (3, -1e16)]
     packed = pack([g], layout)
     assert packed.step(np.array([[1.0]])).tolist() == [out.tolist()]
-    np.testing.assert_array_equal(packed.get_state(0), net.activation_array())
+    assert_same_state(packed, 0, net)
 
 
 def test_parallel_links_are_one_link_with_the_summed_weight():
@@ -421,3 +432,99 @@ def test_pack_chooses_dense_for_paper_sizes_and_sparse_for_large_sparse_nets():
     for s, d, w in net.links:
         assert k0[local[s], local[d] - 12] == w
     assert np.count_nonzero(k0) == len(net.links)
+
+
+# -- docs/spec.md §2: a sparse network computes its live rows only ----------------------
+
+def _reaches_an_output(net: Network) -> set:
+    """Brute force: the ids of the neurons from which links lead to an output."""
+    outputs = set(net.neuron_ids[net.n_inputs:net.n_inputs + net.n_outputs])
+    live = set(outputs)
+    while True:
+        more = {s for d, row in net.rows.items() if d in live for s, _ in row} - live
+        if not more:
+            return live
+        live |= more
+
+
+def _forced_sparse(monkeypatch):
+    monkeypatch.setattr(netmod, "_DENSE_PER_LINK", 0)
+    monkeypatch.setattr(netmod, "_DENSE_EXTRA", -1)
+
+
+def test_sparse_form_skips_neurons_without_a_path_to_an_output(monkeypatch):
+    _forced_sparse(monkeypatch)
+    # 1 feeds output 1012; 2 feeds 1; 3 listens to the inputs and itself, feeds nobody
+    # alive; 4 feeds 3 only. So 3 and 4 cannot change a motor command.
+    g = raw_genome([(1, -0.1), (2, 0.2), (3, -0.3), (4, -0.5)],
+                   [(1000, 2, 1.0), (2, 1, 0.5), (1, 1012, 1.0), (2, 2, 0.25), (1001, 3, 1.0),
+                    (3, 3, 0.5), (4, 3, 1.0), (1002, 4, 1.0), (3, 4, -0.5), (1012, 1013, -1.0)])
+    packed = pack([g])
+    net = Network(g)
+    local = {nid: i for i, nid in enumerate(net.neuron_ids)}
+    assert packed.live_mask(0).tolist() == [i < 14 or net.neuron_ids[i] in (1, 2)
+                                           for i in range(len(net.neuron_ids))]
+    x = np.random.default_rng(5).uniform(0, 1, (40, 1, 12))
+    for t in range(40):
+        assert packed.step(x[t]).tolist() == [net.step(x[t, 0]).tolist()]
+    state = packed.get_state(0)
+    assert net.activations[3] > 0 and net.activations[4] > 0  # the reference computes them
+    assert state[local[3]] == state[local[4]] == 0.0
+    assert_same_state(packed, 0, net)
+
+
+def test_live_rows_agree_with_brute_force_reachability(monkeypatch):
+    _forced_sparse(monkeypatch)
+    rng = np.random.default_rng(22)
+    genomes = [random_raw(rng) for _ in range(60)]
+    evolved = Genome.random(rng)
+    for _ in range(40):
+        evolved = mutate(evolved, rng)
+        genomes.append(evolved)
+    packed = pack(genomes)
+    dead = 0
+    for k, g in enumerate(genomes):
+        net = Network(g)
+        live = _reaches_an_output(net)
+        mask = packed.live_mask(k)
+        expect = [i < net.n_inputs or nid in live for i, nid in enumerate(net.neuron_ids)]
+        assert mask.tolist() == expect
+        dead += int((~mask).sum())
+    assert dead > 20  # the test sees dead neurons, so it can fail
+    assert_agree(genomes, rng.uniform(0, 1, (50, len(genomes), 12)))
+
+
+def test_dense_networks_compute_every_row():
+    rng = np.random.default_rng(23)
+    packed = pack([Genome.random(rng, "H", hidden=5), Genome.random(rng, "P")])
+    assert np.diff(packed.w_start).all()
+    assert packed.live_mask(0).all() and packed.live_mask(1).all()
+    assert packed.live_rows.shape == (0,)
+
+
+def test_input_part_of_a_sparse_row_is_summed_once_in_the_reference_order(monkeypatch):
+    _forced_sparse(monkeypatch)
+    # the output's sum 1e16 * x0 + 1 * x1 + (-1e16) * h: inputs (the pre-summed part)
+    # first, then the hidden source, as the reference adds them
+    layout = NeuronLayout(n_inputs=2, n_outputs=1, id_space=10)
+    g = raw_genome([(3, -1.0)], [(3, 12, -1e16), (10, 12, 1e16), (11, 12, 1.0), (10, 3, 1.0)])
+    packed = pack([g], layout)
+    net = Network(g, layout=layout)
+    assert packed.row_split[2] == packed.row_start[2] + 2  # the output (local 2): 2 input links
+    for x in ([1.0, 1.0], [0.5, 0.0], [1.0, 1.0]):
+        assert packed.step(np.array([x])).tolist() == [net.step(x).tolist()]
+    assert_same_state(packed, 0, net)
+
+
+def test_live_rows_rejects_inconsistent_arrays():
+    p = pack([Genome.random(np.random.default_rng(24), "H", hidden=30)])
+    args = [p.node_start, p.w_start, p.row_start, p.link_src]
+    netmod.live_rows(*args)
+    bad_src = p.link_src.copy()
+    bad_src[0] = 10**6
+    for broken in ([p.node_start, p.w_start, p.row_start, bad_src],
+                   [p.node_start, p.w_start, p.row_start[:-1], p.link_src],
+                   [p.node_start, p.w_start[:-1], p.row_start, p.link_src],
+                   [p.node_start[::-1].copy(), p.w_start, p.row_start, p.link_src]):
+        with pytest.raises(ValueError, match="not consistent packed networks"):
+            netmod.live_rows(*broken)

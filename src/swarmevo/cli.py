@@ -218,9 +218,12 @@ def bench(
     """Measure robot-ticks per second of the full compiled tick, and where the time goes.
 
     Full tick: single_arena_robot_ticks_per_s (one arena, one thread),
-    batch_robot_ticks_per_s (--arenas arenas, all threads), compile_seconds,
-    and the settings. Breakdown, one thread, microseconds per robot-tick:
-    network_us (one network tick, 5 updates, PackedNetworks.step), vision_us
+    batch_robot_ticks_per_s (--arenas arenas, all threads), the same with
+    evolved networks (batch_evolved_robot_ticks_per_s: an H population of the
+    v2.1 preparation, what the experiments run), compile_seconds, and the
+    settings. Breakdown, one thread, microseconds per robot-tick:
+    network_us (one network tick, 5 updates, PackedNetworks.step; and
+    network_evolved_us with the evolved networks), vision_us
     and proximity_us (one call, over robot poses recorded from a real run),
     physics_stations_us (a tick without sensors and networks: motion,
     collisions, stations, encounters; ArenaBatch.step_actions) and their

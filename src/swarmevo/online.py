@@ -236,12 +236,12 @@ class _Actions:
 # -------------------------------------------------------------------- networks
 
 @njit(cache=True, nogil=True)
-def _step_nets(node_start, bias, act, w_start, w, row_start, link_src, link_w, inputs, out,
-               scratch):
+def _step_nets(node_start, bias, act, w_start, w, row_start, link_src, link_w, live_start,
+               live_rows, row_split, inputs, out, scratch):
     """One tick of every packed network, on this thread (few networks: no prange)."""
     for k in range(node_start.shape[0] - 1):
         net_step(k, inputs[k], out[k], node_start, bias, act, w_start, w, row_start, link_src,
-                 link_w, scratch)
+                 link_w, live_start, live_rows, row_split, scratch)
 
 
 # ------------------------------------------------------------------------ loop

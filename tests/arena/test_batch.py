@@ -83,6 +83,44 @@ def test_snapshot_restores_bit_identically():
         ArenaBatch.from_state_dict({"format": "other"})
 
 
+def test_snapshot_with_activations_of_dead_neurons_continues_the_same(monkeypatch):
+    """Hidden neurons without a path to an output are not computed (docs/spec.md §2),
+    so their activations cannot matter: a snapshot in which they hold other values
+    (as a checkpoint of the code before that change does) continues bit for bit,
+    and the derived row lists are rebuilt from the snapshot's arrays."""
+    from swarmevo.genome import mutate
+    from swarmevo.network import packed as netmod
+
+    monkeypatch.setattr(netmod, "_DENSE_PER_LINK", 0)  # every network sparse
+    monkeypatch.setattr(netmod, "_DENSE_EXTRA", -1)
+    rng = np.random.default_rng(8)
+    genomes = []
+    for _ in range(2 * CONFIG.n_robots):
+        g = Genome.random(rng, "H")
+        for _ in range(25):
+            g = mutate(g, rng)
+        genomes.append(g)
+    packed = netmod.pack(genomes)
+    dead = np.concatenate([~packed.live_mask(k) for k in range(packed.n_nets)])
+    assert dead.sum() > 5
+    b = _batch([5, 6], [genomes[:4], genomes[4:]])
+    b.run(500)
+    snap = b.state_dict()
+    assert set(snap["networks"]) == {"node_start", "bias", "act", "w_start", "w", "row_start",
+                                     "link_src", "link_w"}
+    assert not snap["networks"]["act"][dead].any()
+    other = {**snap, "networks": {**snap["networks"]}}
+    act = other["networks"]["act"].copy()
+    act[dead] = rng.uniform(0, 1, int(dead.sum()))
+    other["networks"]["act"] = act
+    a, c = ArenaBatch.from_state_dict(snap), ArenaBatch.from_state_dict(other)
+    a.run(3000)
+    c.run(3000)
+    for name in ("pose", "score", "dispensed", "supply"):
+        assert np.array_equal(a.array(name), c.array(name)), name
+    assert np.array_equal(a._net["act"][~dead], c._net["act"][~dead])
+
+
 def test_encounters_sorted_and_respect_grace_and_range():
     cfg = ArenaConfig(migration_range=0.6, migration_grace=300)
     b = ArenaBatch(cfg, [1, 2, 3, 4])

@@ -23,8 +23,9 @@ from numba.core.registry import CPUDispatcher
 from swarmevo.arena import kernel, noise, physics, proximity, sensors, stations, vision
 from swarmevo.network import packed
 
-#: the ones that allocate (a scratch array per parallel chunk) and so need NRT
-ALLOCATING = {"step_all"}
+#: the ones that allocate and so need NRT: a scratch array per parallel chunk; the
+#: live rows of the packed networks (once per packing, not in the tick)
+ALLOCATING = {"step_all", "_live_rows"}
 
 
 def _dispatchers(module):

@@ -31,7 +31,7 @@ from swarmevo.arena.schedule import (
 )
 from swarmevo.arena.sensors import sensor_scratch_size
 from swarmevo.arena.stations import RECHARGE_RULES, palette
-from swarmevo.network.packed import scratch_size
+from swarmevo.network.packed import live_rows, scratch_size
 
 # Names of the per-arena state arrays, in snapshot order.
 _STATE = ("stations", "pose", "supply", "occupant", "since", "charge", "recharge", "mode",
@@ -199,7 +199,9 @@ class ArenaBatch:
         self._params = self._params._replace(net_scratch=n_net)
         n_vis = sensor_scratch_size(self.n_stations + self.n_robots, len(self._geo.boxes))
         self._scratch = np.zeros((self.n_arenas, n_net + n_vis))
-        self._nets = K.Nets(*(net[name] for name in _NET))
+        # what the sparse step computes: derived (and checked), never read from a snapshot
+        derived = live_rows(net["node_start"], net["w_start"], net["row_start"], net["link_src"])
+        self._nets = K.Nets(*(net[name] for name in _NET), *derived)
 
     # ---------------------------------------------------------------- genomes
     def set_genomes(self, genomes: Sequence[Sequence[Any]], output_bias: float = -0.5) -> None:

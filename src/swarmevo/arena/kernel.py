@@ -63,9 +63,11 @@ State = namedtuple("State", [
 #: ``station``, ``mode`` (a code of schedule.MODES, or schedule.RELOCATE: move the
 #: station to ``x``, ``y``; float64, NaN for mode events).
 Events = namedtuple("Events", ["start", "tick", "station", "mode", "x", "y"])
-#: The arrays of :class:`swarmevo.network.PackedNetworks` that ``net_step`` reads.
+#: The arrays of :class:`swarmevo.network.PackedNetworks` that ``net_step`` reads
+#: (the last three derived from the others by ``swarmevo.network.packed.live_rows``).
 Nets = namedtuple("Nets", [
-    "node_start", "bias", "act", "w_start", "w", "row_start", "link_src", "link_w"])
+    "node_start", "bias", "act", "w_start", "w", "row_start", "link_src", "link_w",
+    "live_start", "live_rows", "row_split"])
 #: ``inputs[A, R, 12]``, ``motors[A, R, 2]``, ``scratch[A, n]`` (network scratch,
 #: then vision scratch), ``enc[A, cap, 3]`` (tick, i, j), ``enc_n[A]`` (recorded),
 #: ``enc_lost[A]`` (overflow count).
@@ -166,7 +168,7 @@ def arena_ticks(a, n_ticks, t0, use_networks, actions, p, geo, st, ev, net, buf)
             for r in range(n_robots):
                 net_step(a * n_robots + r, buf.inputs[a, r], buf.motors[a, r], net.node_start,
                          net.bias, net.act, net.w_start, net.w, net.row_start, net.link_src,
-                         net.link_w, net_scratch)
+                         net.link_w, net.live_start, net.live_rows, net.row_split, net_scratch)
             m = buf.motors[a]
         else:
             m = actions[a]

@@ -7,6 +7,11 @@ default docs/spec.md §4 arena with paper-size networks (``Genome.random`` "H",
 - ``network_us``: one tick (5 synchronous updates) of one network,
   ``PackedNetworks.step`` on many networks at once, with sensor values
   recorded from a real run as inputs;
+- ``network_evolved_us``: the same with evolved networks, the ones the
+  experiments actually run: the 40 genomes of the H population that the v2.1
+  preparation selected (``benchmarks/data/evolved-H.json``, a copy of
+  ``docs/results/v2.1-prepare/H.json``: 25 hidden neurons and 129 link genes
+  on average, about half the hidden neurons without a path to an output);
 - ``vision_us`` / ``proximity_us``: one call of
   :func:`swarmevo.arena.vision.vision` / :func:`swarmevo.arena.proximity.proximity`
   from a compiled loop over robot poses, stations and station colours
@@ -177,12 +182,34 @@ def bench_sensors_recorded(rec: Recording, repeats: int = 3) -> dict[str, float]
             "proximity_us": best_seconds(lambda: _loop_proximity(*prox), repeats) / calls * 1e6}
 
 
+def evolved_genomes() -> list:
+    """The genomes of an evolved H population (see ``network_evolved_us``)."""
+    from importlib import resources
+
+    from swarmevo.io import parse_json, population_from_dict
+
+    text = resources.files("swarmevo.benchmarks").joinpath("data/evolved-H.json").read_text()
+    pop = population_from_dict(parse_json(text, "evolved-H.json"))
+    return [g for i in range(len(pop.islands)) for g in pop.genomes(i)]
+
+
 def bench_network_step(rec: Recording, n_nets: int = 1024, ticks: int = 200, seed: int = 0,
                        repeats: int = 3) -> dict[str, float]:
-    """``network_us``: one network tick, ``PackedNetworks.step`` on ``n_nets`` networks."""
+    """``network_us`` (paper-size random networks) and ``network_evolved_us`` (an
+    evolved population, repeated): one network tick, ``PackedNetworks.step`` on
+    ``n_nets`` networks."""
+    genomes = _genomes(np.random.default_rng(seed), n_nets)
+    evolved = evolved_genomes()
+    evolved = [evolved[i % len(evolved)] for i in range(n_nets)]
+    return {"network_us": _network_us(rec, genomes, ticks, repeats),
+            "network_evolved_us": _network_us(rec, evolved, ticks, repeats)}
+
+
+def _network_us(rec: Recording, genomes: list, ticks: int, repeats: int) -> float:
     from swarmevo.network import pack
 
-    p = pack(_genomes(np.random.default_rng(seed), n_nets))
+    p = pack(genomes)
+    n_nets = p.n_nets
     rows = rec.inputs.reshape(-1, p.n_inputs)
     k = max(1, rows.shape[0] // n_nets)
     xs = [np.ascontiguousarray(np.resize(rows[i * n_nets:], (n_nets, p.n_inputs)))
@@ -194,7 +221,7 @@ def bench_network_step(rec: Recording, n_nets: int = 1024, ticks: int = 200, see
         for t in range(ticks):
             p.step(xs[t % len(xs)], out)
 
-    return {"network_us": best_seconds(run, repeats) / (ticks * p.n_nets) * 1e6}
+    return best_seconds(run, repeats) / (ticks * n_nets) * 1e6
 
 
 def _step_actions_median(n_arenas: int, ticks: int, seed: int) -> float:

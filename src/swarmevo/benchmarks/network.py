@@ -28,18 +28,18 @@ __all__ = ["bench_dense_vs_sparse", "bench_networks"]
 
 @njit(cache=True)
 def _run_serial(ticks, inputs, out, node_start, bias, act, w_start, dense, row_start, src, w,
-                max_n):
+                live_start, live_rows, row_split, max_n):
     # the arena kernel's pattern: one scratch, net_step per network per tick
     scratch = np.empty(max_n)
     for _ in range(ticks):
         for k in range(node_start.shape[0] - 1):
             net_step(k, inputs[k], out[k], node_start, bias, act, w_start, dense, row_start, src,
-                     w, scratch)
+                     w, live_start, live_rows, row_split, scratch)
 
 
 @njit(cache=True, parallel=True)
 def _run_batched(ticks, inputs, out, node_start, bias, act, w_start, dense, row_start, src, w,
-                 max_n):
+                 live_start, live_rows, row_split, max_n):
     # the arena kernel's shape: prange over independent pieces, all ticks inside
     # one parallel region (no per-tick fork/join as with step_all from Python)
     n_nets = node_start.shape[0] - 1
@@ -49,7 +49,7 @@ def _run_batched(ticks, inputs, out, node_start, bias, act, w_start, dense, row_
         for _ in range(ticks):
             for k in range(c * n_nets // n_chunks, (c + 1) * n_nets // n_chunks):
                 net_step(k, inputs[k], out[k], node_start, bias, act, w_start, dense,
-                         row_start, src, w, scratch)
+                         row_start, src, w, live_start, live_rows, row_split, scratch)
 
 
 @njit(cache=True)

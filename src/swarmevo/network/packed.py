@@ -14,7 +14,12 @@ Two forms of a network's weights, chosen per network by :func:`pack`:
   sum is the same in all 5 updates of a tick and is computed once per tick
   (a prefix of the same sequential sum, so it changes no bit).
 - sparse (networks with many neurons but few links): compressed rows of
-  links sorted by source, the same sums without the zero terms.
+  links sorted by source, the same sums without the zero terms. Only the
+  *live* rows are computed: the outputs and the hidden neurons with a path
+  of links to an output (docs/spec.md §2: the others cannot move the robot,
+  and their activations stay 0 here; the reference computes them). The
+  inputs' part of each row (its first links, sorted by source) is summed
+  once per tick, as in the dense form.
 
 Adding a zero term ``0 * a`` to a sum that started at +0 changes no bit (the
 sum cannot become -0), so both forms give the same bits for finite inputs.
@@ -50,7 +55,8 @@ class PackedNetworks:
     their weights in genome order) and sorted by (destination, source). A
     network whose dense block is not empty (``w_start[k + 1] > w_start[k]``)
     is stepped from the block ``w[w_start[k]:w_start[k + 1]]``, shape
-    ``(n, n - n_inputs)``, source-major; the others from the link rows.
+    ``(n, n - n_inputs)``, source-major; the others from the link rows, only
+    the rows ``live_rows[live_start[k]:live_start[k + 1]]`` (see :func:`live_rows`).
     """
 
     n_inputs: int
@@ -66,6 +72,9 @@ class PackedNetworks:
     row_start: np.ndarray  # int64[total + 1]: links into packed neuron i are row_start[i]:row_start[i+1]
     w_start: np.ndarray  # int64[n_nets + 1]: network k's dense block, empty for a sparse one
     w: np.ndarray  # float64[sum of the dense blocks]
+    live_start: np.ndarray  # int64[n_nets + 1]: a sparse network's live rows, see live_rows
+    live_rows: np.ndarray  # int64: local indices of the live computed neurons, ascending
+    row_split: np.ndarray  # int64[total]: a row's first link from a non-input neuron
 
     @property
     def n_nets(self) -> int:
@@ -78,14 +87,15 @@ class PackedNetworks:
         return scratch_size(self.node_start)
 
     def arrays(self) -> tuple[np.ndarray, ...]:
-        """(node_start, bias, act, w_start, w, row_start, link_src, link_w): what
-        the kernels read, in :func:`net_step`'s argument order.
+        """(node_start, bias, act, w_start, w, row_start, link_src, link_w,
+        live_start, live_rows, row_split): what the kernels read, in
+        :func:`net_step`'s argument order.
 
         ``link_start`` and ``link_dst`` are kept for inspection; the kernels
         use the per-neuron row pointers instead (a compressed-row layout).
         """
         return (self.node_start, self.bias, self.act, self.w_start, self.w, self.row_start,
-                self.link_src, self.link_w)
+                self.link_src, self.link_w, self.live_start, self.live_rows, self.row_split)
 
     def step(self, inputs: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         """One tick of every network: ``inputs (n_nets, n_inputs) -> (n_nets, n_outputs)``.
@@ -101,6 +111,19 @@ class PackedNetworks:
             raise ValueError(f"out must be float64 of shape {(self.n_nets, self.n_outputs)}")
         step_all(*self.arrays(), x, out)
         return out
+
+    def live_mask(self, k: int) -> np.ndarray:
+        """Which neurons of network ``k`` this form computes (bool, local order): all
+        of a dense network; the inputs and the live rows (:func:`live_rows`) of a
+        sparse one. The others cannot change a motor command and stay 0."""
+        k = self._check(k)
+        s, e = int(self.node_start[k]), int(self.node_start[k + 1])
+        if self.w_start[k + 1] > self.w_start[k]:
+            return np.ones(e - s, bool)
+        mask = np.zeros(e - s, bool)
+        mask[:self.n_inputs] = True
+        mask[self.live_rows[self.live_start[k]:self.live_start[k + 1]]] = True
+        return mask
 
     def reset(self, k: int | None = None) -> None:
         """Activations of network ``k`` (or all) to 0 (docs/spec.md §2)."""
@@ -284,6 +307,8 @@ def pack(
     in_dense = dense[kept_net]
     w[w_start[kept_net[in_dense]] + ls[in_dense] * rows[kept_net[in_dense]]
       + ld[in_dense] - n_in] = kept_w[in_dense]
+    link_src = ls.astype(np.int32)
+    live_start, live, row_split = live_rows(node_start, w_start, row_start, link_src, n_in, n_out)
     return PackedNetworks(
         n_inputs=n_in,
         n_outputs=n_out,
@@ -291,14 +316,107 @@ def pack(
         bias=bias,
         act=np.zeros(total, np.float64),
         link_start=link_start,
-        link_src=ls.astype(np.int32),
+        link_src=link_src,
         link_dst=ld.astype(np.int32),
         link_w=np.ascontiguousarray(kept_w, dtype=np.float64),
         neuron_ids=neuron_ids,
         row_start=row_start,
         w_start=w_start,
         w=w,
+        live_start=live_start,
+        live_rows=live,
+        row_split=row_split,
     )
+
+
+def live_rows(node_start: np.ndarray, w_start: np.ndarray, row_start: np.ndarray,
+              link_src: np.ndarray, n_inputs: int = 12, n_outputs: int = 2
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """What the sparse step computes, derived from the packed arrays alone:
+    ``(live_start, live_rows, row_split)``.
+
+    A sparse network's live rows (``live_rows[live_start[k]:live_start[k + 1]]``,
+    local indices, ascending) are its outputs and every hidden neuron from
+    which a path of links leads to an output. Nothing else can change a motor
+    command (docs/spec.md §2), and every source of a live row is an input or
+    live, so stepping only these gives the outputs bit for bit. Dense
+    networks have no entries (they compute every row). ``row_split[i]``: the
+    first link of row ``i`` whose source is not an input (rows are sorted by
+    source, so the inputs' links come first).
+
+    Raises ValueError when the arrays are not consistent packed networks (a
+    damaged snapshot), before any kernel reads them.
+    """
+    node_start = np.asarray(node_start, np.int64)
+    w_start = np.asarray(w_start, np.int64)
+    row_start = np.asarray(row_start, np.int64)
+    link_src = np.asarray(link_src, np.int32)
+    n_nets = node_start.shape[0] - 1
+    ok = (node_start.ndim == w_start.ndim == row_start.ndim == link_src.ndim == 1
+          and n_nets >= 0 and w_start.shape[0] == n_nets + 1)
+    if ok and n_nets:
+        total = int(node_start[-1])
+        sizes = np.diff(node_start)
+        ok = (node_start[0] == 0 and bool((sizes >= n_inputs + n_outputs).all())
+              and row_start.shape[0] == total + 1 and row_start[0] == 0
+              and row_start[-1] == link_src.shape[0] and bool((np.diff(row_start) >= 0).all()))
+        if ok and link_src.shape[0]:
+            neuron_net = np.repeat(np.arange(n_nets), sizes)
+            link_net = neuron_net[np.repeat(np.arange(total), np.diff(row_start))]
+            ok = bool(((link_src >= 0) & (link_src < sizes[link_net])).all())
+    if not ok:
+        raise ValueError("not consistent packed networks")
+    return _live_rows(node_start, w_start, row_start, link_src, n_inputs, n_outputs)
+
+
+@njit(cache=True)
+def _live_rows(node_start, w_start, row_start, link_src, n_in, n_out):
+    """:func:`live_rows` on checked arrays: a search backwards along the links
+    from the outputs, per sparse network."""
+    n_nets = node_start.shape[0] - 1
+    total = node_start[n_nets] if n_nets > 0 else 0
+    row_split = row_start[:total].copy()
+    for p in range(total):
+        s = row_start[p]
+        while s < row_start[p + 1] and link_src[s] < n_in:
+            s += 1
+        row_split[p] = s
+    live_start = np.zeros(n_nets + 1, np.int64)
+    mark = np.zeros(total, np.bool_)
+    stack = np.empty(max(total, 1), np.int64)
+    n_live = 0
+    for k in range(n_nets):
+        s = node_start[k]
+        n = node_start[k + 1] - s
+        if w_start[k + 1] == w_start[k]:  # sparse: mark what leads to an output
+            top = 0
+            for i in range(n_in, n_in + n_out):
+                mark[s + i] = True
+                stack[top] = i
+                top += 1
+            while top > 0:
+                top -= 1
+                i = stack[top]
+                for j in range(row_start[s + i], row_start[s + i + 1]):
+                    src = link_src[j]
+                    if src >= n_in and not mark[s + src]:
+                        mark[s + src] = True
+                        stack[top] = src
+                        top += 1
+            for i in range(n_in, n):
+                if mark[s + i]:
+                    n_live += 1
+        live_start[k + 1] = n_live
+    live = np.empty(n_live, np.int64)
+    q = 0
+    for k in range(n_nets):
+        s = node_start[k]
+        if live_start[k + 1] > live_start[k]:
+            for i in range(n_in, node_start[k + 1] - s):
+                if mark[s + i]:
+                    live[q] = i
+                    q += 1
+    return live_start, live, row_split
 
 
 def _merge_sequential(w: np.ndarray, starts: np.ndarray) -> np.ndarray:
@@ -423,21 +541,35 @@ def _dense_step(s, n, n_in, x, act, bias, w, w0, scratch):
 
 
 @kernel(fastmath=False, nogil=True)
-def _sparse_step(s, n, n_in, act, bias, row_start, link_src, link_w, scratch):
-    """The 5 updates of a sparse network: each row's links, sorted by source."""
+def _sparse_step(s, n_in, act, bias, row_start, link_src, link_w, live_rows, r0, r1, row_split,
+                 scratch):
+    """The 5 updates of a sparse network over its live rows ``live_rows[r0:r1]``.
+
+    Each row's links are sorted by source, so the inputs' links come first
+    (up to ``row_split``): their sum is the same in all 5 updates and is taken
+    once per tick, a prefix of the same sequential sum (the same bits).
+    """
+    nr = r1 - r0
+    for q in range(nr):
+        p = s + live_rows[_U(r0 + q)]
+        acc = 0.0
+        for j in range(row_start[_U(p)], row_split[_U(p)]):
+            acc += link_w[_U(j)] * act[_U(s + link_src[_U(j)])]
+        scratch[_U(q)] = acc
     for _ in range(N_UPDATES):
-        for i in range(n_in, n):
-            v = 0.0
-            for j in range(row_start[_U(s + i)], row_start[_U(s + i + 1)]):
-                v += link_w[_U(j)] * act[_U(s + link_src[_U(j)])]
-            scratch[_U(i)] = min(max(v - bias[_U(s + i)], 0.0), 1.0)
-        for i in range(n_in, n):
-            act[_U(s + i)] = scratch[_U(i)]
+        for q in range(nr):
+            p = s + live_rows[_U(r0 + q)]
+            acc = scratch[_U(q)]
+            for j in range(row_split[_U(p)], row_start[_U(p + 1)]):
+                acc += link_w[_U(j)] * act[_U(s + link_src[_U(j)])]
+            scratch[_U(nr + q)] = min(max(acc - bias[_U(p)], 0.0), 1.0)
+        for q in range(nr):
+            act[_U(s + live_rows[_U(r0 + q)])] = scratch[_U(nr + q)]
 
 
 @kernel(fastmath=False, nogil=True)
 def net_step(k, inputs_row, out_row, node_start, bias, act, w_start, w, row_start, link_src,
-             link_w, scratch):
+             link_w, live_start, live_rows, row_split, scratch):
     """One tick of packed network ``k`` (docs/spec.md §2); allocation-free, callable from njit.
 
     Clamps ``inputs_row`` into the input neurons, runs 5 synchronous updates
@@ -445,7 +577,8 @@ def net_step(k, inputs_row, out_row, node_start, bias, act, w_start, w, row_star
     ``scratch`` is float64 with at least :func:`scratch_size` entries
     (twice the largest network's neuron count). Each sum adds its terms in
     the order of :class:`Network` (sources in local order, from 0), so the
-    two agree bit for bit.
+    two agree bit for bit: in the motor commands and every activation a
+    sparse network computes (its live rows, see :func:`live_rows`).
     """
     s = node_start[k]
     n = node_start[k + 1] - s
@@ -456,13 +589,15 @@ def net_step(k, inputs_row, out_row, node_start, bias, act, w_start, w, row_star
     else:
         for i in range(n_in):
             act[s + i] = inputs_row[i]
-        _sparse_step(s, n, n_in, act, bias, row_start, link_src, link_w, scratch)
+        _sparse_step(s, n_in, act, bias, row_start, link_src, link_w, live_rows, live_start[k],
+                     live_start[k + 1], row_split, scratch)
     for j in range(out_row.shape[0]):
         out_row[j] = 2.0 * act[s + n_in + j] - 1.0
 
 
 @njit(cache=True, fastmath=False, parallel=True)
-def step_all(node_start, bias, act, w_start, w, row_start, link_src, link_w, inputs, out):
+def step_all(node_start, bias, act, w_start, w, row_start, link_src, link_w, live_start,
+             live_rows, row_split, inputs, out):
     """One tick of every packed network, prange over chunks of networks.
 
     ``inputs`` is (n_nets, n_inputs), ``out`` (n_nets, n_outputs). One
@@ -482,7 +617,7 @@ def step_all(node_start, bias, act, w_start, w, row_start, link_src, link_w, inp
         scratch = np.empty(max_n, np.float64)
         for k in range(c * n_nets // n_chunks, (c + 1) * n_nets // n_chunks):
             net_step(k, inputs[k], out[k], node_start, bias, act, w_start, w, row_start,
-                     link_src, link_w, scratch)
+                     link_src, link_w, live_start, live_rows, row_split, scratch)
 
 
 @kernel(nogil=True)
