@@ -73,3 +73,19 @@ def test_dry_run_estimate():
     assert est["measurement"]["robot_ticks_per_s"] > 0 and est["expected_seconds"] > 0
     text = dry_run(load_experiment("structural"), workers=2, measure_speed=False)
     assert "800,000,000" in text and "3,200,000,000" in text
+
+
+def test_dry_run_measures_prepared_h_with_an_evolved_population():
+    """A prepared H population (which a dry run may not have yet) is stood in for by
+    the evolved one of the benchmark in the paper's setting: evolved networks are
+    slower than random ones, so random ones would promise too short a run."""
+    from swarmevo.experiment.estimate import _measurable
+
+    exp = load_experiment("structural")
+    probe = _measurable(exp, 2500)
+    pops = {t.network: t.population for t in probe.treatments}
+    assert pops["P"] == "random" and pops["H"].endswith("evolved-H.json")
+    islands = read_populations(pops["H"], "stand-in")
+    assert len(islands) == 4 and all(len(g) == 10 for g, _ in islands)
+    small_mu = exp.model_copy(update={"ea": exp.ea.model_copy(update={"mu": 5})})
+    assert {t.population for t in _measurable(small_mu, 2500).treatments} == {"random"}

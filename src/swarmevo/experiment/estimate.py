@@ -2,8 +2,8 @@
 
 Counts runs, ticks, arena-ticks and robot-ticks of every stage, then measures
 the real thing briefly: one batch of the experiment's own runs (its arena,
-treatments and schedules; random populations of the same network type in
-place of prepared ones) runs a few evaluation periods through the same
+treatments and schedules; in place of prepared populations, an evolved one
+for H and random ones for P) runs a few evaluation periods through the same
 :class:`~swarmevo.experiment.worker.BatchRunner` as a real run, evolution and
 result rows included, after a warm-up that pays for compilation. Expected
 time = robot-ticks / measured robot-ticks per second.
@@ -28,8 +28,25 @@ def _stages(exp: Experiment) -> list[tuple[str, Experiment]]:
     return out + [("main", exp)]
 
 
+def _stand_in(exp: Experiment, network: str) -> str:
+    """The starting population a measurement uses for a prepared one (which may not
+    exist yet). Evolved H networks are sparse and take about twice the time of
+    random ones (docs/design.md "Packed networks"), so for H, in the paper's
+    setting (4 robots, mu 10), the evolved population the benchmark uses
+    (:func:`swarmevo.benchmarks.breakdown.evolved_genomes`); random otherwise."""
+    if network == "H" and exp.ea.mu == 10 and exp.arena_config.n_robots == 4:
+        from importlib import resources
+
+        path = resources.files("swarmevo.benchmarks").joinpath("data/evolved-H.json")
+        if isinstance(path, Path) and path.is_file():
+            return str(path)
+    return "random"
+
+
 def _measurable(exp: Experiment, ticks: int) -> Experiment:
-    treatments = tuple(t.model_copy(update={"population": "random"})
+    treatments = tuple(t.model_copy(update={"population": _stand_in(exp, t.network)})
+                       if t.population.startswith("prepared:") else
+                       t.model_copy(update={"population": "random"})
                        if t.population != "random" else t for t in exp.treatments)
     return exp.model_copy(update={"ticks": ticks, "window_ticks": exp.ea.evaluation_ticks,
                                   "treatments": treatments, "preparation": None,
