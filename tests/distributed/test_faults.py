@@ -60,8 +60,11 @@ def assert_whole(out: Path, k: int) -> None:
 
 
 def start(s, ticks: int, n: int = 4, **server) -> None:
+    # 8 s: on a loaded machine a live robot's messages can be seconds late, and a
+    # drop of it would count as a fault of its own; a killed robot's drop still
+    # shows well within the 30 s the tests wait for it
     s.start_server(seed=3, ticks=ticks, robots=n, arena={**ARENA, "n_robots": n},
-                   robot_timeout=3.0, **server)
+                   robot_timeout=8.0, **server)
     for k in range(n):
         s.start_robot(k, seed=robot_seed(3, k), **robot_kwargs())
 

@@ -28,6 +28,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -227,9 +228,18 @@ def _check_arena(got: dict, fresh: dict) -> None:
     net = got.get("networks")
     if not isinstance(net, dict):
         raise CheckpointError("no arena networks")
-    if {"node_start", "w_start", "w", "row_start", "link_src", "bias", "act",
-            "link_w"} <= set(net):
+    if _NET_KEYS <= set(net):
         _check_networks(net, fresh["networks"]["node_start"].shape[0] - 1)
+
+
+def _check_raw_networks(arena: Any, n_nets: int) -> None:
+    """:func:`_check_networks` on a snapshot as read, before a batch is built from it."""
+    net = arena.get("networks") if isinstance(arena, dict) else None
+    if isinstance(net, dict) and _NET_KEYS <= set(net):
+        _check_networks({k: np.asarray(net[k]) for k in _NET_KEYS}, n_nets)
+
+
+_NET_KEYS = {"node_start", "w_start", "w", "row_start", "link_src", "bias", "act", "link_w"}
 
 
 def _check_networks(net: dict, n_nets: int) -> None:
@@ -313,6 +323,8 @@ class BatchRunner:
             if not (isinstance(islands, list) and isinstance(rows, list)
                     and len(islands) == len(rows) == n):
                 raise CheckpointError(f"does not hold {n} runs")
+            # the networks first: building the batch derives arrays from them
+            _check_raw_networks(ck["arena"], n * self.exp.arena_config.n_robots)
             self.arena = ArenaBatch.from_state_dict(ck["arena"])
             if self.arena.n_arenas != n:
                 raise CheckpointError(f"its arena state does not hold {n} arenas")
