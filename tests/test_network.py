@@ -528,3 +528,18 @@ def test_live_rows_rejects_inconsistent_arrays():
                    [p.node_start[::-1].copy(), p.w_start, p.row_start, p.link_src]):
         with pytest.raises(ValueError, match="not consistent packed networks"):
             netmod.live_rows(*broken)
+
+
+def test_check_packed_refuses_what_the_kernels_cannot_trust():
+    p = pack([Genome.random(np.random.default_rng(25), "H", hidden=30), Genome.random(
+        np.random.default_rng(26), "P")])
+    names = ("node_start", "bias", "act", "w_start", "w", "row_start", "link_src", "link_w")
+    good = {k: getattr(p, k) for k in names}
+    netmod.check_packed(good, 2)
+    with pytest.raises(ValueError):
+        netmod.check_packed(good, 3)  # another number of networks
+    tiny = np.array([0, 5, p.node_start[-1]])  # a "network" without its outputs
+    for k, v in (("bias", p.bias[:-1]), ("act", p.act[:-1]), ("link_w", p.link_w[1:]),
+                 ("w", p.w[:-1]), ("node_start", tiny)):
+        with pytest.raises(ValueError, match="not consistent packed networks"):
+            netmod.check_packed({**good, k: v}, 2)

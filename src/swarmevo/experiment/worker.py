@@ -243,31 +243,12 @@ _NET_KEYS = {"node_start", "w_start", "w", "row_start", "link_src", "bias", "act
 
 
 def _check_networks(net: dict, n_nets: int) -> None:
-    node_start, row_start = net["node_start"], net["row_start"]
-    total, links = net["bias"].shape[0], net["link_w"].shape[0]
-    ok = (node_start.ndim == row_start.ndim == 1 and node_start.shape[0] == n_nets + 1
-          and net["act"].shape == net["bias"].shape and net["link_src"].shape == (links,)
-          and row_start.shape[0] == total + 1)
-    ok = ok and node_start[0] == 0 and node_start[-1] == total and row_start[0] == 0 \
-        and row_start[-1] == links and bool((np.diff(node_start) >= 0).all()) \
-        and bool((np.diff(row_start) >= 0).all())
-    if ok and links:
-        sizes = np.diff(node_start)
-        neuron_net = np.repeat(np.arange(n_nets), sizes)
-        link_net = neuron_net[np.repeat(np.arange(total), np.diff(row_start))]
-        src = net["link_src"].astype(np.int64)
-        ok = bool(((src >= 0) & (src < sizes[link_net])).all())
-    # dense blocks: each empty or exactly n * (n - 12) weights (net_step's test)
-    w_start, w = net["w_start"], net["w"]
-    ok = ok and w_start.ndim == 1 and w_start.shape[0] == n_nets + 1 and w.ndim == 1 \
-        and w_start[0] == 0 and w_start[-1] == w.shape[0] \
-        and bool((np.diff(w_start) >= 0).all())
-    if ok:
-        sizes = np.diff(node_start)
-        block = np.diff(w_start)
-        ok = bool(((block == 0) | (block == sizes * (sizes - _N_INPUTS))).all())
-    if not ok:
-        raise CheckpointError("arena networks are not consistent packed networks")
+    from swarmevo.network.packed import check_packed
+
+    try:
+        check_packed(net, n_nets, _N_INPUTS)
+    except ValueError:
+        raise CheckpointError("arena networks are not consistent packed networks") from None
 
 
 class BatchRunner:

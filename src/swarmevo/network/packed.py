@@ -351,22 +351,52 @@ def live_rows(node_start: np.ndarray, w_start: np.ndarray, row_start: np.ndarray
     w_start = np.asarray(w_start, np.int64)
     row_start = np.asarray(row_start, np.int64)
     link_src = np.asarray(link_src, np.int32)
+    if not _rows_consistent(node_start, w_start, row_start, link_src, n_inputs + n_outputs):
+        raise ValueError("not consistent packed networks")
+    return _live_rows(node_start, w_start, row_start, link_src, n_inputs, n_outputs)
+
+
+def _rows_consistent(node_start, w_start, row_start, link_src, min_size: int) -> bool:
+    """Networks of at least ``min_size`` neurons whose link rows stay inside their
+    own network (what the kernels index without bounds checks)."""
     n_nets = node_start.shape[0] - 1
     ok = (node_start.ndim == w_start.ndim == row_start.ndim == link_src.ndim == 1
           and n_nets >= 0 and w_start.shape[0] == n_nets + 1)
-    if ok and n_nets:
-        total = int(node_start[-1])
+    if not (ok and n_nets):
+        return ok
+    total = int(node_start[-1])
+    sizes = np.diff(node_start)
+    ok = (node_start[0] == 0 and bool((sizes >= min_size).all())
+          and row_start.shape[0] == total + 1 and row_start[0] == 0
+          and row_start[-1] == link_src.shape[0] and bool((np.diff(row_start) >= 0).all()))
+    if ok and link_src.shape[0]:
+        neuron_net = np.repeat(np.arange(n_nets), sizes)
+        link_net = neuron_net[np.repeat(np.arange(total), np.diff(row_start))]
+        ok = bool(((link_src >= 0) & (link_src < sizes[link_net])).all())
+    return ok
+
+
+def check_packed(net: dict, n_nets: int, n_inputs: int = 12, n_outputs: int = 2) -> None:
+    """Raise ValueError unless ``net`` (the arrays of :meth:`PackedNetworks.arrays`
+    by name, as a snapshot holds them) are ``n_nets`` consistent packed networks:
+    the link rows inside their networks, activations and biases one per neuron,
+    every dense block empty or exactly ``n * (n - n_inputs)`` weights."""
+    node_start, row_start = net["node_start"], net["row_start"]
+    w_start, w = net["w_start"], net["w"]
+    ok = (node_start.ndim == 1 and node_start.shape[0] == n_nets + 1
+          and _rows_consistent(node_start, w_start, row_start, net["link_src"],
+                               n_inputs + n_outputs))
+    ok = ok and net["bias"].ndim == 1 and net["act"].shape == net["bias"].shape \
+        and net["link_w"].shape == net["link_src"].shape \
+        and (n_nets == 0 or node_start[-1] == net["bias"].shape[0])
+    ok = ok and w.ndim == 1 and w_start[0] == 0 and w_start[-1] == w.shape[0] \
+        and bool((np.diff(w_start) >= 0).all())
+    if ok:
         sizes = np.diff(node_start)
-        ok = (node_start[0] == 0 and bool((sizes >= n_inputs + n_outputs).all())
-              and row_start.shape[0] == total + 1 and row_start[0] == 0
-              and row_start[-1] == link_src.shape[0] and bool((np.diff(row_start) >= 0).all()))
-        if ok and link_src.shape[0]:
-            neuron_net = np.repeat(np.arange(n_nets), sizes)
-            link_net = neuron_net[np.repeat(np.arange(total), np.diff(row_start))]
-            ok = bool(((link_src >= 0) & (link_src < sizes[link_net])).all())
+        block = np.diff(w_start)
+        ok = bool(((block == 0) | (block == sizes * (sizes - n_inputs))).all())
     if not ok:
         raise ValueError("not consistent packed networks")
-    return _live_rows(node_start, w_start, row_start, link_src, n_inputs, n_outputs)
 
 
 @njit(cache=True)
