@@ -164,6 +164,7 @@ def sweep(
     quiet: Annotated[bool, typer.Option("--quiet", help="no progress display")] = False,
     dry_run: Annotated[bool, typer.Option("--dry-run", help="list the variants and estimate the time, run nothing")] = False,
     checkpoint_seconds: Annotated[float | None, typer.Option(min=1.0, help="seconds of work between checkpoints")] = None,
+    compact: Annotated[bool, typer.Option("--compact", help="once a variant has finished, keep only what the report reads (config, manifest, windows, prepared pair; about 250 kB) and delete its parts and populations")] = False,
 ) -> None:
     """Run an experiment under variants of its settings (docs/spec.md §6); resumable."""
     from swarmevo.experiment.sweep import estimate_sweeps, load_sweeps, run_sweeps
@@ -176,7 +177,7 @@ def sweep(
     name = sweeps[0].name if len(sweeps) == 1 else Path(experiment).stem
     out_dir = out if out is not None else Path("runs") / f"sweep-{name}"
     folders = run_sweeps(sweeps, out_dir, workers=workers, scheduler=scheduler, quiet=quiet,
-                         checkpoint_seconds=checkpoint_seconds,
+                         checkpoint_seconds=checkpoint_seconds, compact=compact,
                          say=lambda line: None if quiet else typer.echo(line))
     if not quiet:
         typer.echo(f"sweep finished: {', '.join(map(str, folders))}; "

@@ -150,3 +150,70 @@ replicates = 1
     md = (out / "report" / "report.md").read_text()
     assert "## noise:" in md and "## ties:" in md
     assert (out / "report" / "noise-treatments.csv").is_file()
+
+
+def test_compacted_variants_keep_what_the_report_reads_and_resume_as_finished(tmp_path):
+    path = str(write_tiny(tmp_path, ticks=2500, window=2500))
+    out = tmp_path / "sweep"
+    runner = CliRunner()
+    args = ["sweep", path, "--vary", "ea.survivor_ties=replace", "--replicates", "2",
+            "--workers", "1", "--out", str(out), "--quiet"]
+    assert runner.invoke(app, args).exit_code == 0  # a full sweep first ...
+    full = pd.read_parquet(out / "base" / "windows.parquet")
+    assert (out / "base" / "parts").is_dir()
+    r = runner.invoke(app, [*args, "--compact"])  # ... compacted when resumed with --compact
+    assert r.exit_code == 0, r.output
+    for name in ("base", "ea.survivor_ties=replace"):
+        left = sorted(p.relative_to(out / name).as_posix()
+                      for p in (out / name).rglob("*") if p.is_file())
+        assert left == ["compacted.json", "experiment.toml", "manifest.json", "windows.parquet"]
+        record = json.loads((out / name / "compacted.json").read_text())
+        assert sorted(record["kept"]) == ["experiment.toml", "manifest.json", "windows.parquet"]
+    pd.testing.assert_frame_equal(full, pd.read_parquet(out / "base" / "windows.parquet"))
+    marker = (out / "base" / "compacted.json").read_bytes()
+    r = runner.invoke(app, args)  # resume without --compact: nothing runs again
+    assert r.exit_code == 0, r.output
+    assert not (out / "base" / "parts").exists()
+    assert (out / "base" / "compacted.json").read_bytes() == marker
+    assert runner.invoke(app, ["report", str(out)]).exit_code == 0
+    claims = pd.read_csv(out / "report" / "claims.csv")
+    assert set(claims["variant"]) == {"base", "ea.survivor_ties=replace"}
+    # a compacted folder cannot be resumed by `swarmevo run` ...
+    r = runner.invoke(app, ["run", path, "--replicates", "2", "--workers", "1",
+                            "--out", str(out / "base"), "--quiet"])
+    assert r.exit_code == 2 and "compacted" in r.output
+    # ... and a kept file that changed is reported, not silently rerun
+    (out / "base" / "windows.parquet").write_bytes(b"not parquet")
+    r = runner.invoke(app, args)
+    assert r.exit_code == 2 and "windows.parquet" in r.output and "delete" in r.output
+
+
+def test_compaction_keeps_the_prepared_pair_and_refuses_unfinished_folders(tmp_path):
+    from swarmevo.experiment.compact import compact
+    from swarmevo.experiment.errors import OutputDirError
+
+    folder = tmp_path / "v"
+    (folder / "parts" / "P").mkdir(parents=True)
+    (folder / "parts" / "P" / "0.windows.parquet").write_bytes(b"x" * 100)
+    (folder / "preparation" / "prepared").mkdir(parents=True)
+    (folder / "preparation" / "populations").mkdir()
+    (folder / "preparation" / "populations" / "0.json").write_bytes(b"y" * 50)
+    for name in ("experiment.toml", "windows.parquet", "preparation/experiment.toml",
+                 "preparation/manifest.json", "preparation/windows.parquet",
+                 "preparation/prepared/selection.json", "preparation/prepared/P.json",
+                 "preparation/prepared/H.json"):
+        (folder / name).write_text(name)
+    (folder / "manifest.json").write_text(json.dumps({"complete": False}))
+    with pytest.raises(OutputDirError, match="not finished"):
+        compact(folder)
+    assert (folder / "parts").is_dir()
+    (folder / "manifest.json").write_text(json.dumps({"complete": True}))
+    assert compact(folder) == 150
+    left = sorted(p.relative_to(folder).as_posix() for p in folder.rglob("*") if p.is_file())
+    assert left == ["compacted.json", "experiment.toml", "manifest.json",
+                    "preparation/experiment.toml", "preparation/manifest.json",
+                    "preparation/prepared/H.json", "preparation/prepared/P.json",
+                    "preparation/prepared/selection.json", "preparation/windows.parquet",
+                    "windows.parquet"]
+    (folder / "plan.json").write_text("{}")  # left by a compaction that was cut off
+    assert compact(folder) == 2 and not (folder / "plan.json").exists()

@@ -21,6 +21,7 @@ from pathlib import Path
 
 import tomli_w
 
+from swarmevo.experiment.compact import refuse_compacted
 from swarmevo.experiment.config import Experiment, with_added_settings
 from swarmevo.experiment.errors import ExperimentInterrupted, OutputDirError, UsageError
 from swarmevo.experiment.local import StopFlag, execute_in_process, execute_pool
@@ -171,6 +172,7 @@ def run_experiment(config: Experiment, out_dir: str | Path, workers: int | None 
     main = ResultsDir(out)
     if out.exists() and not out.is_dir():
         raise OutputDirError(f"{out} exists and is not a folder")
+    refuse_compacted(out)
     stages = []
     if config.preparation is not None:
         stages.append(_Stage(config.preparation, ResultsDir(out / "preparation"), "preparation",

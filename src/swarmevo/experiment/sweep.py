@@ -334,9 +334,16 @@ def claim_sweep(out: Path, record: dict[str, Any]) -> None:
 
 def run_sweeps(sweeps: list[Sweep], out: Path, workers: int | None = None, scheduler=None,
                quiet: bool = False, checkpoint_seconds: float | None = None,
-               say: Callable[[str], None] = print) -> list[Path]:
+               say: Callable[[str], None] = print, compact: bool = False) -> list[Path]:
     """Run (or resume) every sweep into ``out`` (one sweep: ``out`` itself; several:
-    ``out/<name>``); returns the sweep folders."""
+    ``out/<name>``); returns the sweep folders.
+
+    ``compact``: once a variant has finished, keep only what the report reads
+    (:mod:`swarmevo.experiment.compact`). A compacted variant counts as finished
+    on resume, with or without ``compact``, once its kept files check out.
+    """
+    from swarmevo.experiment.compact import check_compacted, is_compacted
+    from swarmevo.experiment.compact import compact as compact_folder
     from swarmevo.experiment.runner import run_experiment
 
     planned = [(s, variants(s)) for s in sweeps]  # every variant valid before any work
@@ -346,9 +353,18 @@ def run_sweeps(sweeps: list[Sweep], out: Path, workers: int | None = None, sched
         folder.mkdir(parents=True, exist_ok=True)
         claim_sweep(folder, sweep_record(s, vs))
         for k, v in enumerate(vs, 1):
+            vdir = folder / v.name
+            if is_compacted(vdir):
+                check_compacted(vdir)
+                compact_folder(vdir)  # finishes a compaction that was cut off
+                say(f"sweep {s.name}: variant {k}/{len(vs)}: {v.name}: finished (compacted)")
+                continue
             say(f"sweep {s.name}: variant {k}/{len(vs)}: {v.name}")
-            run_experiment(v.experiment, folder / v.name, workers=workers, scheduler=scheduler,
+            run_experiment(v.experiment, vdir, workers=workers, scheduler=scheduler,
                            quiet=quiet, checkpoint_seconds=checkpoint_seconds)
+            if compact:
+                freed = compact_folder(vdir)
+                say(f"sweep {s.name}: variant {v.name} compacted ({freed / 1e6:.1f} MB deleted)")
         folders.append(folder)
     return folders
 
