@@ -4,7 +4,7 @@ VENV   ?= .venv
 BIN     = $(VENV)/bin
 OUT    ?= runs/quick
 
-.PHONY: setup demo test test-fast lint bench clean
+.PHONY: setup demo test test-fast lint bench study clean
 
 setup: $(VENV)/.installed
 
@@ -32,6 +32,13 @@ lint: setup
 
 bench: setup
 	$(BIN)/swarmevo bench
+
+# The built-in assumption study (docs/spec.md §6), resumable across sittings: finished
+# variants are compacted into STUDY (about 250 kB each, committed), then the report.
+STUDY ?= docs/results/v2.1-assumptions
+study: setup
+	$(BIN)/swarmevo sweep assumptions --out $(STUDY) --compact
+	$(BIN)/swarmevo report $(STUDY)
 
 clean:
 	rm -rf $(VENV) .pytest_cache .hypothesis

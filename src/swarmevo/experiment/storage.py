@@ -17,6 +17,7 @@ parts/<treatment>/<replicate>.{windows,evaluations,lineage,migrations}.parquet  
 checkpoints/<batch>.npz                             unfinished batches (data only)
 plan.json                                           the batches (kept for resume)
 .lock                                               held (flock) while a run uses the folder
+compacted.json                                      a sweep variant compacted (experiment/compact.py)
 preparation/                                        an embedded [preparation], same layout
 ```
 
