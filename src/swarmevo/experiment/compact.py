@@ -64,8 +64,8 @@ def is_compacted(folder: Path) -> bool:
     return (Path(folder) / MARKER).is_file()
 
 
-def check_compacted(folder: Path) -> None:
-    """Raise :class:`OutputDirError` unless every kept file of a compacted folder is intact."""
+def check_compacted(folder: Path) -> list[str]:
+    """The kept files of a compacted folder; :class:`OutputDirError` unless all are intact."""
     folder = Path(folder)
     record = _read_marker(folder)
     for name, digest in record["kept"].items():
@@ -73,6 +73,7 @@ def check_compacted(folder: Path) -> None:
         if ".." in Path(name).parts or not path.is_file() or _digest(path) != digest:
             raise OutputDirError(f"{path}: missing or changed since {folder} was compacted; "
                                  f"delete {folder} to run the variant again")
+    return list(record["kept"])
 
 
 def compact(folder: Path) -> int:
@@ -84,8 +85,7 @@ def compact(folder: Path) -> int:
     """
     folder = Path(folder)
     if is_compacted(folder):
-        check_compacted(folder)
-        kept = set(_read_marker(folder)["kept"])
+        kept = set(check_compacted(folder))
     else:
         try:
             complete = json.loads((folder / "manifest.json").read_text("utf-8")).get("complete")

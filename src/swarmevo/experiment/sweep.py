@@ -342,8 +342,8 @@ def run_sweeps(sweeps: list[Sweep], out: Path, workers: int | None = None, sched
     (:mod:`swarmevo.experiment.compact`). A compacted variant counts as finished
     on resume, with or without ``compact``, once its kept files check out.
     """
-    from swarmevo.experiment.compact import check_compacted, is_compacted
     from swarmevo.experiment.compact import compact as compact_folder
+    from swarmevo.experiment.compact import is_compacted
     from swarmevo.experiment.runner import run_experiment
 
     planned = [(s, variants(s)) for s in sweeps]  # every variant valid before any work
@@ -355,8 +355,7 @@ def run_sweeps(sweeps: list[Sweep], out: Path, workers: int | None = None, sched
         for k, v in enumerate(vs, 1):
             vdir = folder / v.name
             if is_compacted(vdir):
-                check_compacted(vdir)
-                compact_folder(vdir)  # finishes a compaction that was cut off
+                compact_folder(vdir)  # checks the kept files, finishes a cut-off compaction
                 say(f"sweep {s.name}: variant {k}/{len(vs)}: {v.name}: finished (compacted)")
                 continue
             say(f"sweep {s.name}: variant {k}/{len(vs)}: {v.name}")
