@@ -162,7 +162,7 @@ def sweep(
     scheduler: Annotated[str | None, typer.Option(help="Dask scheduler address, e.g. tcp://host:8786")] = None,
     defaults: Annotated[str | None, typer.Option(help="preset of defaults: v2 (current) or v1")] = None,
     quiet: Annotated[bool, typer.Option("--quiet", help="no progress display")] = False,
-    dry_run: Annotated[bool, typer.Option("--dry-run", help="list the variants and estimate the time, run nothing")] = False,
+    dry_run: Annotated[bool, typer.Option("--dry-run", help="list the variants, those finished in --out, and estimate the time of the rest; run nothing")] = False,
     checkpoint_seconds: Annotated[float | None, typer.Option(min=1.0, help="seconds of work between checkpoints")] = None,
     compact: Annotated[bool, typer.Option("--compact", help="once a variant has finished, keep only what the report reads (config, manifest, windows, prepared pair; about 250 kB) and delete its parts and populations")] = False,
 ) -> None:
@@ -171,11 +171,11 @@ def sweep(
 
     sweeps = load_sweeps(experiment, vary=vary, design=design, scale=scale,
                          replicates=replicates, defaults=defaults)
-    if dry_run:
-        typer.echo(json.dumps(estimate_sweeps(sweeps, workers=workers), indent=2))
-        return
     name = sweeps[0].name if len(sweeps) == 1 else Path(experiment).stem
     out_dir = out if out is not None else Path("runs") / f"sweep-{name}"
+    if dry_run:
+        typer.echo(json.dumps(estimate_sweeps(sweeps, workers=workers, out=out_dir), indent=2))
+        return
     folders = run_sweeps(sweeps, out_dir, workers=workers, scheduler=scheduler, quiet=quiet,
                          checkpoint_seconds=checkpoint_seconds, compact=compact,
                          say=lambda line: None if quiet else typer.echo(line))

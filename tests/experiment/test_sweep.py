@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import shutil
 
 import pandas as pd
 import pytest
@@ -12,6 +13,7 @@ from swarmevo.cli import app
 from swarmevo.experiment.errors import ConfigError
 from swarmevo.experiment.sweep import (
     Sweep,
+    estimate_sweeps,
     load_sweeps,
     parse_vary,
     run_sweeps,
@@ -171,6 +173,11 @@ def test_compacted_variants_keep_what_the_report_reads_and_resume_as_finished(tm
         assert sorted(record["kept"]) == ["experiment.toml", "manifest.json", "windows.parquet"]
     pd.testing.assert_frame_equal(full, pd.read_parquet(out / "base" / "windows.parquet"))
     marker = (out / "base" / "compacted.json").read_bytes()
+    sweep = load_sweeps(path, vary=["ea.survivor_ties=replace"], replicates=2)
+    est = estimate_sweeps(sweep, measure_speed=False, out=out)
+    assert est["sweeps"][0]["finished"] == ["base", "ea.survivor_ties=replace"]
+    assert est["robot_ticks_left"] == 0 < est["robot_ticks"]
+    assert estimate_sweeps(sweep, measure_speed=False).keys() == {"sweeps", "robot_ticks"}
     r = runner.invoke(app, args)  # resume without --compact: nothing runs again
     assert r.exit_code == 0, r.output
     assert not (out / "base" / "parts").exists()
@@ -186,6 +193,13 @@ def test_compacted_variants_keep_what_the_report_reads_and_resume_as_finished(tm
     (out / "base" / "windows.parquet").write_bytes(b"not parquet")
     r = runner.invoke(app, args)
     assert r.exit_code == 2 and "windows.parquet" in r.output and "delete" in r.output
+    shutil.rmtree(out / "ea.survivor_ties=replace")  # the dry run counts what is left
+    r = runner.invoke(app, [*args[:-1], "--dry-run"])
+    assert r.exit_code == 0, r.output
+    est = json.loads(r.output)
+    assert est["sweeps"][0]["finished"] == ["base"]
+    assert est["robot_ticks_left"] * 2 == est["robot_ticks"]
+    assert est["expected_seconds"] > 0
 
 
 def test_compaction_keeps_the_prepared_pair_and_refuses_unfinished_folders(tmp_path):

@@ -368,9 +368,30 @@ def run_sweeps(sweeps: list[Sweep], out: Path, workers: int | None = None, sched
     return folders
 
 
+def finished_variants(folder: Path, vs: list[Variant]) -> list[str]:
+    """The variants of a sweep folder that have finished (compacted or complete)."""
+    from swarmevo.experiment.compact import is_compacted
+
+    done = []
+    for v in vs:
+        vdir = folder / v.name
+        try:
+            complete = is_compacted(vdir) or json.loads(
+                (vdir / "manifest.json").read_text("utf-8")).get("complete") is True
+        except (OSError, ValueError, AttributeError):
+            complete = False
+        if complete:
+            done.append(v.name)
+    return done
+
+
 def estimate_sweeps(sweeps: list[Sweep], workers: int | None = None,
-                    measure_speed: bool = True) -> dict[str, Any]:
-    """Size of every sweep and, measured once on the first base, the expected time."""
+                    measure_speed: bool = True, out: Path | None = None) -> dict[str, Any]:
+    """Size of every sweep and, measured once on the first base, the expected time.
+
+    With ``out`` (the sweep's folder, as for :func:`run_sweeps`), the variants
+    already finished there are listed and the expected time is that of the rest.
+    """
     from swarmevo.experiment.estimate import estimate
 
     rows, speed = [], None
@@ -380,11 +401,21 @@ def estimate_sweeps(sweeps: list[Sweep], workers: int | None = None,
                        measure_speed=measure_speed and speed is None)
         speed = speed or est.get("measurement")
         per = est["robot_ticks"]
-        rows.append({"sweep": s.name, "experiment": s.experiment, "variants": len(vs),
-                     "names": [v.name for v in vs], "robot_ticks": per * len(vs)})
-    out: dict[str, Any] = {"sweeps": rows, "robot_ticks": sum(r["robot_ticks"] for r in rows)}
+        row = {"sweep": s.name, "experiment": s.experiment, "variants": len(vs),
+               "names": [v.name for v in vs], "robot_ticks": per * len(vs)}
+        if out is not None:
+            folder = out if len(sweeps) == 1 else out / s.name
+            row["finished"] = finished_variants(folder, vs)
+            row["robot_ticks_left"] = per * (len(vs) - len(row["finished"]))
+        rows.append(row)
+    result: dict[str, Any] = {"sweeps": rows,
+                              "robot_ticks": sum(r["robot_ticks"] for r in rows)}
+    key = "robot_ticks"
+    if out is not None:
+        result["robot_ticks_left"] = sum(r["robot_ticks_left"] for r in rows)
+        key = "robot_ticks_left"
     if speed:
-        out["measurement"] = speed
-        out["expected_seconds"] = out["robot_ticks"] / speed["robot_ticks_per_s"]
-        out["expected_hours"] = out["expected_seconds"] / 3600
-    return out
+        result["measurement"] = speed
+        result["expected_seconds"] = result[key] / speed["robot_ticks_per_s"]
+        result["expected_hours"] = result["expected_seconds"] / 3600
+    return result
