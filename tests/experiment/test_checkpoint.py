@@ -196,3 +196,25 @@ def test_a_folder_saved_before_robot_contacts_existed_resumes(tiny, tmp_path):
     assert "robot_contacts" not in without_added_defaults(exp.resolved())["arena"]
     assert without_added_defaults(load_experiment(path).resolved())["arena"][
         "robot_contacts"] == "push"
+
+
+def test_a_finished_folder_saved_before_the_baseline_algorithms_is_the_same_experiment(
+        tiny, tmp_path):
+    """The baselines' settings (config.BASELINE_SETTINGS) came later: a saved config
+    without them ran the paper's algorithm, so the folder is still this experiment."""
+    exp, ref, folder = tiny
+    out = tmp_path / "old"
+    shutil.copytree(ref, out)
+    text = (out / "experiment.toml").read_text()
+    lines = [ln for ln in text.splitlines(keepends=True)
+             if not ln.startswith(("algorithm = ", "mu1_reevaluation = ", "mu1_sigma_init = ",
+                                   "monee_tournament = "))]
+    assert len(text.splitlines()) - len(lines) >= 4  # ea's three and each treatment's
+    (out / "experiment.toml").write_text("".join(lines))
+    summary = run_experiment(exp, out, workers=1, quiet=True)
+    assert summary.ran_now == 0 and summary.finished == summary.runs
+    assert_same_results(out, ref)
+    path = write_tiny(folder, ticks=5000, name="mu1.toml")
+    path.write_text(path.read_text().replace('network = "P"', 'network = "P"\nalgorithm = "mu1-online"', 1))
+    with pytest.raises(OutputDirError, match=r"algorithm' differs"):
+        run_experiment(load_experiment(path), out, workers=1, quiet=True)

@@ -299,24 +299,47 @@ class Experiment(_Strict):
 ADDED_SETTINGS: dict[str, dict[str, Any]] = {"arena": {"robot_contacts": "block"}}
 
 
-def _added_settings(resolved: dict[str, Any], fill: bool) -> dict[str, Any]:
+#: Settings that came with the baseline algorithms (docs/spec.md §3.6-3.8): a saved
+#: config without them ran the paper's algorithm. Filled in when a saved config
+#: is compared with the present one, so such a folder is still the same
+#: experiment; unlike :data:`ADDED_SETTINGS` they stay in the checkpoints'
+#: fingerprint (a checkpoint written before them is refused with a message, and
+#: the finished runs stay).
+BASELINE_SETTINGS: dict[str, dict[str, Any]] = {
+    "ea": {k: EASettings.model_fields[k].default
+           for k in ("mu1_reevaluation", "mu1_sigma_init", "monee_tournament")},
+    "treatments": {"algorithm": Treatment.model_fields["algorithm"].default},
+}
+
+
+def _added_settings(resolved: dict[str, Any], fill: bool,
+                    added: dict[str, dict[str, Any]] = ADDED_SETTINGS) -> dict[str, Any]:
     out = dict(resolved)
-    for section, keys in ADDED_SETTINGS.items():
-        if isinstance(out.get(section), dict):
-            out[section] = part = dict(out[section])
-            for key, value in keys.items():
+    for section, keys in added.items():
+        value = out.get(section)
+        parts = [value] if isinstance(value, dict) else value if isinstance(value, list) else []
+        parts = [dict(p) if isinstance(p, dict) else p for p in parts]
+        for part in parts:
+            if not isinstance(part, dict):
+                continue
+            for key, default in keys.items():
                 if fill:
-                    part.setdefault(key, value)
-                elif part.get(key, value) == value:
+                    part.setdefault(key, default)
+                elif part.get(key, default) == default:
                     part.pop(key, None)
+        if isinstance(value, dict):
+            out[section] = parts[0]
+        elif isinstance(value, list):
+            out[section] = parts
     if isinstance(out.get("preparation"), dict):
-        out["preparation"] = _added_settings(out["preparation"], fill)
+        out["preparation"] = _added_settings(out["preparation"], fill, added)
     return out
 
 
 def with_added_settings(resolved: dict[str, Any]) -> dict[str, Any]:
-    """A saved resolved config with the :data:`ADDED_SETTINGS` it lacks filled in."""
-    return _added_settings(resolved, True)
+    """A saved resolved config with the :data:`ADDED_SETTINGS` and
+    :data:`BASELINE_SETTINGS` it lacks filled in."""
+    return _added_settings(_added_settings(resolved, True), True, BASELINE_SETTINGS)
 
 
 def without_added_defaults(resolved: dict[str, Any]) -> dict[str, Any]:
