@@ -222,3 +222,45 @@ def test_encounter_range_and_grace_boundaries():
         pairs += list(zip(e.robot_a.tolist(), e.robot_b.tolist(), strict=True))
     assert ticks == [0, 2500, 5000]
     assert pairs == [(0, 1)] * 3  # robots 2 and 3 are 0.2501 m apart: never
+
+
+@pytest.mark.parametrize("extra", [0.03, 0.01])
+def test_charging_margin_is_a_setting(extra):
+    """docs/spec.md §6: charge_range_extra sets the margin (0.01 m: 0.09 m centre to centre)."""
+    cfg = ArenaConfig(boxes=(), n_stations=2, n_robots=2, actuator_noise=0.0,
+                      charge_range_extra=extra)
+    reach = cfg.station_radius + cfg.robot_radius + extra
+    stations = np.array([[0.6, 1.0], [1.4, 1.0]])
+    pose = np.array([[0.6 + reach - 1e-4, 1.0, 0.0], [1.4 + reach + 1e-4, 1.0, 0.0]])
+    b = _placed(cfg, pose, stations)
+    for _ in range(25):
+        b.step_actions(np.zeros((1, 2, 2)))
+    assert b.scores.tolist() == [[1, 0]]
+
+
+@pytest.mark.parametrize(("prox_range", "front"), [(0.1, 0.0), (0.15, 1.0 - 0.12 / 0.15)])
+def test_proximity_range_is_a_setting(prox_range, front):
+    """docs/spec.md §6: a wall 0.12 m ahead of the rim is out of the default 0.1 m range
+    and reads 1 - 0.12 / 0.15 with proximity_range = 0.15."""
+    cfg = ArenaConfig(boxes=(), n_stations=0, n_robots=1, actuator_noise=0.0,
+                      proximity_range=prox_range)
+    pose = np.array([[cfg.width - cfg.robot_radius - 0.12, 1.0, 0.0]])
+    obs = _placed(cfg, pose).observations()[0, 0]
+    assert obs[10] == pytest.approx(front, abs=1e-12)
+
+
+@pytest.mark.parametrize(("mig_range", "grace"), [(0.25, 2500), (0.5, 7500)])
+def test_migration_range_and_grace_are_settings(mig_range, grace):
+    """docs/spec.md §6: encounters within migration_range, again after migration_grace ticks."""
+    cfg = ArenaConfig(boxes=(), n_stations=0, n_robots=4, actuator_noise=0.0,
+                      migration_range=mig_range, migration_grace=grace)
+    pose = np.array([[0.5, 0.5, 0.0], [0.5 + mig_range - 1e-4, 0.5, 0.0],
+                     [1.5, 1.0, 0.0], [1.5, 1.0 + mig_range + 1e-4, 0.0]])
+    b = _placed(cfg, pose)
+    ticks, pairs = [], []
+    for _ in range(2 * grace + 1):
+        e = b.step_actions(np.zeros((1, 4, 2)))
+        ticks += e.tick.tolist()
+        pairs += list(zip(e.robot_a.tolist(), e.robot_b.tolist(), strict=True))
+    assert ticks == [0, grace, 2 * grace]
+    assert pairs == [(0, 1)] * 3
