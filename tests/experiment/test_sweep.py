@@ -231,3 +231,9 @@ def test_compaction_keeps_the_prepared_pair_and_refuses_unfinished_folders(tmp_p
                     "windows.parquet"]
     (folder / "plan.json").write_text("{}")  # left by a compaction that was cut off
     assert compact(folder) == 2 and not (folder / "plan.json").exists()
+    marker = json.loads((folder / "compacted.json").read_text())
+    for name in ("/etc/hostname", "../v/experiment.toml"):  # a record naming files outside
+        bad = {**marker, "kept": {**marker["kept"], name: "0" * 64}}
+        (folder / "compacted.json").write_text(json.dumps(bad))
+        with pytest.raises(OutputDirError, match="delete"):
+            compact(folder)

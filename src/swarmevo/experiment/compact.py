@@ -70,7 +70,9 @@ def check_compacted(folder: Path) -> list[str]:
     record = _read_marker(folder)
     for name, digest in record["kept"].items():
         path = folder / name
-        if ".." in Path(name).parts or not path.is_file() or _digest(path) != digest:
+        rel = Path(name)
+        if rel.is_absolute() or ".." in rel.parts or not path.is_file() or \
+                _digest(path) != digest:
             raise OutputDirError(f"{path}: missing or changed since {folder} was compacted; "
                                  f"delete {folder} to run the variant again")
     return list(record["kept"])
