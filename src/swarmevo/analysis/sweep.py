@@ -32,6 +32,7 @@ from swarmevo.analysis.compare import compare
 from swarmevo.analysis.load import ResultsError, load_results
 from swarmevo.analysis.markdown import table
 from swarmevo.analysis.report import analyse_endpoints
+from swarmevo.experiment.storage import ResultsDir
 
 VERDICT_CODE = {"agrees": 3, "partly": 2, "disagrees": 1}
 # Okabe-Ito: bluish green, yellow, vermillion; grey for n/a and not tested
@@ -60,12 +61,6 @@ def _read_record(folder: Path) -> dict:
         raise ResultsError(f"{path}: cannot read ({err})") from None
 
 
-def _finished(variant_dir: Path) -> bool:
-    try:
-        m = json.loads((variant_dir / "manifest.json").read_text("utf-8"))
-    except (OSError, ValueError):
-        return False
-    return bool(m.get("complete"))
 
 
 def analyse_sweep(folder: Path) -> tuple[dict, pd.DataFrame, pd.DataFrame, list[str]]:
@@ -75,7 +70,7 @@ def analyse_sweep(folder: Path) -> tuple[dict, pd.DataFrame, pd.DataFrame, list[
     for v in record.get("variants", []):
         name = v["name"]
         vdir = folder / name
-        if not _finished(vdir):
+        if not ResultsDir(vdir).complete():
             notes.append(f"variant {name}: not finished, left out")
             continue
         with pywarnings.catch_warnings():

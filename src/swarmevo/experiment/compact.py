@@ -24,6 +24,7 @@ import shutil
 from pathlib import Path
 
 from swarmevo.experiment.errors import OutputDirError
+from swarmevo.experiment.storage import ResultsDir, atomic_write_json
 
 MARKER = "compacted.json"
 FORMAT = "swarmevo-compacted"
@@ -89,19 +90,13 @@ def compact(folder: Path) -> int:
     if is_compacted(folder):
         kept = set(check_compacted(folder))
     else:
-        try:
-            complete = json.loads((folder / "manifest.json").read_text("utf-8")).get("complete")
-        except (OSError, ValueError, AttributeError):
-            complete = False
-        if complete is not True:
+        if not ResultsDir(folder).complete():
             raise OutputDirError(f"{folder}: not finished, so not compacted")
         kept = set(_kept(folder))
         record = {"format": FORMAT, "version": VERSION,
                   "kept": {n: _digest(folder / n) for n in sorted(kept)},
                   "note": "runs' parts, populations and gene-flow records deleted by "
                           "`swarmevo sweep --compact`; rerun the variant for them"}
-        from swarmevo.experiment.storage import atomic_write_json
-
         atomic_write_json(folder / MARKER, record)
     kept |= {MARKER, "preparation", "preparation/prepared"}
     return _prune(folder, folder, kept)

@@ -321,6 +321,15 @@ class ResultsDir:
         except (OSError, ValueError, KeyError, TypeError, AttributeError, RecursionError) as err:
             raise DamagedFileError(self.manifest, err) from None
 
+    def complete(self) -> bool:
+        """Whether the manifest says every run has finished (False when it is
+        missing or damaged)."""
+        try:
+            data = json.loads(self.manifest.read_text("utf-8"))
+        except (OSError, ValueError, RecursionError):
+            return False
+        return isinstance(data, dict) and data.get("complete") is True
+
     def run_intact(self, treatment: str, replicate: int) -> bool:
         """Whether a finished run's files are all there and readable: both parts
         (their Parquet footers) and the population file (complete JSON). A run

@@ -371,18 +371,10 @@ def run_sweeps(sweeps: list[Sweep], out: Path, workers: int | None = None, sched
 def finished_variants(folder: Path, vs: list[Variant]) -> list[str]:
     """The variants of a sweep folder that have finished (compacted or complete)."""
     from swarmevo.experiment.compact import is_compacted
+    from swarmevo.experiment.storage import ResultsDir
 
-    done = []
-    for v in vs:
-        vdir = folder / v.name
-        try:
-            complete = is_compacted(vdir) or json.loads(
-                (vdir / "manifest.json").read_text("utf-8")).get("complete") is True
-        except (OSError, ValueError, AttributeError):
-            complete = False
-        if complete:
-            done.append(v.name)
-    return done
+    return [v.name for v in vs
+            if is_compacted(folder / v.name) or ResultsDir(folder / v.name).complete()]
 
 
 def estimate_sweeps(sweeps: list[Sweep], workers: int | None = None,
