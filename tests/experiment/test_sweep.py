@@ -237,3 +237,15 @@ def test_compaction_keeps_the_prepared_pair_and_refuses_unfinished_folders(tmp_p
         (folder / "compacted.json").write_text(json.dumps(bad))
         with pytest.raises(OutputDirError, match="delete"):
             compact(folder)
+
+
+def test_the_sweep_says_the_time_left_after_each_variant_it_ran(tmp_path):
+    path = str(write_tiny(tmp_path, ticks=2500, window=2500))
+    sweep = [Sweep("s", path, {"ea.mu": [5, 20]}, replicates=1)]
+    lines: list[str] = []
+    run_sweeps(sweep, tmp_path / "out", workers=1, quiet=True, say=lines.append)
+    eta = [i for i, line in enumerate(lines) if "left at this sitting's pace" in line]
+    assert len(eta) == 2 and lines[eta[0] - 1].endswith("variant 1/3: base")
+    lines.clear()  # a resume that runs nothing has no pace
+    run_sweeps(sweep, tmp_path / "out", workers=1, quiet=True, say=lines.append)
+    assert lines and not any("left" in line for line in lines)

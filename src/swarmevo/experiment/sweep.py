@@ -41,6 +41,7 @@ from __future__ import annotations
 import itertools
 import json
 import re
+import time
 import tomllib
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -344,26 +345,38 @@ def run_sweeps(sweeps: list[Sweep], out: Path, workers: int | None = None, sched
     """
     from swarmevo.experiment.compact import compact as compact_folder
     from swarmevo.experiment.compact import is_compacted
+    from swarmevo.experiment.progress import fmt_duration
     from swarmevo.experiment.runner import run_experiment
 
     planned = [(s, variants(s)) for s in sweeps]  # every variant valid before any work
     folders = []
+    # the time left, at this sitting's pace (seconds per arena-tick of the variants run)
+    left = sum(v.experiment.arena_ticks for _, vs in planned for v in vs)
+    ran_ticks, ran_s = 0, 0.0
     for s, vs in planned:
         folder = out if len(sweeps) == 1 else out / s.name
         folder.mkdir(parents=True, exist_ok=True)
         claim_sweep(folder, sweep_record(s, vs))
         for k, v in enumerate(vs, 1):
             vdir = folder / v.name
+            left -= v.experiment.arena_ticks
             if is_compacted(vdir):
                 compact_folder(vdir)  # checks the kept files, finishes a cut-off compaction
                 say(f"sweep {s.name}: variant {k}/{len(vs)}: {v.name}: finished (compacted)")
                 continue
             say(f"sweep {s.name}: variant {k}/{len(vs)}: {v.name}")
-            run_experiment(v.experiment, vdir, workers=workers, scheduler=scheduler,
-                           quiet=quiet, checkpoint_seconds=checkpoint_seconds)
+            start = time.monotonic()
+            summary = run_experiment(v.experiment, vdir, workers=workers, scheduler=scheduler,
+                                     quiet=quiet, checkpoint_seconds=checkpoint_seconds)
+            if summary.ran_now:
+                ran_ticks += v.experiment.arena_ticks
+                ran_s += time.monotonic() - start
             if compact:
                 freed = compact_folder(vdir)
                 say(f"sweep {s.name}: variant {v.name} compacted ({freed / 1e6:.1f} MB deleted)")
+            if ran_ticks and left:
+                say(f"sweep: about {fmt_duration(left * ran_s / ran_ticks)} left at this "
+                    "sitting's pace")
         folders.append(folder)
     return folders
 
