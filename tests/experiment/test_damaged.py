@@ -119,7 +119,10 @@ def test_report_reads_the_parts_of_a_damaged_combined_file(copy):
     with pytest.raises(ResultsError, match=r"windows\.parquet is damaged") as err:
         load_results(out)
     assert "\n" not in str(err.value)
-    _cut(out / "experiment.toml")
+    # cut in the middle of a line: half a file can be valid TOML when the cut falls
+    # between lines (the file's length varies with the tmp path it names)
+    toml = out / "experiment.toml"
+    toml.write_bytes(toml.read_bytes()[: len(toml.read_bytes()) // 2] + b"\nname = ")
     with pytest.raises(ResultsError, match=r"experiment\.toml is damaged"):
         load_results(out)
 
