@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 
 import pandas as pd
+import pytest
 
 from swarmevo.experiment import dry_run, load_experiment, run_experiment
 from swarmevo.experiment.plan import RunSpec
@@ -73,6 +74,34 @@ def test_dry_run_estimate():
     assert est["measurement"]["robot_ticks_per_s"] > 0 and est["expected_seconds"] > 0
     text = dry_run(load_experiment("structural"), workers=2, measure_speed=False)
     assert "800,000,000" in text and "3,200,000,000" in text
+
+
+def test_dry_run_times_a_stage_by_its_busiest_worker():
+    """The last batch may leave a worker idle: 400 runs in batches of 32 on 2 workers
+    are 13 batches, so one worker does 7 of them (208 runs), not 200."""
+    from swarmevo.experiment.estimate import _busiest_worker_runs, estimate
+
+    assert _busiest_worker_runs(400, 2) == 208
+    assert _busiest_worker_runs(400, 1) == 400
+    assert _busiest_worker_runs(160, 2) == 80  # 8 batches of 20
+    assert _busiest_worker_runs(1, 2) == 1
+    exp = load_experiment("structural")
+    m = {"robot_ticks_per_s_per_process": 1e6, "robot_ticks_per_s": 2e6, "processes": 2,
+         "threads": 1, "batch_arenas": 32, "ticks": 7500, "seconds": 1.0}
+    est = estimate(exp, workers=2, measurement=m)
+    main = est["stages"][-1]
+    assert main["expected_seconds"] == 208 * exp.ticks * 4 / 1e6
+    assert est["expected_seconds"] == sum(s["expected_seconds"] for s in est["stages"])
+
+
+def test_dry_run_measures_worker_processes_together():
+    """With two workers the probe runs in two spawned processes at once (they share
+    the cores as the run's workers do) and the rate is the sum of theirs."""
+    exp = load_experiment("quick", scale=0.01)
+    est = dry_run(exp, workers=2, as_dict=True)
+    m = est["measurement"]
+    assert m["processes"] == 2 and m["threads"] >= 1
+    assert m["robot_ticks_per_s"] == pytest.approx(2 * m["robot_ticks_per_s_per_process"])
 
 
 def test_dry_run_measures_prepared_h_with_an_evolved_population():

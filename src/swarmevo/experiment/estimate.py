@@ -5,15 +5,20 @@ the real thing briefly: one batch of the experiment's own runs (its arena,
 treatments and schedules; in place of prepared populations, an evolved one
 for H and random ones for P) runs a few evaluation periods through the same
 :class:`~swarmevo.experiment.worker.BatchRunner` as a real run, evolution and
-result rows included, after a warm-up that pays for compilation. Expected
-time = robot-ticks / measured robot-ticks per second.
+result rows included, after a warm-up that pays for compilation, in as many processes at
+once as the run would use. Expected time of a stage = the runs of its
+busiest worker process x robot-ticks per run / measured robot-ticks per
+second of one process.
 """
 
 from __future__ import annotations
 
+import multiprocessing as mp
 import os
+import signal
 import tempfile
 import time
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 from swarmevo.experiment.config import Experiment
@@ -53,22 +58,17 @@ def _measurable(exp: Experiment, ticks: int) -> Experiment:
                                   "select_prepared": False})
 
 
-def measure(exp: Experiment, workers: int, periods: int = 3, repeats: int = 2) -> dict:
-    """Robot-ticks per second of ``exp`` run the way ``run_experiment`` would run it.
-
-    One batch of the planned size is measured in this process with the threads
-    one worker would get (cores / worker processes); with several worker
-    processes the total is that rate times their number (they share nothing
-    but the cores). Building the batch, compiling and writing results are
-    left out: at full length they are a negligible part of a run.
-    """
+def _probe(exp: Experiment, size: int, periods: int, repeats: int, threads: int,
+           barrier=None) -> float:
+    """Seconds of the fastest of ``repeats`` timed runs of one batch of ``size`` runs
+    for ``periods`` evaluation periods, after a warm-up that pays for compilation.
+    With a ``barrier`` (several processes measuring together) every timed run
+    starts when all processes are ready, so they share the cores as a run's
+    worker processes do."""
     import numba
 
     E = exp.ea.evaluation_ticks
     runs = plan_runs(exp, "main")
-    size = min(len(runs), default_batch_size(len(runs), workers))
-    procs = max(1, min(workers, -(-len(runs) // size)))
-    threads = max(1, min(numba.config.NUMBA_NUM_THREADS, (os.cpu_count() or 1) // procs))
     before = numba.get_num_threads()
     stamps: list[float] = []
     with tempfile.TemporaryDirectory(prefix="swarmevo-dry-run-") as tmp:
@@ -81,6 +81,8 @@ def measure(exp: Experiment, workers: int, periods: int = 3, repeats: int = 2) -
             batch = make_batches(runs[:size], size, "probe")[0]
             durations = []
             for k in range(repeats):  # the fastest: a shared machine only ever slows it
+                if barrier is not None:
+                    barrier.wait(timeout=_BARRIER_SECONDS)
                 stamps.clear()
                 BatchRunner(probe, batch, ResultsDir(Path(tmp) / f"probe{k}")).run(
                     progress=lambda _b, _t: stamps.append(time.perf_counter()),
@@ -88,16 +90,79 @@ def measure(exp: Experiment, workers: int, periods: int = 3, repeats: int = 2) -
                 durations.append(stamps[-1] - stamps[0])  # first offspring to last report
         finally:
             numba.set_num_threads(before)
-    seconds = min(durations)
-    per_process = size * periods * E * exp.arena_config.n_robots / seconds
-    return {"batch_arenas": size, "ticks": periods * E, "seconds": seconds,
+    return min(durations)
+
+
+# A probe process that has not reached the start within this time has failed.
+_BARRIER_SECONDS = 600.0
+_PROBE_BARRIER = None
+
+
+def _init_probe(barrier) -> None:
+    global _PROBE_BARRIER
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C reaches the parent only
+    _PROBE_BARRIER = barrier
+
+
+def _probe_in_worker(exp: Experiment, size: int, periods: int, repeats: int,
+                     threads: int) -> float:
+    return _probe(exp, size, periods, repeats, threads, _PROBE_BARRIER)
+
+
+def measure(exp: Experiment, workers: int, periods: int = 3, repeats: int = 2) -> dict:
+    """Robot-ticks per second of ``exp`` run the way ``run_experiment`` would run it.
+
+    One batch of the planned size per worker process, with the threads one
+    worker gets (cores / worker processes). With several worker processes they
+    are measured together, each in a spawned process of its own and timed from
+    a common start, since processes that share the cores (and their caches and
+    memory bandwidth) run slower together than one alone; the rate is the sum
+    of theirs. Building the batch, compiling and writing results are left out:
+    at full length they are a negligible part of a run.
+    """
+    import numba
+
+    E = exp.ea.evaluation_ticks
+    runs = plan_runs(exp, "main")
+    size = min(len(runs), default_batch_size(len(runs), workers))
+    procs = max(1, min(workers, -(-len(runs) // size)))
+    threads = max(1, min(numba.config.NUMBA_NUM_THREADS, (os.cpu_count() or 1) // procs))
+    if procs == 1:
+        seconds_each = [_probe(exp, size, periods, repeats, threads)]
+    else:
+        ctx = mp.get_context("spawn")  # as the runner's workers (see experiment/local.py)
+        barrier = ctx.Barrier(procs)
+        with ProcessPoolExecutor(procs, mp_context=ctx, initializer=_init_probe,
+                                 initargs=(barrier,)) as pool:
+            futures = [pool.submit(_probe_in_worker, exp, size, periods, repeats, threads)
+                       for _ in range(procs)]
+            seconds_each = [f.result() for f in futures]
+    ticks = size * periods * E * exp.arena_config.n_robots
+    rates = [ticks / s for s in seconds_each]
+    return {"batch_arenas": size, "ticks": periods * E, "seconds": max(seconds_each),
             "threads": threads, "processes": procs,
-            "robot_ticks_per_s_per_process": per_process,
-            "robot_ticks_per_s": per_process * procs}
+            "robot_ticks_per_s_per_process": sum(rates) / procs,
+            "robot_ticks_per_s": sum(rates)}
 
 
-def estimate(config: Experiment, workers: int | None = None, measure_speed: bool = True) -> dict:
-    """Sizes of every stage, and (``measure_speed``) the expected time on this machine."""
+def _busiest_worker_runs(n_runs: int, workers: int) -> int:
+    """Runs done by the worker that finishes last: the runner hands the batches
+    (of :func:`default_batch_size`, in order) to whichever worker is free, so with
+    equal-speed runs the loads are this greedy assignment's, and the stage lasts
+    as long as the largest (the last batches need not even out)."""
+    size = min(n_runs, default_batch_size(n_runs, workers))
+    loads = [0] * max(1, min(workers, -(-n_runs // size)))
+    for start in range(0, n_runs, size):
+        k = loads.index(min(loads))
+        loads[k] += min(size, n_runs - start)
+    return max(loads)
+
+
+def estimate(config: Experiment, workers: int | None = None, measure_speed: bool = True,
+             measurement: dict | None = None) -> dict:
+    """Sizes of every stage, and (``measure_speed``) the expected time on this machine;
+    ``measurement``: one of :func:`measure` to use instead of measuring again (the
+    variants of a sweep)."""
     workers = int(workers) if workers else (os.cpu_count() or 1)
     n_robots = config.arena_config.n_robots
     stages = []
@@ -113,11 +178,13 @@ def estimate(config: Experiment, workers: int | None = None, measure_speed: bool
            "arena_ticks": sum(s["arena_ticks"] for s in stages),
            "robot_ticks": sum(s["robot_ticks"] for s in stages)}
     if measure_speed:
-        m = measure(config, workers)
+        m = measurement or measure(config, workers)
         out["measurement"] = m
-        for s in stages:
-            s["expected_seconds"] = s["robot_ticks"] / m["robot_ticks_per_s"]
-        out["expected_seconds"] = out["robot_ticks"] / m["robot_ticks_per_s"]
+        per_run = m["robot_ticks_per_s_per_process"]
+        for s, (_, exp) in zip(stages, _stages(config), strict=True):
+            busiest = _busiest_worker_runs(s["runs"], workers)
+            s["expected_seconds"] = busiest * exp.ticks * n_robots / per_run
+        out["expected_seconds"] = sum(s["expected_seconds"] for s in stages)
     return out
 
 
@@ -136,12 +203,13 @@ def format_estimate(est: dict) -> str:
                      f"{s['robot_ticks']:>17,}{fmt_duration(exp) if exp is not None else '-':>12}")
     m = est.get("measurement")
     if m:
+        together = ("" if m["processes"] == 1 else
+                    f" each, {m['processes']} worker processes measured together")
         lines.append(
-            f"measured {fmt_rate(m['robot_ticks_per_s_per_process'])} robot-ticks/s in one "
-            f"process ({m['threads']} thread(s)): a batch of {m['batch_arenas']} arenas for "
-            f"{m['ticks']:,} ticks in {m['seconds']:.1f} s, evolution included; x "
-            f"{m['processes']} worker process(es) = {fmt_rate(m['robot_ticks_per_s'])} "
-            "robot-ticks/s")
+            f"measured {fmt_rate(m['robot_ticks_per_s_per_process'])} robot-ticks/s per "
+            f"process ({m['threads']} thread(s)){together}: a batch of {m['batch_arenas']} "
+            f"arenas for {m['ticks']:,} ticks in {m['seconds']:.1f} s, evolution included; "
+            f"in all {fmt_rate(m['robot_ticks_per_s'])} robot-ticks/s")
     return "\n".join(lines)
 
 

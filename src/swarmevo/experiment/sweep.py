@@ -402,25 +402,30 @@ def estimate_sweeps(sweeps: list[Sweep], workers: int | None = None,
     rows, speed = [], None
     for s in sweeps:
         vs = variants(s)
-        est = estimate(vs[0].experiment, workers=workers,
-                       measure_speed=measure_speed and speed is None)
+        est = estimate(vs[0].experiment, workers=workers, measure_speed=measure_speed,
+                       measurement=speed)
         speed = speed or est.get("measurement")
         per = est["robot_ticks"]
         row = {"sweep": s.name, "experiment": s.experiment, "variants": len(vs),
                "names": [v.name for v in vs], "robot_ticks": per * len(vs)}
+        left = len(vs)
         if out is not None:
             folder = out if len(sweeps) == 1 else out / s.name
             row["finished"] = finished_variants(folder, vs)
-            row["robot_ticks_left"] = per * (len(vs) - len(row["finished"]))
+            left -= len(row["finished"])
+            row["robot_ticks_left"] = per * left
+        if speed:
+            # the base's stages and batches, for every variant (a variant changes
+            # settings, not the number of runs or ticks)
+            row["expected_seconds_per_variant"] = est["expected_seconds"]
+            row["expected_seconds"] = est["expected_seconds"] * left
         rows.append(row)
     result: dict[str, Any] = {"sweeps": rows,
                               "robot_ticks": sum(r["robot_ticks"] for r in rows)}
-    key = "robot_ticks"
     if out is not None:
         result["robot_ticks_left"] = sum(r["robot_ticks_left"] for r in rows)
-        key = "robot_ticks_left"
     if speed:
         result["measurement"] = speed
-        result["expected_seconds"] = result[key] / speed["robot_ticks_per_s"]
+        result["expected_seconds"] = sum(r["expected_seconds"] for r in rows)
         result["expected_hours"] = result["expected_seconds"] / 3600
     return result
