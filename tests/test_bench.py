@@ -27,7 +27,8 @@ def test_bench_quick_json_has_every_key():
     args = ["bench", "--quick", "--json"] + (["--peers"] if neat_available() else [])
     res = CliRunner().invoke(app, args)
     assert res.exit_code == 0, res.output
-    out = json.loads(res.output.strip().splitlines()[-1])
+    # stdout is the JSON line; a noisy machine adds a warning line on stderr
+    out = json.loads(next(line for line in res.output.splitlines() if line.startswith("{")))
     for key in FULL_TICK_KEYS + BREAKDOWN_KEYS:
         assert key in out, key
         assert out[key] > 0, (key, out[key])
@@ -104,3 +105,30 @@ def test_evolved_networks_are_the_shipped_prepared_population():
     assert not np.diff(packed.w_start).any()  # all sparse
     dead = sum(int((~packed.live_mask(k)).sum()) for k in range(packed.n_nets))
     assert 0.3 < dead / sum(g.n_nodes for g in genomes) < 0.7
+
+
+def test_the_bench_says_how_quiet_the_machine_was(monkeypatch, tmp_path):
+    """Steal time and other processes' CPU time over the benchmark, from /proc/stat
+    (here a fake one) and this process's own CPU time; a warning above 5%."""
+    from swarmevo.benchmarks import machine
+
+    stat = tmp_path / "stat"
+    monkeypatch.setattr(machine, "_STAT", stat)
+    own = iter([0.0, 100.0, 0.0, 0.0])  # this process: 100 ticks in the first one
+    monkeypatch.setattr(machine, "_own_ticks", lambda: next(own))
+    # user nice system idle iowait irq softirq steal guest guest_nice
+    stat.write_text("cpu  1000 0 0 5000 0 0 0 0 0 0\ncpu0 1 2 3 4 5 6 7 8 9 10\n")
+    with machine.Quietness() as q:
+        # 400 ticks in all: 150 busy (100 ours, 50 others), 200 idle, 50 stolen
+        stat.write_text("cpu  1140 0 10 5200 0 0 0 50 0 0\n")
+    got = q.result()
+    assert got == {"machine_steal_fraction": 50 / 400, "machine_others_busy_fraction": 50 / 400}
+    note = machine.warning(got)
+    assert note is not None and "12% of the CPU time stolen" in note
+    assert machine.warning({"machine_steal_fraction": 0.01,
+                            "machine_others_busy_fraction": 0.05}) is None
+    assert machine.warning({}) is None
+    stat.write_text("not a stat file\n")  # elsewhere than Linux: nothing reported
+    with machine.Quietness() as q:
+        pass
+    assert q.result() == {}

@@ -235,12 +235,18 @@ def bench(
     neat_ticks_per_s (neat-python's RecurrentNetwork, 5 activate calls per
     tick, the same 133-link network), batch_over_neat and network_over_neat
     (swarmevo's robot-ticks/s over neat's), and vmas_* if vmas is importable.
+    On Linux, machine_steal_fraction and machine_others_busy_fraction say how
+    much of the CPU time others took meanwhile (a warning above 5%).
     """
     from swarmevo.benchmarks.command import format_lines, run_bench
+    from swarmevo.benchmarks.machine import warning
 
     result = run_bench(arenas=arenas, ticks=ticks, quick=quick, peers=peers)
     if as_json:
         typer.echo(json.dumps(result))
+        note = warning(result)
+        if note:
+            typer.echo(note, err=True)
         return
     for line in format_lines(result):
         typer.echo(line)

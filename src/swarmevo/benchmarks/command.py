@@ -9,13 +9,17 @@ vmas is importable) with the two ratios:
 - ``batch_over_neat``: ``batch_robot_ticks_per_s`` (the whole tick, all
   threads) over ``neat_ticks_per_s`` (one network, one thread);
 - ``network_over_neat``: swarmevo's networks alone on one thread
-  (``1e6 / network_us``) over ``neat_ticks_per_s``: the like-for-like ratio.
+  (``1e6 / network_us``) over ``neat_ticks_per_s``: the like-for-like ratio;
+
+and, on Linux, how quiet the machine was meanwhile (``machine_steal_fraction``,
+``machine_others_busy_fraction``: :mod:`swarmevo.benchmarks.machine`).
 """
 
 from __future__ import annotations
 
 from typing import Any
 
+from swarmevo.benchmarks.machine import Quietness, warning
 from swarmevo.errors import UsageError
 
 __all__ = ["format_lines", "run_bench"]
@@ -46,18 +50,23 @@ def run_bench(arenas: int | None = None, ticks: int | None = None, quick: bool =
         kwargs["ticks"] = _QUICK_TICKS
     if quick:
         kwargs["repeats"] = 1
-    result = bench_arena(**kwargs)
-    result.update(bench_breakdown(quick=quick, seed=seed))
-    if peers:
-        from swarmevo.benchmarks.peers import bench_neat, bench_vmas, vmas_available
-
-        result.update(bench_neat(ticks=200 if quick else 2000, seed=seed,
-                                 repeats=1 if quick else 3))
-        result["batch_over_neat"] = result["batch_robot_ticks_per_s"] / result["neat_ticks_per_s"]
-        result["network_over_neat"] = 1e6 / result["network_us"] / result["neat_ticks_per_s"]
-        if vmas_available():
-            result.update(bench_vmas(steps=10 if quick else 100, seed=seed))
+    with Quietness() as quiet:
+        result = bench_arena(**kwargs)
+        result.update(bench_breakdown(quick=quick, seed=seed))
+        if peers:
+            _peers(result, quick, seed)
+    result.update(quiet.result())
     return result
+
+
+def _peers(result: dict[str, Any], quick: bool, seed: int) -> None:
+    from swarmevo.benchmarks.peers import bench_neat, bench_vmas, vmas_available
+
+    result.update(bench_neat(ticks=200 if quick else 2000, seed=seed, repeats=1 if quick else 3))
+    result["batch_over_neat"] = result["batch_robot_ticks_per_s"] / result["neat_ticks_per_s"]
+    result["network_over_neat"] = 1e6 / result["network_us"] / result["neat_ticks_per_s"]
+    if vmas_available():
+        result.update(bench_vmas(steps=10 if quick else 100, seed=seed))
 
 
 def _line(key: str, value: Any) -> str:
@@ -77,7 +86,15 @@ def format_lines(result: dict[str, Any]) -> list[str]:
     lines += [_line(k, result[k]) for k in full]
     lines.append("breakdown (one thread, microseconds per robot-tick; Python per evaluation)")
     lines += [_line(k, result[k]) for k in breakdown]
+    machine = [k for k in result if k.startswith("machine_")]
+    full = [k for k in full if k not in machine]
     if peers:
         lines.append("peers (neat-python: one network, 5 activate() calls per tick, one thread)")
         lines += [_line(k, result[k]) for k in peers]
+    if machine:
+        lines.append("machine during the benchmark (shares of all CPU time)")
+        lines += [_line(k, result[k]) for k in machine]
+    note = warning(result)
+    if note:
+        lines.append(note)
     return lines
