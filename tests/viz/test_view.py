@@ -134,11 +134,30 @@ def test_canvas_shows_the_scene_colours(browser, served):
     def clear_of_robots(x, y, d):
         return all(math.hypot(x - r["x"], y - r["y"]) > r["radius"] + d for r in robots)
 
+    def under_a_label(x, y):
+        # the text drawn last (view.js): a station's supply at its upper right (11 px,
+        # left-aligned, above the anchor) and a robot's number at its lower left
+        # (right-aligned, below): 200 px/m, so about 0.12 x 0.06 m. A robot charging at a
+        # station can sit under it; where the robots are when the pause lands varies.
+        for st in stations:
+            ax, ay = st["x"] + st["radius"] * 1.45 * 0.8, st["y"] + st["radius"] * 1.45 * 0.8
+            if ax - 0.01 < x < ax + 0.12 and ay - 0.01 < y < ay + 0.07:
+                return True
+        for o in robots:
+            ax, ay = o["x"] - o["radius"] * 1.2, o["y"] - o["radius"] * 1.2
+            if ax - 0.07 < x < ax + 0.01 and ay - 0.07 < y < ay + 0.01:
+                return True
+        return False
+
+    checked = 0
     for r in robots:  # the centre keeps the robot's colour (heading tick starts at 40 %)
-        assert _near(pixel(r["x"], r["y"]), [round(255 * c) for c in r["color"]]), r
+        if not under_a_label(r["x"], r["y"]):
+            assert _near(pixel(r["x"], r["y"]), [round(255 * c) for c in r["color"]]), r
+            checked += 1
+    assert checked
     checked = 0
     for s in stations:  # in their current colour (docs/spec.md §4 appearance: red, blue or black)
-        if clear_of_robots(s["x"], s["y"], s["radius"]):
+        if clear_of_robots(s["x"], s["y"], s["radius"]) and not under_a_label(s["x"], s["y"]):
             assert _near(pixel(s["x"], s["y"]), [round(255 * c) for c in s["color"]]), s
             checked += 1
     assert checked
