@@ -350,9 +350,35 @@ def _silhouette(px, py, x0, y0, x1, y1):
 @kernel(inline="always", error_model="numpy")
 def _box_candidates(px, py, ch, sh, boxes, big_t, scratch, et, ea, ec, n_ev, n_c):
     """Record every box inside the cone as a candidate (id ``-1 - j``) with its
-    silhouette's tangent interval, and those tangents as events; returns (n_ev, n_c)."""
+    silhouette's tangent interval, and those tangents as events; returns (n_ev, n_c).
+
+    A box wholly behind the observer or wholly beyond one edge line of the cone
+    is skipped before its silhouette is computed (most boxes, at a 72 degree
+    view): each test is a linear function of the position, whose extreme over
+    the box is its value at the centre plus the half sizes times the absolute
+    coefficients, so no corner is needed.
+    """
+    # edge lines through the observer: left L = fy - T fx, right Rt = fy + T fx
+    lx = -sh - big_t * ch
+    ly = ch - big_t * sh
+    rtx = -sh + big_t * ch
+    rty = ch + big_t * sh
+    alx = abs(lx)
+    aly = abs(ly)
+    artx = abs(rtx)
+    arty = abs(rty)
+    ach = abs(ch)
+    ash = abs(sh)
     for j in range(boxes.shape[0]):
         uj = _U(j)
+        hw = 0.5 * (boxes[uj, 2] - boxes[uj, 0])
+        hh = 0.5 * (boxes[uj, 3] - boxes[uj, 1])
+        cx = boxes[uj, 0] + hw - px
+        cy = boxes[uj, 1] + hh - py
+        if (cx * ch + cy * sh + hw * ach + hh * ash < 0.0
+                or cx * lx + cy * ly - hw * alx - hh * aly > 0.0
+                or cx * rtx + cy * rty + hw * artx + hh * arty < 0.0):
+            continue
         inside, ax, ay, bx, by = _silhouette(px, py, boxes[uj, 0], boxes[uj, 1], boxes[uj, 2],
                                              boxes[uj, 3])
         if inside:
