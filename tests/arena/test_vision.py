@@ -193,3 +193,28 @@ def test_half_turn_of_default_arena_changes_nothing(seed):
     turned = _run(rot, 2.0 - x, 2.0 - y, h + math.pi, i)
     np.testing.assert_allclose(turned, got, atol=1e-9)
     assert np.all((got >= 0.0) & (got <= 1.0 + 1e-12))
+
+
+@pytest.mark.parametrize("side", [1.0, -1.0])
+@pytest.mark.parametrize("inside", [True, False])
+def test_box_at_the_cone_edge_is_culled_only_when_wholly_outside(side, inside):
+    """A box is skipped before its silhouette only when it lies wholly outside the
+    cone: a box whose nearest corner is 0.3 degrees inside an edge line is seen as
+    a sliver in the outermost pixel on that side, one 0.3 degrees outside is not."""
+    scene = _empty()
+    half = FOV / 2
+    # the box's corner nearest to the view axis lies at angle +-(half -+ 0.3 deg), 0.8 m away
+    a = side * (half - math.radians(0.3) * (1 if inside else -1))
+    cx, cy = 1.0 + 0.8 * math.cos(a), 1.0 + 0.8 * math.sin(a)
+    # the box extends away from the axis (up on the left side, down on the right)
+    y0, y1 = (cy, cy + 0.2) if side > 0 else (cy - 0.2, cy)
+    scene["boxes"] = np.array([[cx - 0.1, y0, cx, y1]])
+    scene["box_col"] = np.array([[1.0, 0.0, 1.0]])
+    got = _run(scene, 1.0, 1.0, 0.0, -1).reshape(9, 3)
+    ref = ref_pixels(scene, 1.0, 1.0, 0.0, -1, rays=20000)
+    assert np.abs(got - ref).max() < 2e-4
+    edge = 0 if side > 0 else 8  # pixel 0 is the leftmost
+    if inside:
+        assert got[edge, 0] > 0.01  # the box's red: a sliver of it in the edge pixel
+    else:
+        assert got[:, 0].max() == 0.0  # nothing red in view
