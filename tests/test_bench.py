@@ -71,6 +71,26 @@ def test_neat_network_is_swarmevo_network():
         np.testing.assert_allclose(2.0 * np.asarray(phi) - 1.0, ref.step(x), atol=1e-12)
 
 
+def test_peers_give_the_vmas_ratio_when_vmas_ran(monkeypatch):
+    """With VMAS measured, ``batch_over_vmas`` is our batch rate over its agent-steps;
+    when it failed (``vmas_error``) there is no ratio."""
+    from swarmevo.benchmarks import command, peers
+
+    monkeypatch.setattr(peers, "bench_neat", lambda **kw: {"neat_ticks_per_s": 4000.0})
+    monkeypatch.setattr(peers, "vmas_available", lambda: True)
+    monkeypatch.setattr(peers, "bench_vmas",
+                        lambda **kw: {"vmas_discovery_agent_steps_per_s": 50_000.0})
+    result = {"batch_robot_ticks_per_s": 1.75e6, "network_us": 0.25}
+    command._peers(result, quick=True, seed=0)
+    assert result["batch_over_vmas"] == pytest.approx(35.0)
+    assert result["batch_over_neat"] == pytest.approx(437.5)
+    assert "batch_over_vmas" in "\n".join(command.format_lines(result)).split("peers")[1]
+    monkeypatch.setattr(peers, "bench_vmas", lambda **kw: {"vmas_error": "ImportError: torch"})
+    result = {"batch_robot_ticks_per_s": 1.75e6, "network_us": 0.25}
+    command._peers(result, quick=True, seed=0)
+    assert "batch_over_vmas" not in result and result["vmas_error"]
+
+
 def test_human_readable_form_has_the_breakdown():
     from swarmevo.benchmarks.command import format_lines
 

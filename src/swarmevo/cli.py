@@ -234,7 +234,8 @@ def bench(
     evaluation_ticks in python_overhead_us_per_robot_tick). --peers adds
     neat_ticks_per_s (neat-python's RecurrentNetwork, 5 activate calls per
     tick, the same 133-link network), batch_over_neat and network_over_neat
-    (swarmevo's robot-ticks/s over neat's), and vmas_* if vmas is importable.
+    (swarmevo's robot-ticks/s over neat's), and vmas_* with batch_over_vmas (our
+    batch robot-ticks/s over VMAS discovery's agent-steps/s) if vmas is importable.
     On Linux, machine_steal_fraction and machine_others_busy_fraction say how
     much of the CPU time others took meanwhile (a warning above 5%).
     """

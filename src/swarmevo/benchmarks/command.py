@@ -10,6 +10,8 @@ vmas is importable) with the two ratios:
   threads) over ``neat_ticks_per_s`` (one network, one thread);
 - ``network_over_neat``: swarmevo's networks alone on one thread
   (``1e6 / network_us``) over ``neat_ticks_per_s``: the like-for-like ratio;
+- ``batch_over_vmas`` (when VMAS ran): ``batch_robot_ticks_per_s`` over
+  ``vmas_discovery_agent_steps_per_s`` (a whole simulator step against ours);
 
 and, on Linux, how quiet the machine was meanwhile (``machine_steal_fraction``,
 ``machine_others_busy_fraction``: :mod:`swarmevo.benchmarks.machine`).
@@ -67,6 +69,9 @@ def _peers(result: dict[str, Any], quick: bool, seed: int) -> None:
     result["network_over_neat"] = 1e6 / result["network_us"] / result["neat_ticks_per_s"]
     if vmas_available():
         result.update(bench_vmas(steps=10 if quick else 100, seed=seed))
+        if result.get("vmas_discovery_agent_steps_per_s", 0) > 0:
+            result["batch_over_vmas"] = (result["batch_robot_ticks_per_s"]
+                                         / result["vmas_discovery_agent_steps_per_s"])
 
 
 def _line(key: str, value: Any) -> str:
@@ -80,7 +85,7 @@ def _line(key: str, value: Any) -> str:
 def format_lines(result: dict[str, Any]) -> list[str]:
     """The human-readable form: the full tick, the breakdown, the peers."""
     breakdown = [k for k in _BREAKDOWN if k in result]
-    peers = [k for k in result if k.startswith(("neat_", "vmas_")) or k.endswith("_over_neat")]
+    peers = [k for k in result if k.startswith(("neat_", "vmas_")) or k.endswith(("_over_neat", "_over_vmas"))]
     full = [k for k in result if k not in breakdown and k not in peers]
     lines = ["full tick (robot-ticks/s; single arena on one thread, batch on all threads)"]
     lines += [_line(k, result[k]) for k in full]
