@@ -48,12 +48,12 @@ def load_vision(path: Path | str, name: str, folder: Path) -> ModuleType:
     """The vision module in ``path`` (a file, a ``src`` folder or a checkout), compiled
     without the on-disk cache, as the module ``name`` (its patched copy in ``folder``)."""
     src = _vision_file(Path(path)).read_text()
-    # the same decorator without cache=True: a fresh compile of exactly this text
-    src = src.replace("from swarmevo._jit import kernel",
-                      "from swarmevo._jit import kernel as _cached_kernel\n"
+    # swarmevo._jit.kernel without cache=True: a fresh compile of exactly this text,
+    # and no cache files left behind for the temporary copy
+    src = src.replace("from swarmevo._jit import kernel\n",
+                      "from numba import njit as _njit\n\n\n"
                       "def kernel(**options):\n"
-                      "    from numba import njit\n"
-                      "    return njit(cache=False, _nrt=False, **options)\n", 1)
+                      "    return _njit(cache=False, _nrt=False, **options)\n", 1)
     file = Path(folder) / f"{name}.py"
     file.write_text(src)
     spec = importlib.util.spec_from_file_location(name, file)
