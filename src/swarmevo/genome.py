@@ -24,7 +24,9 @@ __all__ = [
     "NeuronLayout",
     "NodeGene",
     "mutate",
+    "mutate_reference",
     "recombine",
+    "recombine_reference",
     "similarity",
 ]
 
@@ -402,15 +404,39 @@ def similarity(a: Genome, b: Genome) -> float:
     selection computes it mu - 1 times per cycle, so it is one compiled merge
     over the sorted ids and link keys.
     """
-    n = len(a) + len(b)
+    return _similarity(a.node_ids, a._keys, b.node_ids, b._keys)
+
+
+@njit(cache=True, nogil=True)
+def _similarity(a_ids, a_keys, b_ids, b_keys):
+    n = a_ids.shape[0] + a_keys.shape[0] + b_ids.shape[0] + b_keys.shape[0]
     if n == 0:
         return 1.0
-    common = _n_common(a.node_ids, b.node_ids) + _n_common(a._keys, b._keys)
+    common = _n_common(a_ids, b_ids) + _n_common(a_keys, b_keys)
     return 2.0 * common / n
 
 
 def recombine(a: Genome, b: Genome, rng: np.random.Generator) -> Genome:
-    """Balanced recombination (docs/spec.md §1, Fig. 5).
+    """Balanced recombination (docs/spec.md §1, Fig. 5), compiled.
+
+    Bit for bit :func:`recombine_reference`, with the same draws (see there);
+    genomes with parallel link genes take the reference itself.
+    """
+    if type(rng) is not np.random.Generator:
+        return recombine_reference(a, b, rng)
+    from swarmevo._operators import recombine_kernel
+
+    u = rng.random(len(a) + len(b)) < 0.5
+    *genes, keys, ok = recombine_kernel(
+        u, a.node_ids, a.node_bias, a.link_src, a.link_dst, a.link_weight, a._keys,
+        b.node_ids, b.node_bias, b.link_src, b.link_dst, b.link_weight, b._keys)
+    if not ok:  # parallel link genes
+        return _recombine_from_draws(a, b, u)
+    return Genome._make(*genes, sort=False, keys=keys)
+
+
+def recombine_reference(a: Genome, b: Genome, rng: np.random.Generator) -> Genome:
+    """Balanced recombination (docs/spec.md §1, Fig. 5), in NumPy: the reference.
 
     Of each similar pair the gene (its value) of ``a`` or of ``b`` is taken with
     p = 0.5; each extra gene is kept with p = 0.5. Draws: one ``rng.random`` of
@@ -418,7 +444,10 @@ def recombine(a: Genome, b: Genome, rng: np.random.Generator) -> Genome:
     then per gene of ``b``; for a similar pair, u < 0.5 takes ``a``'s gene; for an
     extra gene, u < 0.5 keeps it (the uniforms of ``b``'s similar genes are unused).
     """
-    u = rng.random(len(a) + len(b)) < 0.5
+    return _recombine_from_draws(a, b, rng.random(len(a) + len(b)) < 0.5)
+
+
+def _recombine_from_draws(a: Genome, b: Genome, u: np.ndarray) -> Genome:
     ua_nodes, ua_links = u[: a.n_nodes], u[a.n_nodes: len(a)]
     ub_nodes, ub_links = u[len(a): len(a) + b.n_nodes], u[len(a) + b.n_nodes:]
 
@@ -528,7 +557,35 @@ def mutate(
     params: MutationParams = _DEFAULT_MUTATION,
     layout: NeuronLayout = _DEFAULT_LAYOUT,
 ) -> Genome:
-    """Point and structural mutation of every gene (docs/spec.md §1); returns a new genome.
+    """Point and structural mutation of every gene (docs/spec.md §1), compiled.
+
+    Bit for bit :func:`mutate_reference`, with the same draws in the same order
+    (see there): :mod:`swarmevo._operators`.
+    """
+    if type(rng) is not np.random.Generator:
+        return mutate_reference(genome, rng, params, layout)
+    from swarmevo._operators import mutate_kernel
+
+    ids, bias, src, dst, weight, keys, _ = mutate_kernel(
+        rng, genome.node_ids, genome.node_bias, genome.link_src, genome.link_dst,
+        genome.link_weight, genome._keys, float(params.point_rate), float(params.point_range),
+        bool(params.structural), float(params.structural_rate), float(params.delete_fraction),
+        float(params.init_bias_range), float(params.init_weight_range),
+        params.network == "P",
+        params.network == "P" and params.perceptron_links == "input_output",
+        params.parallel_links, 1 + params.max_redraws, layout.id_space, layout.n_ids,
+        layout.n_inputs)
+    return Genome._make(ids, bias, src, dst, weight, sort=False, keys=keys)
+
+
+def mutate_reference(
+    genome: Genome,
+    rng: np.random.Generator,
+    params: MutationParams = _DEFAULT_MUTATION,
+    layout: NeuronLayout = _DEFAULT_LAYOUT,
+) -> Genome:
+    """Point and structural mutation of every gene (docs/spec.md §1), in NumPy: the
+    reference of :func:`mutate`; returns a new genome.
 
     Genes are numbered nodes first, then links, in genome order. "Existing
     neurons" are those of ``genome`` before mutation: inputs, outputs and its
