@@ -77,20 +77,23 @@ def test_dry_run_estimate():
 
 
 def test_dry_run_times_a_stage_by_its_busiest_worker():
-    """The last batch may leave a worker idle: 400 runs in batches of 32 on 2 workers
-    are 13 batches, so one worker does 7 of them (208 runs), not 200."""
+    """The stage lasts as long as its busiest worker: the default batches even
+    out (400 runs on 2 workers: 14 batches of 29 and 28, 200 runs each; 13
+    batches of 32 and 16 would give one worker 208), an odd count cannot."""
     from swarmevo.experiment.estimate import _busiest_worker_runs, estimate
 
-    assert _busiest_worker_runs(400, 2) == 208
+    assert _busiest_worker_runs(400, 2) == 200
     assert _busiest_worker_runs(400, 1) == 400
     assert _busiest_worker_runs(160, 2) == 80  # 8 batches of 20
+    assert _busiest_worker_runs(20, 2) == 10  # 3, 3, 3, 3, 2, 2, 2, 2
+    assert _busiest_worker_runs(3, 2) == 2
     assert _busiest_worker_runs(1, 2) == 1
     exp = load_experiment("structural")
     m = {"robot_ticks_per_s_per_process": 1e6, "robot_ticks_per_s": 2e6, "processes": 2,
          "threads": 1, "batch_arenas": 32, "ticks": 7500, "seconds": 1.0}
     est = estimate(exp, workers=2, measurement=m)
     main = est["stages"][-1]
-    assert main["expected_seconds"] == 208 * exp.ticks * 4 / 1e6
+    assert main["expected_seconds"] == 200 * exp.ticks * 4 / 1e6
     assert est["expected_seconds"] == sum(s["expected_seconds"] for s in est["stages"])
 
 

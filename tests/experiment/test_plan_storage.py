@@ -8,7 +8,14 @@ import numpy as np
 import pytest
 
 from swarmevo.experiment import load_experiment, storage
-from swarmevo.experiment.plan import ARENA, ISLAND, RunSpec, make_batches, plan_runs
+from swarmevo.experiment.plan import (
+    ARENA,
+    ISLAND,
+    RunSpec,
+    default_batch_sizes,
+    make_batches,
+    plan_runs,
+)
 
 from .helpers import write_tiny
 
@@ -36,6 +43,31 @@ def test_batches_cover_runs_once(tmp_path):
         batches = make_batches(runs, size, "main")
         assert [r for b in batches for r in b.runs] == runs
         assert len({b.batch_id for b in batches}) == len(batches)
+
+
+def test_default_batches_even_out_between_workers():
+    """As many batches as a multiple of the workers, sizes within one of each other
+    (larger first), none over 32, about four per worker, at least one arena per
+    kernel thread where runs allow; every run once."""
+    assert default_batch_sizes(20, 2, cores=2) == [3] * 4 + [2] * 4
+    assert default_batch_sizes(400, 2, cores=2) == [29] * 8 + [28] * 6
+    assert default_batch_sizes(200, 2, cores=2) == [25] * 8
+    assert default_batch_sizes(400, 1, cores=2) == [31] * 10 + [30] * 3  # one worker: any count
+    for n in (0, 1, 2, 3, 7, 20, 33, 100, 399, 400, 1000):
+        for workers, cores in ((1, 1), (1, 2), (2, 2), (3, 2), (4, 16)):
+            sizes = default_batch_sizes(n, workers, cores)
+            assert sum(sizes) == n and all(s >= 1 for s in sizes)
+            assert sizes == sorted(sizes, reverse=True) and max(sizes, default=0) <= 32
+            if sizes:
+                assert max(sizes) - min(sizes) <= 1
+            if n >= workers:
+                assert len(sizes) % workers == 0 or len(sizes) == n
+    runs = [RunSpec("main", "T", k) for k in range(20)]
+    batches = make_batches(runs, default_batch_sizes(20, 2, cores=2), "main")
+    assert [len(b.runs) for b in batches] == [3] * 4 + [2] * 4
+    assert [r for b in batches for r in b.runs] == runs
+    with pytest.raises(ValueError, match="cover 4 of 20"):
+        make_batches(runs, [2, 2], "main")
 
 
 def test_atomic_write_keeps_old_file_on_failure(tmp_path, monkeypatch):

@@ -22,7 +22,12 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 from swarmevo.experiment.config import Experiment
-from swarmevo.experiment.plan import default_batch_size, make_batches, plan_runs
+from swarmevo.experiment.plan import (
+    default_batch_size,
+    default_batch_sizes,
+    make_batches,
+    plan_runs,
+)
 from swarmevo.experiment.progress import fmt_duration, fmt_rate
 from swarmevo.experiment.storage import ResultsDir
 from swarmevo.experiment.worker import BatchRunner
@@ -147,14 +152,14 @@ def measure(exp: Experiment, workers: int, periods: int = 3, repeats: int = 2) -
 
 def _busiest_worker_runs(n_runs: int, workers: int) -> int:
     """Runs done by the worker that finishes last: the runner hands the batches
-    (of :func:`default_batch_size`, in order) to whichever worker is free, so with
+    (of :func:`default_batch_sizes`, in order) to whichever worker is free, so with
     equal-speed runs the loads are this greedy assignment's, and the stage lasts
-    as long as the largest (the last batches need not even out)."""
-    size = min(n_runs, default_batch_size(n_runs, workers))
-    loads = [0] * max(1, min(workers, -(-n_runs // size)))
-    for start in range(0, n_runs, size):
+    as long as the largest."""
+    sizes = default_batch_sizes(n_runs, workers)
+    loads = [0] * max(1, min(workers, len(sizes)))
+    for size in sizes:
         k = loads.index(min(loads))
-        loads[k] += min(size, n_runs - start)
+        loads[k] += size
     return max(loads)
 
 

@@ -102,21 +102,48 @@ def check_run_relocations(exp: Experiment, runs: list[RunSpec]) -> None:
                 "station, or choose places clear of them)") from None
 
 
-def default_batch_size(n_runs: int, workers: int, cores: int | None = None) -> int:
-    """About four batches per worker (finished runs show up as the run goes, and
-    the last batches even out between workers), each with at least one arena per
-    kernel thread of a worker, none over 32 (a checkpoint stays light)."""
+def default_batch_sizes(n_runs: int, workers: int, cores: int | None = None) -> list[int]:
+    """The sizes of a stage's batches, in order: about four batches per worker
+    (finished runs show up as the run goes), none over 32 runs (a checkpoint
+    stays light), each with at least one arena per kernel thread of a worker
+    where there are runs enough, and as many batches as a multiple of the
+    workers, of sizes that differ by at most one (larger first). The runner
+    hands batches in order to whichever worker is free, so then every worker
+    gets the same number of runs: 20 runs on 2 workers are batches of 3, 3, 3,
+    3, 2, 2, 2, 2 (10 runs each), not 3 x 6 + 2 (12 and 8)."""
     import os
 
+    n_runs = max(0, int(n_runs))
+    if n_runs == 0:
+        return []
     workers = max(1, workers)
     threads = max(1, (cores or os.cpu_count() or 1) // workers)
-    size = -(-n_runs // (4 * workers))
-    return max(1, min(32, max(threads, size), n_runs))
+    n = max(-(-n_runs // 32), min(4 * workers, n_runs // threads))
+    n = min(n_runs, max(1, -(-n // workers) * workers))
+    q, r = divmod(n_runs, n)
+    return [q + 1] * r + [q] * (n - r)
 
 
-def make_batches(runs: list[RunSpec], batch_size: int, stage: str) -> list[BatchSpec]:
-    size = max(1, int(batch_size))
-    return [
-        BatchSpec(f"{stage}-{k // size:04d}", tuple(runs[k:k + size]))
-        for k in range(0, len(runs), size)
-    ]
+def default_batch_size(n_runs: int, workers: int, cores: int | None = None) -> int:
+    """The largest of :func:`default_batch_sizes` (1 for no runs)."""
+    sizes = default_batch_sizes(n_runs, workers, cores)
+    return sizes[0] if sizes else 1
+
+
+def make_batches(runs: list[RunSpec], batch_size: int | list[int], stage: str) -> list[BatchSpec]:
+    """Consecutive batches of ``runs``: of ``batch_size`` runs each (the last may
+    be smaller), or of the sizes listed (e.g. :func:`default_batch_sizes`)."""
+    if isinstance(batch_size, list | tuple):
+        sizes = [max(1, int(s)) for s in batch_size]
+    else:
+        size = max(1, int(batch_size))
+        sizes = [min(size, len(runs) - k) for k in range(0, len(runs), size)]
+    out, k = [], 0
+    for size in sizes:
+        if k >= len(runs):
+            break
+        out.append(BatchSpec(f"{stage}-{len(out):04d}", tuple(runs[k:k + size])))
+        k += size
+    if k < len(runs):
+        raise ValueError(f"batch sizes {sizes} cover {k} of {len(runs)} runs")
+    return out

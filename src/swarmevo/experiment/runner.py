@@ -25,7 +25,7 @@ from swarmevo.experiment.compact import refuse_compacted
 from swarmevo.experiment.config import Experiment, with_added_settings
 from swarmevo.experiment.errors import ExperimentInterrupted, OutputDirError, UsageError
 from swarmevo.experiment.local import StopFlag, execute_in_process, execute_pool
-from swarmevo.experiment.plan import BatchSpec, default_batch_size, make_batches, plan_runs
+from swarmevo.experiment.plan import BatchSpec, default_batch_sizes, make_batches, plan_runs
 from swarmevo.experiment.populations import check_prepared, select_prepared
 from swarmevo.experiment.progress import Progress, fmt_duration, fmt_rate
 from swarmevo.experiment.storage import (
@@ -120,7 +120,8 @@ def _read_plan(results: ResultsDir) -> list[BatchSpec] | None:
     return None
 
 
-def _batches(results: ResultsDir, exp: Experiment, stage: str, batch_size: int) -> list[BatchSpec]:
+def _batches(results: ResultsDir, exp: Experiment, stage: str,
+             batch_size: int | list[int]) -> list[BatchSpec]:
     runs = plan_runs(exp, stage)
     batches = _read_plan(results) if results.plan.exists() else None
     if batches is not None:
@@ -251,7 +252,7 @@ def _run_stage(st: _Stage, summary: RunSummary, workers: int, scheduler, quiet: 
     check_populations(exp, st.prepared_root)  # a clear error now, not in a worker later
     runs = plan_runs(exp, st.stage)
     order = [(r.treatment, r.replicate) for r in runs]
-    size = batch_size or default_batch_size(len(runs), workers)
+    size = batch_size or default_batch_sizes(len(runs), workers)
     batches = _batches(results, exp, st.stage, size)
     finished, repair = _intact_finished(results, order)
     for b in batches:  # a batch whose runs are all finished needs no checkpoint
