@@ -278,20 +278,34 @@ def _bin_tangents(scratch, fov, n_bins):
 
 @kernel(inline="always", error_model="numpy")
 def _disc_candidates(px, py, ch, sh, self_idx, discs, big_t, sec, scratch, et, ea, ec, n_ev,
-                     n_c):
+                     n_c, near):
     """Record every disc (station, robot) inside the cone as a candidate with its
-    tangent interval, and its tangents as events; returns (n_ev, n_c)."""
+    tangent interval, and its tangents as events; returns (n_ev, n_c).
+
+    First, without a branch per disc, the list of discs that may be inside the
+    cone (most are not, at a 72 degree view, and which ones follows no pattern a
+    branch predictor could learn), in the scratch area ``near`` that the sweep
+    uses only later (its candidate states).
+    """
+    n_in = 0
     for i in range(discs.shape[0]):
-        if i == self_idx:
-            continue
         r = discs[_U(i), 2]
         rx = discs[_U(i), 0] - px
         ry = discs[_U(i), 1] - py
         fx = rx * ch + ry * sh
         fy = ry * ch - rx * sh
         # outside the cone: behind, or beyond either edge line by more than r
-        if fx < -r or fy - big_t * fx > r * sec or fy + big_t * fx < -r * sec:
-            continue
+        outside = (i == self_idx) | (fx < -r) | (fy - big_t * fx > r * sec) | (
+            fy + big_t * fx < -r * sec)
+        scratch[_U(near + n_in)] = i
+        n_in += 0 if outside else 1
+    for k in range(n_in):
+        i = int(scratch[_U(near + k)])
+        r = discs[_U(i), 2]
+        rx = discs[_U(i), 0] - px
+        ry = discs[_U(i), 1] - py
+        fx = rx * ch + ry * sh
+        fy = ry * ch - rx * sh
         q = fx * fx + fy * fy - r * r
         if q <= 0.0:  # observer inside the disc: it fills the view
             t_lo = -_INF
@@ -348,7 +362,7 @@ def _silhouette(px, py, x0, y0, x1, y1):
 
 
 @kernel(inline="always", error_model="numpy")
-def _box_candidates(px, py, ch, sh, boxes, big_t, scratch, et, ea, ec, n_ev, n_c):
+def _box_candidates(px, py, ch, sh, boxes, big_t, scratch, et, ea, ec, n_ev, n_c, near):
     """Record every box inside the cone as a candidate (id ``-1 - j``) with its
     silhouette's tangent interval, and those tangents as events; returns (n_ev, n_c).
 
@@ -369,16 +383,21 @@ def _box_candidates(px, py, ch, sh, boxes, big_t, scratch, et, ea, ec, n_ev, n_c
     arty = abs(rty)
     ach = abs(ch)
     ash = abs(sh)
-    for j in range(boxes.shape[0]):
+    n_in = 0
+    for j in range(boxes.shape[0]):  # as for the discs: the list first, branch-free
         uj = _U(j)
         hw = 0.5 * (boxes[uj, 2] - boxes[uj, 0])
         hh = 0.5 * (boxes[uj, 3] - boxes[uj, 1])
         cx = boxes[uj, 0] + hw - px
         cy = boxes[uj, 1] + hh - py
-        if (cx * ch + cy * sh + hw * ach + hh * ash < 0.0
-                or cx * lx + cy * ly - hw * alx - hh * aly > 0.0
-                or cx * rtx + cy * rty + hw * artx + hh * arty < 0.0):
-            continue
+        outside = (cx * ch + cy * sh + hw * ach + hh * ash < 0.0) | (
+            cx * lx + cy * ly - hw * alx - hh * aly > 0.0) | (
+            cx * rtx + cy * rty + hw * artx + hh * arty < 0.0)
+        scratch[_U(near + n_in)] = j
+        n_in += 0 if outside else 1
+    for k in range(n_in):
+        j = int(scratch[_U(near + k)])
+        uj = _U(j)
         inside, ax, ay, bx, by = _silhouette(px, py, boxes[uj, 0], boxes[uj, 1], boxes[uj, 2],
                                              boxes[uj, 3])
         if inside:
@@ -542,8 +561,9 @@ def _vision_core(px, py, ch, sh, self_idx, width, height, stripe_len, wall_col,
         # ascending t = from the right edge leftwards
         n_ev = _insert(scratch, et, ea, ec, n_ev, scratch[_U(5 + k)], binw * k - half, -1.0)
     n_ev, n_c = _disc_candidates(px, py, ch, sh, self_idx, discs, big_t, sec, scratch, et, ea,
-                                 ec, n_ev, 0)
-    n_ev, n_c = _box_candidates(px, py, ch, sh, boxes, big_t, scratch, et, ea, ec, n_ev, n_c)
+                                 ec, n_ev, 0, cs)
+    n_ev, n_c = _box_candidates(px, py, ch, sh, boxes, big_t, scratch, et, ea, ec, n_ev, n_c,
+                                cs)
     _shade(px, py, ch, sh, width, height, stripe_len, wall_col, boxes, box_col, disc_col, fov,
            n_bins, out, off, scratch, et, ea, ep, ec, cs, n_ev, n_c, big_t)
 
