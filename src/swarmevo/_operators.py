@@ -23,7 +23,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-_SHIFT = 32  # as swarmevo.genome._SHIFT: src in the high bits of a link key
+from swarmevo.genome import _SHIFT  # src in the high bits of a link key
 
 
 @njit(cache=True, inline="always")
@@ -65,10 +65,9 @@ def mutate_kernel(rng, ids, bias, src, dst, weight, keys, point_rate, point_rang
                   n_ids, n_inputs):
     """Steps 1-5 of :func:`swarmevo.genome.mutate_reference` with its draws.
 
-    Returns ``(ids, bias, src, dst, weight, keys, changed)``: the genes in
-    canonical order and their link keys; ``changed`` False when no pair changed
-    (no new id, no reconnection or added link), in which case ``keys`` are the
-    parent's for the links that remain.
+    Returns ``(ids, bias, src, dst, weight, keys)``: the genes in canonical
+    order and their link keys (sorted only where a pair or id was added or
+    changed; deletions keep the parent's order).
     """
     n_nodes = ids.shape[0]
     n_links = src.shape[0]
@@ -91,7 +90,7 @@ def mutate_kernel(rng, ids, bias, src, dst, weight, keys, point_rate, point_rang
                 j += 1
     if not structural:
         return (ids.copy(), values[:n_nodes].copy(), src.copy(), dst.copy(),
-                values[n_nodes:].copy(), keys.copy(), False)
+                values[n_nodes:].copy(), keys.copy())
     # 2: which genes mutate structurally, and which of those delete
     us = rng.random(n)
     m = 0
@@ -100,7 +99,7 @@ def mutate_kernel(rng, ids, bias, src, dst, weight, keys, point_rate, point_rang
             m += 1
     if m == 0:
         return (ids.copy(), values[:n_nodes].copy(), src.copy(), dst.copy(),
-                values[n_nodes:].copy(), keys.copy(), False)
+                values[n_nodes:].copy(), keys.copy())
     ud = rng.random(m)
     struct = np.zeros(n, np.bool_)
     delete = np.zeros(n, np.bool_)
@@ -207,9 +206,9 @@ def mutate_kernel(rng, ids, bias, src, dst, weight, keys, point_rate, point_rang
     if sort:
         out_ids, out_bias, out_src, out_dst, out_w, out_keys = _finish(out_ids, out_bias,
                                                                        out_src, out_dst, out_w)
-        return out_ids, out_bias, out_src, out_dst, out_w, out_keys, True
+        return out_ids, out_bias, out_src, out_dst, out_w, out_keys
     # deletions only: what remains keeps its order
-    return out_ids, out_bias, out_src, out_dst, out_w, (out_src << _SHIFT) | out_dst, False
+    return out_ids, out_bias, out_src, out_dst, out_w, (out_src << _SHIFT) | out_dst
 
 
 @njit(cache=True, inline="always")

@@ -566,7 +566,7 @@ def mutate(
         return mutate_reference(genome, rng, params, layout)
     from swarmevo._operators import mutate_kernel
 
-    ids, bias, src, dst, weight, keys, _ = mutate_kernel(
+    ids, bias, src, dst, weight, keys = mutate_kernel(
         rng, genome.node_ids, genome.node_bias, genome.link_src, genome.link_dst,
         genome.link_weight, genome._keys, float(params.point_rate), float(params.point_range),
         bool(params.structural), float(params.structural_rate), float(params.delete_fraction),
