@@ -9,8 +9,8 @@ Two forms of a network's weights, chosen per network by :func:`pack`:
 
 - dense (most networks): a source-major block ``W[src, row]`` of
   ``n * r`` weights (``n`` neurons, ``r = n - n_inputs`` computed ones, absent
-  links 0). The inner loop runs over the rows, which are independent sums, so
-  LLVM vectorises it without reordering any sum; the inputs' part of every
+  links 0). Eight rows, which are independent sums, share one vector
+  register (:mod:`swarmevo.network._simd`), without reordering any sum; the inputs' part of every
   sum is the same in all 5 updates of a tick and is computed once per tick
   (a prefix of the same sequential sum, so it changes no bit).
 - sparse (networks with many neurons but few links): compressed rows of
@@ -36,6 +36,7 @@ from numba import njit, prange
 
 from swarmevo._jit import U as _U
 from swarmevo._jit import kernel
+from swarmevo.network._simd import chain8
 from swarmevo.network.reference import N_UPDATES, OUTPUT_BIAS, _sizes
 
 _N_CHUNKS = 64  # work pieces of step_all; more than any thread count we run on
@@ -82,8 +83,8 @@ class PackedNetworks:
 
     @property
     def max_neurons(self) -> int:
-        """Size a ``net_step`` scratch array needs: twice the largest network's
-        neuron count (at least 2, so it is never empty)."""
+        """Size a ``net_step`` scratch array needs (:func:`scratch_size`: twice the
+        largest network's neuron count plus 16; 2 without networks)."""
         return scratch_size(self.node_start)
 
     def arrays(self) -> tuple[np.ndarray, ...]:
@@ -155,11 +156,15 @@ class PackedNetworks:
 
 
 def scratch_size(node_start: np.ndarray) -> int:
-    """Scratch length :func:`net_step` needs for the networks of ``node_start``."""
+    """Scratch length :func:`net_step` needs for the networks of ``node_start``: twice
+    the largest neuron count, plus 16 (a dense step rounds its rows up to 8)."""
     if node_start.shape[0] < 2:
         return 2
-    return max(2, 2 * int(np.diff(node_start).max()))
+    return 2 * int(np.diff(node_start).max()) + _SCRATCH_EXTRA
 
+
+#: Scratch beyond twice the neurons: a dense step's two row vectors rounded up to 8
+_SCRATCH_EXTRA = 16
 
 #: A network is stepped dense while its block has at most this many entries per
 #: link (plus a constant): a dense entry costs a fraction of a sparse link.
@@ -481,91 +486,48 @@ def _dense_rows_scalar(s, n, n_in, act, bias, w, w0, pre, v):
         v[_U(i)] = acc
 
 
-@kernel(fastmath=False, nogil=True, inline="always")
-def _accumulate8(w, w0, r, i0, src, off, j_lo, j_hi, a0, a1, a2, a3, a4, a5, a6, a7):
-    """Add ``w[src j, row i0 + k] * src[off + j]`` for j = j_lo..j_hi-1, in that order,
-    to the accumulators of rows i0..i0+7 (see :func:`_dense_step`)."""
-    for j in range(j_lo, j_hi):
-        b = _U(w0 + j * r + i0)
-        v = src[_U(off + j)]
-        a0 += w[b] * v
-        a1 += w[b + _U(1)] * v
-        a2 += w[b + _U(2)] * v
-        a3 += w[b + _U(3)] * v
-        a4 += w[b + _U(4)] * v
-        a5 += w[b + _U(5)] * v
-        a6 += w[b + _U(6)] * v
-        a7 += w[b + _U(7)] * v
-    return a0, a1, a2, a3, a4, a5, a6, a7
-
-
-@kernel(fastmath=False, nogil=True, inline="always")
-def _store8(out, i0, r, a0, a1, a2, a3, a4, a5, a6, a7):
-    """out[i0 + k] = a_k for the rows k that exist (i0 + k < r)."""
-    out[_U(i0)] = a0
-    if i0 + 1 < r:
-        out[_U(i0 + 1)] = a1
-    if i0 + 2 < r:
-        out[_U(i0 + 2)] = a2
-    if i0 + 3 < r:
-        out[_U(i0 + 3)] = a3
-    if i0 + 4 < r:
-        out[_U(i0 + 4)] = a4
-    if i0 + 5 < r:
-        out[_U(i0 + 5)] = a5
-    if i0 + 6 < r:
-        out[_U(i0 + 6)] = a6
-    if i0 + 7 < r:
-        out[_U(i0 + 7)] = a7
-
-
 @kernel(fastmath=False, nogil=True)
 def _dense_step(s, n, n_in, x, act, bias, w, w0, scratch):
     """The 5 updates of a dense network (see the module docstring).
 
-    The rows go in blocks of 8, each row's sum in its own scalar accumulator:
-    eight independent chains in registers, every one adding its terms in the
-    reference order (so the same bits). A block may read up to 7 weights past
-    its column (the next column's, or the next network's): finite numbers into
-    accumulators that are never stored. Only where that would leave the array
-    (the very last block of ``w``) the rows go one by one.
+    The rows go in blocks of 8, one vector register per block, each lane a
+    row's sum adding its terms in the reference order
+    (:func:`swarmevo.network._simd.chain8`: the same bits as eight scalar
+    chains). A block may read up to 7 weights past its column (the next
+    column's, or the next network's): finite numbers into lanes that are
+    never stored into an activation. Only where that would leave the array
+    (the very last block of ``w``) the rows go one by one. Scratch: the inputs'
+    part of every sum in ``scratch[0:r8]``, an update's sums in
+    ``scratch[r8:2*r8]`` (``r8``: the rows rounded up to 8, at most
+    :func:`scratch_size`).
     """
     r = n - n_in
-    pre = scratch[:r]  # the inputs' part of every sum, once per tick
-    v = scratch[r:2 * r]  # the sums of one update
-    blocked = w0 + n * r + 7 <= w.shape[0]
     for j in range(n_in):
         act[_U(s + j)] = x[_U(j)]
-    for i0 in range(0, r, 8):
-        a0 = a1 = a2 = a3 = a4 = a5 = a6 = a7 = 0.0
-        if blocked:
-            a0, a1, a2, a3, a4, a5, a6, a7 = _accumulate8(
-                w, w0, r, i0, x, 0, 0, n_in, a0, a1, a2, a3, a4, a5, a6, a7)
-            _store8(pre, i0, r, a0, a1, a2, a3, a4, a5, a6, a7)
-        else:
-            for i in range(i0, min(i0 + 8, r)):
-                acc = 0.0
-                for j in range(n_in):
-                    acc += w[_U(w0 + j * r + i)] * x[_U(j)]
-                pre[_U(i)] = acc
-    for _ in range(N_UPDATES):
-        if blocked:
+    if w0 + n * r + 7 <= w.shape[0]:
+        r8 = (r + 7) // 8 * 8
+        for i in range(r8):
+            scratch[_U(i)] = 0.0
+        for i0 in range(0, r, 8):  # the inputs' part, once per tick
+            chain8(w, w0 + i0, r, x, 0, 0, n_in, scratch, i0, i0)
+        for _ in range(N_UPDATES):
             for i0 in range(0, r, 8):
-                a0 = pre[_U(i0)]
-                a1 = pre[_U(i0 + 1)] if i0 + 1 < r else 0.0
-                a2 = pre[_U(i0 + 2)] if i0 + 2 < r else 0.0
-                a3 = pre[_U(i0 + 3)] if i0 + 3 < r else 0.0
-                a4 = pre[_U(i0 + 4)] if i0 + 4 < r else 0.0
-                a5 = pre[_U(i0 + 5)] if i0 + 5 < r else 0.0
-                a6 = pre[_U(i0 + 6)] if i0 + 6 < r else 0.0
-                a7 = pre[_U(i0 + 7)] if i0 + 7 < r else 0.0
-                a0, a1, a2, a3, a4, a5, a6, a7 = _accumulate8(
-                    w, w0, r, i0, act, s, n_in, n, a0, a1, a2, a3, a4, a5, a6, a7)
-                _store8(v, i0, r, a0, a1, a2, a3, a4, a5, a6, a7)
-        else:
-            _dense_rows_scalar(s, n, n_in, act, bias, w, w0, pre, v)
-        # new activations only after all sums: synchronous update; branch-free
-        # clip (with random signs a branch mispredicts often)
+                chain8(w, w0 + i0, r, act, s, n_in, n, scratch, i0, r8 + i0)
+            # new activations only after all sums: synchronous update; branch-free
+            # clip (with random signs a branch mispredicts often)
+            for i in range(r):
+                act[_U(s + n_in + i)] = min(max(scratch[_U(r8 + i)] - bias[_U(s + n_in + i)],
+                                                0.0), 1.0)
+        return
+    pre = scratch[:r]  # the inputs' part of every sum, once per tick
+    v = scratch[r:2 * r]  # the sums of one update
+    for i in range(r):
+        acc = 0.0
+        for j in range(n_in):
+            acc += w[_U(w0 + j * r + i)] * x[_U(j)]
+        pre[_U(i)] = acc
+    for _ in range(N_UPDATES):
+        _dense_rows_scalar(s, n, n_in, act, bias, w, w0, pre, v)
         for i in range(r):
             act[_U(s + n_in + i)] = min(max(v[_U(i)] - bias[_U(s + n_in + i)], 0.0), 1.0)
 
@@ -605,7 +567,7 @@ def net_step(k, inputs_row, out_row, node_start, bias, act, w_start, w, row_star
     Clamps ``inputs_row`` into the input neurons, runs 5 synchronous updates
     in ``act`` and writes ``2 * phi - 1`` of each output into ``out_row``.
     ``scratch`` is float64 with at least :func:`scratch_size` entries
-    (twice the largest network's neuron count). Each sum adds its terms in
+    (twice the largest network's neuron count plus 16). Each sum adds its terms in
     the order of :class:`Network` (sources in local order, from 0), so the
     two agree bit for bit: in the motor commands and every activation a
     sparse network computes (its live rows, see :func:`live_rows`).
@@ -641,7 +603,7 @@ def step_all(node_start, bias, act, w_start, w, row_start, link_src, link_w, liv
     max_n = 1
     for k in range(n_nets):
         max_n = max(max_n, node_start[k + 1] - node_start[k])
-    max_n *= 2  # scratch_size
+    max_n = 2 * max_n + _SCRATCH_EXTRA  # scratch_size
     n_chunks = min(n_nets, _N_CHUNKS)
     for c in prange(n_chunks):
         scratch = np.empty(max_n, np.float64)

@@ -1,0 +1,80 @@
+"""An explicit 8-lane multiply-add chain for the dense network step (docs/design.md, "Speed").
+
+A dense network's rows are independent sums, so eight rows can share one
+vector register: lane ``k`` holds the sum of row ``i0 + k``. Numba does not
+find this vectorisation itself. Its SLP vectoriser, which would pack the
+eight scalar accumulators of the former code, is off by default since Numba
+0.57 because it miscompiled code (numba/numba#8852). The loop vectoriser,
+given a loop over the rows, runs a 7-row tail scalar and adds alias checks:
+it was slower than the scalar chains (0.31 against 0.26 us a network tick).
+So :func:`chain8` spells out the vector code in LLVM IR.
+
+The bits do not change. Every lane does what the scalar chain did: one IEEE
+multiply, then one IEEE add, in the order of the sources, with no
+fused multiply-add (LLVM contracts only operations that carry the
+``contract`` flag, and these carry none). tests/test_network.py checks dense
+networks of every tail length against the reference ``Network`` bit for bit,
+and tests/test_simd.py checks ``chain8`` against a scalar loop.
+"""
+
+from __future__ import annotations
+
+from llvmlite import ir
+from numba import types
+from numba.core import cgutils
+from numba.extending import intrinsic
+
+__all__ = ["chain8"]
+
+_LANES = 8
+
+
+@intrinsic
+def chain8(typingctx, w, w_base, stride, src, src_off, j_lo, j_hi, acc, a_in, a_out):
+    """``acc[a_out + k] = acc[a_in + k] + w[w_base + j*stride + k] * src[src_off + j]``
+    summed over ``j = j_lo .. j_hi - 1`` in that order, for the lanes ``k = 0..7``.
+
+    All arrays are contiguous float64 and 1-D; every index must lie inside its
+    array for all eight lanes (nothing is checked: the caller sizes the arrays).
+    The lanes read (``a_in``...) and written (``a_out``...) are the same
+    (an update in place) or do not overlap. Callable from njit code only.
+    """
+    ints = (w_base, stride, src_off, j_lo, j_hi, a_in, a_out)
+    if not all(isinstance(t, types.Integer) for t in ints):
+        return None
+    for arr in (w, src, acc):
+        if not (isinstance(arr, types.Array) and arr.ndim == 1 and arr.dtype == types.float64):
+            return None
+    sig = types.void(w, w_base, stride, src, src_off, j_lo, j_hi, acc, a_in, a_out)
+
+    def codegen(context, builder, signature, args):
+        w_v, wb, st, src_v, so, jl, jh, acc_v, ai, ao = args
+        at = signature.args
+        vec = ir.VectorType(ir.DoubleType(), _LANES)
+        splat = ir.Constant(ir.VectorType(ir.IntType(32), _LANES), [0] * _LANES)
+        undef = ir.Constant(vec, ir.Undefined)
+
+        def data(k, value):
+            return context.make_array(at[k])(context, builder, value).data
+
+        def i64(k, value):
+            return context.cast(builder, value, at[k], types.int64)
+
+        w_p, src_p, acc_p = data(0, w_v), data(3, src_v), data(7, acc_v)
+        wb, st, so, jl, jh = i64(1, wb), i64(2, st), i64(4, so), i64(5, jl), i64(6, jh)
+        ai, ao = i64(8, ai), i64(9, ao)
+        start = builder.load(builder.bitcast(builder.gep(acc_p, [ai]), vec.as_pointer()), align=8)
+        slot = cgutils.alloca_once_value(builder, start)  # promoted to a register by LLVM
+        with cgutils.for_range(builder, builder.sub(jh, jl)) as loop:
+            j = builder.add(jl, loop.index)
+            x = builder.load(builder.gep(src_p, [builder.add(so, j)]))
+            xs = builder.shuffle_vector(
+                builder.insert_element(undef, x, ir.Constant(ir.IntType(32), 0)), undef, splat)
+            off = builder.add(wb, builder.mul(j, st))
+            wv = builder.load(builder.bitcast(builder.gep(w_p, [off]), vec.as_pointer()), align=8)
+            builder.store(builder.fadd(builder.load(slot), builder.fmul(wv, xs)), slot)
+        out = builder.bitcast(builder.gep(acc_p, [ao]), vec.as_pointer())
+        builder.store(builder.load(slot), out, align=8)
+        return context.get_dummy_value()
+
+    return sig, codegen
