@@ -21,7 +21,6 @@ installed ``vision_bins`` and ``vision_scratch_size``.
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import sys
 import tempfile
 import time
@@ -32,36 +31,16 @@ from typing import Any
 import numpy as np
 from numba import njit
 
+from swarmevo.benchmarks.ab import find_module_file, load_copy
 from swarmevo.benchmarks.breakdown import Recording, record_scenes
 
 __all__ = ["compare", "load_vision", "main"]
 
 
-def _vision_file(path: Path) -> Path:
-    for candidate in (path, path / "swarmevo/arena/vision.py", path / "src/swarmevo/arena/vision.py"):
-        if candidate.is_file():
-            return candidate
-    raise FileNotFoundError(f"no swarmevo/arena/vision.py under {path}")
-
-
 def load_vision(path: Path | str, name: str, folder: Path) -> ModuleType:
     """The vision module in ``path`` (a file, a ``src`` folder or a checkout), compiled
     without the on-disk cache, as the module ``name`` (its patched copy in ``folder``)."""
-    src = _vision_file(Path(path)).read_text()
-    # swarmevo._jit.kernel without cache=True: a fresh compile of exactly this text,
-    # and no cache files left behind for the temporary copy
-    src = src.replace("from swarmevo._jit import kernel\n",
-                      "from numba import njit as _njit\n\n\n"
-                      "def kernel(**options):\n"
-                      "    return _njit(cache=False, _nrt=False, **options)\n", 1)
-    file = Path(folder) / f"{name}.py"
-    file.write_text(src)
-    spec = importlib.util.spec_from_file_location(name, file)
-    if spec is None or spec.loader is None:
-        raise ImportError(f"cannot load {file}")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_copy(find_module_file(path, "arena/vision.py"), name, folder)
 
 
 def _loop(vision_bins):
