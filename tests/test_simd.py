@@ -68,3 +68,10 @@ def test_chain8_refuses_other_types():
 
     with pytest.raises(TypingError):
         bad(np.ones(8, np.float32), np.ones(2), np.ones(8))
+
+    @njit(cache=False)
+    def strided(w, src, acc):
+        chain8(w, 0, 1, src[::2], 0, 0, 1, acc, 0, 0)
+
+    with pytest.raises(TypingError):  # a strided view would be read as if contiguous
+        strided(np.ones(8), np.ones(4), np.ones(8))

@@ -34,8 +34,9 @@ def chain8(typingctx, w, w_base, stride, src, src_off, j_lo, j_hi, acc, a_in, a_
     """``acc[a_out + k] = acc[a_in + k] + w[w_base + j*stride + k] * src[src_off + j]``
     summed over ``j = j_lo .. j_hi - 1`` in that order, for the lanes ``k = 0..7``.
 
-    All arrays are contiguous float64 and 1-D; every index must lie inside its
-    array for all eight lanes (nothing is checked: the caller sizes the arrays).
+    All arrays are C-contiguous float64 and 1-D (others do not compile); every
+    index must lie inside its array for all eight lanes (nothing is checked: the
+    caller sizes the arrays).
     The lanes read (``a_in``...) and written (``a_out``...) are the same
     (an update in place) or do not overlap. Callable from njit code only.
     """
@@ -43,7 +44,10 @@ def chain8(typingctx, w, w_base, stride, src, src_off, j_lo, j_hi, acc, a_in, a_
     if not all(isinstance(t, types.Integer) for t in ints):
         return None
     for arr in (w, src, acc):
-        if not (isinstance(arr, types.Array) and arr.ndim == 1 and arr.dtype == types.float64):
+        # contiguous: the code steps through memory by 8 bytes and ignores strides, so a
+        # strided view must not compile (Numba keeps 'C' for rows and step-1 slices)
+        if not (isinstance(arr, types.Array) and arr.ndim == 1 and arr.dtype == types.float64
+                and arr.layout == "C"):
             return None
     sig = types.void(w, w_base, stride, src, src_off, j_lo, j_hi, acc, a_in, a_out)
 
