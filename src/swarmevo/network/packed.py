@@ -155,6 +155,10 @@ class PackedNetworks:
         return int(k)
 
 
+#: Scratch beyond twice the neurons: a dense step's two row vectors rounded up to 8
+_SCRATCH_EXTRA = 16
+
+
 def scratch_size(node_start: np.ndarray) -> int:
     """Scratch length :func:`net_step` needs for the networks of ``node_start``: twice
     the largest neuron count, plus 16 (a dense step rounds its rows up to 8)."""
@@ -162,9 +166,6 @@ def scratch_size(node_start: np.ndarray) -> int:
         return 2
     return 2 * int(np.diff(node_start).max()) + _SCRATCH_EXTRA
 
-
-#: Scratch beyond twice the neurons: a dense step's two row vectors rounded up to 8
-_SCRATCH_EXTRA = 16
 
 #: A network is stepped dense while its block has at most this many entries per
 #: link (plus a constant): a dense entry costs a fraction of a sparse link.
