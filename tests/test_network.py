@@ -274,15 +274,13 @@ def test_state_reset_and_restore():
 
 
 @njit(cache=True)
-def _arena_like(ticks, inputs, out, node_start, bias, act, w_start, dense, row_start, src, w,
-                live_start, live_rows, row_split):
+def _arena_like(ticks, inputs, out, nets):
     # what the arena kernel does: its own scratch, net_step per robot per tick
-    scratch = np.empty(64)
+    scratch = np.empty(128)
     for _ in range(ticks):
-        for k in range(node_start.shape[0] - 1):
-            net_step(k, inputs[k], out[k], node_start, bias, act, w_start, dense, row_start,
-                     src, w, live_start, live_rows, row_split, scratch)
-        reset_net(0, node_start, act)
+        for k in range(nets[0].shape[0] - 1):
+            net_step(k, inputs[k], out[k], *nets, scratch)
+        reset_net(0, nets[0], nets[2])
 
 
 def test_net_step_and_reset_from_njit_code():
@@ -291,7 +289,7 @@ def test_net_step_and_reset_from_njit_code():
     a, b = pack(genomes), pack(genomes)
     x = rng.uniform(0, 1, (5, 12))
     out = np.empty((5, 2))
-    _arena_like(3, x, out, *a.arrays())
+    _arena_like(3, x, out, a.arrays())
     for _ in range(3):
         expect = b.step(x)
         b.reset(0)
@@ -543,3 +541,76 @@ def test_check_packed_refuses_what_the_kernels_cannot_trust():
                  ("w", p.w[:-1]), ("node_start", tiny)):
         with pytest.raises(ValueError, match="not consistent packed networks"):
             netmod.check_packed({**good, k: v}, 2)
+
+
+# -- the sparse step's lanes (swarmevo.network.packed.sparse_lanes) --------------------
+
+def test_sparse_lanes_hold_every_live_row_once_with_its_links_in_order(monkeypatch):
+    _forced_sparse(monkeypatch)
+    rng = np.random.default_rng(27)
+    genomes = [random_raw(rng) for _ in range(20)]
+    genomes += [Genome.random(rng, "H", hidden=h) for h in (0, 7, 30, 45)]
+    evolved = Genome.random(rng)
+    for _ in range(30):
+        evolved = mutate(evolved, rng)
+    genomes.append(evolved)
+    p = pack(genomes)
+    n_in = p.n_inputs
+    blocks_seen = 0
+    for k in range(p.n_nets):
+        s = int(p.node_start[k])
+        live = p.live_rows[p.live_start[k]:p.live_start[k + 1]].tolist()
+        b0, b1 = int(p.blk_start[k]), int(p.blk_start[k + 1])
+        assert b1 - b0 == (len(live) + 7) // 8
+        rows = p.lane_row[8 * b0:8 * b1].tolist()
+        assert sorted(r for r in rows if r >= 0) == live  # every live row once
+        assert rows[len(live):] == [-1] * (8 * (b1 - b0) - len(live))  # padding at the end
+        pos = {r: n_in + q for q, r in enumerate(rows) if r >= 0}
+        for b in range(b0, b1):
+            blocks_seen += 1
+            pre = range(int(p.blk_ptr[2 * b]), int(p.blk_ptr[2 * b + 1]))
+            rec = range(int(p.blk_ptr[2 * b + 1]), int(p.blk_ptr[2 * b + 2]))
+            for q in range(8):
+                r = rows[8 * (b - b0) + q]
+                if r < 0:
+                    assert all(p.lane_w[8 * j + q] == 0.0 for j in (*pre, *rec))
+                    assert p.lane_bias[8 * b + q] == 0.0
+                    continue
+                assert p.lane_bias[8 * b + q] == p.bias[s + r]
+                links = range(int(p.row_start[s + r]), int(p.row_start[s + r + 1]))
+                want = [(int(p.link_src[j]) if p.link_src[j] < n_in else pos[int(p.link_src[j])],
+                        float(p.link_w[j])) for j in links]
+                got = [(int(p.lane_src[8 * j + q]), float(p.lane_w[8 * j + q]))
+                       for j in (*pre, *rec)]
+                n_pre = int(p.row_split[s + r] - p.row_start[s + r])
+                # the row's links in order: the inputs' in the first steps, the others
+                # after; zero-weight padding only at the end of each part
+                got_pre, got_rec = got[:len(pre)], got[len(pre):]
+                assert got_pre[:n_pre] + got_rec[:len(want) - n_pre] == want
+                assert all(w == 0.0 for _, w in got_pre[n_pre:] + got_rec[len(want) - n_pre:])
+    assert blocks_seen > p.n_nets  # networks with several blocks are in the test
+    x = rng.uniform(0, 1, (30, len(genomes), 12))
+    assert_agree(genomes, x)
+
+
+def test_sparse_lanes_put_the_longest_rows_first():
+    # output 1012 has 3 links from non-inputs, 1013 one, hidden 1 two: lanes 1012, 1, 1013
+    g = raw_genome([(1, 0.0)], [(1000, 1, 1.0), (1, 1, 0.5), (1012, 1, 0.5), (1, 1012, 1.0),
+                                (1012, 1012, 1.0), (1013, 1012, 1.0), (1, 1013, -1.0)])
+    p = pack([g])  # small enough for the dense form: its lanes as if it were sparse
+    lanes = netmod.sparse_lanes(p.node_start, np.zeros(2, np.int64), p.row_start, p.link_src,
+                                p.link_w, p.bias)
+    rows = lanes[2][:3].tolist()
+    assert rows == [12, 14, 13]  # local: outputs 12, 13; hidden 1 is 14
+    assert lanes[1].tolist() == [0, 1, 4]  # one step of input links, three of the others
+
+
+def test_sparse_lanes_reject_inconsistent_arrays():
+    p = pack([Genome.random(np.random.default_rng(28), "H", hidden=30)])
+    args = [p.node_start, p.w_start, p.row_start, p.link_src, p.link_w, p.bias]
+    netmod.sparse_lanes(*args)
+    for i, bad in ((4, p.link_w[:-1]), (5, p.bias[:-1]), (3, p.link_src[:-1])):
+        broken = list(args)
+        broken[i] = bad
+        with pytest.raises(ValueError, match="not consistent packed networks"):
+            netmod.sparse_lanes(*broken)

@@ -1,4 +1,4 @@
-"""swarmevo.network._simd.chain8 against a scalar loop (docs/design.md, "Speed").
+"""swarmevo.network._simd (chain8, gather_sum8, gather_clip8) against scalar loops (docs/design.md, "Speed").
 
 The vector chain must give the bits of eight scalar chains (one IEEE multiply,
 then one add, in source order), wherever the lanes start in the arrays.
@@ -11,7 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from numba import njit
 
-from swarmevo.network._simd import chain8
+from swarmevo.network._simd import chain8, gather_clip8, gather_sum8
 
 
 @njit(cache=False)
@@ -75,3 +75,69 @@ def test_chain8_refuses_other_types():
 
     with pytest.raises(TypingError):  # a strided view would be read as if contiguous
         strided(np.ones(8), np.ones(4), np.ones(8))
+
+
+# -- gather_sum8 / gather_clip8: each lane's sources through its own index ------------
+
+@njit(cache=False)
+def _gather_vector(w, idx, j_lo, j_hi, src, base, pre, bias, out, clip):
+    if clip:
+        gather_clip8(w, idx, j_lo, j_hi, src, base, pre, 3, bias, 1, out, 2)
+    else:
+        gather_sum8(w, idx, j_lo, j_hi, src, base, out, 2)
+
+
+@njit(cache=False)
+def _gather_scalar(w, idx, j_lo, j_hi, src, base, pre, bias, out, clip):
+    for k in range(8):
+        s = pre[3 + k] if clip else 0.0
+        for j in range(j_lo, j_hi):
+            s += w[8 * j + k] * src[base + idx[8 * j + k]]
+        out[2 + k] = min(max(s - bias[1 + k], 0.0), 1.0) if clip else s
+
+
+@settings(max_examples=150, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), j_lo=st.integers(0, 4), n_terms=st.integers(0, 20),
+       base=st.integers(0, 9), clip=st.booleans(), nan=st.booleans())
+def test_gather_chains_give_the_bits_of_eight_scalar_chains(seed, j_lo, n_terms, base, clip,
+                                                            nan):
+    rng = np.random.default_rng(seed)
+    j_hi = j_lo + n_terms
+    n_src = 30
+    w = rng.uniform(-1, 1, 8 * j_hi + 8) * 10.0 ** rng.integers(-8, 8, 8 * j_hi + 8)
+    w[rng.uniform(size=w.shape) < 0.2] = 0.0
+    idx = rng.integers(0, n_src, 8 * j_hi + 8).astype(np.int32)
+    src = rng.uniform(-1, 1, base + n_src) * 10.0 ** rng.integers(-5, 5, base + n_src)
+    pre = rng.normal(size=12) * rng.choice([1e-3, 1.0, 1e3])
+    bias = rng.normal(size=10)
+    if nan:  # a NaN sum stays NaN through the clip, as with Numba's min/max
+        pre[3 + rng.integers(8)] = np.nan
+    want = np.full(11, 7.0)
+    got = want.copy()
+    _gather_scalar(w, idx, j_lo, j_hi, src, base, pre, bias, want, clip)
+    _gather_vector(w, idx, j_lo, j_hi, src, base, pre, bias, got, clip)
+    assert np.array_equal(np.isnan(want), np.isnan(got))
+    ok = ~np.isnan(want)
+    assert np.array_equal(want[ok].view(np.uint64), got[ok].view(np.uint64))
+    if clip:
+        assert ((got[2:10] >= 0.0) & (got[2:10] <= 1.0) | np.isnan(got[2:10])).all()
+    assert got[0] == got[1] == got[10] == 7.0  # nothing written outside the 8 lanes
+
+
+def test_gather_chains_refuse_other_types():
+    import pytest
+    from numba.core.errors import TypingError
+
+    @njit(cache=False)
+    def bad_index(w, idx, src, out):
+        gather_sum8(w, idx, 0, 1, src, 0, out, 0)
+
+    with pytest.raises(TypingError):  # the indices are int32
+        bad_index(np.ones(8), np.zeros(8, np.int64), np.ones(2), np.ones(8))
+
+    @njit(cache=False)
+    def strided(w, idx, src, out):
+        gather_clip8(w, idx, 0, 1, src, 0, out, 0, out[::2], 0, out, 0)
+
+    with pytest.raises(TypingError):
+        strided(np.ones(8), np.zeros(8, np.int32), np.ones(2), np.ones(16))

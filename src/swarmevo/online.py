@@ -236,12 +236,11 @@ class _Actions:
 # -------------------------------------------------------------------- networks
 
 @njit(cache=True, nogil=True)
-def _step_nets(node_start, bias, act, w_start, w, row_start, link_src, link_w, live_start,
-               live_rows, row_split, inputs, out, scratch):
-    """One tick of every packed network, on this thread (few networks: no prange)."""
-    for k in range(node_start.shape[0] - 1):
-        net_step(k, inputs[k], out[k], node_start, bias, act, w_start, w, row_start, link_src,
-                 link_w, live_start, live_rows, row_split, scratch)
+def _step_nets(nets, inputs, out, scratch):
+    """One tick of every packed network (``nets``: ``PackedNetworks.arrays()``), on
+    this thread (few networks: no prange)."""
+    for k in range(nets[0].shape[0] - 1):
+        net_step(k, inputs[k], out[k], *nets, scratch)
 
 
 # ------------------------------------------------------------------------ loop
@@ -356,7 +355,7 @@ def _run(env_fn: Callable[[], Any], *, evaluation_steps: int, evaluations: int,
                 inputs[:] = 0.0
                 for a in live:
                     inputs[index[a]] = to_inputs(obs[a])
-                _step_nets(*arrays, inputs, motors, scratch)
+                _step_nets(arrays, inputs, motors, scratch)
                 actions = {a: to_action(motors[index[a]]) for a in live}
                 obs, rewards, terms, truncs, infos = env.step(actions)
                 for a, r in rewards.items():

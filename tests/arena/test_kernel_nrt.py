@@ -24,8 +24,8 @@ from swarmevo.arena import kernel, noise, physics, proximity, sensors, stations,
 from swarmevo.network import packed
 
 #: the ones that allocate and so need NRT: a scratch array per parallel chunk; the
-#: live rows of the packed networks (once per packing, not in the tick)
-ALLOCATING = {"step_all", "_live_rows"}
+#: live rows and lanes of the packed networks (once per packing, not in the tick)
+ALLOCATING = {"step_all", "_live_rows", "_lanes", "_lane_order"}
 
 
 def _dispatchers(module):

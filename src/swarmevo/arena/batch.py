@@ -31,7 +31,7 @@ from swarmevo.arena.schedule import (
 )
 from swarmevo.arena.sensors import sensor_scratch_size
 from swarmevo.arena.stations import RECHARGE_RULES, palette
-from swarmevo.network.packed import live_rows, scratch_size
+from swarmevo.network.packed import scratch_size, sparse_lanes
 
 # Names of the per-arena state arrays, in snapshot order.
 _STATE = ("stations", "pose", "supply", "occupant", "since", "charge", "recharge", "mode",
@@ -199,8 +199,9 @@ class ArenaBatch:
         self._params = self._params._replace(net_scratch=n_net)
         n_vis = sensor_scratch_size(self.n_stations + self.n_robots, len(self._geo.boxes))
         self._scratch = np.zeros((self.n_arenas, n_net + n_vis))
-        # what the sparse step computes: derived (and checked), never read from a snapshot
-        derived = live_rows(net["node_start"], net["w_start"], net["row_start"], net["link_src"])
+        # what the sparse step reads: derived (and checked), never read from a snapshot
+        derived = sparse_lanes(net["node_start"], net["w_start"], net["row_start"],
+                               net["link_src"], net["link_w"], net["bias"])
         self._nets = K.Nets(*(net[name] for name in _NET), *derived)
 
     # ---------------------------------------------------------------- genomes

@@ -63,11 +63,12 @@ State = namedtuple("State", [
 #: ``station``, ``mode`` (a code of schedule.MODES, or schedule.RELOCATE: move the
 #: station to ``x``, ``y``; float64, NaN for mode events).
 Events = namedtuple("Events", ["start", "tick", "station", "mode", "x", "y"])
-#: The arrays of :class:`swarmevo.network.PackedNetworks` that ``net_step`` reads
-#: (the last three derived from the others by ``swarmevo.network.packed.live_rows``).
+#: The arrays of :class:`swarmevo.network.PackedNetworks`: the networks' definition
+#: (the first eight, what a snapshot keeps) and the sparse step's lanes derived from
+#: it by ``swarmevo.network.packed.sparse_lanes`` (the last six).
 Nets = namedtuple("Nets", [
     "node_start", "bias", "act", "w_start", "w", "row_start", "link_src", "link_w",
-    "live_start", "live_rows", "row_split"])
+    "blk_start", "blk_ptr", "lane_row", "lane_bias", "lane_src", "lane_w"])
 #: ``inputs[A, R, 12]``, ``motors[A, R, 2]``, ``scratch[A, n]`` (network scratch,
 #: then vision scratch), ``enc[A, cap, 3]`` (tick, i, j), ``enc_n[A]`` (recorded),
 #: ``enc_lost[A]`` (overflow count).
@@ -167,8 +168,8 @@ def arena_ticks(a, n_ticks, t0, use_networks, actions, p, geo, st, ev, net, buf)
             sense_arena(a, t, p, geo, st, buf)
             for r in range(n_robots):
                 net_step(a * n_robots + r, buf.inputs[a, r], buf.motors[a, r], net.node_start,
-                         net.bias, net.act, net.w_start, net.w, net.row_start, net.link_src,
-                         net.link_w, net.live_start, net.live_rows, net.row_split, net_scratch)
+                         net.bias, net.act, net.w_start, net.w, net.blk_start, net.blk_ptr,
+                         net.lane_row, net.lane_bias, net.lane_src, net.lane_w, net_scratch)
             m = buf.motors[a]
         else:
             m = actions[a]

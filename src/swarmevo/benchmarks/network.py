@@ -27,29 +27,26 @@ __all__ = ["bench_dense_vs_sparse", "bench_networks"]
 
 
 @njit(cache=True)
-def _run_serial(ticks, inputs, out, node_start, bias, act, w_start, dense, row_start, src, w,
-                live_start, live_rows, row_split, max_n):
+def _run_serial(ticks, inputs, out, nets, max_n):
     # the arena kernel's pattern: one scratch, net_step per network per tick
+    # (nets: PackedNetworks.arrays())
     scratch = np.empty(max_n)
     for _ in range(ticks):
-        for k in range(node_start.shape[0] - 1):
-            net_step(k, inputs[k], out[k], node_start, bias, act, w_start, dense, row_start, src,
-                     w, live_start, live_rows, row_split, scratch)
+        for k in range(nets[0].shape[0] - 1):
+            net_step(k, inputs[k], out[k], *nets, scratch)
 
 
 @njit(cache=True, parallel=True)
-def _run_batched(ticks, inputs, out, node_start, bias, act, w_start, dense, row_start, src, w,
-                 live_start, live_rows, row_split, max_n):
+def _run_batched(ticks, inputs, out, nets, max_n):
     # the arena kernel's shape: prange over independent pieces, all ticks inside
     # one parallel region (no per-tick fork/join as with step_all from Python)
-    n_nets = node_start.shape[0] - 1
+    n_nets = nets[0].shape[0] - 1
     n_chunks = min(n_nets, 64)
     for c in prange(n_chunks):
         scratch = np.empty(max_n)
         for _ in range(ticks):
             for k in range(c * n_nets // n_chunks, (c + 1) * n_nets // n_chunks):
-                net_step(k, inputs[k], out[k], node_start, bias, act, w_start, dense,
-                         row_start, src, w, live_start, live_rows, row_split, scratch)
+                net_step(k, inputs[k], out[k], *nets, scratch)
 
 
 @njit(cache=True)
@@ -137,20 +134,20 @@ def bench_networks(n: int = 1600, ticks: int = 500, seed: int = 0, repeats: int 
     x = rng.uniform(0.0, 1.0, (n, p.n_inputs))
     out = np.empty((n, p.n_outputs))
     t0 = time.perf_counter()
-    _run_serial(1, x, out, *p.arrays(), p.max_neurons)
-    _run_batched(1, x, out, *p.arrays(), p.max_neurons)
+    _run_serial(1, x, out, p.arrays(), p.max_neurons)
+    _run_batched(1, x, out, p.arrays(), p.max_neurons)
     step_all(*p.arrays(), x, out)
     compile_s = time.perf_counter() - t0
 
     def serial():
-        _run_serial(ticks, x, out, *p.arrays(), p.max_neurons)
+        _run_serial(ticks, x, out, p.arrays(), p.max_neurons)
 
     def parallel():
         for _ in range(ticks):
             step_all(*p.arrays(), x, out)
 
     def batched():
-        _run_batched(ticks, x, out, *p.arrays(), p.max_neurons)
+        _run_batched(ticks, x, out, p.arrays(), p.max_neurons)
 
     threads = numba.get_num_threads()
     result = {"n": n, "ticks": ticks, "links_per_net": int(p.link_start[1] - p.link_start[0]),
@@ -186,12 +183,12 @@ def bench_dense_vs_sparse(
         x = rng.uniform(0.0, 1.0, (n, p.n_inputs))
         out_s, out_d = np.empty((n, p.n_outputs)), np.empty((n, p.n_outputs))
         act_d = p.act.copy()
-        _run_serial(1, x, out_s, *p.arrays(), p.max_neurons)
+        _run_serial(1, x, out_s, p.arrays(), p.max_neurons)
         _run_dense(1, x, out_d, p.node_start, p.bias, act_d, mat_start, mat, p.max_neurons)
         # one tick from the same state: the forms agree to rounding
         diff = float(np.abs(out_s - out_d).max())
         sparse_s = best_seconds(lambda p=p, x=x, o=out_s: _run_serial(
-            ticks, x, o, *p.arrays(), p.max_neurons), repeats)
+            ticks, x, o, p.arrays(), p.max_neurons), repeats)
         dense_s = best_seconds(lambda p=p, x=x, o=out_d, a=act_d, ms=mat_start, m=mat: _run_dense(
             ticks, x, o, p.node_start, p.bias, a, ms, m, p.max_neurons), repeats)
         rows.append({"hidden": hidden, "density": density,

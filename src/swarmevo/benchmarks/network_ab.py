@@ -14,7 +14,8 @@ and the evolved H population of ``swarmevo bench`` (the sparse form). It says
 
 Run: ``python -m swarmevo.benchmarks.network_ab /path/to/other/checkout [--rounds 9]``
 (the checkout's root, its ``src`` folder, or the file itself). The other file
-must have the installed ``pack`` and ``net_step`` arguments.
+must have ``pack`` and ``net_step(k, inputs_row, out_row, *arrays(), scratch)``
+(the arrays may differ: each version steps its own).
 """
 
 from __future__ import annotations
@@ -38,12 +39,11 @@ __all__ = ["compare", "main"]
 
 def _loop(net_step):
     @njit(cache=False)
-    def ticks(n_ticks, inputs, out, node_start, bias, act, w_start, w, row_start, link_src,
-              link_w, live_start, live_rows, row_split, scratch):
+    def ticks(n_ticks, inputs, out, nets, scratch):
+        # nets: that version's PackedNetworks.arrays(), whatever arrays it has
         for _ in range(n_ticks):
-            for k in range(node_start.shape[0] - 1):
-                net_step(k, inputs[k], out[k], node_start, bias, act, w_start, w, row_start,
-                         link_src, link_w, live_start, live_rows, row_split, scratch)
+            for k in range(nets[0].shape[0] - 1):
+                net_step(k, inputs[k], out[k], *nets, scratch)
     return ticks
 
 
@@ -69,12 +69,12 @@ def compare(other: Path | str, rounds: int = 9, ticks: int = 200, n_paper: int =
             # room for either version's scratch layout
             scratch = [np.zeros(4 * int(np.diff(p.node_start).max()) + 64) for p in packs]
             for k in (0, 1):  # compile, then time
-                loops[k](1, x, outs[k], *arrays[k], scratch[k])
+                loops[k](1, x, outs[k], arrays[k], scratch[k])
             best = [float("inf"), float("inf")]
             for _ in range(max(1, rounds)):
                 for k in (0, 1):
                     t0 = time.perf_counter()
-                    loops[k](ticks, x, outs[k], *arrays[k], scratch[k])
+                    loops[k](ticks, x, outs[k], arrays[k], scratch[k])
                     best[k] = min(best[k], time.perf_counter() - t0)
             same = bool(np.array_equal(outs[0].view(np.uint64), outs[1].view(np.uint64))
                         and np.array_equal(packs[0].act.view(np.uint64),

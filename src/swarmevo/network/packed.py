@@ -13,13 +13,15 @@ Two forms of a network's weights, chosen per network by :func:`pack`:
   register (:mod:`swarmevo.network._simd`), without reordering any sum; the inputs' part of every
   sum is the same in all 5 updates of a tick and is computed once per tick
   (a prefix of the same sequential sum, so it changes no bit).
-- sparse (networks with many neurons but few links): compressed rows of
-  links sorted by source, the same sums without the zero terms. Only the
-  *live* rows are computed: the outputs and the hidden neurons with a path
-  of links to an output (docs/spec.md §2: the others cannot move the robot,
-  and their activations stay 0 here; the reference computes them). The
-  inputs' part of each row (its first links, sorted by source) is summed
-  once per tick, as in the dense form.
+- sparse (networks with many neurons but few links): the same sums without
+  the zero terms. Only the *live* rows are computed: the outputs and the
+  hidden neurons with a path of links to an output (docs/spec.md §2: the
+  others cannot move the robot, and their activations stay 0 here; the
+  reference computes them). They go in blocks of eight "lanes" (see
+  :func:`sparse_lanes`), one vector register per block, each lane one row's
+  sum with its terms in the reference order, padded with zero terms to the
+  block's longest row. The inputs' part of each row (its first links, sorted
+  by source) is summed once per tick, as in the dense form.
 
 Adding a zero term ``0 * a`` to a sum that started at +0 changes no bit (the
 sum cannot become -0), so both forms give the same bits for finite inputs.
@@ -36,7 +38,7 @@ from numba import njit, prange
 
 from swarmevo._jit import U as _U
 from swarmevo._jit import kernel
-from swarmevo.network._simd import chain8
+from swarmevo.network._simd import chain8, gather_clip8, gather_sum8
 from swarmevo.network.reference import N_UPDATES, OUTPUT_BIAS, _sizes
 
 _N_CHUNKS = 64  # work pieces of step_all; more than any thread count we run on
@@ -76,6 +78,13 @@ class PackedNetworks:
     live_start: np.ndarray  # int64[n_nets + 1]: a sparse network's live rows, see live_rows
     live_rows: np.ndarray  # int64: local indices of the live computed neurons, ascending
     row_split: np.ndarray  # int64[total]: a row's first link from a non-input neuron
+    # what the sparse step reads (see sparse_lanes), derived from the arrays above
+    blk_start: np.ndarray  # int64[n_nets + 1]: network k's blocks of 8 live rows
+    blk_ptr: np.ndarray  # int64[2 * n_blocks + 1]: block b's input / other steps
+    lane_row: np.ndarray  # int64[8 * n_blocks]: local index of each lane's row, -1 padding
+    lane_bias: np.ndarray  # float64[8 * n_blocks]: each lane's bias
+    lane_src: np.ndarray  # int32[8 * n_steps]: each term's source in the step's buffer
+    lane_w: np.ndarray  # float64[8 * n_steps]: each term's weight, 0 padding
 
     @property
     def n_nets(self) -> int:
@@ -83,20 +92,21 @@ class PackedNetworks:
 
     @property
     def max_neurons(self) -> int:
-        """Size a ``net_step`` scratch array needs (:func:`scratch_size`: twice the
-        largest network's neuron count plus 16; 2 without networks)."""
+        """Size a ``net_step`` scratch array needs (:func:`scratch_size`: three times
+        the largest network's neuron count plus 24; 2 without networks)."""
         return scratch_size(self.node_start)
 
     def arrays(self) -> tuple[np.ndarray, ...]:
-        """(node_start, bias, act, w_start, w, row_start, link_src, link_w,
-        live_start, live_rows, row_split): what the kernels read, in
+        """(node_start, bias, act, w_start, w, blk_start, blk_ptr, lane_row,
+        lane_bias, lane_src, lane_w): what the kernels read, in
         :func:`net_step`'s argument order.
 
-        ``link_start`` and ``link_dst`` are kept for inspection; the kernels
-        use the per-neuron row pointers instead (a compressed-row layout).
+        The link rows (``row_start``, ``link_src``, ``link_w``), ``link_start``
+        and ``link_dst`` are the networks' definition (what a snapshot keeps, and
+        what the lanes are derived from); the kernels read the lanes.
         """
-        return (self.node_start, self.bias, self.act, self.w_start, self.w, self.row_start,
-                self.link_src, self.link_w, self.live_start, self.live_rows, self.row_split)
+        return (self.node_start, self.bias, self.act, self.w_start, self.w, self.blk_start,
+                self.blk_ptr, self.lane_row, self.lane_bias, self.lane_src, self.lane_w)
 
     def step(self, inputs: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         """One tick of every network: ``inputs (n_nets, n_inputs) -> (n_nets, n_outputs)``.
@@ -155,16 +165,17 @@ class PackedNetworks:
         return int(k)
 
 
-#: Scratch beyond twice the neurons: a dense step's two row vectors rounded up to 8
-_SCRATCH_EXTRA = 16
+#: Scratch beyond three times the neurons: rows are rounded up to blocks of 8 (a
+#: dense step: 2 row vectors; a sparse step: 3, see _sparse_step)
+_SCRATCH_EXTRA = 24
 
 
 def scratch_size(node_start: np.ndarray) -> int:
-    """Scratch length :func:`net_step` needs for the networks of ``node_start``: twice
-    the largest neuron count, plus 16 (a dense step rounds its rows up to 8)."""
+    """Scratch length :func:`net_step` needs for the networks of ``node_start``: three
+    times the largest neuron count, plus 24 (rows are rounded up to 8)."""
     if node_start.shape[0] < 2:
         return 2
-    return 2 * int(np.diff(node_start).max()) + _SCRATCH_EXTRA
+    return 3 * int(np.diff(node_start).max()) + _SCRATCH_EXTRA
 
 
 #: A network is stepped dense while its block has at most this many entries per
@@ -314,7 +325,10 @@ def pack(
     w[w_start[kept_net[in_dense]] + ls[in_dense] * rows[kept_net[in_dense]]
       + ld[in_dense] - n_in] = kept_w[in_dense]
     link_src = ls.astype(np.int32)
+    link_w = np.ascontiguousarray(kept_w, dtype=np.float64)
     live_start, live, row_split = live_rows(node_start, w_start, row_start, link_src, n_in, n_out)
+    lanes = _lanes(node_start, w_start, row_start, link_src, link_w, bias, live_start, live,
+                   row_split, n_in)
     return PackedNetworks(
         n_inputs=n_in,
         n_outputs=n_out,
@@ -324,7 +338,7 @@ def pack(
         link_start=link_start,
         link_src=link_src,
         link_dst=ld.astype(np.int32),
-        link_w=np.ascontiguousarray(kept_w, dtype=np.float64),
+        link_w=link_w,
         neuron_ids=neuron_ids,
         row_start=row_start,
         w_start=w_start,
@@ -332,6 +346,7 @@ def pack(
         live_start=live_start,
         live_rows=live,
         row_split=row_split,
+        **dict(zip(LANE_ARRAYS, lanes, strict=True)),
     )
 
 
@@ -360,6 +375,130 @@ def live_rows(node_start: np.ndarray, w_start: np.ndarray, row_start: np.ndarray
     if not _rows_consistent(node_start, w_start, row_start, link_src, n_inputs + n_outputs):
         raise ValueError("not consistent packed networks")
     return _live_rows(node_start, w_start, row_start, link_src, n_inputs, n_outputs)
+
+
+#: The names of :func:`sparse_lanes`' arrays (fields of :class:`PackedNetworks`)
+LANE_ARRAYS = ("blk_start", "blk_ptr", "lane_row", "lane_bias", "lane_src", "lane_w")
+
+_LANES = 8
+
+
+def sparse_lanes(node_start: np.ndarray, w_start: np.ndarray, row_start: np.ndarray,
+                 link_src: np.ndarray, link_w: np.ndarray, bias: np.ndarray,
+                 n_inputs: int = 12, n_outputs: int = 2) -> tuple[np.ndarray, ...]:
+    """What the sparse step reads, derived from the packed arrays alone (in the
+    order of :data:`LANE_ARRAYS`):
+
+    - the live rows of each sparse network (:func:`live_rows`) go in blocks of
+      eight lanes, longest first (by their links from non-inputs; ties in
+      local order); network ``k``'s blocks are ``blk_start[k]:blk_start[k + 1]``
+      (none for a dense network);
+    - ``lane_row[8 b + q]``: the local index of lane ``q``'s row in block ``b``
+      (-1: padding), ``lane_bias`` its bias (0 for padding);
+    - block ``b``'s terms are steps of 8 (one per lane): the steps
+      ``blk_ptr[2 b]:blk_ptr[2 b + 1]`` hold its rows' links from inputs, the
+      steps ``blk_ptr[2 b + 1]:blk_ptr[2 b + 2]`` the others, each lane's in its
+      row's order (by source) and padded at the end with weight 0, source 0;
+    - ``lane_w[8 j + q]``, ``lane_src[8 j + q]``: step ``j``'s term for lane
+      ``q``, the source as a position in the step's buffer (an input ``i`` at
+      ``i``, the row of lane ``q'`` of the network's ``m``-th block at
+      ``n_inputs + 8 m + q'``).
+
+    The order of the rows in their blocks changes no sum (the rows of one
+    update are independent); a longest-first order needs fewer padded steps.
+
+    Raises ValueError when the arrays are not consistent packed networks.
+    """
+    node_start = np.asarray(node_start, np.int64)
+    w_start = np.asarray(w_start, np.int64)
+    row_start = np.asarray(row_start, np.int64)
+    link_src = np.asarray(link_src, np.int32)
+    live_start, live, row_split = live_rows(node_start, w_start, row_start, link_src, n_inputs,
+                                            n_outputs)
+    link_w = np.asarray(link_w, np.float64)
+    bias = np.asarray(bias, np.float64)
+    total = int(node_start[-1]) if node_start.shape[0] > 1 else 0
+    if link_w.shape != link_src.shape or bias.shape != (total,):
+        raise ValueError("not consistent packed networks")
+    return _lanes(node_start, w_start, row_start, link_src, link_w, bias, live_start, live,
+                  row_split, n_inputs)
+
+
+@njit(cache=True)
+def _lane_order(rows, row_start, row_split, s):
+    """``rows`` (ascending local indices) sorted by their links from non-inputs,
+    most first, ties in local order (a stable insertion sort: a few dozen rows)."""
+    out = rows.copy()
+    for a in range(1, out.shape[0]):
+        v = out[a]
+        c = row_start[s + v + 1] - row_split[s + v]
+        b = a
+        while b > 0 and row_start[s + out[b - 1] + 1] - row_split[s + out[b - 1]] < c:
+            out[b] = out[b - 1]
+            b -= 1
+        out[b] = v
+    return out
+
+
+@njit(cache=True)
+def _lanes(node_start, w_start, row_start, link_src, link_w, bias, live_start, live, row_split,
+           n_in):
+    """:func:`sparse_lanes` on checked arrays."""
+    n_nets = node_start.shape[0] - 1
+    order = live.copy()
+    blk_start = np.zeros(n_nets + 1, np.int64)
+    n_steps = 0
+    for k in range(max(n_nets, 0)):
+        s = node_start[k]
+        r0 = live_start[k]
+        r1 = live_start[k + 1]
+        order[r0:r1] = _lane_order(live[r0:r1], row_start, row_split, s)
+        for q0 in range(r0, r1, _LANES):
+            n_pre = 0
+            n_rec = 0
+            for q in range(q0, min(q0 + _LANES, r1)):
+                p = s + order[q]
+                n_pre = max(n_pre, row_split[p] - row_start[p])
+                n_rec = max(n_rec, row_start[p + 1] - row_split[p])
+            n_steps += n_pre + n_rec
+        blk_start[k + 1] = blk_start[k] + (r1 - r0 + _LANES - 1) // _LANES
+    n_blocks = blk_start[max(n_nets, 0)]
+    blk_ptr = np.zeros(2 * n_blocks + 1, np.int64)
+    lane_row = np.full(_LANES * n_blocks, -1, np.int64)
+    lane_bias = np.zeros(_LANES * n_blocks, np.float64)
+    lane_src = np.zeros(_LANES * n_steps, np.int32)
+    lane_w = np.zeros(_LANES * n_steps, np.float64)
+    max_n = 1
+    for k in range(max(n_nets, 0)):
+        max_n = max(max_n, node_start[k + 1] - node_start[k])
+    pos = np.zeros(max_n, np.int64)  # buffer position of each live row of one network
+    step = 0
+    for k in range(max(n_nets, 0)):
+        s = node_start[k]
+        r0 = live_start[k]
+        r1 = live_start[k + 1]
+        for q in range(r0, r1):
+            pos[order[q]] = n_in + (q - r0)
+        for b in range(blk_start[k], blk_start[k + 1]):
+            q0 = r0 + (b - blk_start[k]) * _LANES
+            for part in range(2):  # 0: the links from inputs, 1: the others
+                n_part = 0
+                for q in range(q0, min(q0 + _LANES, r1)):
+                    p = s + order[q]
+                    lo = row_start[p] if part == 0 else row_split[p]
+                    hi = row_split[p] if part == 0 else row_start[p + 1]
+                    n_part = max(n_part, hi - lo)
+                    for t in range(hi - lo):
+                        e = _LANES * (step + t) + (q - q0)
+                        src = link_src[lo + t]
+                        lane_src[e] = src if src < n_in else pos[src]
+                        lane_w[e] = link_w[lo + t]
+                step += n_part
+                blk_ptr[2 * b + 1 + part] = step
+            for q in range(q0, min(q0 + _LANES, r1)):
+                lane_row[_LANES * b + (q - q0)] = order[q]
+                lane_bias[_LANES * b + (q - q0)] = bias[s + order[q]]
+    return blk_start, blk_ptr, lane_row, lane_bias, lane_src, lane_w
 
 
 def _rows_consistent(node_start, w_start, row_start, link_src, min_size: int) -> bool:
@@ -534,41 +673,52 @@ def _dense_step(s, n, n_in, x, act, bias, w, w0, scratch):
 
 
 @kernel(fastmath=False, nogil=True)
-def _sparse_step(s, n_in, act, bias, row_start, link_src, link_w, live_rows, r0, r1, row_split,
-                 scratch):
-    """The 5 updates of a sparse network over its live rows ``live_rows[r0:r1]``.
+def _sparse_step(s, x, act, b0, b1, blk_ptr, lane_row, lane_bias, lane_src, lane_w, scratch):
+    """The 5 updates of a sparse network over its blocks of live rows ``b0:b1``
+    (:func:`sparse_lanes`), eight rows per vector register.
 
-    Each row's links are sorted by source, so the inputs' links come first
-    (up to ``row_split``): their sum is the same in all 5 updates and is taken
-    once per tick, a prefix of the same sequential sum (the same bits).
+    Scratch: the inputs' part of every lane's sum in ``[0:S]`` (``S`` = 8 per
+    block; taken once per tick, a prefix of the same sequential sum, so the
+    same bits), then two buffers of ``n_in + S`` entries (the inputs, then the
+    lanes' activations), read and written in turn by the updates: an update
+    reads only the activations of the one before (synchronous).
     """
-    nr = r1 - r0
-    for q in range(nr):
-        p = s + live_rows[_U(r0 + q)]
-        acc = 0.0
-        for j in range(row_start[_U(p)], row_split[_U(p)]):
-            acc += link_w[_U(j)] * act[_U(s + link_src[_U(j)])]
-        scratch[_U(q)] = acc
+    n_in = x.shape[0]
+    n_lanes = 8 * (b1 - b0)
+    m = n_in + n_lanes
+    cur = n_lanes
+    nxt = n_lanes + m
+    for j in range(n_in):
+        scratch[_U(cur + j)] = x[_U(j)]
+        scratch[_U(nxt + j)] = x[_U(j)]
+    for q in range(n_lanes):
+        r = lane_row[_U(8 * b0 + q)]
+        scratch[_U(cur + n_in + q)] = act[_U(s + r)] if r >= 0 else 0.0
+    for b in range(b1 - b0):
+        bb = 2 * (b0 + b)
+        gather_sum8(lane_w, lane_src, blk_ptr[_U(bb)], blk_ptr[_U(bb + 1)], scratch, cur,
+                    scratch, 8 * b)
     for _ in range(N_UPDATES):
-        for q in range(nr):
-            p = s + live_rows[_U(r0 + q)]
-            acc = scratch[_U(q)]
-            for j in range(row_split[_U(p)], row_start[_U(p + 1)]):
-                acc += link_w[_U(j)] * act[_U(s + link_src[_U(j)])]
-            scratch[_U(nr + q)] = min(max(acc - bias[_U(p)], 0.0), 1.0)
-        for q in range(nr):
-            act[_U(s + live_rows[_U(r0 + q)])] = scratch[_U(nr + q)]
+        for b in range(b1 - b0):
+            bb = 2 * (b0 + b)
+            gather_clip8(lane_w, lane_src, blk_ptr[_U(bb + 1)], blk_ptr[_U(bb + 2)], scratch, cur,
+                         scratch, 8 * b, lane_bias, 8 * (b0 + b), scratch, nxt + n_in + 8 * b)
+        cur, nxt = nxt, cur
+    for q in range(n_lanes):
+        r = lane_row[_U(8 * b0 + q)]
+        if r >= 0:
+            act[_U(s + r)] = scratch[_U(cur + n_in + q)]
 
 
 @kernel(fastmath=False, nogil=True)
-def net_step(k, inputs_row, out_row, node_start, bias, act, w_start, w, row_start, link_src,
-             link_w, live_start, live_rows, row_split, scratch):
+def net_step(k, inputs_row, out_row, node_start, bias, act, w_start, w, blk_start, blk_ptr,
+             lane_row, lane_bias, lane_src, lane_w, scratch):
     """One tick of packed network ``k`` (docs/spec.md §2); allocation-free, callable from njit.
 
     Clamps ``inputs_row`` into the input neurons, runs 5 synchronous updates
     in ``act`` and writes ``2 * phi - 1`` of each output into ``out_row``.
     ``scratch`` is float64 with at least :func:`scratch_size` entries
-    (twice the largest network's neuron count plus 16). Each sum adds its terms in
+    (three times the largest network's neuron count plus 24). Each sum adds its terms in
     the order of :class:`Network` (sources in local order, from 0), so the
     two agree bit for bit: in the motor commands and every activation a
     sparse network computes (its live rows, see :func:`live_rows`).
@@ -582,15 +732,15 @@ def net_step(k, inputs_row, out_row, node_start, bias, act, w_start, w, row_star
     else:
         for i in range(n_in):
             act[s + i] = inputs_row[i]
-        _sparse_step(s, n_in, act, bias, row_start, link_src, link_w, live_rows, live_start[k],
-                     live_start[k + 1], row_split, scratch)
+        _sparse_step(s, inputs_row, act, blk_start[k], blk_start[k + 1], blk_ptr, lane_row,
+                     lane_bias, lane_src, lane_w, scratch)
     for j in range(out_row.shape[0]):
         out_row[j] = 2.0 * act[s + n_in + j] - 1.0
 
 
 @njit(cache=True, fastmath=False, parallel=True)
-def step_all(node_start, bias, act, w_start, w, row_start, link_src, link_w, live_start,
-             live_rows, row_split, inputs, out):
+def step_all(node_start, bias, act, w_start, w, blk_start, blk_ptr, lane_row, lane_bias,
+             lane_src, lane_w, inputs, out):
     """One tick of every packed network, prange over chunks of networks.
 
     ``inputs`` is (n_nets, n_inputs), ``out`` (n_nets, n_outputs). One
@@ -604,13 +754,13 @@ def step_all(node_start, bias, act, w_start, w, row_start, link_src, link_w, liv
     max_n = 1
     for k in range(n_nets):
         max_n = max(max_n, node_start[k + 1] - node_start[k])
-    max_n = 2 * max_n + _SCRATCH_EXTRA  # scratch_size
+    max_n = 3 * max_n + _SCRATCH_EXTRA  # scratch_size
     n_chunks = min(n_nets, _N_CHUNKS)
     for c in prange(n_chunks):
         scratch = np.empty(max_n, np.float64)
         for k in range(c * n_nets // n_chunks, (c + 1) * n_nets // n_chunks):
-            net_step(k, inputs[k], out[k], node_start, bias, act, w_start, w, row_start,
-                     link_src, link_w, live_start, live_rows, row_split, scratch)
+            net_step(k, inputs[k], out[k], node_start, bias, act, w_start, w, blk_start,
+                     blk_ptr, lane_row, lane_bias, lane_src, lane_w, scratch)
 
 
 @kernel(nogil=True)
