@@ -15,7 +15,7 @@ PACKED = Path(swarmevo.network.__file__).parent / "packed.py"
 @pytest.mark.slow  # two fresh compiles of the network kernels
 def test_same_file_gives_the_same_bits_and_a_changed_one_does_not(tmp_path):
     same = compare(PACKED, rounds=1, ticks=2, n_paper=6)
-    assert same["paper"]["networks"] == 6 and same["evolved"]["networks"] == 40
+    assert same["paper"]["networks"] == 6 and same["evolved"]["networks"] == 6
     assert same["paper"]["same_bits"] and same["evolved"]["same_bits"]
     assert same["paper"]["this_us"] > 0 and same["paper"]["other_us"] > 0
     # a copy whose motor commands are shifted differs in both sets

@@ -4,8 +4,11 @@ Loads another checkout's ``swarmevo/network/packed.py`` next to the installed
 one (:func:`swarmevo.benchmarks.ab.load_copy`: both compiled afresh, without
 Numba's cache), packs the same genomes with each, and steps them tick after
 tick, as the arena kernel does (``net_step`` per network, one scratch array).
-Two sets: paper-size H networks (5 hidden neurons, 133 links; the dense form)
-and the evolved H population of ``swarmevo bench`` (the sparse form). It says
+Two sets of ``n_paper`` networks (256): paper-size H networks (5 hidden
+neurons, 133 links; the dense form) and the evolved H population of
+``swarmevo bench`` repeated (the sparse form), with 8 rows of inputs in turn
+(as in ``swarmevo bench``: one set of inputs would not show what changes from
+tick to tick). It says
 
 - whether the two give the same bits (motor commands and activations after
   every timed run);
@@ -40,10 +43,12 @@ __all__ = ["compare", "main"]
 def _loop(net_step):
     @njit(cache=False)
     def ticks(n_ticks, inputs, out, nets, scratch):
-        # nets: that version's PackedNetworks.arrays(), whatever arrays it has
-        for _ in range(n_ticks):
-            for k in range(nets[0].shape[0] - 1):
-                net_step(k, inputs[k], out[k], *nets, scratch)
+        # nets: that version's PackedNetworks.arrays(), whatever arrays it has;
+        # inputs: 8 rows per network, one after the other
+        n = nets[0].shape[0] - 1
+        for t in range(n_ticks):
+            for k in range(n):
+                net_step(k, inputs[(t % 8) * n + k], out[k], *nets, scratch)
     return ticks
 
 
@@ -53,7 +58,8 @@ def compare(other: Path | str, rounds: int = 9, ticks: int = 200, n_paper: int =
     here = Path(__file__).resolve().parents[1] / "network" / "packed.py"
     rng = np.random.default_rng(seed)
     sets = {"paper": [Genome.random(rng, "H", hidden=5) for _ in range(n_paper)],
-            "evolved": evolved_genomes()}
+            "evolved": evolved_genomes() * (n_paper // 40 + 1)}
+    sets["evolved"] = sets["evolved"][:n_paper]
     result: dict[str, Any] = {"rounds": rounds, "ticks": ticks}
     with tempfile.TemporaryDirectory(prefix="swarmevo-network-ab-") as folder:
         mods = [load_copy(find_module_file(other, "network/packed.py"), "swarmevo_packed_other",
@@ -63,7 +69,7 @@ def compare(other: Path | str, rounds: int = 9, ticks: int = 200, n_paper: int =
         for name, genomes in sets.items():
             packs = [m.pack(genomes) for m in mods]
             n = packs[0].n_nets
-            x = rng.uniform(0.0, 1.0, (n, packs[0].n_inputs))
+            x = rng.uniform(0.0, 1.0, (8 * n, packs[0].n_inputs))
             arrays = [p.arrays() for p in packs]  # net_step's arguments, in its order
             outs = [np.zeros((n, p.n_outputs)) for p in packs]
             # room for either version's scratch layout
