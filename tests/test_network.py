@@ -565,7 +565,7 @@ def test_sparse_lanes_hold_every_live_row_once_with_its_links_in_order(monkeypat
         rows = p.lane_row[8 * b0:8 * b1].tolist()
         assert sorted(r for r in rows if r >= 0) == live  # every live row once
         assert rows[len(live):] == [-1] * (8 * (b1 - b0) - len(live))  # padding at the end
-        pos = {r: n_in + q for q, r in enumerate(rows) if r >= 0}
+        pos = {r: q for q, r in enumerate(rows) if r >= 0}  # lane positions
         for b in range(b0, b1):
             blocks_seen += 1
             pre = range(int(p.blk_ptr[2 * b]), int(p.blk_ptr[2 * b + 1]))

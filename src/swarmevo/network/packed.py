@@ -400,9 +400,9 @@ def sparse_lanes(node_start: np.ndarray, w_start: np.ndarray, row_start: np.ndar
       steps ``blk_ptr[2 b + 1]:blk_ptr[2 b + 2]`` the others, each lane's in its
       row's order (by source) and padded at the end with weight 0, source 0;
     - ``lane_w[8 j + q]``, ``lane_src[8 j + q]``: step ``j``'s term for lane
-      ``q``, the source as a position in the step's buffer (an input ``i`` at
-      ``i``, the row of lane ``q'`` of the network's ``m``-th block at
-      ``n_inputs + 8 m + q'``).
+      ``q``, its source an input ``i`` (in the input steps: ``i``) or, in the
+      other steps, the row of lane ``q'`` of the network's ``m``-th block
+      (``8 m + q'``, its position in the step's buffer of lane activations).
 
     The order of the rows in their blocks changes no sum (the rows of one
     update are independent); a longest-first order needs fewer padded steps.
@@ -478,7 +478,7 @@ def _lanes(node_start, w_start, row_start, link_src, link_w, bias, live_start, l
         r0 = live_start[k]
         r1 = live_start[k + 1]
         for q in range(r0, r1):
-            pos[order[q]] = n_in + (q - r0)
+            pos[order[q]] = q - r0
         for b in range(blk_start[k], blk_start[k + 1]):
             q0 = r0 + (b - blk_start[k]) * _LANES
             for part in range(2):  # 0: the links from inputs, 1: the others
@@ -678,36 +678,31 @@ def _sparse_step(s, x, act, b0, b1, blk_ptr, lane_row, lane_bias, lane_src, lane
     (:func:`sparse_lanes`), eight rows per vector register.
 
     Scratch: the inputs' part of every lane's sum in ``[0:S]`` (``S`` = 8 per
-    block; taken once per tick, a prefix of the same sequential sum, so the
-    same bits), then two buffers of ``n_in + S`` entries (the inputs, then the
-    lanes' activations), read and written in turn by the updates: an update
-    reads only the activations of the one before (synchronous).
+    block; gathered from ``x`` once per tick, a prefix of the same sequential
+    sum, so the same bits), then two buffers of ``S`` lane activations, read
+    and written in turn by the updates: an update reads only the activations
+    of the one before (synchronous). The other terms' sources are never
+    inputs, so the buffers hold no inputs.
     """
-    n_in = x.shape[0]
     n_lanes = 8 * (b1 - b0)
-    m = n_in + n_lanes
     cur = n_lanes
-    nxt = n_lanes + m
-    for j in range(n_in):
-        scratch[_U(cur + j)] = x[_U(j)]
-        scratch[_U(nxt + j)] = x[_U(j)]
+    nxt = 2 * n_lanes
     for q in range(n_lanes):
         r = lane_row[_U(8 * b0 + q)]
-        scratch[_U(cur + n_in + q)] = act[_U(s + r)] if r >= 0 else 0.0
+        scratch[_U(cur + q)] = act[_U(s + r)] if r >= 0 else 0.0
     for b in range(b1 - b0):
         bb = 2 * (b0 + b)
-        gather_sum8(lane_w, lane_src, blk_ptr[_U(bb)], blk_ptr[_U(bb + 1)], scratch, cur,
-                    scratch, 8 * b)
+        gather_sum8(lane_w, lane_src, blk_ptr[_U(bb)], blk_ptr[_U(bb + 1)], x, 0, scratch, 8 * b)
     for _ in range(N_UPDATES):
         for b in range(b1 - b0):
             bb = 2 * (b0 + b)
             gather_clip8(lane_w, lane_src, blk_ptr[_U(bb + 1)], blk_ptr[_U(bb + 2)], scratch, cur,
-                         scratch, 8 * b, lane_bias, 8 * (b0 + b), scratch, nxt + n_in + 8 * b)
+                         scratch, 8 * b, lane_bias, 8 * (b0 + b), scratch, nxt + 8 * b)
         cur, nxt = nxt, cur
     for q in range(n_lanes):
         r = lane_row[_U(8 * b0 + q)]
         if r >= 0:
-            act[_U(s + r)] = scratch[_U(cur + n_in + q)]
+            act[_U(s + r)] = scratch[_U(cur + q)]
 
 
 @kernel(fastmath=False, nogil=True)
