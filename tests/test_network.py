@@ -614,3 +614,121 @@ def test_sparse_lanes_reject_inconsistent_arrays():
         broken[i] = bad
         with pytest.raises(ValueError, match="not consistent packed networks"):
             netmod.sparse_lanes(*broken)
+
+
+# -- an arena's networks stepped together (group_lanes, group_step) ---------------------
+
+@njit(cache=False)
+def _group_steps(g_size, x, out, node_start, bias, act, w_start, w, blk_start, blk_ptr, lane_row,
+                 lane_bias, lane_src, lane_w, scratch):
+    n_groups = x.shape[1] // g_size
+    for t in range(x.shape[0]):
+        for g in range(n_groups):
+            netmod.group_step(g, x[t, g * g_size:(g + 1) * g_size], out[t, g * g_size:(g + 1) * g_size],
+                              node_start, bias, act, w_start, w, blk_start, blk_ptr, lane_row,
+                              lane_bias, lane_src, lane_w, scratch)
+
+
+@njit(cache=False)
+def _net_steps(x, out, node_start, bias, act, w_start, w, blk_start, blk_ptr, lane_row,
+               lane_bias, lane_src, lane_w, scratch):
+    for t in range(x.shape[0]):
+        for k in range(x.shape[1]):
+            net_step(k, x[t, k], out[t, k], node_start, bias, act, w_start, w, blk_start,
+                     blk_ptr, lane_row, lane_bias, lane_src, lane_w, scratch)
+
+
+def _mixed_genomes(rng, n):
+    """Small random structures (dense form), paper-size and large H networks and
+    mutated ones (sparse form when they have many neurons and few links)."""
+    out = []
+    for i in range(n):
+        kind = i % 4
+        if kind == 0:
+            out.append(random_raw(rng))
+        elif kind == 1:
+            out.append(Genome.random(rng, "H", hidden=int(rng.choice([0, 5, 30, 45]))))
+        else:
+            g = Genome.random(rng, "H", hidden=int(rng.integers(0, 30)))
+            for _ in range(int(rng.integers(0, 40))):
+                g = mutate(g, rng)
+            out.append(g)
+    return out
+
+
+@pytest.mark.parametrize("g_size", [1, 2, 4, 5])
+def test_group_step_gives_the_bits_of_net_step(g_size):
+    rng = np.random.default_rng(40 + g_size)
+    genomes = _mixed_genomes(rng, 4 * g_size)
+    p1, p2 = pack(genomes), pack(genomes)
+    lanes = netmod.group_lanes(p2.node_start, p2.w_start, p2.row_start, p2.link_src, p2.link_w,
+                               p2.bias, g_size)
+    dense = [bool(p1.w_start[k + 1] > p1.w_start[k]) for k in range(p1.n_nets)]
+    assert any(dense) and not all(dense)  # groups of dense and sparse networks together
+    x = rng.uniform(0, 1, (25, len(genomes), 12))
+    x[3, 0, 5] = np.nan  # a NaN input travels the same way in both
+    out1 = np.zeros((25, len(genomes), 2))
+    out2 = np.zeros((25, len(genomes), 2))
+    _net_steps(x, out1, *p1.arrays(), np.zeros(netmod.scratch_size(p1.node_start)))
+    arrays = (p2.node_start, p2.bias, p2.act, p2.w_start, p2.w, *lanes)
+    scratch = np.zeros(netmod.group_scratch_size(p2.node_start, lanes[0]))
+    _group_steps(g_size, x, out2, *arrays, scratch)
+    np.testing.assert_array_equal(out2.view(np.int64), out1.view(np.int64))
+    np.testing.assert_array_equal(p2.act.view(np.int64), p1.act.view(np.int64))
+
+
+def test_group_lanes_of_one_network_are_the_sparse_lanes(monkeypatch):
+    _forced_sparse(monkeypatch)
+    rng = np.random.default_rng(44)
+    p = pack(_mixed_genomes(rng, 12))
+    args = (p.node_start, p.w_start, p.row_start, p.link_src, p.link_w, p.bias)
+    for a, b in zip(netmod.group_lanes(*args, 1), netmod.sparse_lanes(*args), strict=True):
+        assert a.dtype == b.dtype
+        np.testing.assert_array_equal(a, b)
+    with pytest.raises(ValueError, match="group must be at least 1"):
+        netmod.group_lanes(*args, 0)
+
+
+@pytest.mark.parametrize("g_size", [3, 4])
+def test_group_lanes_share_blocks_longest_rows_first(monkeypatch, g_size):
+    _forced_sparse(monkeypatch)
+    rng = np.random.default_rng(45)
+    p = pack(_mixed_genomes(rng, 3 * g_size + 1))  # the last group is short
+    n_in = p.n_inputs
+    bs, bp, lrow, lbias, lsrc, lw = netmod.group_lanes(
+        p.node_start, p.w_start, p.row_start, p.link_src, p.link_w, p.bias, g_size)
+    n_groups = -(-p.n_nets // g_size)
+    assert bs.shape == (n_groups + 1,)
+    for g in range(n_groups):
+        k0, k1 = g * g_size, min((g + 1) * g_size, p.n_nets)
+        s = int(p.node_start[k0])
+        live = sorted(int(p.node_start[k] - s + r) for k in range(k0, k1)
+                      for r in p.live_rows[p.live_start[k]:p.live_start[k + 1]])
+        rows = lrow[8 * bs[g]:8 * bs[g + 1]].tolist()
+        assert bs[g + 1] - bs[g] == (len(live) + 7) // 8
+        assert sorted(r for r in rows if r >= 0) == live
+        used = [r for r in rows if r >= 0]
+        n_rec = [int(p.row_start[s + r + 1] - p.row_split[s + r]) for r in used]
+        assert n_rec == sorted(n_rec, reverse=True)  # longest first, across the group
+        pos = {r: q for q, r in enumerate(rows) if r >= 0}
+        for b in range(bs[g], bs[g + 1]):
+            steps = range(int(bp[2 * b]), int(bp[2 * b + 2]))
+            n_pre_steps = int(bp[2 * b + 1] - bp[2 * b])
+            for q in range(8):
+                r = rows[8 * (b - bs[g]) + q]
+                if r < 0:
+                    assert all(lw[8 * j + q] == 0.0 for j in steps) and lbias[8 * b + q] == 0.0
+                    continue
+                k = int(np.searchsorted(p.node_start, s + r, side="right")) - 1
+                m, ks = k - k0, int(p.node_start[k])
+                assert lbias[8 * b + q] == p.bias[s + r]
+                want = []
+                for j in range(int(p.row_start[s + r]), int(p.row_start[s + r + 1])):
+                    src = int(p.link_src[j])
+                    want.append((m * n_in + src if src < n_in else pos[ks - s + src],
+                                 float(p.link_w[j])))
+                got = [(int(lsrc[8 * j + q]), float(lw[8 * j + q])) for j in steps]
+                n_pre = int(p.row_split[s + r] - p.row_start[s + r])
+                got_pre, got_rec = got[:n_pre_steps], got[n_pre_steps:]
+                assert got_pre[:n_pre] + got_rec[:len(want) - n_pre] == want
+                assert all(w == 0.0 for _, w in got_pre[n_pre:] + got_rec[len(want) - n_pre:])

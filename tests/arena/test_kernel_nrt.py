@@ -62,7 +62,7 @@ _PROBE = textwrap.dedent("""
     ir = "".join(irs.values())
     asm = "".join(asms.values())
     # the callees' bodies are in: the tick is all there
-    assert "sense_arena" in ir and "move_robots" in ir and "net_step" in ir
+    assert "sense_arena" in ir and "move_robots" in ir and "group_step" in ir
     print(ir.count("NRT_incref") + ir.count("NRT_decref"), asm.count("\\tlock"))
 """)
 

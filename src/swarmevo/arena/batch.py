@@ -31,7 +31,7 @@ from swarmevo.arena.schedule import (
 )
 from swarmevo.arena.sensors import sensor_scratch_size
 from swarmevo.arena.stations import RECHARGE_RULES, palette
-from swarmevo.network.packed import scratch_size, sparse_lanes
+from swarmevo.network.packed import group_lanes, group_scratch_size
 
 # Names of the per-arena state arrays, in snapshot order.
 _STATE = ("stations", "pose", "supply", "occupant", "since", "charge", "recharge", "mode",
@@ -195,13 +195,14 @@ class ArenaBatch:
 
     def _set_net(self, net: dict) -> None:
         self._net = net
-        n_net = scratch_size(net["node_start"])
+        # what the sparse steps read: derived (and checked), never read from a snapshot;
+        # one group of networks per arena, stepped together (network.packed.group_step)
+        derived = group_lanes(net["node_start"], net["w_start"], net["row_start"],
+                              net["link_src"], net["link_w"], net["bias"], self.n_robots)
+        n_net = group_scratch_size(net["node_start"], derived[0])
         self._params = self._params._replace(net_scratch=n_net)
         n_vis = sensor_scratch_size(self.n_stations + self.n_robots, len(self._geo.boxes))
         self._scratch = np.zeros((self.n_arenas, n_net + n_vis))
-        # what the sparse step reads: derived (and checked), never read from a snapshot
-        derived = sparse_lanes(net["node_start"], net["w_start"], net["row_start"],
-                               net["link_src"], net["link_w"], net["bias"])
         self._nets = K.Nets(*(net[name] for name in _NET), *derived)
 
     # ---------------------------------------------------------------- genomes

@@ -37,7 +37,7 @@ from swarmevo.arena.noise import add_sensor_noise
 from swarmevo.arena.physics import move_robots
 from swarmevo.arena.sensors import sensors
 from swarmevo.arena.stations import fill_station_colors, update_stations
-from swarmevo.network import net_step
+from swarmevo.network.packed import group_step
 
 #: Scalar settings. Lengths in m, times in ticks (``dt`` in s), ``fov`` in rad;
 #: ``net_scratch``: the network part of each arena's scratch row;
@@ -64,8 +64,9 @@ State = namedtuple("State", [
 #: station to ``x``, ``y``; float64, NaN for mode events).
 Events = namedtuple("Events", ["start", "tick", "station", "mode", "x", "y"])
 #: The arrays of :class:`swarmevo.network.PackedNetworks`: the networks' definition
-#: (the first eight, what a snapshot keeps) and the sparse step's lanes derived from
-#: it by ``swarmevo.network.packed.sparse_lanes`` (the last six).
+#: (the first eight, what a snapshot keeps) and the lanes derived from it that the
+#: sparse networks of each arena share (the last six,
+#: ``swarmevo.network.packed.group_lanes`` with one group per arena).
 Nets = namedtuple("Nets", [
     "node_start", "bias", "act", "w_start", "w", "row_start", "link_src", "link_w",
     "blk_start", "blk_ptr", "lane_row", "lane_bias", "lane_src", "lane_w"])
@@ -160,16 +161,15 @@ def arena_ticks(a, n_ticks, t0, use_networks, actions, p, geo, st, ev, net, buf)
     from ``actions[A, R, 2]`` and the sensors are skipped (they would change
     nothing: observations are computed on demand).
     """
-    n_robots = st.pose.shape[1]
     net_scratch = buf.scratch[a, :p.net_scratch]
     for k in range(n_ticks):
         t = t0 + k
         if use_networks:
             sense_arena(a, t, p, geo, st, buf)
-            for r in range(n_robots):
-                net_step(a * n_robots + r, buf.inputs[a, r], buf.motors[a, r], net.node_start,
-                         net.bias, net.act, net.w_start, net.w, net.blk_start, net.blk_ptr,
-                         net.lane_row, net.lane_bias, net.lane_src, net.lane_w, net_scratch)
+            # the arena's networks together: its robots' live rows share vector blocks
+            group_step(a, buf.inputs[a], buf.motors[a], net.node_start, net.bias, net.act,
+                       net.w_start, net.w, net.blk_start, net.blk_ptr, net.lane_row,
+                       net.lane_bias, net.lane_src, net.lane_w, net_scratch)
             m = buf.motors[a]
         else:
             m = actions[a]

@@ -108,12 +108,20 @@ def _proximity_core(px, py, ch, sh, radius, self_idx, width, height, boxes, disc
     within reach) and mapped to ``1 - d / range`` at the end.
     """
     n_r = prox_dirs.shape[0]
+    # a ray starting farther than its range from every wall line cannot see a wall
+    # within range (the distance along it is at least the perpendicular one), and
+    # any distance of at least the range reads 0: such rays skip the divisions and
+    # read the same. The margin covers |u| rounding a little above 1.
+    far = prox_range * (1.0 + 1e-9)
     for k in range(n_r):
         ux, uy = _ray(ch, sh, prox_dirs, k)
         ox = px + radius * ux
         oy = py + radius * uy
         if ox <= 0.0 or ox >= width or oy <= 0.0 or oy >= height:
             out[_U(off + k)] = 0.0
+            continue
+        if far < ox and far < oy and ox < width - far and oy < height - far:
+            out[_U(off + k)] = _INF
             continue
         s = _INF
         if ux > 0.0:

@@ -328,7 +328,7 @@ def pack(
     link_w = np.ascontiguousarray(kept_w, dtype=np.float64)
     live_start, live, row_split = live_rows(node_start, w_start, row_start, link_src, n_in, n_out)
     lanes = _lanes(node_start, w_start, row_start, link_src, link_w, bias, live_start, live,
-                   row_split, n_in)
+                   row_split, n_in, 1)
     return PackedNetworks(
         n_inputs=n_in,
         n_outputs=n_out,
@@ -413,6 +413,35 @@ def sparse_lanes(node_start: np.ndarray, w_start: np.ndarray, row_start: np.ndar
     w_start = np.asarray(w_start, np.int64)
     row_start = np.asarray(row_start, np.int64)
     link_src = np.asarray(link_src, np.int32)
+    return _checked_lanes(node_start, w_start, row_start, link_src, link_w, bias, n_inputs,
+                          n_outputs, 1)
+
+
+def group_lanes(node_start: np.ndarray, w_start: np.ndarray, row_start: np.ndarray,
+                link_src: np.ndarray, link_w: np.ndarray, bias: np.ndarray, group: int,
+                n_inputs: int = 12, n_outputs: int = 2) -> tuple[np.ndarray, ...]:
+    """:func:`sparse_lanes` for groups of ``group`` consecutive networks stepped
+    together by :func:`group_step` (an arena's robots): the live rows of a
+    group's sparse networks share its blocks, longest first across the group,
+    so fewer lanes and steps are padding than with a block list per network.
+
+    The same arrays, per group ``g`` in place of network ``k``: ``blk_start[g]``;
+    ``lane_row`` counts neurons from the group's first one; an input step's
+    source is ``m * n_inputs + i``, input ``i`` of the group's ``m``-th network
+    (its row of the group's inputs); the other steps' sources are positions in
+    the group's buffer of lane activations. Every sum keeps its terms in its
+    row's order, so the bits are those of :func:`net_step`.
+    """
+    if int(group) < 1:
+        raise ValueError(f"group must be at least 1, got {group}")
+    node_start = np.asarray(node_start, np.int64)
+    return _checked_lanes(node_start, np.asarray(w_start, np.int64),
+                          np.asarray(row_start, np.int64), np.asarray(link_src, np.int32),
+                          link_w, bias, n_inputs, n_outputs, int(group))
+
+
+def _checked_lanes(node_start, w_start, row_start, link_src, link_w, bias, n_inputs, n_outputs,
+                   group):
     live_start, live, row_split = live_rows(node_start, w_start, row_start, link_src, n_inputs,
                                             n_outputs)
     link_w = np.asarray(link_w, np.float64)
@@ -421,13 +450,14 @@ def sparse_lanes(node_start: np.ndarray, w_start: np.ndarray, row_start: np.ndar
     if link_w.shape != link_src.shape or bias.shape != (total,):
         raise ValueError("not consistent packed networks")
     return _lanes(node_start, w_start, row_start, link_src, link_w, bias, live_start, live,
-                  row_split, n_inputs)
+                  row_split, n_inputs, group)
 
 
 @njit(cache=True)
 def _lane_order(rows, row_start, row_split, s):
-    """``rows`` (ascending local indices) sorted by their links from non-inputs,
-    most first, ties in local order (a stable insertion sort: a few dozen rows)."""
+    """``rows`` (ascending indices from neuron ``s``) sorted by their links from
+    non-inputs, most first, ties in index order (a stable insertion sort: a few
+    dozen rows)."""
     out = rows.copy()
     for a in range(1, out.shape[0]):
         v = out[a]
@@ -442,17 +472,29 @@ def _lane_order(rows, row_start, row_split, s):
 
 @njit(cache=True)
 def _lanes(node_start, w_start, row_start, link_src, link_w, bias, live_start, live, row_split,
-           n_in):
-    """:func:`sparse_lanes` on checked arrays."""
+           n_in, group):
+    """:func:`sparse_lanes` (``group`` 1) and :func:`group_lanes` on checked arrays.
+
+    A group is ``group`` consecutive networks (the last may be short); its live
+    rows share its blocks. Rows are numbered from the group's first neuron
+    ``s``: in local order for ``group`` 1, and in network order, then local
+    order, in a larger group (the neurons of consecutive networks are
+    consecutive)."""
     n_nets = node_start.shape[0] - 1
+    n_groups = (max(n_nets, 0) + group - 1) // group
     order = live.copy()
-    blk_start = np.zeros(n_nets + 1, np.int64)
+    blk_start = np.zeros(n_groups + 1, np.int64)
     n_steps = 0
-    for k in range(max(n_nets, 0)):
-        s = node_start[k]
-        r0 = live_start[k]
-        r1 = live_start[k + 1]
-        order[r0:r1] = _lane_order(live[r0:r1], row_start, row_split, s)
+    for g in range(n_groups):
+        k0 = g * group
+        k1 = min(k0 + group, n_nets)
+        s = node_start[k0]
+        r0 = live_start[k0]
+        r1 = live_start[k1]
+        for k in range(k0, k1):  # live rows from the group's first neuron
+            for q in range(live_start[k], live_start[k + 1]):
+                order[q] = live[q] + node_start[k] - s
+        order[r0:r1] = _lane_order(order[r0:r1], row_start, row_split, s)
         for q0 in range(r0, r1, _LANES):
             n_pre = 0
             n_rec = 0
@@ -461,26 +503,27 @@ def _lanes(node_start, w_start, row_start, link_src, link_w, bias, live_start, l
                 n_pre = max(n_pre, row_split[p] - row_start[p])
                 n_rec = max(n_rec, row_start[p + 1] - row_split[p])
             n_steps += n_pre + n_rec
-        blk_start[k + 1] = blk_start[k] + (r1 - r0 + _LANES - 1) // _LANES
-    n_blocks = blk_start[max(n_nets, 0)]
+        blk_start[g + 1] = blk_start[g] + (r1 - r0 + _LANES - 1) // _LANES
+    n_blocks = blk_start[n_groups]
     blk_ptr = np.zeros(2 * n_blocks + 1, np.int64)
     lane_row = np.full(_LANES * n_blocks, -1, np.int64)
     lane_bias = np.zeros(_LANES * n_blocks, np.float64)
     lane_src = np.zeros(_LANES * n_steps, np.int32)
     lane_w = np.zeros(_LANES * n_steps, np.float64)
     max_n = 1
-    for k in range(max(n_nets, 0)):
-        max_n = max(max_n, node_start[k + 1] - node_start[k])
-    pos = np.zeros(max_n, np.int64)  # buffer position of each live row of one network
+    for g in range(n_groups):
+        max_n = max(max_n, node_start[min((g + 1) * group, n_nets)] - node_start[g * group])
+    pos = np.zeros(max_n, np.int64)  # buffer position of each live row of one group
     step = 0
-    for k in range(max(n_nets, 0)):
-        s = node_start[k]
-        r0 = live_start[k]
-        r1 = live_start[k + 1]
+    for g in range(n_groups):
+        k0 = g * group
+        s = node_start[k0]
+        r0 = live_start[k0]
+        r1 = live_start[min(k0 + group, n_nets)]
         for q in range(r0, r1):
             pos[order[q]] = q - r0
-        for b in range(blk_start[k], blk_start[k + 1]):
-            q0 = r0 + (b - blk_start[k]) * _LANES
+        for b in range(blk_start[g], blk_start[g + 1]):
+            q0 = r0 + (b - blk_start[g]) * _LANES
             for part in range(2):  # 0: the links from inputs, 1: the others
                 n_part = 0
                 for q in range(q0, min(q0 + _LANES, r1)):
@@ -488,10 +531,14 @@ def _lanes(node_start, w_start, row_start, link_src, link_w, bias, live_start, l
                     lo = row_start[p] if part == 0 else row_split[p]
                     hi = row_split[p] if part == 0 else row_start[p + 1]
                     n_part = max(n_part, hi - lo)
+                    k = k0  # the row's network: its sources are local to it
+                    while node_start[k + 1] <= p:
+                        k += 1
                     for t in range(hi - lo):
                         e = _LANES * (step + t) + (q - q0)
                         src = link_src[lo + t]
-                        lane_src[e] = src if src < n_in else pos[src]
+                        lane_src[e] = ((k - k0) * n_in + src if src < n_in
+                                       else pos[node_start[k] - s + src])
                         lane_w[e] = link_w[lo + t]
                 step += n_part
                 blk_ptr[2 * b + 1 + part] = step
@@ -673,9 +720,12 @@ def _dense_step(s, n, n_in, x, act, bias, w, w0, scratch):
 
 
 @kernel(fastmath=False, nogil=True)
-def _sparse_step(s, x, act, b0, b1, blk_ptr, lane_row, lane_bias, lane_src, lane_w, scratch):
-    """The 5 updates of a sparse network over its blocks of live rows ``b0:b1``
-    (:func:`sparse_lanes`), eight rows per vector register.
+def _sparse_step(s, x, xb, act, b0, b1, blk_ptr, lane_row, lane_bias, lane_src, lane_w,
+                 scratch):
+    """The 5 updates of sparse networks over their blocks of live rows ``b0:b1``
+    (:func:`sparse_lanes`, :func:`group_lanes`), eight rows per vector register;
+    ``s``: the first neuron the lanes' rows count from, ``x[xb:]``: the inputs
+    the input steps' sources index.
 
     Scratch: the inputs' part of every lane's sum in ``[0:S]`` (``S`` = 8 per
     block; gathered from ``x`` once per tick, a prefix of the same sequential
@@ -692,7 +742,7 @@ def _sparse_step(s, x, act, b0, b1, blk_ptr, lane_row, lane_bias, lane_src, lane
         scratch[_U(cur + q)] = act[_U(s + r)] if r >= 0 else 0.0
     for b in range(b1 - b0):
         bb = 2 * (b0 + b)
-        gather_sum8(lane_w, lane_src, blk_ptr[_U(bb)], blk_ptr[_U(bb + 1)], x, 0, scratch, 8 * b)
+        gather_sum8(lane_w, lane_src, blk_ptr[_U(bb)], blk_ptr[_U(bb + 1)], x, xb, scratch, 8 * b)
     for _ in range(N_UPDATES):
         for b in range(b1 - b0):
             bb = 2 * (b0 + b)
@@ -727,10 +777,50 @@ def net_step(k, inputs_row, out_row, node_start, bias, act, w_start, w, blk_star
     else:
         for i in range(n_in):
             act[s + i] = inputs_row[i]
-        _sparse_step(s, inputs_row, act, blk_start[k], blk_start[k + 1], blk_ptr, lane_row,
+        _sparse_step(s, inputs_row, 0, act, blk_start[k], blk_start[k + 1], blk_ptr, lane_row,
                      lane_bias, lane_src, lane_w, scratch)
     for j in range(out_row.shape[0]):
         out_row[j] = 2.0 * act[s + n_in + j] - 1.0
+
+
+@kernel(fastmath=False, nogil=True)
+def group_step(g, inputs, out, node_start, bias, act, w_start, w, blk_start, blk_ptr, lane_row,
+               lane_bias, lane_src, lane_w, scratch):
+    """One tick of the networks of group ``g`` (``inputs.shape[0]`` consecutive
+    networks from ``g * inputs.shape[0]``), stepped together (docs/spec.md §2).
+
+    The lanes are :func:`group_lanes`' for that group size; ``inputs``
+    (C-contiguous) and ``out`` hold one row per network of the group. The same
+    bits as :func:`net_step` on each network in turn: a dense network takes its
+    own dense step, and the sparse ones share the group's blocks, each sum in
+    its row's order. ``scratch``: at least :func:`group_scratch_size` entries.
+    """
+    group = inputs.shape[0]
+    n_in = inputs.shape[1]
+    k0 = g * group
+    k1 = min(k0 + group, node_start.shape[0] - 1)
+    for k in range(k0, k1):
+        s = node_start[k]
+        n = node_start[k + 1] - s
+        w0 = w_start[k]
+        if n > n_in and w_start[k + 1] - w0 == n * (n - n_in):
+            _dense_step(s, n, n_in, inputs[k - k0], act, bias, w, w0, scratch)
+        else:
+            for i in range(n_in):
+                act[s + i] = inputs[k - k0, i]
+    if blk_start[g + 1] > blk_start[g]:
+        _sparse_step(node_start[k0], inputs.reshape(inputs.size), 0, act, blk_start[g],
+                     blk_start[g + 1], blk_ptr, lane_row, lane_bias, lane_src, lane_w, scratch)
+    for k in range(k0, k1):
+        for j in range(out.shape[1]):
+            out[k - k0, j] = 2.0 * act[node_start[k] + n_in + j] - 1.0
+
+
+def group_scratch_size(node_start: np.ndarray, blk_start: np.ndarray) -> int:
+    """Scratch length :func:`group_step` needs: a dense step's (:func:`scratch_size`)
+    or three buffers of the largest group's lanes, whichever is more."""
+    blocks = int(np.diff(blk_start).max()) if blk_start.shape[0] > 1 else 0
+    return max(scratch_size(node_start), 3 * _LANES * blocks)
 
 
 @njit(cache=True, fastmath=False, parallel=True)
