@@ -15,7 +15,7 @@ from swarmevo.cli import app
 FULL_TICK_KEYS = ("single_arena_robot_ticks_per_s", "batch_robot_ticks_per_s",
                   "batch_evolved_robot_ticks_per_s", "batch_arenas",
                   "robots_per_arena", "ticks", "repeats", "compile_seconds", "threads")
-BREAKDOWN_KEYS = ("network_us", "network_evolved_us", "vision_us", "proximity_us", "physics_stations_us",
+BREAKDOWN_KEYS = ("network_us", "network_evolved_us", "network_evolved_arena_us", "vision_us", "proximity_us", "physics_stations_us",
                   "python_overhead_us_per_evaluation", "island_cycle_us_per_evaluation",
                   "pack_us_per_evaluation", "python_overhead_us_per_robot_tick",
                   "sum_of_components_us")

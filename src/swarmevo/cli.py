@@ -224,7 +224,8 @@ def bench(
     v2.1 preparation, what the experiments run), compile_seconds, and the
     settings. Breakdown, one thread, microseconds per robot-tick:
     network_us (one network tick, 5 updates, PackedNetworks.step; and
-    network_evolved_us with the evolved networks), vision_us
+    network_evolved_us with the evolved networks; network_evolved_arena_us:
+    those stepped four at once as the arena kernel does, group_step), vision_us
     and proximity_us (one call, over robot poses recorded from a real run),
     physics_stations_us (a tick without sensors and networks: motion,
     collisions, stations, encounters; ArenaBatch.step_actions) and their

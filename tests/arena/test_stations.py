@@ -4,10 +4,19 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from swarmevo.arena.batch import ArenaBatch
 from swarmevo.arena.config import ArenaConfig
-from swarmevo.arena.stations import BLACK, BLUE, RED, station_color_code, update_stations
+from swarmevo.arena.stations import (
+    BLACK,
+    BLUE,
+    RED,
+    fill_station_colors,
+    station_color_code,
+    update_stations,
+)
 
 MAX, CHARGE, RECHARGE = 20, 25, 125
 RANGE = 0.11
@@ -178,3 +187,22 @@ def test_accounting_in_full_runs():
     # 125 ticks with nobody near), so the supply changes count both exactly
     assert np.array_equal(total, drawn)
     assert np.array_equal(b.array("supply").sum(axis=1), cfg.max_supply * 10 - drawn + restored)
+
+
+@settings(max_examples=300, deadline=None)
+@given(t=st.integers(0, 10**9), period=st.integers(1, 25), data=st.data())
+def test_station_colours_of_a_tick_are_each_stations_code(t, period, data):
+    # fill_station_colors reduces t once per tick; every station must still get the
+    # colour station_color_code gives it, phases outside [0, period) included
+    black = data.draw(st.integers(0, period))
+    n = data.draw(st.integers(1, 12))
+    modes = np.array(data.draw(st.lists(st.integers(0, 2), min_size=n, max_size=n)), np.int64)
+    phases = np.array(data.draw(st.lists(st.integers(-3 * period, 3 * period), min_size=n,
+                                         max_size=n)), np.int64)
+    supply = np.array(data.draw(st.lists(st.integers(-1, 3), min_size=n, max_size=n)), np.int64)
+    palette = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+    out = np.full((n, 3), np.nan)
+    fill_station_colors(modes, phases, supply, t, period, black, palette, out)
+    want = [palette[station_color_code(m, p, s, t, period, black)]
+            for m, p, s in zip(modes, phases, supply, strict=True)]
+    np.testing.assert_array_equal(out, np.array(want))

@@ -170,7 +170,17 @@ def station_color_code(mode, phase, supply, t, blink_period, blink_black):
         return BLACK
     if mode == 0:
         return RED
-    if (t + phase) % blink_period < blink_black:
+    return _blink_color(mode, (t + phase) % blink_period, supply, blink_black)
+
+
+@kernel(inline="always")
+def _blink_color(mode, tp, supply, blink_black):
+    """:func:`station_color_code` with ``tp = (t + phase) % blink_period`` given."""
+    if supply <= 0:
+        return BLACK
+    if mode == 0:
+        return RED
+    if tp < blink_black:
         return BLACK
     return RED if mode == 1 else BLUE
 
@@ -181,9 +191,20 @@ def fill_station_colors(modes, phases, supply, t, blink_period, blink_black, pal
 
     ``palette[3, 3]`` holds the RGB of BLACK, RED and BLUE.
     """
+    # (t + phase) % blink_period from t's remainder, taken once: an integer division
+    # per station per tick was a tenth of the sensing. The same value for a phase in
+    # [0, blink_period) (as drawn); any other phase takes the general path.
+    t_mod = t % blink_period if blink_period > 0 else 0
     for s in range(modes.shape[0]):
         us = _U(s)
-        c = station_color_code(modes[us], phases[us], supply[us], t, blink_period, blink_black)
+        phase = phases[us]
+        if 0 <= phase < blink_period:
+            v = t_mod + phase
+            if v >= blink_period:
+                v -= blink_period
+            c = _blink_color(modes[us], v, supply[us], blink_black)
+        else:
+            c = station_color_code(modes[us], phase, supply[us], t, blink_period, blink_black)
         out[_U(s), 0] = palette[_U(c), 0]
         out[_U(s), 1] = palette[_U(c), 1]
         out[_U(s), 2] = palette[_U(c), 2]

@@ -185,8 +185,10 @@ def _wall_integral(px, py, ch, sh, t_a, a_a, pa, t_b, a_b, pb, width, height, st
     # whatever the rounding of pa
     base = math.floor(pa / per) * per
     k_next = math.floor((pa - base) / stripe_len) + 1.0
-    # the current segment lies in stripe k_next - 1 of this period
-    ci = int(k_next - 1.0) % n_col
+    # the current segment lies in stripe k_next - 1 of this period (two colours, the
+    # paper's: a mask, not an integer division)
+    k_cur = int(k_next - 1.0)
+    ci = k_cur & 1 if n_col == 2 and k_cur >= 0 else k_cur % n_col
     while True:
         e_loc = k_next * stripe_len
         if e_loc >= per:

@@ -12,6 +12,10 @@ default docs/spec.md §4 arena with paper-size networks (``Genome.random`` "H",
   preparation selected (``benchmarks/data/evolved-H.json``, a copy of
   ``docs/results/v2.1-prepare/H.json``: 25 hidden neurons and 129 link genes
   on average, about half the hidden neurons without a path to an output);
+- ``network_evolved_arena_us``: the evolved networks stepped as the arena
+  kernel steps them: the four of an arena at once (``group_step``, their live
+  rows sharing blocks of vector lanes, :func:`swarmevo.network.group_lanes`),
+  per network tick;
 - ``vision_us`` / ``proximity_us``: one call of
   :func:`swarmevo.arena.vision.vision` / :func:`swarmevo.arena.proximity.proximity`
   from a compiled loop over robot poses, stations and station colours
@@ -31,7 +35,7 @@ default docs/spec.md §4 arena with paper-size networks (``Genome.random`` "H",
 
 Only public interfaces are used (``ArenaBatch`` run/step_actions/observations/
 array/scene, ``pack`` and ``PackedNetworks.step``, ``vision``, ``proximity``,
-``Island``), so the numbers stay comparable across kernel rewrites. Compile
+``Island``, ``group_lanes`` and ``group_step``), so the numbers stay comparable across kernel rewrites. Compile
 time (or cache loading) happens in warm-up calls and is excluded.
 
 Run: ``.venv/bin/python -m swarmevo.benchmarks.breakdown``.
@@ -55,6 +59,7 @@ from swarmevo.arena.layout import box_arrays
 from swarmevo.arena.proximity import proximity, proximity_dirs
 from swarmevo.arena.vision import vision, vision_scratch_size
 from swarmevo.benchmarks.network import best_seconds
+from swarmevo.network import group_step
 
 __all__ = ["Recording", "bench_breakdown", "one_thread", "record_scenes"]
 
@@ -202,7 +207,41 @@ def bench_network_step(rec: Recording, n_nets: int = 1024, ticks: int = 200, see
     evolved = evolved_genomes()
     evolved = [evolved[i % len(evolved)] for i in range(n_nets)]
     return {"network_us": _network_us(rec, genomes, ticks, repeats),
-            "network_evolved_us": _network_us(rec, evolved, ticks, repeats)}
+            "network_evolved_us": _network_us(rec, evolved, ticks, repeats),
+            "network_evolved_arena_us": _group_us(rec, evolved, ticks, repeats)}
+
+
+@njit(cache=True)
+def _group_ticks(group, ticks, xs, out, node_start, bias, act, w_start, w, blk_start, blk_ptr,
+                 lane_row, lane_bias, lane_src, lane_w, scratch):
+    n_groups = out.shape[0] // group
+    for t in range(ticks):
+        x = xs[t % xs.shape[0]]
+        for g in range(n_groups):
+            group_step(g, x[g * group:(g + 1) * group], out[g * group:(g + 1) * group],
+                       node_start, bias, act, w_start, w, blk_start, blk_ptr, lane_row,
+                       lane_bias, lane_src, lane_w, scratch)
+
+
+def _group_us(rec: Recording, genomes: list, ticks: int, repeats: int) -> float:
+    """One network tick, the networks stepped in groups of an arena's robots."""
+    from swarmevo.network import group_lanes, group_scratch_size, pack
+
+    group = ArenaConfig().n_robots
+    genomes = genomes[:len(genomes) // group * group]
+    p = pack(genomes)
+    lanes = group_lanes(p.node_start, p.w_start, p.row_start, p.link_src, p.link_w, p.bias,
+                        group)
+    rows = rec.inputs.reshape(-1, p.n_inputs)
+    k = max(1, min(8, rows.shape[0] // p.n_nets))
+    xs = np.ascontiguousarray(np.stack([np.resize(rows[i * p.n_nets:], (p.n_nets, p.n_inputs))
+                                        for i in range(k)]))
+    out = np.empty((p.n_nets, p.n_outputs))
+    scratch = np.zeros(group_scratch_size(p.node_start, lanes[0]))
+    args = (p.node_start, p.bias, p.act, p.w_start, p.w, *lanes, scratch)
+    _group_ticks(group, 1, xs, out, *args)  # compiles or loads the cache
+    seconds = best_seconds(lambda: _group_ticks(group, ticks, xs, out, *args), repeats)
+    return seconds / (ticks * p.n_nets) * 1e6
 
 
 def _network_us(rec: Recording, genomes: list, ticks: int, repeats: int) -> float:

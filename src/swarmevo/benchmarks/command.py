@@ -27,7 +27,7 @@ from swarmevo.errors import UsageError
 __all__ = ["format_lines", "run_bench"]
 
 #: printed under these headings, in this order (the rest go under the first)
-_BREAKDOWN = ("network_us", "network_evolved_us", "vision_us", "proximity_us", "physics_stations_us",
+_BREAKDOWN = ("network_us", "network_evolved_us", "network_evolved_arena_us", "vision_us", "proximity_us", "physics_stations_us",
               "sum_of_components_us", "python_overhead_us_per_evaluation",
               "island_cycle_us_per_evaluation", "pack_us_per_evaluation",
               "python_overhead_us_per_robot_tick", "evaluation_ticks", "step_actions_call_us",

@@ -19,7 +19,16 @@ The genome is read by duck typing (docs/spec.md §1, design.md "Genome"): it nee
 arrays ``node_ids``, ``node_bias``, ``link_src``, ``link_dst``, ``link_weight``.
 """
 
-from swarmevo.network.packed import PackedNetworks, net_step, pack, reset_net, step_all
+from swarmevo.network.packed import (
+    PackedNetworks,
+    group_lanes,
+    group_scratch_size,
+    group_step,
+    net_step,
+    pack,
+    reset_net,
+    step_all,
+)
 from swarmevo.network.reference import N_UPDATES, OUTPUT_BIAS, Network
 
 __all__ = [
@@ -27,6 +36,9 @@ __all__ = [
     "OUTPUT_BIAS",
     "Network",
     "PackedNetworks",
+    "group_lanes",
+    "group_scratch_size",
+    "group_step",
     "net_step",
     "pack",
     "reset_net",
