@@ -409,12 +409,8 @@ def sparse_lanes(node_start: np.ndarray, w_start: np.ndarray, row_start: np.ndar
 
     Raises ValueError when the arrays are not consistent packed networks.
     """
-    node_start = np.asarray(node_start, np.int64)
-    w_start = np.asarray(w_start, np.int64)
-    row_start = np.asarray(row_start, np.int64)
-    link_src = np.asarray(link_src, np.int32)
-    return _checked_lanes(node_start, w_start, row_start, link_src, link_w, bias, n_inputs,
-                          n_outputs, 1)
+    return group_lanes(node_start, w_start, row_start, link_src, link_w, bias, 1, n_inputs,
+                       n_outputs)
 
 
 def group_lanes(node_start: np.ndarray, w_start: np.ndarray, row_start: np.ndarray,
@@ -435,13 +431,9 @@ def group_lanes(node_start: np.ndarray, w_start: np.ndarray, row_start: np.ndarr
     if int(group) < 1:
         raise ValueError(f"group must be at least 1, got {group}")
     node_start = np.asarray(node_start, np.int64)
-    return _checked_lanes(node_start, np.asarray(w_start, np.int64),
-                          np.asarray(row_start, np.int64), np.asarray(link_src, np.int32),
-                          link_w, bias, n_inputs, n_outputs, int(group))
-
-
-def _checked_lanes(node_start, w_start, row_start, link_src, link_w, bias, n_inputs, n_outputs,
-                   group):
+    w_start = np.asarray(w_start, np.int64)
+    row_start = np.asarray(row_start, np.int64)
+    link_src = np.asarray(link_src, np.int32)
     live_start, live, row_split = live_rows(node_start, w_start, row_start, link_src, n_inputs,
                                             n_outputs)
     link_w = np.asarray(link_w, np.float64)
@@ -450,7 +442,7 @@ def _checked_lanes(node_start, w_start, row_start, link_src, link_w, bias, n_inp
     if link_w.shape != link_src.shape or bias.shape != (total,):
         raise ValueError("not consistent packed networks")
     return _lanes(node_start, w_start, row_start, link_src, link_w, bias, live_start, live,
-                  row_split, n_inputs, group)
+                  row_split, n_inputs, int(group))
 
 
 @njit(cache=True)
@@ -755,6 +747,12 @@ def _sparse_step(s, x, xb, act, b0, b1, blk_ptr, lane_row, lane_bias, lane_src, 
             act[_U(s + r)] = scratch[_U(cur + q)]
 
 
+@kernel(inline="always")
+def _is_dense(k, n, n_in, w_start):
+    """Network ``k`` (``n`` neurons) is stepped from its dense block (see :func:`pack`)."""
+    return n > n_in and w_start[k + 1] - w_start[k] == n * (n - n_in)
+
+
 @kernel(fastmath=False, nogil=True)
 def net_step(k, inputs_row, out_row, node_start, bias, act, w_start, w, blk_start, blk_ptr,
              lane_row, lane_bias, lane_src, lane_w, scratch):
@@ -772,7 +770,7 @@ def net_step(k, inputs_row, out_row, node_start, bias, act, w_start, w, blk_star
     n = node_start[k + 1] - s
     n_in = inputs_row.shape[0]
     w0 = w_start[k]
-    if n > n_in and w_start[k + 1] - w0 == n * (n - n_in):
+    if _is_dense(k, n, n_in, w_start):
         _dense_step(s, n, n_in, inputs_row, act, bias, w, w0, scratch)
     else:
         for i in range(n_in):
@@ -802,9 +800,8 @@ def group_step(g, inputs, out, node_start, bias, act, w_start, w, blk_start, blk
     for k in range(k0, k1):
         s = node_start[k]
         n = node_start[k + 1] - s
-        w0 = w_start[k]
-        if n > n_in and w_start[k + 1] - w0 == n * (n - n_in):
-            _dense_step(s, n, n_in, inputs[k - k0], act, bias, w, w0, scratch)
+        if _is_dense(k, n, n_in, w_start):
+            _dense_step(s, n, n_in, inputs[k - k0], act, bias, w, w_start[k], scratch)
         else:
             for i in range(n_in):
                 act[s + i] = inputs[k - k0, i]
