@@ -46,6 +46,32 @@ def test_matches_dense_reference_on_random_scenes():
     assert worst < 3e-3, worst
 
 
+def test_more_candidates_than_bits_of_a_word_match_the_reference():
+    """Over 64 candidates in view the sweep scans their states instead of a word of
+    bits (see test_vision_bits): still exact against the brute-force reference."""
+    rng = np.random.default_rng(4)
+    scene = _empty()
+    rows = [[0.1, 1.0, 0.03]]  # the observer, row 0; then discs in front, none overlapping
+    while len(rows) < 91:
+        a, d, r = rng.uniform(-0.6, 0.6), rng.uniform(0.2, 1.5), rng.uniform(0.005, 0.03)
+        x, y = 0.1 + d * np.cos(a), 1.0 + d * np.sin(a)
+        if all(np.hypot(x - u, y - v) > r + w + 1e-3 for u, v, w in rows):
+            rows.append([x, y, r])
+    discs = np.array(rows)
+    n = len(rows) - 1
+    scene["discs"] = discs
+    scene["disc_col"] = rng.random((n + 1, 3))
+    x, y = 0.1, 1.0
+    fx, fy = discs[1:, 0] - x, discs[1:, 1] - y
+    in_view = (fx > 0) & (np.abs(np.arctan2(fy, fx)) < 0.5 * FOV - 0.05)
+    assert in_view.sum() > 64
+    got = _run(scene, x, y, 0.0, 0)
+    # exact: the error is the reference's sampling error, shrinking with more rays
+    errs = [np.abs(got - ref_pixels(scene, x, y, 0.0, 0, rays=r).reshape(-1)).max()
+            for r in (4000, 40000)]
+    assert errs[1] < 3e-3 and errs[1] < 0.3 * errs[0], errs
+
+
 def test_error_shrinks_with_denser_reference():
     """The compiled result is exact: a 20x denser reference agrees 20x better."""
     for seed in (3, 11):

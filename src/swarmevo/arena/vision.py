@@ -63,6 +63,9 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+from numba.cpython.unsafe.numbers import trailing_zeros
+
 from swarmevo._jit import U as _U
 from swarmevo._jit import kernel
 
@@ -78,6 +81,11 @@ _INF = math.inf
 # intervals narrower than this (in tan space) carry no measurable weight and
 # would only expose the perimeter arithmetic to rounding
 _MIN_DT = 1e-12
+# the sweep keeps the covering candidates as bits of a word too, when they fit in one
+# (_MASK_BITS candidates at most; the shift is kept in range by _BIT_INDEX either way)
+_MASK_BITS = 64
+_BIT_INDEX = 63
+_ONE = np.uint64(1)
 
 
 @kernel(error_model="numpy")
@@ -435,15 +443,33 @@ def _box_candidates(px, py, ch, sh, boxes, big_t, scratch, et, ea, ec, n_ev, n_c
 
 
 @kernel(inline="always", error_model="numpy")
-def _nearest(scratch, n_c, cs, n_cov, one, t, vv, dx, dy, px, py, boxes):
+def _nearest(scratch, n_c, cs, n_cov, one, mask, use_mask, t, vv, dx, dy, px, py, boxes):
     """The id of the nearest of the ``n_cov`` candidates covering direction t (their
     state ``scratch[cs + m]`` is 1; ``one`` is the candidate when there is only one);
     a depth test only where several cover it, in candidate order, the first of
-    equal depths winning."""
+    equal depths winning.
+
+    With ``use_mask`` the covering candidates are the set bits of ``mask`` (bit m:
+    candidate m), visited lowest first, which is candidate order: the same tests in
+    the same order as the scan over all states, without its branch per candidate
+    (which candidates cover an interval follows no pattern a predictor can learn).
+    """
     if n_cov == 1:
         return int(scratch[_U(_HDR + _REC * one)])
     best = _INF
     best_c = 0
+    if use_mask:
+        mm = mask
+        for _ in range(n_cov):
+            m = trailing_zeros(mm)
+            mm &= mm - _ONE
+            c = _HDR + _REC * int(m)
+            s = _depth(scratch, c, t, vv, dx, dy, px, py, boxes)
+            code = int(scratch[_U(c)])
+            better = s < best  # strict: the first of equal depths wins (and NaN never)
+            best_c = code if better else best_c
+            best = s if better else best
+        return best_c
     for m in range(n_c):
         if scratch[_U(cs + m)] == 1.0:
             c = _HDR + _REC * m
@@ -472,6 +498,8 @@ def _shade(px, py, ch, sh, width, height, stripe_len, wall_col, boxes, box_col, 
         scratch[_U(ep + k)] = -1.0
     n_cov = 0  # candidates with state 1
     one = 0  # sum of their indices: the candidate itself when n_cov == 1
+    use_mask = n_c <= _MASK_BITS
+    mask = np.uint64(0)  # with use_mask: bit m set = candidate m has state 1
     for m in range(n_c):
         # no start event: it starts left of the cone's right edge
         on = not (-big_t < scratch[_U(_HDR + _REC * m + 1)])
@@ -479,6 +507,7 @@ def _shade(px, py, ch, sh, width, height, stripe_len, wall_col, boxes, box_col, 
         if on:
             n_cov += 1
             one += m
+            mask |= _ONE << np.uint64(m & _BIT_INDEX)
     edges = 0  # bin edges passed: the interval after the j-th lies in bin n_bins - j
     for k in range(n_ev - 1):
         code = scratch[_U(ec + k)]
@@ -489,12 +518,15 @@ def _shade(px, py, ch, sh, width, height, stripe_len, wall_col, boxes, box_col, 
             before = scratch[_U(cs + m)]
             after = before + (-1.0 if int(code) & 1 else 1.0)
             scratch[_U(cs + m)] = after
+            bit = _ONE << np.uint64(m & _BIT_INDEX)
             if after == 1.0:
                 n_cov += 1
                 one += m
+                mask |= bit
             elif before == 1.0:
                 n_cov -= 1
                 one -= m
+                mask &= ~bit
         t_a = scratch[_U(et + k)]
         t_b = scratch[_U(et + k + 1)]
         if t_b - t_a < _MIN_DT:
@@ -511,7 +543,8 @@ def _shade(px, py, ch, sh, width, height, stripe_len, wall_col, boxes, box_col, 
         dy = sh + t * ch
         w = a_b - a_a
         if n_cov > 0:
-            best_c = _nearest(scratch, n_c, cs, n_cov, one, t, vv, dx, dy, px, py, boxes)
+            best_c = _nearest(scratch, n_c, cs, n_cov, one, mask, use_mask, t, vv, dx, dy, px,
+                              py, boxes)
             if best_c >= 0:
                 out[_U(o)] += w * disc_col[_U(best_c), 0]
                 out[_U(o + 1)] += w * disc_col[_U(best_c), 1]
