@@ -75,8 +75,10 @@ _MAX_BINS = 16
 # [0] marker, [1] fov, [2] n_bins, [3] tan(fov/2), [4] 1/cos(fov/2), [5:] edge tangents
 _HDR = 8 + _MAX_BINS
 _MARK = 7.0e300  # an unlikely value for a zeroed or reused array
-# per candidate object: code (disc i: i, box j: -1-j), t_lo, t_hi, fx, fy, q
-_REC = 6
+# per candidate object: code (disc i: i, box j: -1-j), t_lo, t_hi, fx, fy, q, and its
+# colour at this tick (r, g, b: the sweep takes the winner's colour without asking
+# whether it is a disc or a box)
+_REC = 9
 _INF = math.inf
 # intervals narrower than this (in tan space) carry no measurable weight and
 # would only expose the perimeter arithmetic to rounding
@@ -287,8 +289,8 @@ def _bin_tangents(scratch, fov, n_bins):
 
 
 @kernel(inline="always", error_model="numpy")
-def _disc_candidates(px, py, ch, sh, self_idx, discs, big_t, sec, scratch, et, ea, ec, n_ev,
-                     n_c, near):
+def _disc_candidates(px, py, ch, sh, self_idx, discs, disc_col, big_t, sec, scratch, et, ea, ec,
+                     n_ev, n_c, near):
     """Record every disc (station, robot) inside the cone as a candidate with its
     tangent interval, and its tangents as events; returns (n_ev, n_c).
 
@@ -340,6 +342,9 @@ def _disc_candidates(px, py, ch, sh, self_idx, discs, big_t, sec, scratch, et, e
         scratch[_U(c + 3)] = fx
         scratch[_U(c + 4)] = fy
         scratch[_U(c + 5)] = q
+        scratch[_U(c + 6)] = disc_col[_U(i), 0]
+        scratch[_U(c + 7)] = disc_col[_U(i), 1]
+        scratch[_U(c + 8)] = disc_col[_U(i), 2]
         if -big_t < t_lo:
             n_ev = _insert(scratch, et, ea, ec, n_ev, t_lo, fast_atan(t_lo), 2.0 * n_c)
         if t_hi < big_t:
@@ -372,7 +377,8 @@ def _silhouette(px, py, x0, y0, x1, y1):
 
 
 @kernel(inline="always", error_model="numpy")
-def _box_candidates(px, py, ch, sh, boxes, big_t, scratch, et, ea, ec, n_ev, n_c, near):
+def _box_candidates(px, py, ch, sh, boxes, box_col, big_t, scratch, et, ea, ec, n_ev, n_c,
+                    near):
     """Record every box inside the cone as a candidate (id ``-1 - j``) with its
     silhouette's tangent interval, and those tangents as events; returns (n_ev, n_c).
 
@@ -434,6 +440,9 @@ def _box_candidates(px, py, ch, sh, boxes, big_t, scratch, et, ea, ec, n_ev, n_c
         scratch[_U(c)] = -1 - j
         scratch[_U(c + 1)] = t_lo
         scratch[_U(c + 2)] = t_hi
+        scratch[_U(c + 6)] = box_col[uj, 0]
+        scratch[_U(c + 7)] = box_col[uj, 1]
+        scratch[_U(c + 8)] = box_col[uj, 2]
         if -big_t < t_lo:
             n_ev = _insert(scratch, et, ea, ec, n_ev, t_lo, fast_atan(t_lo), 2.0 * n_c)
         if t_hi < big_t:
@@ -444,7 +453,7 @@ def _box_candidates(px, py, ch, sh, boxes, big_t, scratch, et, ea, ec, n_ev, n_c
 
 @kernel(inline="always", error_model="numpy")
 def _nearest(scratch, n_c, cs, n_cov, one, mask, use_mask, t, vv, dx, dy, px, py, boxes):
-    """The id of the nearest of the ``n_cov`` candidates covering direction t (their
+    """The record of the nearest of the ``n_cov`` candidates covering direction t (their
     state ``scratch[cs + m]`` is 1; ``one`` is the candidate when there is only one);
     a depth test only where several cover it, in candidate order, the first of
     equal depths winning.
@@ -455,9 +464,9 @@ def _nearest(scratch, n_c, cs, n_cov, one, mask, use_mask, t, vv, dx, dy, px, py
     (which candidates cover an interval follows no pattern a predictor can learn).
     """
     if n_cov == 1:
-        return int(scratch[_U(_HDR + _REC * one)])
+        return _HDR + _REC * one
     best = _INF
-    best_c = 0
+    best_c = _HDR
     if use_mask:
         mm = mask
         for _ in range(n_cov):
@@ -465,9 +474,8 @@ def _nearest(scratch, n_c, cs, n_cov, one, mask, use_mask, t, vv, dx, dy, px, py
             mm &= mm - _ONE
             c = _HDR + _REC * int(m)
             s = _depth(scratch, c, t, vv, dx, dy, px, py, boxes)
-            code = int(scratch[_U(c)])
             better = s < best  # strict: the first of equal depths wins (and NaN never)
-            best_c = code if better else best_c
+            best_c = c if better else best_c
             best = s if better else best
         return best_c
     for m in range(n_c):
@@ -476,7 +484,7 @@ def _nearest(scratch, n_c, cs, n_cov, one, mask, use_mask, t, vv, dx, dy, px, py
             s = _depth(scratch, c, t, vv, dx, dy, px, py, boxes)
             if s < best:
                 best = s
-                best_c = int(scratch[_U(c)])
+                best_c = c
     return best_c
 
 
@@ -545,15 +553,9 @@ def _shade(px, py, ch, sh, width, height, stripe_len, wall_col, boxes, box_col, 
         if n_cov > 0:
             best_c = _nearest(scratch, n_c, cs, n_cov, one, mask, use_mask, t, vv, dx, dy, px,
                               py, boxes)
-            if best_c >= 0:
-                out[_U(o)] += w * disc_col[_U(best_c), 0]
-                out[_U(o + 1)] += w * disc_col[_U(best_c), 1]
-                out[_U(o + 2)] += w * disc_col[_U(best_c), 2]
-            else:
-                j = -1 - best_c
-                out[_U(o)] += w * box_col[_U(j), 0]
-                out[_U(o + 1)] += w * box_col[_U(j), 1]
-                out[_U(o + 2)] += w * box_col[_U(j), 2]
+            out[_U(o)] += w * scratch[_U(best_c + 6)]
+            out[_U(o + 1)] += w * scratch[_U(best_c + 7)]
+            out[_U(o + 2)] += w * scratch[_U(best_c + 8)]
         else:
             pa = scratch[_U(ep + k)]
             if pa < 0.0:
@@ -595,10 +597,10 @@ def _vision_core(px, py, ch, sh, self_idx, width, height, stripe_len, wall_col,
     for k in range(n_bins + 1):
         # ascending t = from the right edge leftwards
         n_ev = _insert(scratch, et, ea, ec, n_ev, scratch[_U(5 + k)], binw * k - half, -1.0)
-    n_ev, n_c = _disc_candidates(px, py, ch, sh, self_idx, discs, big_t, sec, scratch, et, ea,
-                                 ec, n_ev, 0, cs)
-    n_ev, n_c = _box_candidates(px, py, ch, sh, boxes, big_t, scratch, et, ea, ec, n_ev, n_c,
-                                cs)
+    n_ev, n_c = _disc_candidates(px, py, ch, sh, self_idx, discs, disc_col, big_t, sec, scratch,
+                                 et, ea, ec, n_ev, 0, cs)
+    n_ev, n_c = _box_candidates(px, py, ch, sh, boxes, box_col, big_t, scratch, et, ea, ec, n_ev,
+                                n_c, cs)
     _shade(px, py, ch, sh, width, height, stripe_len, wall_col, boxes, box_col, disc_col, fov,
            n_bins, out, off, scratch, et, ea, ep, ec, cs, n_ev, n_c, big_t)
 
