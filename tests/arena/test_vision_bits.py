@@ -85,7 +85,8 @@ def test_covering_candidates_as_bits_give_the_bits_of_the_scan(tmp_path: Path):
     """The sweep finds the candidates covering an interval from the bits of a word
     (at most 64 candidates) or, beyond that, by scanning every candidate's state. A
     copy of the module with the word switched off (``_MASK_BITS = 0``: the scan
-    always) must give the same bits on the same scenes, many-candidate ones included."""
+    always) must give the same bits on the same scenes (up to 18 candidates; over 64,
+    where the scan is what runs, test_vision holds it to the reference)."""
     src = Path(vision_module.__file__).read_text()
     assert src.count("_MASK_BITS = 64\n") == 1
     patched = tmp_path / "vision_scan.py"

@@ -489,8 +489,8 @@ def _nearest(scratch, n_c, cs, n_cov, one, mask, use_mask, t, vv, dx, dy, px, py
 
 
 @kernel(inline="always", error_model="numpy")
-def _shade(px, py, ch, sh, width, height, stripe_len, wall_col, boxes, box_col, disc_col,
-           fov, n_bins, out, off, scratch, et, ea, ep, ec, cs, n_ev, n_c, big_t):
+def _shade(px, py, ch, sh, width, height, stripe_len, wall_col, boxes, fov, n_bins, out, off,
+           scratch, et, ea, ep, ec, cs, n_ev, n_c, big_t):
     """Integrate the colour of the nearest surface over every interval between events
     into its bin, then divide by the bin width: each bin's mean colour.
 
@@ -601,8 +601,8 @@ def _vision_core(px, py, ch, sh, self_idx, width, height, stripe_len, wall_col,
                                  et, ea, ec, n_ev, 0, cs)
     n_ev, n_c = _box_candidates(px, py, ch, sh, boxes, box_col, big_t, scratch, et, ea, ec, n_ev,
                                 n_c, cs)
-    _shade(px, py, ch, sh, width, height, stripe_len, wall_col, boxes, box_col, disc_col, fov,
-           n_bins, out, off, scratch, et, ea, ep, ec, cs, n_ev, n_c, big_t)
+    _shade(px, py, ch, sh, width, height, stripe_len, wall_col, boxes, fov, n_bins, out, off,
+           scratch, et, ea, ep, ec, cs, n_ev, n_c, big_t)
 
 
 @kernel(error_model="numpy")
