@@ -14,7 +14,13 @@ from swarmevo.arena.config import ArenaConfig
 from swarmevo.arena.layout import box_arrays
 from swarmevo.arena.proximity import proximity_dirs
 from swarmevo.arena.sensors import sensor_scratch_size, sensors
-from swarmevo.benchmarks.ceiling import VISION_CALL, copy_without_vision, main, without_vision
+from swarmevo.benchmarks.ceiling import (
+    VISION_CALL,
+    copy_without_vision,
+    main,
+    measure,
+    without_vision,
+)
 
 SENSORS = Path(swarmevo.arena.__file__).parent / "sensors.py"
 
@@ -63,3 +69,13 @@ def test_the_copy_sees_nothing_but_its_proximity_sensors(tmp_path):
 def test_bad_counts_are_usage_errors(capsys):
     assert main(["--rounds", "0"]) == 2
     assert "at least 1" in capsys.readouterr().err
+
+
+@pytest.mark.slow  # two processes compile the tick (the copy without the cache)
+def test_measure_times_both_versions():
+    res = measure(rounds=1, arenas=2, ticks=20, repeats=1, vmas=False)
+    assert len(res["batch_robot_ticks_per_s"]) == 1
+    assert len(res["batch_without_vision_robot_ticks_per_s"]) == 1
+    assert res["batch_robot_ticks_per_s"][0] > 0
+    assert res["batch_without_vision_robot_ticks_per_s"][0] > 0
+    assert "batch_over_vmas" not in res

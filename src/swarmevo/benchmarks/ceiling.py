@@ -60,12 +60,18 @@ def without_vision(sensors_source: str) -> str:
     return sensors_source.replace(VISION_CALL, _ZEROS)
 
 
-def copy_without_vision(folder: Path) -> Path:
-    """Copy the installed package into ``folder/swarmevo`` without vision; returns
-    ``folder`` (to put on ``PYTHONPATH``)."""
+def _package() -> Path:
+    """The folder of the swarmevo package this process runs (a checkout's
+    ``src/swarmevo`` when it is on ``PYTHONPATH``, else the installed one)."""
     import swarmevo
 
-    src = Path(swarmevo.__file__).resolve().parent
+    return Path(swarmevo.__file__).resolve().parent
+
+
+def copy_without_vision(folder: Path) -> Path:
+    """Copy this process's package into ``folder/swarmevo`` without vision; returns
+    ``folder`` (to put on ``PYTHONPATH``)."""
+    src = _package()
     dest = Path(folder) / "swarmevo"
     shutil.copytree(src, dest, ignore=shutil.ignore_patterns("__pycache__", "*.nbi", "*.nbc"))
     sensors = dest / "arena" / "sensors.py"
@@ -73,12 +79,9 @@ def copy_without_vision(folder: Path) -> Path:
     return Path(folder)
 
 
-def _run(pythonpath: str | None, arenas: int, ticks: int, repeats: int) -> float:
+def _run(pythonpath: str, arenas: int, ticks: int, repeats: int) -> float:
     env = dict(os.environ)
-    if pythonpath is None:
-        env.pop("PYTHONPATH", None)
-    else:
-        env["PYTHONPATH"] = pythonpath
+    env["PYTHONPATH"] = pythonpath
     code = _MEASURE.format(arenas=arenas, ticks=ticks, repeats=repeats)
     done = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
                           check=False)
@@ -98,8 +101,9 @@ def measure(rounds: int = 3, arenas: int = 64, ticks: int = 5000, repeats: int =
     vmas_rates: list[float] = []
     with tempfile.TemporaryDirectory(prefix="swarmevo-ceiling-") as tmp:
         folder = str(copy_without_vision(Path(tmp)))
+        real = str(_package().parent)  # both processes run this process's code
         for _ in range(rounds):
-            with_vision.append(_run(None, arenas, ticks, repeats))
+            with_vision.append(_run(real, arenas, ticks, repeats))
             no_vision.append(_run(folder, arenas, ticks, repeats))
             if vmas and vmas_available():
                 v = bench_vmas()
