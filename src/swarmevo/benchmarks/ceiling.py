@@ -3,7 +3,8 @@
 Issue 12 asks for a batched tick at least 35 times VMAS ``discovery``. On a
 machine where CPU torch is fast, that bound can lie beyond what any exact
 vision sensor allows; this tool measures the bound instead of arguing it. It
-copies the installed package to a temporary folder, replaces the vision call
+copies the package it runs from (a checkout on ``PYTHONPATH``, else the installed
+one) to a temporary folder, replaces the vision call
 in ``swarmevo/arena/sensors.py`` by nine zeros (proximity, networks, motion,
 collisions, stations, encounters and schedules all stay), and times the
 batch of ``swarmevo bench`` (64 arenas, paper-size H networks, all threads)
@@ -92,8 +93,9 @@ def _run(pythonpath: str, arenas: int, ticks: int, repeats: int) -> float:
 
 def measure(rounds: int = 3, arenas: int = 64, ticks: int = 5000, repeats: int = 3,
             vmas: bool = True) -> dict[str, Any]:
-    """Batch robot-ticks/s with and without vision, best of ``rounds`` alternating rounds;
-    with ``vmas`` (and vmas importable) VMAS ``discovery`` once per round as well."""
+    """Batch robot-ticks/s with and without vision, one figure per alternating round
+    (each the best of ``repeats`` timed runs); with ``vmas`` (and vmas importable) VMAS
+    ``discovery`` once per round as well, and the ratios when it ran in every round."""
     from swarmevo.benchmarks.peers import bench_vmas, vmas_available
 
     with_vision: list[float] = []
@@ -112,7 +114,7 @@ def measure(rounds: int = 3, arenas: int = 64, ticks: int = 5000, repeats: int =
     out: dict[str, Any] = {"rounds": rounds, "arenas": arenas, "ticks": ticks,
                            "batch_robot_ticks_per_s": with_vision,
                            "batch_without_vision_robot_ticks_per_s": no_vision}
-    if vmas_rates:
+    if vmas_rates and len(vmas_rates) == rounds:  # a round without VMAS has no ratio
         out["vmas_discovery_agent_steps_per_s"] = vmas_rates
         out["batch_over_vmas"] = [w / v for w, v in zip(with_vision, vmas_rates, strict=True)]
         out["without_vision_over_vmas"] = [n / v for n, v in zip(no_vision, vmas_rates,
