@@ -28,7 +28,7 @@ test-fast: setup
 	$(BIN)/python -m pytest -q -n 2 --dist loadfile -m "not slow"
 
 lint: setup
-	$(BIN)/ruff check src tests
+	$(BIN)/ruff check src tests tools
 
 bench: setup
 	$(BIN)/swarmevo bench

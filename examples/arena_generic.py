@@ -9,9 +9,9 @@ recombination on), evaluation periods of 2500 ticks, migration within 0.25 m
 with a grace of 2500 ticks, initial members unevaluated with score 0 (the
 runner's rule, docs/spec.md §3).
 
-- generic: ``swarmevo.online.evolve`` on ``swarmevo.env.parallel_env`` (one
+- generic: ``swarmevo.envs.online.evolve`` on ``swarmevo.envs.parallel_env`` (one
   env step = one tick; ``max_ticks`` past the run's end, so the env is never
-  reset), ``swarmevo.online.arena_encounter`` for the migrations;
+  reset), ``swarmevo.envs.online.arena_encounter`` for the migrations;
 - compiled: ``swarmevo.experiment.run_experiment`` on the same experiment
   (the whole tick, networks included, in one Numba kernel, all replicates in
   one batch), ``workers=1``.
@@ -39,9 +39,9 @@ MODE = "red_shining"
 
 def generic(seed: int, evaluations: int) -> tuple[pd.DataFrame, float]:
     from swarmevo.arena.schedule import Change
-    from swarmevo.env import parallel_env
-    from swarmevo.island import IslandParams
-    from swarmevo.online import arena_encounter, evolve
+    from swarmevo.envs import parallel_env
+    from swarmevo.algorithms.island import IslandParams
+    from swarmevo.envs.online import arena_encounter, evolve
 
     def make():
         return parallel_env(max_ticks=evaluations * EVAL + 1,

@@ -7,7 +7,7 @@ Three agents must cover three landmarks without colliding; every agent gets
 the same mix of the global reward (minus the sum of landmark-to-nearest-agent
 distances) and its own collision penalty at every step (mpe2 defaults:
 ``N=3, local_ratio=0.5, max_cycles=25``). Each agent is a robot with its own
-island (swarmevo.online.evolve, docs/spec.md §3) with the library's
+island (swarmevo.envs.online.evolve, docs/spec.md §3) with the library's
 defaults (mu = 10, H networks with 5 hidden neurons, structural mutation and
 recombination on); an evaluation period is 50 steps (two 25-step episodes: the
 env is reset after each and the life goes on). Observations are unbounded, so
@@ -17,7 +17,7 @@ bounds); the five motor outputs in [-1, 1] are scaled to the action box
 
 The baseline is random controllers at the same budget: every evaluation every
 agent runs a fresh random network drawn as evolution's initial ones are
-(swarmevo.online.random_controllers). The script writes the learning curve to
+(swarmevo.envs.online.random_controllers). The script writes the learning curve to
 ``docs/online-simple-spread.png`` and prints a Markdown table (the README's).
 A reference line shows agents that never move (all actions 0.5): on this task
 standing still is a strong policy that random networks, and within this budget
@@ -33,8 +33,8 @@ from pathlib import Path
 
 import numpy as np
 
-from swarmevo.island import IslandParams
-from swarmevo.online import evolve, random_controllers
+from swarmevo.algorithms.island import IslandParams
+from swarmevo.envs.online import evolve, random_controllers
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -127,7 +127,7 @@ def main() -> None:
 
     x = np.arange(1, args.evaluations + 1)
     fig, ax = plt.subplots(figsize=(7, 4), dpi=120)
-    for data, label, colour in ((evo, "online evolution (swarmevo.online.evolve)", "C0"),
+    for data, label, colour in ((evo, "online evolution (swarmevo.envs.online.evolve)", "C0"),
                                 (rnd, "random controllers, same budget", "C7")):
         w = args.smooth
         smooth = np.array([np.convolve(c, np.ones(w) / w, mode="valid") for c in data])

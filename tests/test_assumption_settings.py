@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from swarmevo.algorithms.island import FitnessRecord, Island, IslandParams
 from swarmevo.genome import (
     Genome,
     LinkGene,
@@ -14,7 +15,6 @@ from swarmevo.genome import (
     recombine,
     similarity,
 )
-from swarmevo.island import FitnessRecord, Island, IslandParams
 from swarmevo.network import Network, pack
 
 ADD_ONLY = {"point_rate": 0.0, "structural_rate": 1.0, "delete_fraction": 0.0}

@@ -98,7 +98,7 @@ def test_import_changes_no_environment_and_no_umask(tmp_path, user_cache):
 
 
 def test_io_is_the_only_codec_genome_and_island_do_not_import_it():
-    code = ("import sys, swarmevo.genome, swarmevo.island, swarmevo.network; "
+    code = ("import sys, swarmevo.genome, swarmevo.algorithms.island, swarmevo.network; "
             "print('swarmevo.io' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          timeout=120)
@@ -128,7 +128,9 @@ def _imports(path) -> set[str]:
 
 
 @pytest.mark.parametrize("group", [
-    ("swarmevo.genome", "swarmevo.io", "swarmevo.island"),
+    ("swarmevo.genome.genes", "swarmevo.genome.kernels", "swarmevo.genome.keys",
+     "swarmevo.algorithms.base", "swarmevo.algorithms.island", "swarmevo.io.codec",
+     "swarmevo.io.files", "swarmevo.io.genomes", "swarmevo.io.robots"),
     ("swarmevo.arena.config", "swarmevo.arena.layout", "swarmevo.arena.schedule"),
     ("swarmevo.experiment.config", "swarmevo.experiment.registry",
      "swarmevo.experiment.scaling"),

@@ -109,14 +109,14 @@ _EXPORTS = {
     "save_population": "swarmevo.io",
     "Network": "swarmevo.network",
     "pack": "swarmevo.network",
-    "Island": "swarmevo.island",
-    "IslandParams": "swarmevo.island",
-    "FitnessRecord": "swarmevo.island",
-    "Emigrant": "swarmevo.island",
-    "OffspringInfo": "swarmevo.island",
-    "evolve": "swarmevo.online",
-    "random_controllers": "swarmevo.online",
-    "OnlineResult": "swarmevo.online",
+    "Island": "swarmevo.algorithms.island",
+    "IslandParams": "swarmevo.algorithms.island",
+    "FitnessRecord": "swarmevo.algorithms.base",
+    "Emigrant": "swarmevo.algorithms.island",
+    "OffspringInfo": "swarmevo.algorithms.base",
+    "evolve": "swarmevo.envs.online",
+    "random_controllers": "swarmevo.envs.online",
+    "OnlineResult": "swarmevo.envs.online",
 }
 
 __getattr__, __dir__, _names = lazy_exports(__name__, globals(), _EXPORTS)

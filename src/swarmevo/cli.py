@@ -21,7 +21,7 @@ from typing import Annotated, Any
 
 import typer
 
-from swarmevo.experiment.errors import UsageError
+from swarmevo.errors import UsageError
 
 app = typer.Typer(
     name="swarmevo",
@@ -36,7 +36,7 @@ BUG_EXIT = 1
 
 # Commands whose library (swarmevo.distributed) still reports user errors as a
 # plain ValueError; for them a ValueError stays a usage error until it raises
-# swarmevo.experiment.errors.UsageError. Everywhere else a ValueError is a bug.
+# swarmevo.errors.UsageError. Everywhere else a ValueError is a bug.
 _VALUE_ERROR_IS_USAGE = frozenset({"arena_server_cmd", "robot", "swarm", "keys"})
 
 
@@ -346,9 +346,9 @@ def evolve(
     quiet: Annotated[bool, typer.Option("--quiet", help="no progress display")] = False,
 ) -> None:
     """Online evolution on any PettingZoo ParallelEnv: one island per agent."""
+    from swarmevo.algorithms.island import IslandParams
+    from swarmevo.envs.online import evolve_to_folder
     from swarmevo.genome import MutationParams
-    from swarmevo.island import IslandParams
-    from swarmevo.online import evolve_to_folder
 
     if network not in ("H", "P"):
         raise UsageError(f"--network must be H or P, got {network!r}")

@@ -1,13 +1,51 @@
-"""The one error type for input at fault (docs/spec.md §4.9).
+"""Every error type for input at fault (docs/spec.md §4.9).
 
-Every error a user can cause (a bad experiment file, an impossible arena, an
-unusable output folder, a malformed genome file) is a :class:`UsageError`
-subclass with a one-line message; the command line prints it and exits with
-code 2. Anything else is a bug in swarmevo and shows as one.
+Every error a user can cause (a bad experiment file, an impossible arena or
+schedule, an unusable output folder, a malformed genome file, an animation
+that cannot be made) is a :class:`UsageError` subclass with a one-line
+message; the command line prints it and exits with code 2. Anything else is a
+bug in swarmevo and shows as one. Ctrl-C during a run raises
+:class:`ExperimentInterrupted` after the checkpoints are written.
 """
 
 from __future__ import annotations
 
+__all__ = ["AnimationError", "ConfigError", "ExperimentInterrupted", "GenomeFormatError",
+           "MissingPreparedError", "OutputDirError", "ScheduleError", "UsageError"]
+
 
 class UsageError(ValueError):
     """Something the user asked for cannot be done; the message says what and why."""
+
+
+class GenomeFormatError(UsageError):
+    """A genome, population or robot-state document is malformed, truncated or of a wrong
+    version; the message names the file, the place in it and the problem."""
+
+
+class ConfigError(UsageError):
+    """An experiment file (or name) is invalid; the message names the file and the key."""
+
+
+class MissingPreparedError(ConfigError):
+    """A treatment starts from prepared populations that have not been made yet."""
+
+
+class OutputDirError(UsageError):
+    """The output folder holds results of a different experiment (or is not usable)."""
+
+
+class ScheduleError(UsageError):
+    """A schedule entry that does not fit the arena (e.g. a station index out of range)."""
+
+
+class AnimationError(UsageError):
+    """An animation that cannot be made as asked (bad stride, missing codec)."""
+
+
+class ExperimentInterrupted(KeyboardInterrupt):  # noqa: N818 - reads better at the call site
+    """The run was stopped (Ctrl-C); checkpoints are on disk and a rerun resumes.
+
+    A ``KeyboardInterrupt`` so that callers treating Ctrl-C (the CLI: exit 130)
+    need nothing new.
+    """

@@ -23,9 +23,9 @@ from swarmevo.arena.schedule import (
     expand,
     parse_entries,
 )
+from swarmevo.errors import ConfigError
 from swarmevo.experiment import load_experiment
 from swarmevo.experiment.config import parse_experiment
-from swarmevo.experiment.errors import ConfigError
 from swarmevo.experiment.plan import ARENA, RunSpec, plan_runs
 from swarmevo.genome import Genome
 from tests.arena.reference import ref_proximity, ref_vision

@@ -10,6 +10,8 @@ import msgpack
 import numpy as np
 import pytest
 
+from swarmevo.algorithms.medea import MedeaRobot
+from swarmevo.algorithms.mu1online import Mu1Online
 from swarmevo.distributed.api import island_params, starting_robot
 from swarmevo.distributed.brain import RobotBrain, load_checkpoint, save_checkpoint, sender_id
 from swarmevo.distributed.exchange import Endpoint, ImmigrationLimits
@@ -18,8 +20,6 @@ from swarmevo.distributed.wire import Message, WireError, decode, encode
 from swarmevo.distributed.world import Encounter, Percept, World
 from swarmevo.genome import Genome
 from swarmevo.io import robot_state_to_dict
-from swarmevo.medea import MedeaRobot
-from swarmevo.mu1online import Mu1Online
 from tests.distributed.conftest import read_jsonl
 
 PARAMS = island_params(mu=4)
@@ -325,7 +325,7 @@ def test_unknown_algorithm_and_mu1_from_a_population_are_one_line_errors(tmp_pat
 def medea_reference(seed: int, ticks: int):
     """The runner's loop (experiment/worker.py) for mEDEA with the swarm's seeds: a
     period's encounters are broadcasts at its end, then every robot reports."""
-    from swarmevo.algorithms import meet
+    from swarmevo.algorithms.registry import meet
     from swarmevo.arena.batch import ArenaBatch
     from swarmevo.arena.config import ArenaConfig
     from swarmevo.distributed.api import robot_seed

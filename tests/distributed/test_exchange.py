@@ -6,10 +6,10 @@ import threading
 
 import numpy as np
 
+from swarmevo.algorithms.island import FitnessRecord, Island, IslandParams
 from swarmevo.distributed.exchange import Endpoint, exchange_in_process
 from swarmevo.distributed.transport import InProcessHub, InProcessTransport, ZmqTransport
 from swarmevo.distributed.wire import Message, decode, encode
-from swarmevo.island import FitnessRecord, Island, IslandParams
 
 PARAMS = IslandParams(mu=4)
 

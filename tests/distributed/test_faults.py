@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 import zmq
 
+from swarmevo.algorithms.island import FitnessRecord
 from swarmevo.distributed.api import robot_seed
 from swarmevo.distributed.wire import Message, encode
-from swarmevo.island import FitnessRecord
 from tests.distributed.conftest import (
     ARENA,
     EA,

@@ -5,11 +5,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from swarmevo.algorithms.island import Island, IslandParams
 from swarmevo.distributed.brain import RobotBrain, checkpoint_tick, load_checkpoint
 from swarmevo.distributed.exchange import Endpoint
 from swarmevo.distributed.transport import InProcessHub, InProcessTransport
 from swarmevo.distributed.world import Percept, World, WorldRestarted
-from swarmevo.island import Island, IslandParams
 from tests.distributed.conftest import read_jsonl
 
 PARAMS = IslandParams(mu=4)

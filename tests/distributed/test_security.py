@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 import zmq
 
+from swarmevo.algorithms.island import FitnessRecord, Island, IslandParams
 from swarmevo.distributed.exchange import Endpoint, ImmigrationLimits
 from swarmevo.distributed.logs import LogLimiter
 from swarmevo.distributed.security import (
@@ -32,7 +33,6 @@ from swarmevo.distributed.transport import InProcessHub, InProcessTransport, Zmq
 from swarmevo.distributed.wire import Message, encode
 from swarmevo.distributed.world import routing_id
 from swarmevo.genome import Genome
-from swarmevo.island import FitnessRecord, Island, IslandParams
 
 PARAMS = IslandParams(mu=4)
 

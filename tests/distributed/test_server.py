@@ -64,7 +64,7 @@ def test_a_robot_reconnecting_with_a_new_route_keeps_its_slot_in_secure_mode(ser
     assert server.stats["joins"] == 1 and server.slots[0].key == key.decode()
 
 
-# -- the world message models (swarmevo.schema Hello ... Stop) ------------------------
+# -- the world message models (swarmevo.io.schema Hello ... Stop) ------------------------
 KEY = "k" * 40
 OBS = {"tick": 1, "sensors": [0.0] * 12, "points": 1.0, "encounters": [[1, "a", True, KEY]]}
 

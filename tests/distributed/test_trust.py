@@ -17,13 +17,13 @@ import numpy as np
 import pytest
 import zmq
 
+from swarmevo.algorithms.island import FitnessRecord
 from swarmevo.distributed import world_protocol as wp
 from swarmevo.distributed.api import robot_seed
 from swarmevo.distributed.launcher import swarm, swarm_keys
 from swarmevo.distributed.security import Security, make_keys, resolve_security
 from swarmevo.distributed.wire import Message, encode
 from swarmevo.genome import Genome
-from swarmevo.island import FitnessRecord
 from tests.distributed.conftest import ARENA, migration_address, read_jsonl, robot_kwargs
 
 pytestmark = pytest.mark.slow

@@ -10,6 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from swarmevo.algorithms.island import FitnessRecord
 from swarmevo.distributed.wire import (
     FORMAT,
     Message,
@@ -19,7 +20,6 @@ from swarmevo.distributed.wire import (
     encode,
 )
 from swarmevo.genome import Genome, NeuronLayout
-from swarmevo.island import FitnessRecord
 
 ADDR = "tcp://127.0.0.1:5555"
 
@@ -120,7 +120,7 @@ BAD = {
     "negative weight sum": dict(record__offspring_weight_sum=-1.0),
     "record extra field": dict(record__lies=1.0),
     "record str": dict(record__own_score="1"),
-    # rules of the message model (swarmevo.schema.MigrationMessage)
+    # rules of the message model (swarmevo.io.schema.MigrationMessage)
     "xid beyond int64": dict(xid=2**63),
     "sender too long": dict(**{"from": "x" * 257}),
     "layout too short": dict(layout=[12, 2]),
@@ -176,7 +176,7 @@ def _error(data: bytes) -> str:
 
 def test_the_record_model_has_the_fields_of_the_island_record():
     from swarmevo.distributed.records import record_fields
-    from swarmevo.schema import RecordDoc
+    from swarmevo.io.schema import RecordDoc
 
     assert tuple(RecordDoc.model_fields) == record_fields()
 

@@ -221,9 +221,9 @@ def test_builtin_schedules_are_the_paper_schedules():
 def _population_file(path: Path, network: str, size: int) -> Path:
     import numpy as np
 
+    from swarmevo.algorithms.island import FitnessRecord
     from swarmevo.genome import Genome
     from swarmevo.io import save_population
-    from swarmevo.island import FitnessRecord
 
     rng = np.random.default_rng(0)
     islands = [[(Genome.random(rng, network), FitnessRecord(float(k))) for k in range(size)]

@@ -13,8 +13,8 @@ from typer.testing import CliRunner
 
 from swarmevo.arena.config import ArenaConfig
 from swarmevo.cli import app
+from swarmevo.errors import ConfigError
 from swarmevo.experiment.config import EASettings, Experiment, parse_experiment
-from swarmevo.experiment.errors import ConfigError
 
 BASE = {"name": "fuzz", "ticks": 5000, "window_ticks": 2500, "replicates": 1,
         "treatments": [{"name": "H", "network": "H"}]}

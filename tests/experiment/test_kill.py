@@ -35,7 +35,7 @@ def main():
 
 
 def patch():
-    import swarmevo.io as sio
+    import swarmevo.io.files as sio
 
     real = sio._replace
     def replace(src, dst):

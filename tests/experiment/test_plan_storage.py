@@ -77,7 +77,7 @@ def test_atomic_write_keeps_old_file_on_failure(tmp_path, monkeypatch):
     def boom(src, dst):
         raise OSError("disk gone")
 
-    monkeypatch.setattr("swarmevo.io._replace", boom)
+    monkeypatch.setattr("swarmevo.io.files._replace", boom)
     with pytest.raises(OSError):
         storage.atomic_write_json(target, {"v": 2})
     assert target.read_text().strip().replace(" ", "").replace("\n", "") == '{"v":1}'

@@ -8,9 +8,9 @@ import json
 import pandas as pd
 import pytest
 
+from swarmevo.errors import ConfigError
 from swarmevo.experiment import storage
 from swarmevo.experiment.config import Treatment, parse_experiment
-from swarmevo.experiment.errors import ConfigError
 from swarmevo.experiment.populations import select_prepared
 from swarmevo.experiment.registry import load_experiment
 from swarmevo.experiment.runner import run_experiment

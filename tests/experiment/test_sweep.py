@@ -10,7 +10,7 @@ import pytest
 from typer.testing import CliRunner
 
 from swarmevo.cli import app
-from swarmevo.experiment.errors import ConfigError
+from swarmevo.errors import ConfigError
 from swarmevo.experiment.sweep import (
     Sweep,
     estimate_sweeps,
@@ -203,8 +203,8 @@ def test_compacted_variants_keep_what_the_report_reads_and_resume_as_finished(tm
 
 
 def test_compaction_keeps_the_prepared_pair_and_refuses_unfinished_folders(tmp_path):
+    from swarmevo.errors import OutputDirError
     from swarmevo.experiment.compact import compact
-    from swarmevo.experiment.errors import OutputDirError
 
     folder = tmp_path / "v"
     (folder / "parts" / "P").mkdir(parents=True)

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 from PIL import Image, ImageSequence
 
-from swarmevo.viz.clips import AnimationError, animate, expected_frames, mp4_available
+from swarmevo.errors import AnimationError
+from swarmevo.viz.clips import animate, expected_frames, mp4_available
 from swarmevo.viz.scene import scene_pixel
 from tests.viz.fakes import FakeBatch
 from tests.viz.scenes import make_scene

@@ -13,10 +13,10 @@ import pytest
 from PIL import Image
 
 from swarmevo import io
+from swarmevo.algorithms.island import FitnessRecord
+from swarmevo.errors import UsageError
 from swarmevo.genome import Genome
-from swarmevo.island import FitnessRecord
 from swarmevo.viz import commands
-from swarmevo.viz.commands import UsageError
 
 
 @pytest.fixture

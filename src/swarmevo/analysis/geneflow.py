@@ -299,7 +299,7 @@ def best_final(res: Results, gf: GeneFlow) -> tuple[tuple[str, int], Key, float]
     """The run with the highest performance in its last window, and the member of
     its final populations with the highest Formula-2 fitness (first robot, first
     slot on ties), as (run, member, fitness); None without population files."""
-    from swarmevo.experiment.errors import ConfigError
+    from swarmevo.errors import ConfigError
     from swarmevo.experiment.populations import read_populations
 
     w = res.windows

@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from swarmevo.experiment.errors import UsageError
+from swarmevo.errors import UsageError
 
 WINDOW_COLUMNS = ("treatment", "replicate", "window", "tick_first", "tick_last", "performance")
 EVALUATION_COLUMNS = (

@@ -46,7 +46,7 @@ from swarmevo.analysis.load import AnalysisWarning, Results, endpoint_values, lo
 from swarmevo.analysis.model import factorial_cells, fit_table_ii
 from swarmevo.analysis.recovery import recovery_section
 from swarmevo.analysis.stats import RankSum, endpoint_kruskal, pairwise_rank_sums, summarise
-from swarmevo.experiment.errors import UsageError
+from swarmevo.errors import UsageError
 
 FORMATS = ("png", "svg", "pdf")
 

@@ -41,6 +41,7 @@ from pydantic import (
 )
 
 from swarmevo.arena.layout import station_spot_problem
+from swarmevo.errors import ScheduleError
 
 if TYPE_CHECKING:
     from swarmevo.arena.config import ArenaConfig
@@ -149,10 +150,6 @@ ScheduleEntry = Annotated[Annotated[Change, Tag("change")] | Annotated[Gradual, 
                           | Annotated[Cycle, Tag("cycle")] | Annotated[Relocate, Tag("relocate")],
                           Discriminator(_kind)]
 _ENTRY = TypeAdapter(ScheduleEntry)
-
-
-class ScheduleError(ValueError):
-    """A schedule entry that does not fit the arena (e.g. a station index out of range)."""
 
 
 Entry = Change | Gradual | Cycle | Relocate

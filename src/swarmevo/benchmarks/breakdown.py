@@ -308,7 +308,7 @@ def bench_python_overhead(n_islands: int = 64, cycles: int = 10, seed: int = 0) 
     cycles; every cycle packs all offspring at once, as the runner does. The
     figure is the median cycle (the first, warm-up cycle excluded).
     """
-    from swarmevo.island import Island, IslandParams
+    from swarmevo.algorithms.island import Island, IslandParams
     from swarmevo.network import pack
 
     ss = np.random.SeedSequence(seed)

@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from swarmevo.algorithms.island import Island, IslandParams, random_population
 from swarmevo.arena.config import ArenaConfig
 from swarmevo.distributed.brain import (
     RobotBrain,
@@ -37,7 +38,6 @@ from swarmevo.distributed.server import ArenaServer
 from swarmevo.distributed.transport import ZmqTransport
 from swarmevo.distributed.world import ArenaClient
 from swarmevo.genome import MutationParams
-from swarmevo.island import Island, IslandParams, random_population
 
 __all__ = ["DEFAULT_ADDRESS", "arena_server", "baseline_settings", "island_params", "robot",
            "robot_seed", "robot_streams", "starting_island", "starting_robot"]
@@ -140,7 +140,7 @@ def starting_robot(algorithm: str, population: str | Path | None, seed: int | No
     resume = checkpoint is not None and checkpoint.exists()
     if algorithm == "paper" and not resume:
         return starting_island(population, seed, params, index, hidden)
-    from swarmevo.algorithms import ALGORITHMS, make_robot
+    from swarmevo.algorithms.registry import ALGORITHMS, make_robot
 
     if algorithm not in ALGORITHMS:
         raise ValueError(f"--algorithm must be one of {', '.join(ALGORITHMS)}, got "

@@ -1,7 +1,7 @@
 """One robot's brain: its island, its network, its evaluation cycle, its exchanges (docs/spec.md §2, 3).
 
 The island is the paper's (``algorithm = "paper"``) or a baseline robot of
-:mod:`swarmevo.algorithms` (docs/spec.md §3.6-§3.8): at encounters
+:mod:`swarmevo.algorithms.registry` (docs/spec.md §3.6-§3.8): at encounters
 (mu+1)-online exchanges nothing, mEDEA/MONEE robots send each other their
 active genome with the score of the current lifetime so far
 (:meth:`~swarmevo.distributed.exchange.Endpoint.broadcast`); everything else
@@ -42,10 +42,10 @@ from typing import Any
 
 import numpy as np
 
+from swarmevo.algorithms.island import Island, IslandParams, IslandState
 from swarmevo.distributed.exchange import Endpoint, robot_layout
 from swarmevo.distributed.world import World, WorldRestarted
 from swarmevo.genome import Genome
-from swarmevo.island import Island, IslandParams, IslandState
 from swarmevo.network import Network
 
 __all__ = ["RobotBrain", "algorithm_of", "checkpoint_tick", "drop_orphan_rows", "load_checkpoint",
@@ -187,7 +187,7 @@ def sender_id(identity: str) -> int:
 class RobotBrain:
     """Runs one robot against a :class:`World` (see module docstring).
 
-    ``island``: an :class:`~swarmevo.island.Island` (the paper's algorithm) or a
+    ``island``: an :class:`~swarmevo.algorithms.island.Island` (the paper's algorithm) or a
     baseline robot of :func:`swarmevo.algorithms.make_robot`.
     """
 

@@ -41,11 +41,11 @@ from collections import OrderedDict
 from dataclasses import dataclass
 from typing import Any, Literal
 
+from swarmevo.algorithms.island import Emigrant, Island
 from swarmevo.distributed.logs import LogLimiter
 from swarmevo.distributed.transport import Transport
 from swarmevo.distributed.wire import Message, WireError, WireLimits, decode, encode
 from swarmevo.genome import Genome, NeuronLayout
-from swarmevo.island import Emigrant, Island
 
 __all__ = ["Endpoint", "ImmigrationLimits", "Outcome", "exchange_in_process", "robot_layout"]
 

@@ -2,7 +2,7 @@
 
 The record is the island's ``FitnessRecord`` (docs/spec.md §3.2, Formula 2
 state: a member's own score and its offspring sums). On the wire it is a
-msgpack map of its fields, the same :class:`swarmevo.schema.RecordDoc` that
+msgpack map of its fields, the same :class:`swarmevo.io.schema.RecordDoc` that
 population and island files use, so files and wire cannot drift apart; the
 receiver rebuilds it with the island's own constructor, which keeps its own
 invariants. Floats go out as float 64.
@@ -16,7 +16,7 @@ from typing import Any
 
 from pydantic import ValidationError
 
-from swarmevo.schema import RecordDoc
+from swarmevo.io.schema import RecordDoc
 
 __all__ = ["record_fields", "record_from_doc", "record_from_wire", "record_problem",
            "record_to_wire"]
@@ -25,7 +25,7 @@ __all__ = ["record_fields", "record_from_doc", "record_from_wire", "record_probl
 def _record_type() -> type:
     # Imported late: the island module imports the genome stack, and the wire
     # decoder must stay importable on its own for tools and tests.
-    from swarmevo.island import FitnessRecord
+    from swarmevo.algorithms.island import FitnessRecord
 
     return FitnessRecord
 

@@ -12,15 +12,15 @@ What is checked on receipt, in this order:
 1. size: at most ``WireLimits.max_bytes`` (before msgpack touches it);
 2. msgpack: well formed, exactly one object, no ext types, bounded
    string/array/map lengths and nesting (msgpack's own limits);
-3. shape: the model :data:`swarmevo.schema.MigrationMessage`, a map with
+3. shape: the model :data:`swarmevo.io.schema.MigrationMessage`, a map with
    exactly the keys of its ``kind``, right types (``bool`` is not an integer
    here, an integer is not a float), version 1, format name;
 4. layout: the sender's neuron layout equals ours (ids would mean other neurons);
-5. genome: the columns of :class:`swarmevo.schema.GenomeColumns`, at most
+5. genome: the columns of :class:`swarmevo.io.schema.GenomeColumns`, at most
    ``max_links`` genes, finite values with ``|v| <= max_abs``, then
    ``Genome.from_arrays`` (equal column lengths, ids in range, unique ids and
    pairs, no link into an input: docs/spec.md §1.1);
-6. record: :class:`swarmevo.schema.RecordDoc`, the one of population files:
+6. record: :class:`swarmevo.io.schema.RecordDoc`, the one of population files:
    every field of ``FitnessRecord`` once, finite, bounded by ``max_abs``;
    a ``broadcast`` has no record but a ``score`` (finite float 64, at most
    ``max_abs``) and a ``serial`` (an integer in ``[0, 2**63)``).
@@ -38,7 +38,7 @@ from pydantic import TypeAdapter, ValidationError
 
 from swarmevo.distributed.records import record_from_doc, record_problem, record_to_wire
 from swarmevo.genome import Genome, NeuronLayout
-from swarmevo.schema import (
+from swarmevo.io.schema import (
     BroadcastMessage,
     ControlMessage,
     GenomeColumns,
@@ -231,7 +231,7 @@ def _short(value: Any) -> str:
 
 def decode(data: Any, layout: NeuronLayout | None = None,
            limits: WireLimits | None = None) -> Message:
-    """Validate and decode one message (:data:`swarmevo.schema.MigrationMessage`,
+    """Validate and decode one message (:data:`swarmevo.io.schema.MigrationMessage`,
     then the checks that need the receiver's layout and limits); raises
     :class:`WireError` and nothing else."""
     layout = NeuronLayout() if layout is None else layout

@@ -32,7 +32,7 @@ server -> robot
 - ``{"t": "stop", "v": 2}``: the world has ended.
 
 Anything else, or a field of the wrong type, is rejected (:class:`ProtocolError`).
-The shapes are the models ``Hello`` to ``Stop`` of :mod:`swarmevo.schema`.
+The shapes are the models ``Hello`` to ``Stop`` of :mod:`swarmevo.io.schema`.
 """
 
 from __future__ import annotations
@@ -42,7 +42,7 @@ from typing import Any
 import msgpack
 from pydantic import TypeAdapter, ValidationError
 
-from swarmevo.schema import (
+from swarmevo.io.schema import (
     MAX_ADDRESS,
     MAX_ENCOUNTERS,
     WORLD_VERSION,
@@ -55,7 +55,7 @@ __all__ = ["MAX_MESSAGE", "ProtocolError", "decode", "encode"]
 
 VERSION = WORLD_VERSION
 MAX_MESSAGE = 4096  # world messages are tiny; more is garbage or a flood
-# what each side accepts: the models of swarmevo.schema (Hello ... Stop)
+# what each side accepts: the models of swarmevo.io.schema (Hello ... Stop)
 _ACCEPTS = {"robot": TypeAdapter(RobotMessage), "server": TypeAdapter(ServerMessage)}
 
 

@@ -25,11 +25,11 @@ _EXPORTS = {
     "run_experiment": "swarmevo.experiment.runner",
     "RunSummary": "swarmevo.experiment.runner",
     "dry_run": "swarmevo.experiment.estimate",
-    "UsageError": "swarmevo.experiment.errors",
-    "ConfigError": "swarmevo.experiment.errors",
-    "MissingPreparedError": "swarmevo.experiment.errors",
-    "OutputDirError": "swarmevo.experiment.errors",
-    "ExperimentInterrupted": "swarmevo.experiment.errors",
+    "UsageError": "swarmevo.errors",
+    "ConfigError": "swarmevo.errors",
+    "MissingPreparedError": "swarmevo.errors",
+    "OutputDirError": "swarmevo.errors",
+    "ExperimentInterrupted": "swarmevo.errors",
 }
 
 __getattr__, __dir__, __all__ = lazy_exports(__name__, globals(), _EXPORTS)

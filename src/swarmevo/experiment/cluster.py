@@ -19,7 +19,7 @@ import time
 import uuid
 from collections.abc import Callable
 
-from swarmevo.experiment.errors import UsageError
+from swarmevo.errors import UsageError
 
 POLL_SECONDS = 2.0
 

@@ -23,7 +23,7 @@ import json
 import shutil
 from pathlib import Path
 
-from swarmevo.experiment.errors import OutputDirError
+from swarmevo.errors import OutputDirError
 from swarmevo.experiment.storage import ResultsDir, atomic_write_json
 
 MARKER = "compacted.json"

@@ -32,7 +32,7 @@ from swarmevo.arena.schedule import (
     ScheduleError,
     check_relocations,
 )
-from swarmevo.experiment.errors import ConfigError
+from swarmevo.errors import ConfigError
 
 __all__ = ["Change", "Cycle", "Experiment", "EASettings", "Gradual", "Treatment",
            "parse_experiment"]
@@ -64,7 +64,7 @@ class EASettings(_Strict):
 
     Types are checked here; the rules themselves live in
     :class:`~swarmevo.genome.MutationParams` and
-    :class:`~swarmevo.island.IslandParams`, which validation builds (one
+    :class:`~swarmevo.algorithms.island.IslandParams`, which validation builds (one
     source of truth for the library and the experiment files).
     """
 
@@ -113,9 +113,9 @@ class EASettings(_Strict):
             link_pairs=self.link_pairs, perceptron_links=self.perceptron_links)
 
     def island_params(self, network: str, structural: bool, recombination: bool):
-        """The :class:`~swarmevo.island.IslandParams` of a treatment with these factors."""
+        """The :class:`~swarmevo.algorithms.island.IslandParams` of a treatment with these factors."""
+        from swarmevo.algorithms.island import IslandParams
         from swarmevo.genome import NeuronLayout
-        from swarmevo.island import IslandParams
 
         mutation = self.mutation_params(network, structural)
         return IslandParams(mu=self.mu, recombination=recombination,

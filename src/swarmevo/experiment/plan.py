@@ -16,8 +16,8 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from swarmevo.errors import ConfigError
 from swarmevo.experiment.config import Experiment
-from swarmevo.experiment.errors import ConfigError
 
 STAGES = ("main", "preparation")
 
@@ -84,7 +84,8 @@ def check_run_relocations(exp: Experiment, runs: list[RunSpec]) -> None:
     near one of that run's own stations (docs/spec.md §4.5): their initial places
     are random per replicate, so an experiment file alone cannot tell."""
     from swarmevo.arena.batch import station_layout
-    from swarmevo.arena.schedule import Relocate, ScheduleError, check_relocations
+    from swarmevo.arena.schedule import Relocate, check_relocations
+    from swarmevo.errors import ScheduleError
 
     moving = {t.name: (k, t) for k, t in enumerate(exp.treatments)
               if any(isinstance(e, Relocate) for e in t.schedule)}

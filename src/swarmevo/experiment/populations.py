@@ -16,7 +16,7 @@ from typing import Any
 
 import pandas as pd
 
-from swarmevo.experiment.errors import ConfigError, MissingPreparedError
+from swarmevo.errors import ConfigError, MissingPreparedError
 from swarmevo.experiment.storage import ResultsDir, atomic_write_json
 
 Populations = list[tuple[list[Any], list[Any]]]  # per island: (genomes, records)

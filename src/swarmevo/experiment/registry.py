@@ -11,8 +11,8 @@ from dataclasses import asdict, dataclass
 from importlib import resources
 from pathlib import Path
 
+from swarmevo.errors import ConfigError
 from swarmevo.experiment.config import Experiment, parse_experiment, read_experiment_file
-from swarmevo.experiment.errors import ConfigError
 from swarmevo.experiment.scaling import scale_experiment
 
 #: Listed in this order by ``swarmevo list`` (the order one would run them in).
@@ -108,7 +108,7 @@ def paper_schedule(name: str) -> list:
     blue from 1,000,000; ``"A"``..``"D"``: the incremental-evolution treatments.
     """
     if name not in PAPER_SCHEDULES:
-        from swarmevo.arena.schedule import ScheduleError
+        from swarmevo.errors import ScheduleError
 
         raise ScheduleError(f"unknown paper schedule {name!r}; known: "
                             f"{', '.join(PAPER_SCHEDULES)}")

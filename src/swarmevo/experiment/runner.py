@@ -21,9 +21,9 @@ from pathlib import Path
 
 import tomli_w
 
+from swarmevo.errors import ExperimentInterrupted, OutputDirError, UsageError
 from swarmevo.experiment.compact import refuse_compacted
 from swarmevo.experiment.config import Experiment, with_added_settings
-from swarmevo.experiment.errors import ExperimentInterrupted, OutputDirError, UsageError
 from swarmevo.experiment.local import StopFlag, execute_in_process, execute_pool
 from swarmevo.experiment.plan import BatchSpec, default_batch_sizes, make_batches, plan_runs
 from swarmevo.experiment.populations import check_prepared, select_prepared

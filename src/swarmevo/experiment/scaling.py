@@ -11,8 +11,8 @@ windows and endpoints keep falling on window ends.
 from __future__ import annotations
 
 from swarmevo.arena.schedule import Entry, Relocate
+from swarmevo.errors import ConfigError
 from swarmevo.experiment.config import Change, Cycle, Experiment
-from swarmevo.experiment.errors import ConfigError
 
 
 def scale_experiment(exp: Experiment, factor: float) -> Experiment:

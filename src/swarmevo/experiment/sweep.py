@@ -49,8 +49,8 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from swarmevo.errors import ConfigError, OutputDirError
 from swarmevo.experiment.config import Experiment, parse_experiment
-from swarmevo.experiment.errors import ConfigError, OutputDirError
 
 SWEEP_FORMAT = "swarmevo-sweep"
 SWEEP_VERSION = 1

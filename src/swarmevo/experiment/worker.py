@@ -32,8 +32,8 @@ from typing import Any
 
 import numpy as np
 
+from swarmevo.errors import ConfigError, OutputDirError
 from swarmevo.experiment.config import Experiment, Treatment, without_added_defaults
-from swarmevo.experiment.errors import ConfigError, OutputDirError
 from swarmevo.experiment.plan import ARENA, ISLAND, POPULATION, BatchSpec, RunSpec
 from swarmevo.experiment.populations import Populations, islands_to_dict, read_populations
 from swarmevo.experiment.storage import (
@@ -103,9 +103,9 @@ def _check_start(exp: Experiment, t: Treatment, genomes: list) -> None:
 
 def build_islands(exp: Experiment, t: Treatment, spec: RunSpec, n_robots: int,
                   start: Populations | None) -> list:
-    """One robot per arena robot, of the treatment's algorithm (swarmevo.algorithms):
+    """One robot per arena robot, of the treatment's algorithm (swarmevo.algorithms.registry):
     robot ``r`` starts from island ``r`` of ``start`` (round-robin) or random genomes."""
-    from swarmevo.algorithms import make_robot
+    from swarmevo.algorithms.registry import make_robot
 
     robots = []
     for r in range(n_robots):
@@ -419,7 +419,7 @@ class BatchRunner:
     def _broadcast(self, encounters) -> None:
         """The encounters of the algorithms without islands (swarmevo.algorithms.meet):
         mEDEA/MONEE robots hear each other's genome and this lifetime's score."""
-        from swarmevo.algorithms import meet
+        from swarmevo.algorithms.registry import meet
 
         scores = self.arena.scores
         for enc in encounters:

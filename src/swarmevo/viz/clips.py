@@ -23,13 +23,10 @@ from typing import Any
 import numpy as np
 from matplotlib import animation
 
+from swarmevo.errors import AnimationError
 from swarmevo.viz.scene import MARGIN, PX_PER_M, draw_scene, new_scene_figure
 
 BLINK_PERIOD = 10  # ticks (docs/spec.md §4: 5 black + 5 lit)
-
-
-class AnimationError(ValueError):
-    """An animation that cannot be made as asked (bad stride, missing codec)."""
 
 
 def scene_frames(batch: Any, ticks: int, *, stride: int = 1, arena: int = 0

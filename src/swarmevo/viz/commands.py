@@ -5,7 +5,7 @@ command-line option. Everything the user can get wrong (a missing or malformed
 file, an index out of range, a treatment the experiment does not have, a
 stride that hides blinking, MP4 without ffmpeg, an ``--out`` that cannot be
 written, a genome too large to draw) raises :class:`UsageError` (a
-:class:`swarmevo.experiment.errors.UsageError`) with a one-line message, which
+:class:`swarmevo.errors.UsageError`) with a one-line message, which
 the CLI prints before exiting with code 2.
 
 Controllers (docs/spec.md §5.1: robot i starts from island i): with a
@@ -28,17 +28,13 @@ from typing import Any
 
 import numpy as np
 
-from swarmevo.experiment.errors import UsageError as _UsageError
+from swarmevo.errors import UsageError
 
 # Drawing bounds of ``swarmevo network`` (ours; docs/design.md "Genome"): evolved
 # genomes have tens of hidden neurons and hundreds of links; a drawing of these
 # many takes seconds, a drawing of the largest loadable genome would take hours.
 MAX_DRAWN_HIDDEN = 1000
 MAX_DRAWN_LINKS = 10_000
-
-
-class UsageError(_UsageError):
-    """A viz command cannot do what was asked; the message (one line) says why."""
 
 
 @dataclass(frozen=True)

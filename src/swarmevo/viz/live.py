@@ -38,7 +38,8 @@ from typing import Any
 
 import numpy as np
 
-from swarmevo.viz.commands import UsageError, make_batch, make_setup
+from swarmevo.errors import UsageError
+from swarmevo.viz.commands import make_batch, make_setup
 
 TICKS_PER_SECOND = 50  # docs/spec.md units: 50 ticks = 1 simulated second
 

@@ -39,7 +39,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from swarmevo.viz.commands import UsageError
+from swarmevo.errors import UsageError
 
 FPS = 60  # frames per second at most (the page redraws on requestAnimationFrame)
 SPEEDS = (0.25, 0.5, 1.0, 2.0, 4.0, 8.0, 16.0, 32.0, 64.0, 128.0)

@@ -1,0 +1,233 @@
+"""One state codec for every on-board algorithm (checkpoints; docs/spec.md §3, §3.6-§3.8).
+
+- island state: ``{"format": "swarmevo-island", "version": 1, "params", "members":
+  [{"genome", "record", "serial"}, ...], "next_serial", "generator":
+  <bit_generator.state>, "pending", "last", "migrations", "evaluations"}``
+  (:func:`island_state_to_dict`);
+- baseline robots: ``swarmevo-mu1online`` and ``swarmevo-medea`` documents
+  (:func:`robot_state_to_dict` picks by the robot's type).
+
+A restored robot continues bit for bit: generator state, pending offspring and
+serials are part of the state. Malformed data raises ``GenomeFormatError``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import numpy as np
+
+from swarmevo.algorithms.base import OffspringInfo
+from swarmevo.algorithms.island import Island, IslandParams, IslandState, PendingOffspring
+from swarmevo.errors import GenomeFormatError
+from swarmevo.genome import MutationParams, NeuronLayout
+from swarmevo.io import schema
+from swarmevo.io.codec import VERSION, fail, genome_value, join, record_value, validate
+from swarmevo.io.genomes import genome_to_dict, layout_from_dict, layout_to_dict, record_to_dict
+
+__all__ = ["ISLAND_FORMAT", "MEDEA_FORMAT", "MU1_FORMAT", "island_state_from_dict",
+           "island_state_to_dict", "medea_state_to_dict", "mu1_state_to_dict",
+           "robot_state_from_dict", "robot_state_to_dict"]
+
+ISLAND_FORMAT = "swarmevo-island"
+# -- island state (checkpoints) -------------------------------------------------
+def _plain(value: Any) -> Any:
+    """Generator state as JSON-able data (arrays become lists)."""
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.integer):
+        return int(value)
+    return value
+
+
+def island_state_to_dict(island: Island) -> dict[str, Any]:
+    """Everything of an island (``Island.state()``), generator state and pending
+    offspring included, as JSON-able data: :func:`island_state_from_dict`
+    continues bit-identically (floats round-trip exactly through JSON)."""
+    st = island.state()
+    pending = st.pending
+    return {
+        "format": ISLAND_FORMAT,
+        "version": VERSION,
+        "params": st.params.to_dict(),
+        "members": [{"genome": genome_to_dict(g), "record": record_to_dict(r), "serial": s}
+                    for g, r, s in st.members],
+        "next_serial": st.next_serial,
+        "generator": _plain(st.generator),
+        "pending": None if pending is None else {
+            "genome": genome_to_dict(pending.genome),
+            "parent_serials": list(pending.parent_serials),
+            "weight": pending.weight,
+            "info": dataclasses.asdict(pending.info),
+        },
+        "last": None if st.last is None else dataclasses.asdict(st.last),
+        "migrations": st.migrations,
+        "evaluations": st.evaluations,
+    }
+
+
+def _info(doc: schema.InfoDoc) -> OffspringInfo:
+    return OffspringInfo(**doc.model_dump())
+
+
+def island_state_from_dict(data: Any, where: str = "island") -> Island:
+    """Validated inverse of :func:`island_state_to_dict` (:class:`schema.IslandDoc`,
+    then the island's own invariants); raises only ``GenomeFormatError``."""
+    doc = validate(schema.IslandDoc, data, where)
+    try:
+        raw = doc.params
+        if "layout" not in raw or "mutation" not in raw:
+            missing = "layout" if "layout" not in raw else "mutation"
+            raise fail(join(where, "params"), f"missing field {missing!r}")
+        layout = layout_from_dict(raw["layout"], join(where, "params: layout"))
+        if not isinstance(raw["mutation"], dict):
+            raise fail(join(where, "params: mutation"),
+                        f"expected an object, got {type(raw['mutation']).__name__}")
+        params = IslandParams.from_dict({**raw, "layout": dataclasses.asdict(layout),
+                                         "mutation": dict(raw["mutation"])})
+        if not isinstance(params.mutation, MutationParams):
+            raise TypeError("mutation is not MutationParams")
+        parallel = bool(getattr(params.mutation, "parallel_links", False))
+        members = []
+        for k, m in enumerate(doc.members):
+            w = join(where, f"member {k}")
+            members.append((genome_value(m.genome, params.layout, w, parallel),
+                            record_value(m.record, join(w, "record")), m.serial))
+        pending = None
+        if doc.pending is not None:
+            p, w = doc.pending, join(where, "pending")
+            pending = PendingOffspring(genome_value(p.genome, params.layout, w, parallel),
+                                       tuple(p.parent_serials), p.weight, _info(p.info))
+        last = None if doc.last is None else _info(doc.last)
+        return Island.from_state(IslandState(
+            params=params, members=tuple(members), next_serial=doc.next_serial,
+            generator=doc.generator, pending=pending, last=last,
+            migrations=doc.migrations, evaluations=doc.evaluations))
+    except GenomeFormatError:
+        raise
+    except (KeyError, TypeError, ValueError, AttributeError, IndexError, OverflowError) as e:
+        raise fail(where, f"malformed island state ({type(e).__name__}: {e})") from None
+
+
+# -- baseline robots (docs/spec.md §3.6, §3.7) ------------------------------------
+MU1_FORMAT = "swarmevo-mu1online"
+MEDEA_FORMAT = "swarmevo-medea"
+
+
+def mu1_state_to_dict(robot) -> dict[str, Any]:
+    """Everything of a :class:`~swarmevo.algorithms.mu1online.Mu1Online` robot as JSON-able
+    data; :func:`robot_state_from_dict` continues it bit-identically."""
+    st = robot.state()
+    return {
+        "format": MU1_FORMAT, "version": VERSION,
+        "params": dataclasses.asdict(st.params),
+        "members": [{"genome": genome_to_dict(g), "sigma": sigma, "score_sum": total,
+                     "evaluations": count, "serial": serial}
+                    for g, sigma, total, count, serial in st.members],
+        "next_serial": st.next_serial,
+        "pending": None if st.pending is None else {
+            "kind": st.pending[0], "slot": st.pending[1], "genome": genome_to_dict(st.pending[2]),
+            "sigma": st.pending[3], "parents": list(st.pending[4])},
+        "generator": _plain(st.generator),
+        "evaluations": st.evaluations,
+    }
+
+
+def _mu1_from_doc(doc: schema.Mu1OnlineDoc, where: str):
+    from swarmevo.algorithms.mu1online import Mu1Online, Mu1OnlineParams, Mu1OnlineState
+
+    params = Mu1OnlineParams(**doc.params)
+    members = tuple((genome_value(m.genome, NeuronLayout(), join(where, f"member {k}"), False),
+                     m.sigma, m.score_sum, m.evaluations, m.serial)
+                    for k, m in enumerate(doc.members))
+    pending = None
+    if doc.pending is not None:
+        p = doc.pending
+        pending = (p.kind, p.slot, genome_value(p.genome, NeuronLayout(), join(where, "pending"),
+                                            False), p.sigma, tuple(p.parents))
+    return Mu1Online.from_state(Mu1OnlineState(
+        params=params, members=members, next_serial=doc.next_serial, pending=pending,
+        generator=doc.generator, evaluations=doc.evaluations))
+
+
+def medea_state_to_dict(robot) -> dict[str, Any]:
+    """Everything of a :class:`~swarmevo.algorithms.medea.MedeaRobot` as JSON-able data;
+    :func:`robot_state_from_dict` continues it bit-identically."""
+    st = robot.state()
+    return {
+        "format": MEDEA_FORMAT, "version": VERSION,
+        "params": {"task_selection": st.params.task_selection,
+                   "tournament": st.params.tournament,
+                   "mutation": dataclasses.asdict(st.params.mutation),
+                   "layout": layout_to_dict(st.params.layout)},
+        "active": None if st.active is None else genome_to_dict(st.active),
+        "serial": st.serial, "next_serial": st.next_serial,
+        "received": [{"sender": sender, "genome": genome_to_dict(g), "score": score,
+                      "serial": serial} for sender, g, score, serial in st.received],
+        "generator": _plain(st.generator),
+        "lifetimes": st.lifetimes, "adoptions": st.adoptions,
+        "last_score": st.last_score, "parent": st.parent,
+        "adopted_from": None if st.adopted_from is None else list(st.adopted_from),
+    }
+
+
+def _medea_from_doc(doc: schema.MedeaDoc, where: str):
+    from swarmevo.algorithms.medea import MedeaParams, MedeaRobot, MedeaState
+
+    raw = doc.params
+    if set(raw) != {"task_selection", "tournament", "mutation", "layout"}:
+        raise fail(join(where, "params"), "expected the fields task_selection, tournament, "
+                    "mutation and layout")
+    layout = layout_from_dict(raw["layout"], join(where, "params: layout"))
+    if not isinstance(raw["mutation"], dict) or not isinstance(raw["task_selection"], bool):
+        raise fail(join(where, "params"), "mutation must be an object, task_selection a bool")
+    params = MedeaParams(task_selection=raw["task_selection"], tournament=raw["tournament"],
+                         mutation=MutationParams(**raw["mutation"]), layout=layout)
+    parallel = bool(getattr(params.mutation, "parallel_links", False))
+    active = None if doc.active is None else genome_value(doc.active, layout,
+                                                     join(where, "active"), parallel)
+    received = tuple((r.sender, genome_value(r.genome, layout, join(where, f"received {k}"),
+                                        parallel), r.score, r.serial)
+                     for k, r in enumerate(doc.received))
+    return MedeaRobot.from_state(MedeaState(
+        params=params, active=active, serial=doc.serial, next_serial=doc.next_serial,
+        received=received, generator=doc.generator, lifetimes=doc.lifetimes,
+        adoptions=doc.adoptions, last_score=doc.last_score, parent=doc.parent,
+        adopted_from=None if doc.adopted_from is None else tuple(doc.adopted_from)))
+
+
+def robot_state_to_dict(robot) -> dict[str, Any]:
+    """The checkpoint document of any on-board algorithm's robot: an
+    :class:`~swarmevo.algorithms.island.Island` (the paper's), a ``Mu1Online`` or a ``MedeaRobot``."""
+    from swarmevo.algorithms.medea import MedeaRobot
+    from swarmevo.algorithms.mu1online import Mu1Online
+
+    if isinstance(robot, Island):
+        return island_state_to_dict(robot)
+    if isinstance(robot, Mu1Online):
+        return mu1_state_to_dict(robot)
+    if isinstance(robot, MedeaRobot):
+        return medea_state_to_dict(robot)
+    raise TypeError(f"no checkpoint format for {type(robot).__name__}")
+
+
+def robot_state_from_dict(data: Any, where: str = "robot"):
+    """Validated inverse of :func:`robot_state_to_dict`, told apart by ``format``;
+    raises only ``GenomeFormatError``."""
+    kind = data.get("format") if isinstance(data, dict) else None
+    if kind == MU1_FORMAT:
+        model, build = schema.Mu1OnlineDoc, _mu1_from_doc
+    elif kind == MEDEA_FORMAT:
+        model, build = schema.MedeaDoc, _medea_from_doc
+    else:
+        return island_state_from_dict(data, where)
+    doc = validate(model, data, where)
+    try:
+        return build(doc, where)
+    except GenomeFormatError:
+        raise
+    except (KeyError, TypeError, ValueError, AttributeError, IndexError, OverflowError) as e:
+        raise fail(where, f"malformed robot state ({type(e).__name__}: {e})") from None
