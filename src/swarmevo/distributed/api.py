@@ -122,7 +122,7 @@ def baseline_settings(*, mu: int = 10, similarity_window: tuple[float, float] = 
                       mu1_sigma_init: float = 1.0, monee_tournament: int = 2):
     """The experiment's ``EASettings`` a baseline robot is made from (the other
     keys at their defaults, as :func:`island_params` leaves them)."""
-    from swarmevo.experiment.config import EASettings
+    from swarmevo.algorithms.settings import EASettings
 
     return EASettings(mu=mu, similarity_window=tuple(similarity_window), initial_hidden=hidden,
                       mu1_reevaluation=mu1_reevaluation, mu1_sigma_init=mu1_sigma_init,

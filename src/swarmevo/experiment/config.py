@@ -20,10 +20,11 @@ import re
 import tomllib
 from functools import cached_property
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, Strict, ValidationError, model_validator
+from pydantic import Field, ValidationError, model_validator
 
+from swarmevo.algorithms.settings import EASettings, SBool, SFloat, SInt, SStr, StrictModel
 from swarmevo.arena.schedule import (
     Change,
     Cycle,
@@ -37,10 +38,6 @@ from swarmevo.errors import ConfigError
 __all__ = ["Change", "Cycle", "Experiment", "EASettings", "Gradual", "Treatment",
            "parse_experiment"]
 
-SInt = Annotated[int, Strict()]
-SFloat = Annotated[float, Strict()]  # strict floats still take TOML integers
-SBool = Annotated[bool, Strict()]
-SStr = Annotated[str, Strict()]
 
 #: Bounds of an experiment's size (docs/spec.md §4.9)
 MAX_REPLICATES = 10_000
@@ -55,75 +52,7 @@ PREPARED_SUBDIR = "prepared"
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.+-]*$")
 
 
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
-
-
-class EASettings(_Strict):
-    """The island EA (docs/spec.md §3) and mutation (§1.4) settings of all treatments.
-
-    Types are checked here; the rules themselves live in
-    :class:`~swarmevo.genome.MutationParams` and
-    :class:`~swarmevo.algorithms.island.IslandParams`, which validation builds (one
-    source of truth for the library and the experiment files).
-    """
-
-    mu: SInt = 10
-    evaluation_ticks: SInt = Field(default=2500, ge=1, le=100_000_000)
-    similarity_window: tuple[SFloat, SFloat] = (0.5, 0.98)
-    initial_hidden: SInt = Field(default=5, ge=0, le=1000)
-    point_rate: SFloat = 0.2
-    point_range: SFloat = 0.2
-    structural_rate: SFloat = 0.2
-    delete_fraction: SFloat = 0.5
-    init_weight_range: SFloat = 1.0
-    init_bias_range: SFloat = 1.0
-    max_redraws: SInt = 10
-    # the assumptions the paper leaves open (docs/spec.md §6)
-    survivor_ties: Literal["discard", "replace"] = "discard"
-    link_pairs: Literal["unique", "parallel"] = "unique"
-    perceptron_links: Literal["input_output", "output_output"] = "input_output"
-    output_bias: SFloat = Field(default=-0.5, ge=-10.0, le=10.0)
-    migration_timing: Literal["encounter", "period_end"] = "encounter"
-    # the baselines' own settings (docs/spec.md §3.6-§3.7), used by treatments
-    # whose algorithm is theirs
-    mu1_reevaluation: SFloat = Field(default=0.2, ge=0.0, le=1.0)
-    mu1_sigma_init: SFloat = Field(default=1.0, ge=1e-5, le=10.0)
-    monee_tournament: SInt = Field(default=2, ge=1, le=1000)
-
-    @model_validator(mode="after")
-    def _rules(self) -> EASettings:
-        try:
-            self.island_params("H", structural=True, recombination=True)
-        except ValueError as err:
-            # "IslandParams.mu must be ..." -> "mu must be ...": the key the user wrote
-            # "@key" puts the key into the error's location (format_validation_error)
-            raise ValueError(re.sub(r"^(MutationParams|IslandParams)\.", "@", str(err))) from None
-        return self
-
-    def mutation_params(self, network: str, structural: bool):
-        """The :class:`~swarmevo.genome.MutationParams` of a treatment with these factors."""
-        from swarmevo.genome import MutationParams
-
-        return MutationParams(
-            point_rate=self.point_rate, point_range=self.point_range,
-            structural_rate=self.structural_rate, delete_fraction=self.delete_fraction,
-            init_weight_range=self.init_weight_range, init_bias_range=self.init_bias_range,
-            structural=structural, network=network, max_redraws=self.max_redraws,
-            link_pairs=self.link_pairs, perceptron_links=self.perceptron_links)
-
-    def island_params(self, network: str, structural: bool, recombination: bool):
-        """The :class:`~swarmevo.algorithms.island.IslandParams` of a treatment with these factors."""
-        from swarmevo.algorithms.island import IslandParams
-        from swarmevo.genome import NeuronLayout
-
-        mutation = self.mutation_params(network, structural)
-        return IslandParams(mu=self.mu, recombination=recombination,
-                            similarity_window=tuple(self.similarity_window), mutation=mutation,
-                            layout=NeuronLayout(), survivor_ties=self.survivor_ties)
-
-
-class Treatment(_Strict):
+class Treatment(StrictModel):
     """One treatment (docs/spec.md §5): its factors, starting population and schedule."""
 
     name: SStr
@@ -161,14 +90,14 @@ class Treatment(_Strict):
         return self
 
 
-class Endpoint(_Strict):
+class Endpoint(StrictModel):
     """``[[analysis.endpoints]]``: the window ending at ``tick`` is compared (docs/spec.md §5)."""
 
     tick: SInt = Field(ge=1)
     treatments: tuple[SStr, ...] = ()
 
 
-class Analysis(_Strict):
+class Analysis(StrictModel):
     endpoints: tuple[Endpoint, ...] = ()
 
 
@@ -209,7 +138,7 @@ def apply_preset(data: dict[str, Any], defaults: str | None = None) -> dict[str,
     return data
 
 
-class Experiment(_Strict):
+class Experiment(StrictModel):
     """A whole experiment file. ``arena`` is validated by :class:`ArenaConfig`."""
 
     name: SStr
