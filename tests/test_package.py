@@ -61,7 +61,7 @@ def test_ruff_is_clean():
     ruff = shutil.which("ruff", path=str(Path(sys.executable).parent)) or shutil.which("ruff")
     assert ruff, "ruff is installed with the test extra"
     root = Path(__file__).resolve().parents[1]
-    result = subprocess.run([ruff, "check", "src", "tests"], cwd=root,
+    result = subprocess.run([ruff, "check", "src", "tests", "tools"], cwd=root,
                             capture_output=True, text=True, timeout=120)
     assert result.returncode == 0, result.stdout + result.stderr
 
@@ -77,8 +77,22 @@ import swarmevo.cli
 assert dict(os.environ) == before, "import changed the environment"
 assert not calls, f"import toggled the umask {calls}"
 import numba
-expected = os.environ.get("NUMBA_CACHE_DIR") or swarmevo._numba_cache_dir()
-assert numba.config.CACHE_DIR == expected, (numba.config.CACHE_DIR, expected)
+assert numba.config.CACHE_DIR == os.environ.get("NUMBA_CACHE_DIR", ""), numba.config.CACHE_DIR
+from swarmevo._jit import cache_dir
+from swarmevo.genome.kernels import mutate_kernel
+ours = mutate_kernel._cache._cache_path
+if os.environ.get("NUMBA_CACHE_DIR"):
+    assert ours.startswith(os.environ["NUMBA_CACHE_DIR"]), ours
+else:
+    assert ours.startswith(str(cache_dir())), ours
+    # another package's function is cached where Numba alone would put it
+    other = os.path.join(sys.argv[2], "other.py")
+    with open(other, "w") as fh:
+        fh.write("import numba\n@numba.njit(cache=True)\ndef f(x):\n    return x\n")
+    sys.path.insert(0, sys.argv[2])
+    import other as other_module
+    theirs = other_module.f._cache._cache_path
+    assert not theirs.startswith(str(cache_dir())), theirs
 swarmevo.io.atomic_write_bytes(sys.argv[1], b"x")
 if os.path.exists("/proc/self/status"):
     assert not calls, "the umask was read by setting it"
@@ -92,7 +106,9 @@ def test_import_changes_no_environment_and_no_umask(tmp_path, user_cache):
     env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
     if user_cache:
         env["NUMBA_CACHE_DIR"] = str(tmp_path / user_cache)
-    out = subprocess.run([sys.executable, "-c", _IMPORT_SIDE_EFFECTS, str(tmp_path / "f")],
+    (tmp_path / "pkg").mkdir()
+    out = subprocess.run([sys.executable, "-c", _IMPORT_SIDE_EFFECTS, str(tmp_path / "f"),
+                          str(tmp_path / "pkg")],
                          capture_output=True, text=True, env=env, timeout=120)
     assert out.returncode == 0 and out.stdout.strip() == "ok", out.stderr
 

@@ -21,12 +21,86 @@ compiled code of the tick has no reference counting left.
 
 from __future__ import annotations
 
+import hashlib
+import os
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numba import njit
 
-__all__ = ["U", "kernel"]
+__all__ = ["U", "cache_dir", "kernel", "njit"]
+
+_ROOT = Path(__file__).resolve().parent
+
+
+def cache_dir() -> Path:
+    """Where our compiled kernels are cached: a folder keyed by a hash of this
+    package's source.
+
+    Numba checks only the timestamp of the file that defines a cached
+    function, not of the files its callees live in, so an edit to (say) the
+    vision sensor would leave the cached arena kernel running the old code.
+    Keying the cache by the package's source makes any edit start a fresh
+    cache. Hashing the source files takes about a millisecond.
+    """
+    from swarmevo import __version__
+
+    digest = hashlib.sha256(__version__.encode())
+    for path in sorted(_ROOT.rglob("*.py")):
+        digest.update(path.relative_to(_ROOT).as_posix().encode())
+        digest.update(path.read_bytes())
+    base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+    return base / "swarmevo" / f"numba-{digest.hexdigest()[:16]}"
+
+
+def _install_cache_locator() -> None:
+    """Cache this package's kernels in :func:`cache_dir`, and nothing else's.
+
+    A Numba cache locator (the object that says where a function's cache
+    lives) that answers only for functions defined in this package goes first
+    in Numba's list; every other package's functions fall through to Numba's
+    own locators as if we were not there. ``numba.config`` and the environment
+    are left alone, and a ``NUMBA_CACHE_DIR`` the user set wins for us too.
+    """
+    if os.environ.get("NUMBA_CACHE_DIR"):
+        return
+    from numba.core import caching
+
+    impl = getattr(caching, "CacheImpl", None) or getattr(caching, "_CacheImpl", None)
+    if impl is None:  # a Numba whose caching we do not know: its own locators decide
+        return
+    if any(getattr(c, "swarmevo_locator", False) for c in impl._locator_classes):
+        return
+
+    class SwarmevoCacheLocator(caching._SourceFileBackedLocatorMixin, caching._CacheLocator):
+        swarmevo_locator = True
+
+        def __init__(self, py_func: Any, py_file: str) -> None:
+            self._py_file = py_file
+            self._lineno = py_func.__code__.co_firstlineno
+            self._cache_path = str(cache_dir() / self.get_suitable_cache_subpath(py_file))
+
+        def get_cache_path(self) -> str:
+            return self._cache_path
+
+        @classmethod
+        def from_function(cls, py_func: Any, py_file: str):  # noqa: ANN206 - Numba's protocol
+            try:
+                ours = Path(py_file).resolve().is_relative_to(_ROOT)
+            except (OSError, ValueError):
+                return None
+            if not ours:
+                return None
+            try:
+                return super().from_function(py_func, py_file)
+            except OSError:  # no home or a read-only one: Numba's own locators decide
+                return None
+
+    impl._locator_classes = [SwarmevoCacheLocator, *impl._locator_classes]
+
+
+_install_cache_locator()
 
 #: The index type of the kernels' hot array accesses, ``a[U(i)]``. Numba wraps a
 #: negative signed index around (a compare, a conditional move and an add on

@@ -51,8 +51,8 @@ from typing import Any
 
 import numba
 import numpy as np
-from numba import njit
 
+from swarmevo._jit import njit
 from swarmevo.arena.batch import ArenaBatch
 from swarmevo.arena.config import ArenaConfig
 from swarmevo.arena.layout import box_arrays

@@ -18,8 +18,9 @@ from typing import Any
 
 import numba
 import numpy as np
-from numba import njit, prange
+from numba import prange
 
+from swarmevo._jit import njit
 from swarmevo.genome import Genome
 from swarmevo.network import N_UPDATES, PackedNetworks, net_step, pack, step_all
 

@@ -14,8 +14,8 @@ from __future__ import annotations
 import time
 
 import numpy as np
-from numba import njit
 
+from swarmevo._jit import njit
 from swarmevo.arena.config import ArenaConfig
 from swarmevo.arena.layout import box_arrays, place_robots, place_stations
 from swarmevo.arena.proximity import proximity, proximity_dirs

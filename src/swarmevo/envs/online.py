@@ -73,8 +73,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from numba import njit
 
+from swarmevo._jit import njit
 from swarmevo.algorithms.island import FitnessRecord, Island, IslandParams
 from swarmevo.errors import UsageError
 from swarmevo.genome import Genome, NeuronLayout

@@ -14,8 +14,8 @@ from numbers import Integral
 from typing import Any, Literal, NamedTuple
 
 import numpy as np
-from numba import njit
 
+from swarmevo._jit import njit
 from swarmevo.genome.keys import MAX_ID, SHIFT
 
 __all__ = [

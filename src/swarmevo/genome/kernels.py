@@ -21,8 +21,8 @@ whether the parent's link keys still hold).
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
+from swarmevo._jit import njit
 from swarmevo.genome.keys import SHIFT
 
 

@@ -34,10 +34,10 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from numba import njit, prange
+from numba import prange
 
 from swarmevo._jit import U as _U
-from swarmevo._jit import kernel
+from swarmevo._jit import kernel, njit
 from swarmevo.network._simd import chain8, gather_clip8, gather_sum8
 from swarmevo.network.reference import N_UPDATES, OUTPUT_BIAS, _sizes
 
