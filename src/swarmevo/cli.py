@@ -21,6 +21,7 @@ from typing import Annotated, Any
 
 import typer
 
+from swarmevo._extras import missing_extra_line
 from swarmevo.errors import UsageError
 
 app = typer.Typer(
@@ -80,6 +81,10 @@ def usage_guard(func: Callable[..., Any]) -> Callable[..., Any]:
             if isinstance(exc, _usage_errors()) or (value_error_is_usage
                                                     and isinstance(exc, ValueError)):
                 typer.echo(f"swarmevo: error: {_first_line(exc)}", err=True)
+                raise typer.Exit(USAGE_EXIT) from None
+            extra = missing_extra_line(exc, f"swarmevo {func.__name__.removesuffix('_cmd')}")
+            if extra is not None:
+                typer.echo(f"swarmevo: error: {extra}", err=True)
                 raise typer.Exit(USAGE_EXIT) from None
             if isinstance(exc, OSError):
                 where = f"{exc.filename}: " if exc.filename else ""

@@ -11,7 +11,7 @@ bug in swarmevo and shows as one. Ctrl-C during a run raises
 from __future__ import annotations
 
 __all__ = ["AnimationError", "ConfigError", "ExperimentInterrupted", "GenomeFormatError",
-           "MissingPreparedError", "OutputDirError", "ScheduleError", "UsageError"]
+           "MissingExtraError", "MissingPreparedError", "OutputDirError", "ScheduleError", "UsageError"]
 
 
 class UsageError(ValueError):
@@ -41,6 +41,12 @@ class ScheduleError(UsageError):
 
 class AnimationError(UsageError):
     """An animation that cannot be made as asked (bad stride, missing codec)."""
+
+
+class MissingExtraError(UsageError, ImportError):
+    """A part of swarmevo is used whose optional dependencies are not installed; the
+    message names the extra that installs them. Also an ``ImportError``, since it is
+    raised where that part is imported."""
 
 
 class ExperimentInterrupted(KeyboardInterrupt):  # noqa: N818 - reads better at the call site

@@ -4,7 +4,11 @@
 ``DIR/report/``; see ``swarmevo.analysis.report``.
 """
 
-from swarmevo.analysis.load import AnalysisWarning, ResultsError, load_results
-from swarmevo.analysis.report import make_report
+from swarmevo._extras import require
+
+require("swarmevo.analysis", "analysis", "pandas", "pyarrow", "scipy", "statsmodels", "matplotlib")
+
+from swarmevo.analysis.load import AnalysisWarning  # noqa: E402 - after the check, ResultsError, load_results
+from swarmevo.analysis.report import make_report  # noqa: E402
 
 __all__ = ["AnalysisWarning", "ResultsError", "load_results", "make_report"]

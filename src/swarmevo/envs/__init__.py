@@ -2,7 +2,10 @@
 (:mod:`swarmevo.envs.arena`, ``parallel_env``) and the paper's algorithm on any
 ``ParallelEnv`` (:mod:`swarmevo.envs.online`, ``evolve``)."""
 
+from swarmevo._extras import require
 from swarmevo._lazy import lazy_exports
+
+require("swarmevo.envs", "envs", "pettingzoo", "gymnasium")
 
 _EXPORTS = {
     "ArenaParallelEnv": "swarmevo.envs.arena",

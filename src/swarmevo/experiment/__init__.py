@@ -16,7 +16,10 @@ Names load lazily so that importing this package stays cheap.
 
 from __future__ import annotations
 
+from swarmevo._extras import require
 from swarmevo._lazy import lazy_exports
+
+require("swarmevo.experiment", "experiment", "pandas", "pyarrow", "tomli_w")
 
 _EXPORTS = {
     "Experiment": "swarmevo.experiment.config",
