@@ -7,21 +7,37 @@ reset) and ``dispensed`` (points of the arena since tick 0).
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import Any, Protocol
+
+import numpy as np
 
 from swarmevo.arena.layout import wall_segments
 from swarmevo.arena.schedule import MODES
 from swarmevo.arena.stations import station_color_code
 
-if TYPE_CHECKING:
-    from swarmevo.arena.batch import ArenaBatch
+
+class Arenas(Protocol):
+    """What a scene reads of a batch of arenas (:class:`~swarmevo.arena.batch.ArenaBatch`
+    has it): the scene depends on these names only, not on the batch's module."""
+
+    n_arenas: int
+    n_robots: int
+    n_stations: int
+    config: Any
+
+    @property
+    def tick(self) -> int: ...
+    def array(self, name: str) -> np.ndarray: ...
+    def observations(self) -> np.ndarray: ...
+    @property
+    def dispensed(self) -> np.ndarray: ...
 
 
 def _rgb(row) -> list[float]:
     return [float(v) for v in row]
 
 
-def scene(batch: ArenaBatch, a: int) -> dict:
+def scene(batch: Arenas, a: int) -> dict:
     """The scene of arena ``a`` of ``batch`` at its current tick (docs/spec.md §4)."""
     if not 0 <= a < batch.n_arenas:
         raise IndexError(f"arena {a} out of range [0, {batch.n_arenas})")
