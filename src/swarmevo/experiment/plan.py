@@ -1,35 +1,26 @@
 """The runs of an experiment, their seeds and their batches.
 
 One ``SeedSequence`` per experiment seeds everything, and every stream is
-*keyed*, not spawned in order: the generator of robot ``r`` in replicate ``k``
-of treatment ``T`` is ``SeedSequence(seed, spawn_key=(stage, key(T), k,
-purpose, r))``. So a run's randomness depends only on the experiment seed and
-the run's identity, never on which batch, worker or machine runs it, nor on
-which other treatments the file lists; this is what makes results identical for
-any ``--workers``, any batching, local or Dask.
+*keyed*, not spawned in order (:mod:`swarmevo.seeding`): a run's randomness
+depends only on the experiment seed and the run's identity, never on which
+batch, worker or machine runs it, nor on which other treatments the file
+lists; this is what makes results identical for any ``--workers``, any
+batching, local or Dask.
 """
 
 from __future__ import annotations
 
-import hashlib
 from dataclasses import asdict, dataclass
 
 import numpy as np
 
 from swarmevo.errors import ConfigError
 from swarmevo.experiment.config import Experiment
+from swarmevo.seeding import ARENA, ISLAND, POPULATION, STAGES, run_seed, treatment_key
 
-STAGES = ("main", "preparation")
-
-# purposes of the keyed streams of one run
-ARENA = 0  # station placement, start poses, phases, gradual orders (the arena's own)
-ISLAND = 1  # one per robot: the island's generator (docs/spec.md §3)
-POPULATION = 2  # one per robot: the random initial population (docs/spec.md §2 "Initial random networks")
-
-
-def treatment_key(name: str) -> int:
-    """A stable 32-bit key of a treatment name (independent of its position in the file)."""
-    return int.from_bytes(hashlib.blake2b(name.encode("utf-8"), digest_size=4).digest(), "big")
+__all__ = ["ARENA", "ISLAND", "POPULATION", "STAGES", "BatchSpec", "RunSpec",
+           "check_run_relocations", "default_batch_size", "default_batch_sizes", "make_batches",
+           "plan_runs", "treatment_key"]
 
 
 @dataclass(frozen=True, order=True)
@@ -45,10 +36,8 @@ class RunSpec:
         return f"{self.stage}/{self.treatment}/{self.replicate}"
 
     def seed(self, root: int, purpose: int, robot: int = 0) -> np.random.SeedSequence:
-        """The keyed seed of one stream of this run (see the module docstring)."""
-        key = (STAGES.index(self.stage), treatment_key(self.treatment), self.replicate,
-               purpose, robot)
-        return np.random.SeedSequence(root, spawn_key=key)
+        """The keyed seed of one stream of this run (:func:`swarmevo.seeding.run_seed`)."""
+        return run_seed(root, self.stage, self.treatment, self.replicate, purpose, robot)
 
     def rng(self, root: int, purpose: int, robot: int = 0) -> np.random.Generator:
         return np.random.default_rng(self.seed(root, purpose, robot))
