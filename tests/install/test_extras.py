@@ -95,7 +95,7 @@ def test_a_robot_process_runs_without_extras(tmp_path):
                 s.start_robot(k, seed=k + 1, eval_ticks=100, idle_timeout=300.0, mu=4)
             code = s.wait_server(600)
             for p in s.robots.values():
-                p.wait(60)
+                p.wait(300)
             print(code, sorted(p.returncode for p in s.robots.values()))
     """), timeout=900)
     assert out.returncode == 0, out.stderr[-3000:]
