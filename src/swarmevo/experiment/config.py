@@ -51,6 +51,10 @@ MAX_TREATMENTS = 1000
 #: Where ``swarmevo run prepare`` puts its results by default, and so where
 #: ``prepared:`` populations are looked up unless ``prepared_dir`` says otherwise.
 DEFAULT_PREPARED_DIR = "runs/prepare"
+#: Bounds of a TOML file we read (docs/spec.md §4.9): its size, and the parts of
+#: one dotted key (tomllib's time grows with the square of a key's depth)
+MAX_TOML_BYTES = 1 << 20
+MAX_KEY_DEPTH = 32
 PREPARED_SUBDIR = "prepared"
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.+-]*$")
 
@@ -456,20 +460,86 @@ def _resolve_paths(exp: Experiment, source: str, base: Path | None) -> Experimen
                                   "prepared_dir": str(prepared_dir)})
 
 
+_TOML_MARK = re.compile(r"[\"'#.=\]{\[,\n]")
+
+
+def _deepest_key(text: str) -> int:
+    """The most dots of any dotted key (``a.b.c``: 2) in TOML ``text``.
+
+    A lexical scan: strings and comments are skipped; dots are counted from the
+    last ``{ [ , =`` or line end and judged at each ``=`` and ``]``, so the one
+    dot of a float never adds up."""
+    deepest = run = 0
+    i, n = 0, len(text)
+    while True:
+        m = _TOML_MARK.search(text, i)
+        if m is None:
+            return max(deepest, run)
+        i, c = m.start(), m.group()
+        if c in "\"'":
+            quote = c * 3 if text.startswith(c * 3, i) else c
+            i += len(quote)
+            while i < n and not text.startswith(quote, i):
+                if c == '"' and text[i] == "\\":
+                    i += 1
+                elif len(quote) == 1 and text[i] == "\n":
+                    break  # an unclosed string: tomllib says so
+                i += 1
+            i += len(quote)
+            continue
+        if c == "#":
+            end = text.find("\n", i)
+            i = n if end < 0 else end
+            continue
+        if c == ".":
+            run += 1
+        elif c in "=]":
+            deepest, run = max(deepest, run), 0
+        else:
+            run = 0
+        i += 1
+
+
+def read_toml(text: str, source: str) -> dict[str, Any]:
+    """Parse TOML ``text`` within bounded time and memory; any problem (too large,
+    a dotted key or nesting too deep, not TOML) is one :class:`ConfigError` line."""
+    if len(text) > MAX_TOML_BYTES:
+        raise ConfigError(f"{source}: larger than {MAX_TOML_BYTES} bytes; experiment and "
+                          "sweep files are a few kB")
+    if _deepest_key(text) > MAX_KEY_DEPTH:
+        raise ConfigError(f"{source}: a key of more than {MAX_KEY_DEPTH + 1} dotted parts; no "
+                          "setting is nested that deep")
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise ConfigError(f"{source}: not valid TOML: {err}") from None
+    except RecursionError:
+        raise ConfigError(f"{source}: not usable TOML: nested too deeply") from None
+
+
+def read_toml_file(path: Path, source: str | None = None, what: str = "experiment") -> dict:
+    """:func:`read_toml` of a file; a missing, unreadable or non-UTF-8 file is a
+    :class:`ConfigError` too (``what`` names the kind of file in messages)."""
+    source = source or str(path)
+    try:
+        if Path(path).exists() and not Path(path).is_file():
+            raise ConfigError(f"{source}: not a regular file")  # a FIFO would block
+        with open(path, "rb") as fh:
+            raw = fh.read(MAX_TOML_BYTES + 1)
+    except FileNotFoundError:
+        raise ConfigError(f"{source}: no such {what} file") from None
+    except OSError as err:
+        raise ConfigError(f"{source}: cannot read: {err.strerror or err}") from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError:
+        raise ConfigError(f"{source}: not a UTF-8 text file") from None
+    return read_toml(text, source)
+
+
 def read_experiment_file(path: Path, source: str | None = None,
                          base: Path | None = None, defaults: str | None = None) -> Experiment:
     """Read and validate one TOML file, with every problem as a :class:`ConfigError`."""
-    source = source or str(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ConfigError(f"{source}: no such experiment file") from None
-    except OSError as err:
-        raise ConfigError(f"{source}: cannot read: {err.strerror or err}") from None
-    except UnicodeDecodeError:
-        raise ConfigError(f"{source}: not a UTF-8 text file") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as err:
-        raise ConfigError(f"{source}: not valid TOML: {err}") from None
-    return parse_experiment(data, source, base if base is not None else path.parent, defaults)
+    data = read_toml_file(path, source)
+    return parse_experiment(data, source or str(path), base if base is not None else path.parent,
+                            defaults)

@@ -31,15 +31,12 @@ def islands_to_dict(islands, meta: dict[str, Any]) -> dict[str, Any]:
 
 def read_populations(path: Path, what: str, parallel_links: bool = False) -> Populations:
     """Read a ``swarmevo-population`` file; any problem is a one-line ConfigError."""
-    from swarmevo.io import GenomeFormatError, population_from_dict
+    from swarmevo.io import GenomeFormatError, population_from_dict, read_document
 
-    try:
-        data = json.loads(Path(path).read_text("utf-8"))
-    except FileNotFoundError:
-        raise ConfigError(f"{what}: population file {str(path)!r} not found") from None
-    except (OSError, ValueError) as err:
-        raise ConfigError(f"{what}: cannot read population file {str(path)!r}: {err}") from None
-    try:
+    if not Path(path).exists():
+        raise ConfigError(f"{what}: population file {str(path)!r} not found")
+    try:  # bounded: size, nesting, integer length (swarmevo.io)
+        data = read_document(path, f"population file {path}")
         pop = population_from_dict(data, where=f"population file {path}",
                                    parallel_links=parallel_links)
     except GenomeFormatError as err:

@@ -77,21 +77,41 @@ def load_experiment(name_or_path: str | Path, scale: float | None = None,
             f"unknown experiment {text!r}: built-in experiments are "
             f"{', '.join(builtin_names())} (or give the path of a .toml file)"
         )
+    update: dict = {}
     if replicates is not None:
-        if isinstance(replicates, bool) or not isinstance(replicates, int) or replicates < 1:
-            raise ConfigError(f"--replicates must be a positive integer, got {replicates!r}")
-        exp = exp.model_copy(update={"replicates": replicates})
+        update["replicates"] = replicates
     if seed is not None:
-        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-            raise ConfigError(f"--seed must be a non-negative integer, got {seed!r}")
-        exp = exp.model_copy(update={"seed": seed})
+        update["seed"] = seed
+    exp = revalidate(exp, update, _options(update), text)
     if exp.preparation is not None:
         # The preparation always shares the main seed; the plan keeps their runs apart.
         exp = exp.model_copy(update={"preparation": exp.preparation.model_copy(
             update={"seed": exp.seed})})
     if scale is not None:
-        exp = scale_experiment(exp, float(scale))
+        if isinstance(scale, bool) or not isinstance(scale, int | float):
+            raise ConfigError(f"--scale must be a number, got {scale!r}")
+        exp = revalidate(scale_experiment(exp, float(scale)), {}, f"--scale {scale}", text)
     return exp
+
+
+def _options(update: dict) -> str:
+    return ", ".join(f"--{k} {v}" for k, v in update.items())
+
+
+def revalidate(exp: Experiment, update: dict, options: str, source: str) -> Experiment:
+    """``exp`` with ``update`` applied, checked by the same model as the file
+    (a copy with an update is not validated): out-of-range overrides (``--seed``,
+    ``--replicates``) and what ``--scale`` made of the times are one
+    :class:`ConfigError` line naming the options."""
+    from pydantic import ValidationError
+
+    from swarmevo.experiment.config import format_validation_error
+
+    data = {**exp.model_dump(), **update}
+    try:
+        return Experiment.model_validate(data)
+    except ValidationError as err:
+        raise ConfigError(f"{options or source}: {format_validation_error(err)}") from None
 
 
 #: The paper's schedules by name: (built-in experiment, its treatment).

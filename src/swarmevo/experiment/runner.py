@@ -14,7 +14,6 @@ from __future__ import annotations
 import json
 import os
 import time
-import tomllib
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -22,7 +21,7 @@ from pathlib import Path
 import tomli_w
 
 from swarmevo.experiment.compact import refuse_compacted
-from swarmevo.experiment.config import Experiment, with_added_settings
+from swarmevo.experiment.config import Experiment, read_toml, with_added_settings
 from swarmevo.experiment.errors import ExperimentInterrupted, OutputDirError, UsageError
 from swarmevo.experiment.local import StopFlag, execute_in_process, execute_pool
 from swarmevo.experiment.plan import BatchSpec, default_batch_sizes, make_batches, plan_runs
@@ -90,7 +89,7 @@ def claim_output(results: ResultsDir, exp: Experiment) -> None:
     resolved = _normal(exp.resolved())
     if results.config.exists():
         try:
-            saved = tomllib.loads(results.config.read_text("utf-8"))
+            saved = read_toml(results.config.read_text("utf-8"), str(results.config))
             old = _normal(with_added_settings(saved))
         except (OSError, ValueError) as err:
             raise OutputDirError(f"{results.config}: unreadable ({err}); use another --out") from None

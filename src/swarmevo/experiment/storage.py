@@ -184,6 +184,40 @@ def write_checkpoint(path: Path, document: dict, fingerprints: dict[str, str]) -
     atomic_write_bytes(path, buf.getvalue())
 
 
+def check_archive(fh) -> None:
+    """A :class:`CheckpointError` unless every member of the open ``.npz`` ``fh``
+    is a stored (uncompressed) ``.npy`` whose header's shape and dtype are exactly
+    the bytes it holds, all within the file: what an array claims is never
+    allocated before it is known to be there (a header can claim terabytes)."""
+    import numpy.lib.format as npy
+
+    fh.seek(0, 2)
+    size = fh.tell()
+    fh.seek(0)
+    with zipfile.ZipFile(fh) as archive:
+        members = archive.infolist()
+        if sum(m.compress_size for m in members) > size:
+            raise CheckpointError("not a readable checkpoint (members larger than the file)")
+        for m in members:
+            if m.compress_type != zipfile.ZIP_STORED or m.file_size != m.compress_size:
+                raise CheckpointError(f"not a swarmevo checkpoint ({m.filename!r} is "
+                                      "compressed; checkpoints are stored)")
+            with archive.open(m) as member:
+                version = npy.read_magic(member)
+                if version not in ((1, 0), (2, 0), (3, 0)):
+                    raise CheckpointError(f"{m.filename!r}: npy format {version}")
+                read = npy.read_array_header_1_0 if version == (1, 0) else \
+                    npy.read_array_header_2_0
+                shape, _fortran, dtype = read(member, max_header_size=10_000)
+                claimed = dtype.itemsize
+                for n in shape:
+                    claimed *= n
+                if claimed != m.file_size - member.tell():
+                    raise CheckpointError(f"{m.filename!r} claims {claimed} bytes of data but "
+                                          f"holds {m.file_size - member.tell()}")
+    fh.seek(0)
+
+
 def read_checkpoint(path: Path, fingerprints: dict[str, str]) -> dict:
     """The document of a checkpoint written with the same ``fingerprints``.
 
@@ -198,7 +232,7 @@ def read_checkpoint(path: Path, fingerprints: dict[str, str]) -> dict:
         with open(path, "rb") as fh:
             if fh.read(4) != b"PK\x03\x04":  # an .npz is a zip archive
                 raise CheckpointError("not a swarmevo checkpoint (not an .npz archive)")
-            fh.seek(0)
+            check_archive(fh)
             with np.load(fh, allow_pickle=False) as arrays:
                 if "header" not in arrays.files:
                     raise CheckpointError("not a swarmevo checkpoint (no header)")

@@ -40,16 +40,24 @@ from __future__ import annotations
 
 import itertools
 import json
+import math
 import re
 import time
-import tomllib
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from swarmevo.experiment.config import Experiment, parse_experiment
+from swarmevo.experiment.config import (
+    MAX_REPLICATES,
+    MAX_SCALE,
+    PRESETS,
+    Experiment,
+    parse_experiment,
+    read_toml,
+    read_toml_file,
+)
 from swarmevo.experiment.errors import ConfigError, OutputDirError
 
 SWEEP_FORMAT = "swarmevo-sweep"
@@ -59,6 +67,16 @@ DESIGNS = ("oat", "grid")
 _PREP_FACTORS = ("structural", "recombination")
 _KEY = re.compile(r"^(preparation\.)?(arena|ea)\.[a-z_]+$|^preparation\.(structural|recombination|selection)$")
 _SAFE = re.compile(r"[^A-Za-z0-9_.+=-]+")
+#: A sweep's and a variant's name are folder names: one path component, never
+#: ``.`` or ``..`` (a letter or digit first), short enough for every file system.
+_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.+=-]*$")
+MAX_NAME = 200
+#: The most variants one sweep may have (the base included), the most keys it
+#: may vary and values per key: a grid multiplies them, and each variant is a
+#: whole experiment (docs/spec.md §6).
+MAX_VARIANTS = 1000
+MAX_KEYS = 32
+MAX_VALUES = 1000
 
 
 @dataclass(frozen=True)
@@ -94,8 +112,10 @@ def parse_value(text: str) -> Any:
     """A ``--vary`` value as TOML reads it (``0.1``, ``true``, ``[0.4, 0.9]``), else a string."""
     text = text.strip()
     try:
-        return tomllib.loads(f"v = {text}")["v"]
-    except tomllib.TOMLDecodeError:
+        return read_toml(f"v = {text}", "--vary")["v"]
+    except ConfigError:
+        if text[:1] in "[{\"'":  # meant as TOML: a string would hide the mistake
+            raise ConfigError(f"--vary value {text[:60]!r}: not a TOML value") from None
         return text
 
 
@@ -126,32 +146,64 @@ def parse_vary(items: list[str]) -> dict[str, list[Any]]:
     return out
 
 
+def check_name(name: Any, what: str, source: str) -> None:
+    """A ConfigError unless ``name`` can be one folder name (see :data:`_NAME`)."""
+    if not isinstance(name, str) or not _NAME.match(name) or len(name) > MAX_NAME:
+        raise ConfigError(f"{source}: {what} {str(name)[:80]!r} must be at most {MAX_NAME} "
+                          "letters, digits and '_.+=-', starting with a letter or digit "
+                          "(it names a folder)")
+
+
 def _check_sweep(s: Sweep, source: str) -> None:
+    check_name(s.name, "sweep name", source)
+    if not isinstance(s.experiment, str) or not s.experiment:
+        raise ConfigError(f"{source}: experiment must be a built-in name or a TOML path")
     if s.design not in DESIGNS:
         raise ConfigError(f"{source}: design {s.design!r}: use one of {', '.join(DESIGNS)}")
+    if s.scale is not None and (isinstance(s.scale, bool) or not isinstance(s.scale, int | float)
+                                or not 0 < s.scale <= MAX_SCALE):
+        raise ConfigError(f"{source}: scale {s.scale!r}: a number above 0 and at most "
+                          f"{MAX_SCALE:g}")
+    if s.replicates is not None and (isinstance(s.replicates, bool)
+                                     or not isinstance(s.replicates, int)
+                                     or not 1 <= s.replicates <= MAX_REPLICATES):
+        raise ConfigError(f"{source}: replicates {s.replicates!r}: an integer from 1 to "
+                          f"{MAX_REPLICATES}")
+    if s.defaults is not None and s.defaults not in PRESETS:
+        raise ConfigError(f"{source}: defaults {s.defaults!r}: use one of "
+                          f"{', '.join(sorted(PRESETS))}")
     if not s.vary:
         raise ConfigError(f"{source}: nothing to vary (give --vary KEY=V1,V2 or [sweep.vary])")
+    if len(s.vary) > MAX_KEYS:
+        raise ConfigError(f"{source}: {len(s.vary)} settings to vary, at most {MAX_KEYS}")
     for key, values in s.vary.items():
-        if not _KEY.match(key):
+        if not isinstance(key, str) or not _KEY.match(key):
             raise ConfigError(
-                f"{source}: cannot vary {key!r}: use arena.KEY, ea.KEY, preparation.structural, "
-                "preparation.recombination, preparation.selection, preparation.arena.KEY or "
-                "preparation.ea.KEY")
+                f"{source}: cannot vary {str(key)[:80]!r}: use arena.KEY, ea.KEY, "
+                "preparation.structural, preparation.recombination, preparation.selection, "
+                "preparation.arena.KEY or preparation.ea.KEY")
         if not isinstance(values, list) or not values:
             raise ConfigError(f"{source}: {key}: give a non-empty list of values")
-    if not _SAFE.sub("", s.name) == s.name or not s.name:
-        raise ConfigError(f"{source}: sweep name {s.name!r} must be letters, digits, '_.+=-'")
+        if len(values) > MAX_VALUES:
+            raise ConfigError(f"{source}: {key}: {len(values)} values, at most {MAX_VALUES}")
+    size = count_variants(s)
+    if size > MAX_VARIANTS:
+        raise ConfigError(f"{source}: {s.design} over {len(s.vary)} settings makes {size:,} "
+                          f"variants, at most {MAX_VARIANTS:,}: vary fewer settings or values")
+
+
+def count_variants(s: Sweep) -> int:
+    """An upper bound of the variants of ``s``, the base included (values equal to
+    the base's drop out later), found without listing them."""
+    if s.design == "grid":
+        return 1 + math.prod(len(v) for v in s.vary.values())
+    return 1 + sum(len(v) for v in s.vary.values())
 
 
 def read_sweep_file(path: Path, source: str | None = None) -> list[Sweep]:
     """The ``[[sweep]]`` tables of a TOML file (relative experiment paths resolved)."""
     source = source or str(path)
-    try:
-        data = tomllib.loads(Path(path).read_text("utf-8"))
-    except FileNotFoundError:
-        raise ConfigError(f"{source}: no such sweep file") from None
-    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as err:
-        raise ConfigError(f"{source}: cannot read: {err}") from None
+    data = read_toml_file(path, source, what="sweep")
     tables = data.get("sweep")
     if not isinstance(tables, list) or not tables or set(data) - {"sweep"}:
         raise ConfigError(f"{source}: a sweep file holds only [[sweep]] tables")
@@ -159,19 +211,23 @@ def read_sweep_file(path: Path, source: str | None = None) -> list[Sweep]:
     sweeps = []
     for k, t in enumerate(tables):
         where = f"{source}: sweep[{k}]"
+        if not isinstance(t, dict):
+            raise ConfigError(f"{where}: a [[sweep]] table, not a {type(t).__name__}")
         unknown = sorted(set(t) - allowed)
         if unknown:
             raise ConfigError(f"{where}: unknown key(s) {unknown}")
         for req in ("name", "experiment", "vary"):
             if req not in t:
                 raise ConfigError(f"{where}: required key {req!r} is missing")
-        exp = str(t["experiment"])
+        exp = t["experiment"]
+        if not isinstance(exp, str):
+            raise ConfigError(f"{where}: experiment must be a built-in name or a TOML path")
         if exp.endswith(".toml") and not Path(exp).is_absolute():
             exp = str((Path(path).parent / exp).resolve())
         if not isinstance(t["vary"], dict):
             raise ConfigError(f"{where}: vary must be a table of KEY = [values]")
-        s = Sweep(name=str(t["name"]), experiment=exp, vary=dict(t["vary"]),
-                  design=str(t.get("design", "oat")), scale=t.get("scale"),
+        s = Sweep(name=t["name"], experiment=exp, vary=dict(t["vary"]),
+                  design=t.get("design", "oat"), scale=t.get("scale"),
                   replicates=t.get("replicates"), defaults=t.get("defaults"))
         _check_sweep(s, where)
         sweeps.append(s)
@@ -198,11 +254,7 @@ def load_sweeps(name_or_path: str, vary: list[str] | None = None, design: str | 
         with resources.as_file(res) as p:
             sweeps = read_sweep_file(p, f"built-in sweep {text!r}")
     elif path.suffix == ".toml" and path.is_file():
-        try:
-            is_sweep = "sweep" in tomllib.loads(path.read_text("utf-8"))
-        except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
-            is_sweep = False
-        if is_sweep:
+        if "sweep" in read_toml_file(path, text, what="sweep or experiment"):
             sweeps = read_sweep_file(path)
     if sweeps is not None:
         if vary:
@@ -300,6 +352,7 @@ def variants(s: Sweep) -> list[Variant]:
     out = []
     for combo in combos:
         name = "+".join(f"{k}={_value_text(v)}" for k, v in combo.items()) or BASE
+        check_name(name, "variant name", f"sweep {s.name}")
         data = json.loads(json.dumps(base))
         for k, v in combo.items():
             _set(data, k, v)
