@@ -187,7 +187,7 @@ def load_gene_flow(res: Results) -> GeneFlow | None:
     """The tables and replays, or None when the folder has no gene-flow tables
     (written before they existed); an unreadable table is a warning and None."""
     d = res.directory
-    have = [(d / f"{w}.parquet").is_file() or bool(_parts(d, w)) for w in ("lineage",
+    have = [(d / f"{w}.parquet").is_file() or bool(_parts(d, w, res)) for w in ("lineage",
                                                                         "migrations")]
     if not all(have):
         return None

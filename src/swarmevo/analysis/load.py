@@ -11,18 +11,26 @@ file, treatments without data) are collected as plain-text warnings in
 ``Results.warnings``; the report prints them and re-raises them as
 ``AnalysisWarning``. Problems that do not (no config, no windows file, missing
 columns) raise ``ResultsError``.
+
+Before anything is read, every file the report may read is checked against the
+SHA-256 its folder's manifest (and compaction record) lists (docs/design.md
+"Results"): a file that differs, or that no record lists, is a
+:class:`~swarmevo.experiment.storage.ChangedFileError` naming it. A folder
+whose records list no digests (written before they existed, as the folders of
+``docs/results``) is read with a warning that nothing was verified.
 """
 
 from __future__ import annotations
 
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
+from swarmevo.experiment.config import read_toml_file
 from swarmevo.experiment.errors import UsageError
+from swarmevo.experiment.storage import TABLES, ChangedFileError, ResultsDir
 
 WINDOW_COLUMNS = ("treatment", "replicate", "window", "tick_first", "tick_last", "performance")
 EVALUATION_COLUMNS = (
@@ -93,6 +101,8 @@ class Results:
     windows: pd.DataFrame  # full windows only, of configured treatments
     evaluations: pd.DataFrame | None
     warnings: list[str] = field(default_factory=list)
+    #: the SHA-256 of every file the folder's records list (None: none listed)
+    digests: dict[str, str] | None = None
 
     def treatment(self, name: str) -> Treatment:
         return next(t for t in self.treatments if t.name == name)
@@ -222,8 +232,83 @@ def _check_windows(df: pd.DataFrame, res: Results) -> pd.DataFrame:
     return df.sort_values(["treatment", "replicate", "window"]).reset_index(drop=True)
 
 
-def _parts(d: Path, what: str) -> list[Path]:
-    return sorted((d / "parts").glob(f"*/*.{what}.parquet"))
+def _parts(d: Path, what: str, res: Results | None = None) -> list[Path]:
+    """The per-run files of table ``what``; with ``res``, only those its
+    folder's records list (a run cut off before the manifest listed it is not
+    a finished run)."""
+    found = sorted((d / "parts").glob(f"*/*.{what}.parquet"))
+    if res is not None and res.digests is not None:
+        found = [p for p in found if p.relative_to(d).as_posix() in res.digests]
+    return found
+
+
+#: Files the report reads besides parts/ and populations/ (relative to the folder).
+_READ = ("experiment.toml", *(f"{w}.parquet" for w in TABLES), "prepared/selection.json",
+         "prepared/P.json", "prepared/H.json", "preparation/prepared/selection.json")
+
+
+def folder_digests(d: Path) -> dict[str, str] | None:
+    """Every digest the records of results folder ``d`` list: its manifest's, its
+    compaction record's kept files and its embedded preparation's manifest (under
+    ``preparation/``); None when they list none. A record that is damaged or
+    not one is a usage error naming it."""
+    from swarmevo.experiment.compact import is_compacted, read_record
+    from swarmevo.experiment.storage import DamagedFileError
+
+    found: dict[str, str] = {}
+    listed = False
+    try:
+        for prefix, sub in (("", d), ("preparation/", d / "preparation")):
+            digests = ResultsDir(sub).digests()
+            if digests is not None:
+                listed = True
+                found.update({prefix + n: h for n, h in digests.items()})
+    except DamagedFileError as err:
+        raise ResultsError(str(err)) from None
+    if is_compacted(d):
+        kept = read_record(d)["kept"]
+        listed = True
+        for name, digest in kept.items():
+            if found.setdefault(name, digest) != digest:
+                raise ChangedFileError(d / name, "is listed with another digest by the "
+                                       "manifest than by compacted.json")
+    return found if listed else None
+
+
+def verify_folder(d: Path) -> tuple[dict[str, str] | None, list[str]]:
+    """Check every file of ``d`` the report may read against the digests its
+    records list (see the module docstring); returns the digests and the
+    warnings (no digests at all; per-run files no record lists, left unread)."""
+    from swarmevo.experiment.storage import file_digest
+
+    digests = folder_digests(d)
+    if digests is None:
+        return None, [f"{d}: no manifest digests (written by an older swarmevo): its files "
+                      "were read unverified"]
+    manifest = d / "manifest.json"
+    if "manifest.json" in digests and file_digest(manifest) != digests["manifest.json"]:
+        raise ChangedFileError(manifest, "differs from the digest in compacted.json")
+    for name in _READ:
+        path = d / name
+        if not path.is_file():
+            continue
+        if name not in digests:
+            raise ChangedFileError(path, "is not listed in the manifest")
+        if file_digest(path) != digests[name]:
+            raise ChangedFileError(path, "differs from the digest in the manifest")
+    unlisted = 0
+    for path in sorted([*(d / "parts").glob("*/*.parquet"),
+                        *(d / "populations").glob("*/*.json")]):
+        name = path.relative_to(d).as_posix()
+        if name not in digests:
+            unlisted += 1
+        elif file_digest(path) != digests[name]:
+            raise ChangedFileError(path, "differs from the digest in the manifest")
+    warnings = []
+    if unlisted:
+        warnings.append(f"{unlisted} per-run file(s) in parts/ or populations/ are not in the "
+                        "manifest (runs cut off before they were listed): not read")
+    return digests, warnings
 
 
 def _combined(d: Path, what: str, columns: tuple[str, ...], res: Results) -> pd.DataFrame:
@@ -236,7 +321,7 @@ def _combined(d: Path, what: str, columns: tuple[str, ...], res: Results) -> pd.
             raise ResultsError(f"{d}: no {what}.parquet (has the run written any results?)")
         return _read_parquet(path, columns)
     except ResultsError as err:
-        parts = _parts(d, what)
+        parts = _parts(d, what, res)
         if not parts:
             raise
         try:
@@ -255,12 +340,11 @@ def load_results(results_dir: str | Path) -> Results:
     cfg_path = d / "experiment.toml"
     if not cfg_path.is_file():
         raise ResultsError(f"{d}: no experiment.toml (is this a results directory?)")
+    digests, warnings = verify_folder(d)
     try:
-        with cfg_path.open("rb") as f:
-            config = tomllib.load(f)
-    except (OSError, ValueError) as err:  # a cut or edited file: TOMLDecodeError
-        raise ResultsError(f"{cfg_path} is damaged or unreadable ({err}); the results folder "
-                           "needs its experiment.toml") from None
+        config = read_toml_file(cfg_path)
+    except UsageError as err:  # a cut or edited file
+        raise ResultsError(f"{err}; the results folder needs its experiment.toml") from None
     try:
         ticks, window = int(config["ticks"]), int(config["window_ticks"])
     except KeyError as err:
@@ -268,19 +352,19 @@ def load_results(results_dir: str | Path) -> Results:
     if window <= 0:
         raise ResultsError("experiment.toml: window_ticks must be positive")
     treatments = _treatments(config)
-    warnings: list[str] = []
     endpoints = _endpoints(config, [t.name for t in treatments], ticks, window, warnings)
     res = Results(
         directory=d, config=config, name=str(config.get("name", d.name)), ticks=ticks,
         window_ticks=window, replicates=int(config.get("replicates", 0)),
         scale=float(config.get("scale", 1.0)), treatments=treatments, endpoints=endpoints,
         windows=pd.DataFrame(columns=list(WINDOW_COLUMNS)), evaluations=None, warnings=warnings,
+        digests=digests,
     )
     res.windows = _check_windows(_combined(d, "windows", WINDOW_COLUMNS, res), res)
     if res.windows.empty:
         raise ResultsError(f"{d}/windows.parquet: no full windows of the configured treatments")
     ev_path = d / "evaluations.parquet"
-    if ev_path.is_file() or _parts(d, "evaluations"):
+    if ev_path.is_file() or _parts(d, "evaluations", res):
         try:
             ev = _combined(d, "evaluations", ("treatment", "replicate", "robot", "tick"), res)
         except (ResultsError, OSError, ValueError) as err:

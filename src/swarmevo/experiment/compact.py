@@ -6,37 +6,45 @@ variants would fill close to a gigabyte with files its report never reads. The
 robustness report (:mod:`swarmevo.analysis.sweep`) needs only the resolved
 config, the manifest and the performance windows, so ``swarmevo sweep
 --compact`` keeps those (and the preparation's selection and prepared
-populations, the study's artefacts) and deletes the rest once a variant has
+populations, the study's artefacts) and deletes the other files the manifest
+lists (parts, populations, the other combined tables) once a variant has
 finished, about 250 kB per variant: small enough to commit.
 
-``compacted.json`` records what was kept, with SHA-256 digests, so that a
-resumed sweep skips a compacted variant only when its files are intact; it is
-written before anything is deleted, so a compaction cut off half way is
-finished by the next resume. A compacted folder cannot be resumed or extended
-by ``swarmevo run`` (its parts are gone): the runner refuses it with a message.
+``compacted.json`` records what was kept and what is deleted, each with its
+SHA-256. It is written only by ``--compact``, once the folder's manifest is
+complete and every file it lists matches its digest, and before anything is
+deleted, so a compaction cut off half way is finished by the next ``--compact``.
+Nothing else deletes: a file is removed only when the record lists it, the
+manifest lists it with the same digest, and the file on disk has that digest;
+a record that lists nothing to delete (an older one, or one written by hand)
+deletes nothing. A resumed sweep skips a compacted variant only when its kept
+files are intact. A compacted folder cannot be resumed or extended by
+``swarmevo run`` (its parts are gone): the runner refuses it with a message.
 """
 
 from __future__ import annotations
 
-import hashlib
 import json
-import shutil
 from pathlib import Path
 
 from swarmevo.experiment.errors import OutputDirError
-from swarmevo.experiment.storage import ResultsDir, atomic_write_json
+from swarmevo.experiment.storage import (
+    MAX_MANIFEST_BYTES,
+    ChangedFileError,
+    DamagedFileError,
+    ResultsDir,
+    atomic_write_json,
+    checked_digests,
+    file_digest,
+)
 
 MARKER = "compacted.json"
 FORMAT = "swarmevo-compacted"
-VERSION = 1
+VERSION = 2  # version 1 listed only what was kept
 #: Kept in a results folder and in its embedded ``preparation/`` (paths relative to it).
 KEEP = ("experiment.toml", "manifest.json", "windows.parquet")
 #: Kept in ``preparation/`` besides :data:`KEEP`: the pair the experiment started from.
 KEEP_PREPARED = ("prepared/selection.json", "prepared/P.json", "prepared/H.json")
-
-
-def _digest(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
 def _kept(folder: Path) -> list[str]:
@@ -47,18 +55,39 @@ def _kept(folder: Path) -> list[str]:
     return names
 
 
-def _read_marker(folder: Path) -> dict:
+def _invalid(folder: Path, why: str) -> OutputDirError:
+    return OutputDirError(f"{folder / MARKER} is not a usable {FORMAT} record ({why}); nothing "
+                          f"was deleted: remove it to use {folder} again (a variant whose "
+                          "files are gone is then run again)")
+
+
+def read_record(folder: Path) -> dict:
+    """The record, checked for shape: format and version, digests of paths inside
+    the folder, and the files every compacted folder keeps among the kept."""
     path = folder / MARKER
     try:
+        if path.stat().st_size > MAX_MANIFEST_BYTES:
+            raise _invalid(folder, "too large")
         record = json.loads(path.read_text("utf-8"))
-    except (OSError, ValueError) as err:
-        raise OutputDirError(f"{path} is damaged ({err}): delete {folder} to run the variant "
-                             "again") from None
-    if not isinstance(record, dict) or record.get("format") != FORMAT or \
-            not isinstance(record.get("kept"), dict):
-        raise OutputDirError(f"{path} is not a {FORMAT} record: delete {folder} to run the "
-                             "variant again")
-    return record
+    except (OSError, ValueError, RecursionError) as err:
+        raise _invalid(folder, f"{type(err).__name__}: {str(err)[:120]}") from None
+    if not isinstance(record, dict) or record.get("format") != FORMAT:
+        raise _invalid(folder, "not a compaction record")
+    if record.get("version") not in (1, VERSION):
+        raise _invalid(folder, f"version {record.get('version')!r}")
+    try:
+        kept = checked_digests(record.get("kept"), path)
+        pruned = checked_digests(record.get("pruned", {}), path) \
+            if record["version"] == VERSION else {}
+    except DamagedFileError as err:
+        raise _invalid(folder, str(err).rpartition("(")[2].rstrip(")")) from None
+    missing = [n for n in KEEP if n not in kept]
+    if missing:
+        raise _invalid(folder, f"it does not keep {', '.join(missing)}")
+    both = sorted(set(kept) & set(pruned))
+    if both:
+        raise _invalid(folder, f"it both keeps and deletes {both[0]}")
+    return {**record, "kept": kept, "pruned": pruned}
 
 
 def is_compacted(folder: Path) -> bool:
@@ -66,61 +95,110 @@ def is_compacted(folder: Path) -> bool:
 
 
 def check_compacted(folder: Path) -> list[str]:
-    """The kept files of a compacted folder; :class:`OutputDirError` unless all are intact."""
+    """The kept files of a compacted folder; :class:`OutputDirError` unless the
+    record is usable and all of them are intact."""
     folder = Path(folder)
-    record = _read_marker(folder)
+    record = read_record(folder)
     for name, digest in record["kept"].items():
         path = folder / name
-        rel = Path(name)
-        if rel.is_absolute() or ".." in rel.parts or not path.is_file() or \
-                _digest(path) != digest:
+        if path.is_symlink() or not path.is_file() or file_digest(path) != digest:
             raise OutputDirError(f"{path}: missing or changed since {folder} was compacted; "
                                  f"delete {folder} to run the variant again")
     return list(record["kept"])
+
+
+def pending(folder: Path) -> list[str]:
+    """Files a compaction record lists for deletion that are still there (a
+    compaction cut off half way: ``--compact`` finishes it)."""
+    folder = Path(folder)
+    return [n for n in read_record(folder)["pruned"] if (folder / n).is_file()]
+
+
+def _listed(folder: Path) -> dict[str, str]:
+    """Every file the folder's manifests list (its own and its preparation's,
+    the latter under ``preparation/``), with digests; an OutputDirError unless
+    both are complete manifests with digests."""
+    out: dict[str, str] = {}
+    for prefix, sub in (("", folder), ("preparation/", folder / "preparation")):
+        if prefix and not sub.is_dir():
+            continue
+        results = ResultsDir(sub)
+        try:
+            digests = results.digests()
+        except DamagedFileError as err:
+            raise OutputDirError(f"{err}; not compacted") from None
+        if not results.complete():
+            raise OutputDirError(f"{sub}: not finished, so not compacted")
+        if digests is None:
+            raise OutputDirError(f"{results.manifest} lists no digests (an older swarmevo "
+                                 "wrote it): run the sweep once without --compact to add "
+                                 "them, then compact")
+        out.update({prefix + n: d for n, d in digests.items()})
+    return out
 
 
 def compact(folder: Path) -> int:
     """Compact a finished results folder in place; returns the bytes deleted.
 
     The caller has just finished (or verified) the folder's runs; a folder whose
-    manifest is not complete is refused. Idempotent: compacting a compacted
-    folder deletes what an interrupted compaction left.
+    manifest is not complete, lists no digests or lists a file that is not
+    there as it was written is refused before anything is deleted. Idempotent:
+    compacting a compacted folder deletes what an interrupted compaction left,
+    and only that.
     """
     folder = Path(folder)
     if is_compacted(folder):
-        kept = set(check_compacted(folder))
+        check_compacted(folder)
+        record = read_record(folder)
     else:
-        if not ResultsDir(folder).complete():
-            raise OutputDirError(f"{folder}: not finished, so not compacted")
+        listed = _listed(folder)
+        for name, digest in listed.items():
+            path = folder / name
+            if not path.is_file() or path.is_symlink():
+                raise OutputDirError(f"{path}: listed in the manifest but missing; not "
+                                     "compacted (`swarmevo run` on the folder redoes it)")
+            if file_digest(path) != digest:
+                raise ChangedFileError(path, "differs from the digest in the manifest")
         kept = set(_kept(folder))
         record = {"format": FORMAT, "version": VERSION,
-                  "kept": {n: _digest(folder / n) for n in sorted(kept)},
+                  "kept": {n: file_digest(folder / n) for n in sorted(kept)},
+                  "pruned": {n: d for n, d in sorted(listed.items()) if n not in kept},
                   "note": "runs' parts, populations and gene-flow records deleted by "
                           "`swarmevo sweep --compact`; rerun the variant for them"}
         atomic_write_json(folder / MARKER, record)
-    kept |= {MARKER, "preparation", "preparation/prepared"}
-    return _prune(folder, folder, kept)
+    return _prune(folder, record["pruned"])
 
 
-def _prune(root: Path, here: Path, kept: set[str]) -> int:
+def _prune(folder: Path, pruned: dict[str, str]) -> int:
+    """Delete the files of ``pruned`` that are still there, each only when the
+    manifest lists it with the same digest and the file has it; then the
+    folders this left empty."""
+    if not pruned:
+        return 0
+    listed = _listed(folder)
     freed = 0
-    for path in sorted(here.iterdir()):
-        rel = path.relative_to(root).as_posix()
-        if rel in kept and path.is_dir() and not path.is_symlink():
-            freed += _prune(root, path, kept)
-        elif rel not in kept:
-            if path.is_dir() and not path.is_symlink():
-                freed += sum(p.stat().st_size for p in path.rglob("*") if p.is_file())
-                shutil.rmtree(path)
-            else:
-                freed += path.lstat().st_size
-                path.unlink()
+    emptied: set[Path] = set()
+    for name, digest in pruned.items():
+        path = folder / name
+        if not path.is_file() or path.is_symlink():
+            continue  # deleted before a cut-off compaction stopped
+        if listed.get(name) != digest or file_digest(path) != digest:
+            raise ChangedFileError(path, "is not the file the compaction record and the "
+                                   "manifest list, so it was not deleted")
+        freed += path.stat().st_size
+        path.unlink()
+        emptied.add(path.parent)
+    for sub in sorted(emptied, key=lambda p: len(p.parts), reverse=True):
+        while sub != folder and sub.is_dir() and not any(sub.iterdir()):
+            sub.rmdir()
+            sub = sub.parent
     return freed
 
 
 def refuse_compacted(out: Path) -> None:
     """The runner's guard: a compacted folder has no parts to resume from."""
     if is_compacted(out):
+        read_record(Path(out))  # a record that is not one says so
         raise OutputDirError(f"{out} was compacted by `swarmevo sweep --compact`: it keeps "
                              "only the windows of its finished runs, so it cannot be resumed "
                              "or extended; use another --out")

@@ -234,20 +234,42 @@ def _intact_finished(results: ResultsDir, order: list) -> tuple[set, bool]:
     """Finished runs whose files are all intact, and whether the manifest needs a
     rewrite. A run the manifest lists whose parts or population are missing or
     damaged is not finished: its batch runs again (runs are deterministic, so
-    it comes back identical). A damaged manifest is derived data: every run
-    whose files are complete is finished (write_run writes them only at the end
-    of a run)."""
+    it comes back identical). A run whose files are readable but not the ones
+    the manifest's digests list (edited, swapped) is a :class:`ChangedFileError`:
+    redoing it would hide the change. A damaged manifest is derived data: every
+    run whose files are complete is finished (write_run writes them only at the
+    end of a run), and a manifest without digests (an older one) gets them."""
     try:
         listed, damaged = results.finished() & set(order), False
+        digests = results.digests()
     except DamagedFileError:
-        listed, damaged = set(order), True
+        listed, damaged, digests = set(order), True, None
     intact = {o for o in listed if results.run_intact(*o)}
-    return intact, damaged or intact != listed
+    if digests is not None:
+        for o in order:
+            if o in intact:
+                results.verify(results.run_files(*o), digests)
+    return intact, damaged or intact != listed or digests is None
+
+
+def _verify_prepared(root: Path, networks: set[str]) -> None:
+    """The prepared populations a stage starts from are the ones their folder's
+    manifest lists (when it lists digests; a hand-made folder has none)."""
+    prepared = ResultsDir(root)
+    try:
+        digests = prepared.digests()
+    except DamagedFileError:
+        return  # check_populations reads the files themselves and says what is wrong
+    if digests is not None:
+        prepared.verify([f"prepared/{n}.json" for n in sorted(networks)], digests)
 
 
 def _run_stage(st: _Stage, summary: RunSummary, workers: int, scheduler, quiet: bool,
                ckpt: float, batch_size: int | None, stop: StopFlag) -> None:
     exp, results = st.exp, st.results
+    if st.prepared_root is not None:
+        _verify_prepared(st.prepared_root, {t.population[-1] for t in exp.treatments
+                                            if t.population.startswith("prepared:")})
     check_populations(exp, st.prepared_root)  # a clear error now, not in a worker later
     runs = plan_runs(exp, st.stage)
     order = [(r.treatment, r.replicate) for r in runs]
@@ -303,12 +325,19 @@ def _run_stage(st: _Stage, summary: RunSummary, workers: int, scheduler, quiet: 
     kept = [o for o in order if o in finished]
     # Rebuilt from the parts when missing, damaged (a cut windows.parquet) or
     # out of date; the manifest too when it was damaged or listed lost runs.
-    if repair or not results.manifest.exists() or not results.combined_intact(kept):
+    # A combined table that is not the one the manifest lists is rebuilt too
+    # (it is derived from the parts, which are verified).
+    try:
+        digests = results.digests()
+    except DamagedFileError:
+        digests, repair = None, True
+    if repair or digests is None or not results.combined_intact(kept, digests):
         results.combine(kept)
         results.write_manifest(exp.name, kept, len(order))
     if len(kept) == len(order) and exp.select_prepared:
         summary.prepared.update(select_prepared(results, exp.treatments, order,
                                                    exp.window_ticks, exp.selection))
+        results.write_manifest(exp.name, kept, len(order))  # with the prepared pair
 
 
 def dry_run(config: Experiment, workers: int | None = None, measure_speed: bool = True,

@@ -36,14 +36,18 @@ the arrays (:func:`write_checkpoint`, :func:`read_checkpoint`).
 
 from __future__ import annotations
 
+import hashlib
 import io
 import json
+import re
 import zipfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pandas as pd
+
+from swarmevo.errors import UsageError
 
 # The package's one atomic writer lives in swarmevo.io; re-exported here.
 from swarmevo.io import TMP_MARK, atomic_write_bytes  # noqa: F401
@@ -310,11 +314,63 @@ def clean_temporaries(root: Path) -> int:
     return n
 
 
+MANIFEST_VERSION = 2  # version 1 listed no digests
+MAX_MANIFEST_BYTES = 64 << 20
+#: Files of ``prepared/`` a manifest lists (when the folder has them).
+PREPARED_FILES = ("P.json", "H.json", "selection.json")
+_HEX = re.compile(r"^[0-9a-f]{64}$")
+
+
+class ChangedFileError(UsageError):
+    """A file of a results folder is not the one its manifest (or compaction
+    record) lists: edited, swapped or added since it was written."""
+
+    def __init__(self, path: Path, how: str) -> None:
+        self.path = Path(path)
+        super().__init__(f"{path} {how}: it was changed after swarmevo wrote it (edited, "
+                         "swapped or copied in); restore it, or delete it and run "
+                         "`swarmevo run` on the folder to redo it")
+
+
+def file_digest(path: Path) -> str:
+    """SHA-256 (hex) of a file's bytes, read in blocks."""
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def safe_relative(name: Any) -> bool:
+    """Whether ``name`` is a relative POSIX path inside a folder (no ``..``, no
+    absolute path, no empty or ``.`` parts, no backslash): a record's names
+    never reach outside the folder they describe."""
+    if not isinstance(name, str) or not name or "\\" in name or "\x00" in name:
+        return False
+    parts = name.split("/")
+    return not name.startswith("/") and all(p not in ("", ".", "..") for p in parts)
+
+
+def checked_digests(value: Any, source: Path) -> dict[str, str]:
+    """``value`` as ``{relative path: SHA-256 hex}``, or a :class:`DamagedFileError`
+    naming ``source``."""
+    if not isinstance(value, dict):
+        raise DamagedFileError(source, "its digests are not a table")
+    for name, digest in value.items():
+        if not safe_relative(name):
+            raise DamagedFileError(source, f"lists {str(name)[:80]!r}, not a path inside "
+                                   "the folder")
+        if not isinstance(digest, str) or not _HEX.match(digest):
+            raise DamagedFileError(source, f"the digest of {name} is not a SHA-256")
+    return dict(value)
+
+
 class ResultsDir:
     """Paths of one results folder (one stage of an experiment)."""
 
     def __init__(self, root: Path) -> None:
         self.root = Path(root)
+        self._known: dict[str, str] = {}  # digests of finished runs' files (never rewritten)
 
     config = property(lambda self: self.root / "experiment.toml")
     manifest = property(lambda self: self.root / "manifest.json")
@@ -340,29 +396,102 @@ class ResultsDir:
 
     # -- manifest -----------------------------------------------------------------
 
+    def _manifest_data(self) -> dict | None:
+        """The manifest's document (None when there is none); a
+        :class:`DamagedFileError` when it is not a readable manifest."""
+        if not self.manifest.exists():
+            return None
+        try:
+            raw = self.manifest.read_bytes()
+            if len(raw) > MAX_MANIFEST_BYTES:
+                raise ValueError(f"larger than {MAX_MANIFEST_BYTES} bytes")
+            data = json.loads(raw.decode("utf-8"))
+            if not isinstance(data, dict) or data.get("format") != "swarmevo-manifest":
+                raise ValueError("not a swarmevo manifest")
+            return data
+        except (OSError, ValueError, RecursionError) as err:
+            raise DamagedFileError(self.manifest, err) from None
+
     def finished(self) -> set[tuple[str, int]]:
         """(treatment, replicate) of every finished run the manifest lists.
 
         Raises :class:`DamagedFileError` (naming the file) for a manifest that
         is not a readable manifest (truncated, edited)."""
-        if not self.manifest.exists():
+        data = self._manifest_data()
+        if data is None:
             return set()
         try:
-            data = json.loads(self.manifest.read_text("utf-8"))
-            if not isinstance(data, dict) or data.get("format") != "swarmevo-manifest":
-                raise ValueError("not a swarmevo manifest")
             return {(str(r["treatment"]), int(r["replicate"])) for r in data.get("finished", [])}
-        except (OSError, ValueError, KeyError, TypeError, AttributeError, RecursionError) as err:
+        except (ValueError, KeyError, TypeError, AttributeError) as err:
             raise DamagedFileError(self.manifest, err) from None
 
     def complete(self) -> bool:
         """Whether the manifest says every run has finished (False when it is
         missing or damaged)."""
         try:
-            data = json.loads(self.manifest.read_text("utf-8"))
-        except (OSError, ValueError, RecursionError):
+            data = self._manifest_data()
+        except DamagedFileError:
             return False
         return isinstance(data, dict) and data.get("complete") is True
+
+    def digests(self) -> dict[str, str] | None:
+        """The SHA-256 of every file the manifest lists (paths relative to the
+        folder), or None when it lists none (no manifest, or one written before
+        manifests had digests). A :class:`DamagedFileError` when they are not
+        well-formed."""
+        data = self._manifest_data()
+        if data is None or "files" not in data:
+            return None
+        return checked_digests(data["files"], self.manifest)
+
+    def run_files(self, treatment: str, replicate: int) -> list[str]:
+        """The files one finished run leaves, relative to the folder."""
+        return [self.rel(self.part(treatment, replicate, what)) for what in TABLES] + \
+            [self.rel(self.population(treatment, replicate))]
+
+    def rel(self, path: Path) -> str:
+        return Path(path).relative_to(self.root).as_posix()
+
+    def verify(self, names, digests: dict[str, str]) -> None:
+        """A :class:`ChangedFileError` naming the first of ``names`` (relative
+        paths) that is present but not the file ``digests`` lists (another
+        digest, or not listed). Missing files are the caller's business."""
+        for name in names:
+            path = self.root / name
+            if not path.is_file():
+                continue
+            if name not in digests:
+                raise ChangedFileError(path, "is not listed in the manifest")
+            if file_digest(path) != digests[name]:
+                raise ChangedFileError(path, "differs from the digest in the manifest")
+            self._known[name] = digests[name]
+
+    def write_manifest(self, name: str, finished: list[tuple[str, int]], total: int,
+                       extra: dict | None = None) -> None:
+        """The manifest: the finished runs and the SHA-256 of every file the
+        report reads (the config, the combined tables, each finished run's parts
+        and population, the prepared pair and its selection), written after them.
+        A finished run's files never change, so their digests are computed once
+        (or taken from :meth:`verify`)."""
+        files: dict[str, str] = {}
+        names = [self.rel(self.config), *(self.rel(self.table(w)) for w in TABLES),
+                 *(f"prepared/{n}" for n in PREPARED_FILES)]
+        for t, r in finished:
+            for rel in self.run_files(t, r):
+                if rel not in self._known:
+                    self._known[rel] = file_digest(self.root / rel)
+                files[rel] = self._known[rel]
+        for rel in names:  # rewritten as the runs finish: hashed each time
+            if (self.root / rel).is_file():
+                files[rel] = file_digest(self.root / rel)
+        data = {
+            "format": "swarmevo-manifest", "version": MANIFEST_VERSION, "experiment": name,
+            "runs": total, "complete": len(finished) == total,
+            "finished": [{"treatment": t, "replicate": r} for t, r in finished],
+            "files": dict(sorted(files.items())),
+        }
+        data.update(extra or {})
+        atomic_write_json(self.manifest, data)
 
     def run_intact(self, treatment: str, replicate: int) -> bool:
         """Whether a finished run's files are all there and readable: both parts
@@ -384,25 +513,21 @@ class ResultsDir:
         except OSError:
             return False
 
-    def combined_intact(self, order: list[tuple[str, int]]) -> bool:
+    def combined_intact(self, order: list[tuple[str, int]],
+                        digests: dict[str, str] | None = None) -> bool:
         """Whether every combined table (``TABLES``) is readable and holds
-        exactly the rows of the parts of ``order``."""
+        exactly the rows of the parts of ``order`` (and, with ``digests``, is
+        the file they list: a combined table is derived from the parts, so one
+        that differs is rebuilt, not refused)."""
         for what in TABLES:
             rows = parquet_rows(self.table(what))
             parts = [parquet_rows(self.part(t, r, what)) for t, r in order]
             if rows is None or None in parts or rows != sum(parts):
                 return False
+            rel = self.rel(self.table(what))
+            if digests is not None and digests.get(rel) != file_digest(self.table(what)):
+                return False
         return True
-
-    def write_manifest(self, name: str, finished: list[tuple[str, int]], total: int,
-                       extra: dict | None = None) -> None:
-        data = {
-            "format": "swarmevo-manifest", "version": 1, "experiment": name,
-            "runs": total, "complete": len(finished) == total,
-            "finished": [{"treatment": t, "replicate": r} for t, r in finished],
-        }
-        data.update(extra or {})
-        atomic_write_json(self.manifest, data)
 
     # -- per-run parts and the combined tables --------------------------------------
 

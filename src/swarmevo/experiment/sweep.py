@@ -394,10 +394,11 @@ def run_sweeps(sweeps: list[Sweep], out: Path, workers: int | None = None, sched
 
     ``compact``: once a variant has finished, keep only what the report reads
     (:mod:`swarmevo.experiment.compact`). A compacted variant counts as finished
-    on resume, with or without ``compact``, once its kept files check out.
+    on resume, with or without ``compact``, once its record and kept files check
+    out; only ``compact`` deletes (and finishes a compaction cut off half way).
     """
+    from swarmevo.experiment.compact import check_compacted, is_compacted, pending
     from swarmevo.experiment.compact import compact as compact_folder
-    from swarmevo.experiment.compact import is_compacted
     from swarmevo.experiment.progress import fmt_duration
     from swarmevo.experiment.runner import run_experiment
 
@@ -414,8 +415,14 @@ def run_sweeps(sweeps: list[Sweep], out: Path, workers: int | None = None, sched
             vdir = folder / v.name
             left -= v.experiment.arena_ticks
             if is_compacted(vdir):
-                compact_folder(vdir)  # checks the kept files, finishes a cut-off compaction
-                say(f"sweep {s.name}: variant {k}/{len(vs)}: {v.name}: finished (compacted)")
+                check_compacted(vdir)  # the record and the kept files, before anything
+                left = pending(vdir)
+                if compact and left:  # a compaction cut off half way: only --compact deletes
+                    compact_folder(vdir)
+                note = f"; {len(left)} listed files not yet deleted (--compact deletes " \
+                    "them)" if left and not compact else ""
+                say(f"sweep {s.name}: variant {k}/{len(vs)}: {v.name}: finished "
+                    f"(compacted{note})")
                 continue
             say(f"sweep {s.name}: variant {k}/{len(vs)}: {v.name}")
             start = time.monotonic()
@@ -436,11 +443,19 @@ def run_sweeps(sweeps: list[Sweep], out: Path, workers: int | None = None, sched
 
 def finished_variants(folder: Path, vs: list[Variant]) -> list[str]:
     """The variants of a sweep folder that have finished (compacted or complete)."""
-    from swarmevo.experiment.compact import is_compacted
+    from swarmevo.experiment.compact import check_compacted, is_compacted
     from swarmevo.experiment.storage import ResultsDir
 
-    return [v.name for v in vs
-            if is_compacted(folder / v.name) or ResultsDir(folder / v.name).complete()]
+    def done(vdir: Path) -> bool:
+        if not is_compacted(vdir):
+            return ResultsDir(vdir).complete()
+        try:
+            check_compacted(vdir)
+        except OutputDirError:
+            return False  # run_sweeps says what is wrong with it
+        return True
+
+    return [v.name for v in vs if done(folder / v.name)]
 
 
 def estimate_sweeps(sweeps: list[Sweep], workers: int | None = None,
