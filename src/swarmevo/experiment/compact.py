@@ -188,8 +188,10 @@ def _prune(folder: Path, pruned: dict[str, str]) -> int:
         freed += path.stat().st_size
         path.unlink()
         emptied.add(path.parent)
+    emptied |= {folder / "checkpoints", folder / "preparation" / "checkpoints"}
     for sub in sorted(emptied, key=lambda p: len(p.parts), reverse=True):
-        while sub != folder and sub.is_dir() and not any(sub.iterdir()):
+        while sub != folder and sub.is_dir() and not sub.is_symlink() \
+                and not any(sub.iterdir()):
             sub.rmdir()
             sub = sub.parent
     return freed

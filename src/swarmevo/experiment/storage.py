@@ -470,11 +470,13 @@ class ResultsDir:
                        extra: dict | None = None) -> None:
         """The manifest: the finished runs and the SHA-256 of every file the
         report reads (the config, the combined tables, each finished run's parts
-        and population, the prepared pair and its selection), written after them.
+        and population, the prepared pair and its selection) and of the plan,
+        written after them.
         A finished run's files never change, so their digests are computed once
         (or taken from :meth:`verify`)."""
         files: dict[str, str] = {}
-        names = [self.rel(self.config), *(self.rel(self.table(w)) for w in TABLES),
+        names = [self.rel(self.config), self.rel(self.plan),
+                 *(self.rel(self.table(w)) for w in TABLES),
                  *(f"prepared/{n}" for n in PREPARED_FILES)]
         for t, r in finished:
             for rel in self.run_files(t, r):
