@@ -355,3 +355,70 @@ def test_file_size_bound(tmp_path, monkeypatch):
     io.save_genome(path, _genome())
     monkeypatch.setattr(io, "MAX_FILE_BYTES", 10)
     assert "larger than 10 bytes" in str(_expect_error(path, load_genome))
+
+
+# -- files of experiments: population files, checkpoints --------------------------------
+
+def test_a_deeply_nested_population_file_of_an_experiment_is_one_line(tmp_path):
+    from swarmevo.experiment.errors import ConfigError
+    from swarmevo.experiment.populations import read_populations
+
+    deep = tmp_path / "deep.json"
+    deep.write_text('{"format": "swarmevo-population", "version": 1, "metadata": '
+                    + "[" * 100_000 + "]" * 100_000 + "}")
+    with pytest.raises(ConfigError, match="nested too deeply"):
+        read_populations(deep, "treatment a")
+    exp = tmp_path / "deep.toml"
+    exp.write_text(write_tiny(tmp_path).read_text().replace(
+        'name = "P"\nnetwork = "P"\nstructural = false\nrecombination = false\n'
+        'population = "random"', 'name = "P"\nnetwork = "P"\nstructural = false\n'
+        'recombination = false\npopulation = "deep.json"'))
+    assert "deep.json" in exp.read_text()
+    start = time.monotonic()
+    res = _cli("run", str(exp), "--out", str(tmp_path / "out"), "--quiet", "--workers", "1")
+    assert time.monotonic() - start < 60
+    lines = res.stderr.strip().splitlines()
+    assert res.returncode == 2 and len(lines) == 1 and "nested too deeply" in lines[0], \
+        res.stderr
+
+
+def _checkpoint_with(tmp_path, edit) -> Path:
+    """A real checkpoint whose one array member ``edit`` rewrites (bytes -> bytes)."""
+    import zipfile
+
+    from swarmevo.experiment.storage import write_checkpoint
+
+    good = tmp_path / "good.npz"
+    write_checkpoint(good, {"x": np.zeros(3)}, {"experiment": "e"})
+    with zipfile.ZipFile(good) as z:
+        members = {n: z.read(n) for n in z.namelist()}
+    bad = tmp_path / "bad.npz"
+    with zipfile.ZipFile(bad, "w") as z:
+        for name, data in members.items():
+            if name == "a0.npy":
+                data, kind = edit(data)
+                z.writestr(name, data, compress_type=kind)
+            else:
+                z.writestr(name, data)
+    return bad
+
+
+@pytest.mark.parametrize("edit, words", [
+    # the header claims 800 GB of float64, the member holds 24 bytes
+    (lambda d: (d.replace(b"(3,)", b"(100000000000,)".ljust(4)), 0), "claims 800000000000"),
+    (lambda d: (d.replace(b"(3,)", b"(2,)"), 0), "claims 16"),
+    (lambda d: (d, 8), "compressed"),  # a deflated member could be a zip bomb
+    (lambda d: (d[:5], 0), "not a readable checkpoint"),
+])
+def test_a_checkpoint_member_claiming_more_than_it_holds_is_refused_before_allocating(
+        tmp_path, edit, words):
+    import zipfile
+
+    from swarmevo.experiment.storage import CheckpointError, read_checkpoint
+
+    path = _checkpoint_with(tmp_path, lambda d: (edit(d)[0], zipfile.ZIP_DEFLATED
+                                                 if edit(d)[1] else zipfile.ZIP_STORED))
+    start = time.monotonic()
+    with pytest.raises(CheckpointError, match=words):
+        read_checkpoint(path, {"experiment": "e"})
+    assert time.monotonic() - start < LIMIT_S

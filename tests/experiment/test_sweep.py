@@ -168,7 +168,9 @@ def test_compacted_variants_keep_what_the_report_reads_and_resume_as_finished(tm
     for name in ("base", "ea.survivor_ties=replace"):
         left = sorted(p.relative_to(out / name).as_posix()
                       for p in (out / name).rglob("*") if p.is_file())
-        assert left == ["compacted.json", "experiment.toml", "manifest.json", "windows.parquet"]
+        # the lock file is no record's to delete
+        assert left == [".lock", "compacted.json", "experiment.toml", "manifest.json",
+                        "windows.parquet"]
         record = json.loads((out / name / "compacted.json").read_text())
         assert sorted(record["kept"]) == ["experiment.toml", "manifest.json", "windows.parquet"]
     pd.testing.assert_frame_equal(full, pd.read_parquet(out / "base" / "windows.parquet"))
@@ -205,38 +207,51 @@ def test_compacted_variants_keep_what_the_report_reads_and_resume_as_finished(tm
 def test_compaction_keeps_the_prepared_pair_and_refuses_unfinished_folders(tmp_path):
     from swarmevo.experiment.compact import compact
     from swarmevo.experiment.errors import OutputDirError
+    from swarmevo.experiment.storage import ChangedFileError, ResultsDir
 
     folder = tmp_path / "v"
-    (folder / "parts" / "P").mkdir(parents=True)
-    (folder / "parts" / "P" / "0.windows.parquet").write_bytes(b"x" * 100)
-    (folder / "preparation" / "prepared").mkdir(parents=True)
-    (folder / "preparation" / "populations").mkdir()
-    (folder / "preparation" / "populations" / "0.json").write_bytes(b"y" * 50)
-    for name in ("experiment.toml", "windows.parquet", "preparation/experiment.toml",
-                 "preparation/manifest.json", "preparation/windows.parquet",
-                 "preparation/prepared/selection.json", "preparation/prepared/P.json",
-                 "preparation/prepared/H.json"):
-        (folder / name).write_text(name)
-    (folder / "manifest.json").write_text(json.dumps({"complete": False}))
+    main, prep = ResultsDir(folder), ResultsDir(folder / "preparation")
+    sizes = {}
+    for results, t in ((main, "P"), (prep, "H")):
+        for k, rel in enumerate(results.run_files(t, 0)):
+            (results.root / rel).parent.mkdir(parents=True, exist_ok=True)
+            (results.root / rel).write_bytes(b"x" * (10 + k))
+            sizes[results.rel(results.root / rel)] = 10 + k
+        for name in ("experiment.toml", "windows.parquet", "plan.json"):
+            (results.root / name).write_text(name)
+    for name in ("selection.json", "P.json", "H.json"):
+        (prep.prepared / name).parent.mkdir(parents=True, exist_ok=True)
+        (prep.prepared / name).write_text(name)
+    prep.write_manifest("prep", [("H", 0)], 1)
+    main.write_manifest("main", [("P", 0)], 2)  # not finished
     with pytest.raises(OutputDirError, match="not finished"):
         compact(folder)
-    assert (folder / "parts").is_dir()
-    (folder / "manifest.json").write_text(json.dumps({"complete": True}))
-    assert compact(folder) == 150
+    assert (folder / "parts").is_dir() and not (folder / "compacted.json").exists()
+    main.write_manifest("main", [("P", 0)], 1)
+    deleted = sum(sizes.values()) + 2 * len("plan.json")
+    assert compact(folder) == deleted
     left = sorted(p.relative_to(folder).as_posix() for p in folder.rglob("*") if p.is_file())
     assert left == ["compacted.json", "experiment.toml", "manifest.json",
                     "preparation/experiment.toml", "preparation/manifest.json",
                     "preparation/prepared/H.json", "preparation/prepared/P.json",
                     "preparation/prepared/selection.json", "preparation/windows.parquet",
                     "windows.parquet"]
-    (folder / "plan.json").write_text("{}")  # left by a compaction that was cut off
-    assert compact(folder) == 2 and not (folder / "plan.json").exists()
+    assert not (folder / "parts").exists() and not (folder / "populations").exists()
+    # a compaction cut off before it deleted plan.json: the next one finishes it ...
+    (folder / "plan.json").write_text("plan.json")
+    assert compact(folder) == len("plan.json") and not (folder / "plan.json").exists()
+    # ... but a file there that is not the one listed is not deleted
+    (folder / "plan.json").write_text("another plan")
+    with pytest.raises(ChangedFileError, match="plan.json"):
+        compact(folder)
+    assert (folder / "plan.json").read_text() == "another plan"
     marker = json.loads((folder / "compacted.json").read_text())
     for name in ("/etc/hostname", "../v/experiment.toml"):  # a record naming files outside
-        bad = {**marker, "kept": {**marker["kept"], name: "0" * 64}}
-        (folder / "compacted.json").write_text(json.dumps(bad))
-        with pytest.raises(OutputDirError, match="delete"):
-            compact(folder)
+        for part in ("kept", "pruned"):
+            bad = {**marker, part: {**marker[part], name: "0" * 64}}
+            (folder / "compacted.json").write_text(json.dumps(bad))
+            with pytest.raises(OutputDirError, match="not a usable"):
+                compact(folder)
 
 
 def test_the_sweep_says_the_time_left_after_each_variant_it_ran(tmp_path):

@@ -223,7 +223,11 @@ def read_sweep_file(path: Path, source: str | None = None) -> list[Sweep]:
         if not isinstance(exp, str):
             raise ConfigError(f"{where}: experiment must be a built-in name or a TOML path")
         if exp.endswith(".toml") and not Path(exp).is_absolute():
-            exp = str((Path(path).parent / exp).resolve())
+            try:
+                exp = str((Path(path).parent / exp).resolve())
+            except (OSError, RuntimeError, ValueError) as err:  # a NUL byte, a symlink loop
+                raise ConfigError(f"{where}: experiment {exp[:80]!r} is not a usable path "
+                                  f"({type(err).__name__})") from None
         if not isinstance(t["vary"], dict):
             raise ConfigError(f"{where}: vary must be a table of KEY = [values]")
         s = Sweep(name=t["name"], experiment=exp, vary=dict(t["vary"]),
