@@ -270,7 +270,7 @@ def read_checkpoint(path: Path, fingerprints: dict[str, str]) -> dict:
     return document
 
 
-class DamagedFileError(ValueError):
+class DamagedFileError(UsageError):
     """A bookkeeping file of a results folder is damaged; ``path`` names it."""
 
     def __init__(self, path: Path, err: BaseException | str) -> None:
