@@ -270,3 +270,26 @@ def test_report_reads_a_deep_experiment_toml_as_damaged(tmp_path):
     (d / "experiment.toml").write_text("a = " + "[" * 100_000 + "]" * 100_000)
     r = CliRunner().invoke(app, ["report", str(d)])
     _one_line_exit_2(r, "experiment.toml")
+
+
+def test_sweep_options_on_a_sweep_file_are_checked_as_its_values(tmp_path):
+    f = tmp_path / "s.toml"
+    f.write_text(tomli_w.dumps({"sweep": [{"name": "s", "experiment": "quick",
+                                           "vary": {"ea.mu": [5]}}]}))
+    for opt, value in (("--replicates", "1000000000"), ("--scale", "5000")):
+        r = CliRunner().invoke(app, ["sweep", str(f), opt, value, "--dry-run"])
+        _one_line_exit_2(r, opt.strip("-"))
+
+
+@pytest.mark.parametrize("record", [
+    {"format": "swarmevo-sweep", "variants": [{"name": ".."}]},
+    {"format": "swarmevo-sweep", "variants": [{"name": "../../etc"}]},
+    {"format": "swarmevo-sweep", "variants": ["base"]},
+    {"format": "swarmevo-sweep", "variants": 3},
+    [1, 2],
+])
+def test_report_refuses_a_sweep_record_naming_folders_outside(tmp_path, record):
+    import json
+
+    (tmp_path / "sweep.json").write_text(json.dumps(record))
+    _one_line_exit_2(CliRunner().invoke(app, ["report", str(tmp_path)]), "sweep.json")

@@ -32,7 +32,9 @@ from swarmevo.analysis.compare import compare
 from swarmevo.analysis.load import ResultsError, load_results
 from swarmevo.analysis.markdown import table
 from swarmevo.analysis.report import analyse_endpoints
+from swarmevo.experiment.errors import ConfigError
 from swarmevo.experiment.storage import ResultsDir
+from swarmevo.experiment.sweep import check_name
 
 VERDICT_CODE = {"agrees": 3, "partly": 2, "disagrees": 1}
 # Okabe-Ito: bluish green, yellow, vermillion; grey for n/a and not tested
@@ -56,9 +58,19 @@ def is_sweep(folder: Path) -> bool:
 def _read_record(folder: Path) -> dict:
     path = folder / "sweep.json"
     try:
-        return json.loads(path.read_text("utf-8"))
-    except (OSError, ValueError) as err:
-        raise ResultsError(f"{path}: cannot read ({err})") from None
+        record = json.loads(path.read_text("utf-8"))
+    except (OSError, ValueError, RecursionError) as err:
+        raise ResultsError(f"{path}: cannot read ({type(err).__name__}: {str(err)[:120]})"
+                           ) from None
+    if not isinstance(record, dict) or not isinstance(record.get("variants", []), list):
+        raise ResultsError(f"{path}: not a swarmevo sweep record")
+    for v in record.get("variants", []):  # each names a folder inside this one
+        name = v.get("name") if isinstance(v, dict) else None
+        try:
+            check_name(name, "variant name", str(path))
+        except ConfigError as err:
+            raise ResultsError(str(err)) from None
+    return record
 
 
 

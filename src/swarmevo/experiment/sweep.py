@@ -266,7 +266,10 @@ def load_sweeps(name_or_path: str, vary: list[str] | None = None, design: str | 
                               "--vary is for an experiment")
         over = {"design": design, "scale": scale, "replicates": replicates, "defaults": defaults}
         over = {k: v for k, v in over.items() if v is not None}
-        return [Sweep(**{**s.to_dict(), **over}) for s in sweeps]
+        sweeps = [Sweep(**{**s.to_dict(), **over}) for s in sweeps]
+        for s in sweeps:
+            _check_sweep(s, "sweep")  # the options, as the file's values
+        return sweeps
     s = Sweep(name=path.stem if path.suffix else text, experiment=text,
               vary=parse_vary(vary or []), design=design or "oat", scale=scale,
               replicates=replicates, defaults=defaults)
@@ -380,7 +383,9 @@ def claim_sweep(out: Path, record: dict[str, Any]) -> None:
     if path.exists():
         try:
             old = json.loads(path.read_text("utf-8"))
-        except (OSError, ValueError):
+            if not isinstance(old, dict):
+                raise ValueError("not a sweep record")
+        except (OSError, ValueError, RecursionError):
             raise OutputDirError(f"{path} is damaged: delete it (the variants' folders are "
                                  "kept and resume)") from None
         if {k: old.get(k) for k in ("experiment", "design", "variants")} != \
