@@ -14,8 +14,9 @@ columns) raise ``ResultsError``.
 
 Before anything is read, every file the report may read is checked against the
 SHA-256 its folder's manifest (and compaction record) lists (docs/design.md
-"Results"): a file that differs, or that no record lists, is a
-:class:`~swarmevo.experiment.storage.ChangedFileError` naming it. A folder
+"Results"): a file that differs yet reads as its kind (an edit, not damage), or
+that no record lists, is a :class:`~swarmevo.experiment.storage.ChangedFileError`
+naming it; a damaged one is handled as above. A folder
 whose records list no digests (written before they existed, as the folders of
 ``docs/results``) is read with a warning that nothing was verified.
 """
@@ -275,6 +276,26 @@ def folder_digests(d: Path) -> dict[str, str] | None:
     return found if listed else None
 
 
+def _readable(path: Path) -> bool:
+    """Whether a file that differs from its digest still reads as its kind: an
+    edit (refused), not damage (a cut file, which the readers report or read
+    around as before)."""
+    import json
+
+    from swarmevo.experiment.storage import parquet_rows
+
+    if path.suffix == ".parquet":
+        return parquet_rows(path) is not None
+    try:
+        if path.suffix == ".toml":
+            read_toml_file(path)
+        else:
+            json.loads(path.read_bytes())
+    except (UsageError, OSError, ValueError, RecursionError):
+        return False
+    return True
+
+
 def verify_folder(d: Path) -> tuple[dict[str, str] | None, list[str]]:
     """Check every file of ``d`` the report may read against the digests its
     records list (see the module docstring); returns the digests and the
@@ -294,7 +315,7 @@ def verify_folder(d: Path) -> tuple[dict[str, str] | None, list[str]]:
             continue
         if name not in digests:
             raise ChangedFileError(path, "is not listed in the manifest")
-        if file_digest(path) != digests[name]:
+        if file_digest(path) != digests[name] and _readable(path):
             raise ChangedFileError(path, "differs from the digest in the manifest")
     unlisted = 0
     for path in sorted([*(d / "parts").glob("*/*.parquet"),
@@ -302,7 +323,7 @@ def verify_folder(d: Path) -> tuple[dict[str, str] | None, list[str]]:
         name = path.relative_to(d).as_posix()
         if name not in digests:
             unlisted += 1
-        elif file_digest(path) != digests[name]:
+        elif file_digest(path) != digests[name] and _readable(path):
             raise ChangedFileError(path, "differs from the digest in the manifest")
     warnings = []
     if unlisted:
@@ -343,8 +364,9 @@ def load_results(results_dir: str | Path) -> Results:
     digests, warnings = verify_folder(d)
     try:
         config = read_toml_file(cfg_path)
-    except UsageError as err:  # a cut or edited file
-        raise ResultsError(f"{err}; the results folder needs its experiment.toml") from None
+    except UsageError as err:  # a cut file
+        raise ResultsError(f"{cfg_path} is damaged or unreadable ({err}); the results folder "
+                           "needs its experiment.toml") from None
     try:
         ticks, window = int(config["ticks"]), int(config["window_ticks"])
     except KeyError as err:
