@@ -425,11 +425,11 @@ def run_sweeps(sweeps: list[Sweep], out: Path, workers: int | None = None, sched
             left -= v.experiment.arena_ticks
             if is_compacted(vdir):
                 check_compacted(vdir)  # the record and the kept files, before anything
-                left = pending(vdir)
-                if compact and left:  # a compaction cut off half way: only --compact deletes
+                undeleted = pending(vdir)
+                if compact and undeleted:  # a compaction cut off half way: only --compact
                     compact_folder(vdir)
-                note = f"; {len(left)} listed files not yet deleted (--compact deletes " \
-                    "them)" if left and not compact else ""
+                note = f"; {len(undeleted)} listed files not yet deleted (--compact deletes " \
+                    "them)" if undeleted and not compact else ""
                 say(f"sweep {s.name}: variant {k}/{len(vs)}: {v.name}: finished "
                     f"(compacted{note})")
                 continue
