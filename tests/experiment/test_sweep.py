@@ -192,9 +192,14 @@ def test_compacted_variants_keep_what_the_report_reads_and_resume_as_finished(tm
                             "--out", str(out / "base"), "--quiet"])
     assert r.exit_code == 2 and "compacted" in r.output
     # ... and a kept file that changed is reported, not silently rerun
+    kept = (out / "base" / "windows.parquet").read_bytes()
     (out / "base" / "windows.parquet").write_bytes(b"not parquet")
     r = runner.invoke(app, args)
     assert r.exit_code == 2 and "windows.parquet" in r.output and "delete" in r.output
+    # ... nor counted as finished by the dry run
+    est = estimate_sweeps(sweep, measure_speed=False, out=out)
+    assert est["sweeps"][0]["finished"] == ["ea.survivor_ties=replace"]
+    (out / "base" / "windows.parquet").write_bytes(kept)
     shutil.rmtree(out / "ea.survivor_ties=replace")  # the dry run counts what is left
     r = runner.invoke(app, [*args[:-1], "--dry-run"])
     assert r.exit_code == 0, r.output
