@@ -313,9 +313,9 @@ def view(
     population: Annotated[Path | None, typer.Option(help="without --replay/--connect: robot i runs the best of island i")] = None,
     seed: Annotated[int, typer.Option(min=0, help="arena and random-genome seed (without --replay)")] = 0,
     tick: Annotated[int, typer.Option(min=0, help="start at this tick (run there first)")] = 0,
-    speed: Annotated[float, typer.Option(help="multiple of real time (50 ticks/s), 0.25 to 128")] = 1.0,
+    speed: Annotated[str, typer.Option(help="multiple of real time (50 ticks/s), 0.25 to 1024, or max (as fast as this machine runs)")] = "1",
     paused: Annotated[bool, typer.Option("--paused", help="start paused")] = False,
-    host: Annotated[str, typer.Option(help="address of the page (loopback by default)")] = "127.0.0.1",
+    host: Annotated[str, typer.Option(help="address of the page (loopback by default; another one is served with a warning, and only pages of that host name are answered)")] = "127.0.0.1",
     port: Annotated[int, typer.Option(help="port of the page (0: any free one)")] = 8765,
 ) -> None:
     """A live view of the arena in the browser (replay a run, or watch an arena server)."""
@@ -323,7 +323,7 @@ def view(
 
     do(host=host, port=port, speed=speed, paused=paused, replay=replay, treatment=treatment,
        replicate=replicate, connect=connect, experiment=experiment, population=population,
-       seed=seed, tick=tick, say=typer.echo)
+       seed=seed, tick=tick, say=typer.echo, say_err=lambda line: typer.echo(line, err=True))
 
 
 @app.command()
@@ -442,6 +442,7 @@ def swarm(
     population: Annotated[Path | None, typer.Option(help="population file: robot i starts from island i")] = None,
     insecure: Annotated[bool, typer.Option("--insecure", help="no keys: plain TCP on loopback")] = False,
     algorithm: Annotated[str, typer.Option(help="every robot's on-board algorithm: paper, mu1-online, medea or monee")] = "paper",
+    publish: Annotated[str | None, typer.Option(help="the server also publishes scenes here for `swarmevo view --connect` (e.g. tcp://127.0.0.1:5571)")] = None,
 ) -> None:
     """Start an arena server and N robot processes here (keys made in OUT/keys); stop them all cleanly."""
     from swarmevo.distributed import swarm as run_swarm
@@ -452,7 +453,7 @@ def swarm(
     if population is not None:
         kwargs["population"] = str(population)
     result = run_swarm(robots=robots, seed=seed, ticks=ticks, out=out, realtime=realtime,
-                       insecure=insecure, **kwargs)
+                       insecure=insecure, publish=publish, **kwargs)
     typer.echo(json.dumps(result, default=str, indent=2))
     if result["failed"]:
         typer.echo(f"swarmevo: error: failed: {', '.join(result['failed'])} (logs in {out})",

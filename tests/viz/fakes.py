@@ -42,3 +42,41 @@ class FakeBatch:
         self.tick += n
         self.scores[0, 0] += n // 25
         self.dispensed[0] += n // 25
+
+
+class FakeSource:
+    """A source for ``ViewServer`` (swarmevo.viz.live's interface) over :class:`FakeBatch`,
+    so the server's tests run without compiling the arena kernel."""
+
+    mode = "setup"
+
+    def __init__(self, n_robots: int = 2) -> None:
+        self.batch = FakeBatch(n_robots, phases=(0, 3))
+        self.label, self.note, self.end = "fake arena", "a stand-in", None
+        self.advanced = 0
+        self.closed = False
+
+    @property
+    def tick(self) -> int:
+        return self.batch.tick
+
+    def advance(self, n: int) -> None:
+        self.batch.run(n)
+        self.advanced += n
+
+    def frame(self) -> dict:
+        n = self.batch.n_robots
+        return {"t": "frame", "tick": self.batch.tick, "scene": self.batch.scene(0),
+                "scores": [float(s) for s in self.batch.scores[0]],
+                "islands": [{"best": None, "size": 3} for _ in range(n)], "migrations": [],
+                "perf": [], "dispensed": int(self.batch.dispensed[0]), "finished": False}
+
+    def robot_detail(self, r: int) -> dict | None:
+        if not 0 <= r < self.batch.n_robots:
+            return None
+        return {"robot": r, "tick": self.batch.tick, "sensors": [0.0] * 12,
+                "outputs": [0.5, -0.5], "island": None, "genome_key": f"fake-{r}",
+                "genome": {"nodes": [], "links": [], "genes": 0, "hidden": 0, "n_links": 0}}
+
+    def close(self) -> None:
+        self.closed = True

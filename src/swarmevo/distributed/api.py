@@ -86,8 +86,9 @@ def arena_server(*, bind: str = DEFAULT_ADDRESS, seed: int = 0, ticks: int | Non
     most ``publish_rate`` scenes a second.
     """
     check_address(bind, "--bind", bind=True)
+    # the scene feed is in the clear, so without keys it stays on loopback like --bind
     security = resolve_security(key=key, swarm=swarm, insecure=insecure, role="server",
-                                addresses={"--bind": bind})
+                                addresses={"--bind": bind, "--publish": publish})
     fields = dict(arena or {})
     if robots is not None:
         fields["n_robots"] = robots

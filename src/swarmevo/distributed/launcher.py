@@ -185,7 +185,8 @@ class _Signalled(Exception):
 def swarm(*, robots: int = 4, seed: int = 0, ticks: int | None = None,
           out: str | Path = "runs/swarm", bind: str | None = None, realtime: bool = False,
           rate: float = 50.0, arena: dict[str, Any] | None = None, timeout: float | None = None,
-          insecure: bool = False, poll: float = 0.2, **robot_kwargs: Any) -> dict[str, Any]:
+          insecure: bool = False, poll: float = 0.2, publish: str | None = None,
+          **robot_kwargs: Any) -> dict[str, Any]:
     """Start a server and ``robots`` robot processes, supervise them until the
     server ends (after ``ticks`` ticks, Ctrl-C, SIGTERM or ``timeout``
     seconds) or every robot has died, then stop everything.
@@ -193,7 +194,8 @@ def swarm(*, robots: int = 4, seed: int = 0, ticks: int | None = None,
     Robot ``k`` gets seed ``robot_seed(seed, k)`` and writes
     ``OUT/robot-k.{log,json,checkpoint.json,evaluations.jsonl}``; the server
     writes ``OUT/server.log`` and ``OUT/server-summary.json``. Other keyword
-    arguments go to every :func:`~swarmevo.distributed.api.robot`.
+    arguments go to every :func:`~swarmevo.distributed.api.robot`. ``publish``:
+    the server also publishes its scenes there for ``swarmevo view --connect``.
     Returns the server summary, each process's exit code and ``failed``: the
     processes that ended with an error (empty when all went well).
     """
@@ -202,6 +204,10 @@ def swarm(*, robots: int = 4, seed: int = 0, ticks: int | None = None,
         check_address(bind, "--bind", bind=True)
         if insecure:
             check_loopback(bind, "--bind")
+    if publish is not None:
+        check_address(publish, "--publish", bind=True)
+        if insecure:
+            check_loopback(publish, "--publish")
     _check_inputs(robots, seed, robot_kwargs, out, arena)
     if not insecure:
         swarm_keys(out, robots)
@@ -218,7 +224,7 @@ def swarm(*, robots: int = 4, seed: int = 0, ticks: int | None = None,
     try:
         with Swarm(out, bind, secure=not insecure) as s:
             s.start_server(seed=seed, ticks=ticks, realtime=realtime, rate=rate, robots=robots,
-                           arena=arena)
+                           arena=arena, **({} if publish is None else {"publish": publish}))
             for k in range(robots):
                 s.start_robot(k, seed=robot_seed(seed, k), **robot_kwargs)
             try:

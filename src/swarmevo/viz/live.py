@@ -48,6 +48,41 @@ def _finite(x: float) -> float | None:
     return x if math.isfinite(x) else None
 
 
+def genome_drawing(genome: Any) -> dict[str, Any]:
+    """A genome as the page draws it: neurons where :func:`swarmevo.viz.network.network_layout`
+    puts them (the paper's Fig. 3 layout) and the link genes between them."""
+    from swarmevo.viz.network import network_layout
+
+    lay = network_layout(genome)
+    bias = dict(zip((int(i) for i in genome.node_ids), (float(b) for b in genome.node_bias),
+                    strict=True))
+    kinds = {**{n: "input" for n in lay.input_ids}, **{n: "output" for n in lay.output_ids}}
+    nodes = [{"id": int(n), "x": float(x), "y": float(y), "kind": kinds.get(n, "hidden"),
+              "bias": bias.get(n)} for n, (x, y) in lay.pos.items()]
+    nodes += [{"id": int(n), "x": float(x), "y": float(y), "kind": "ghost", "bias": None}
+              for n, (x, y) in lay.ghosts.items()]
+    links = [[int(s), int(d), float(w), bool(bad)] for s, d, w, bad in zip(
+        genome.link_src, genome.link_dst, genome.link_weight, lay.dangling, strict=True)]
+    return {"nodes": nodes, "links": links, "genes": len(genome),
+            "hidden": len(lay.hidden_ids), "n_links": len(links)}
+
+
+def _outputs(batch: Any, r: int) -> list[float] | None:
+    """Robot ``r``'s motor commands of the last tick (left, right; docs/spec.md §2 outputs):
+    the network outputs the kernel wrote into the batch's motor buffer."""
+    motors = getattr(batch, "_motors", None)
+    if motors is None or batch.tick == 0:
+        return None
+    return [float(v) for v in np.asarray(motors)[0, r]]
+
+
+def island_summary(isl: Any) -> dict[str, Any]:
+    fit = [_finite(f) for f in isl.fitness]
+    known = [f for f in fit if f is not None]
+    return {"mu": len(fit), "fitness": fit, "best": max(known) if known else None,
+            "sizes": [len(g) for g in isl.population]}
+
+
 class SetupSource:
     """An arena of :func:`swarmevo.viz.commands.make_setup` (no evolution)."""
 
@@ -98,6 +133,16 @@ class SetupSource:
                "dispensed": int(np.asarray(self.batch.dispensed)[0]), "finished": False}
         self._pairs, self._points = [], []
         return out
+
+    def robot_detail(self, r: int) -> dict[str, Any] | None:
+        """Robot ``r`` now: sensors, last outputs, and the genome it runs (no island here)."""
+        if not 0 <= r < self.batch.n_robots:
+            return None
+        g = self.setup.genomes[r]
+        return {"robot": r, "tick": self.batch.tick,
+                "sensors": [float(v) for v in self.batch.observations()[0, r]],
+                "outputs": _outputs(self.batch, r), "island": None,
+                "genome_key": f"setup-{r}", "genome": genome_drawing(g)}
 
     def close(self) -> None:
         pass
@@ -163,6 +208,8 @@ class ReplaySource:
         self._pairs: list[list[int]] = []
         self._points: list[list[float]] = []
         self._evaluations: list[list[float]] = []  # (first tick, score per robot)
+        self._last: list | None = None  # the genomes the robots run (None before tick 0)
+        self._period = 0
 
     @property
     def arena(self):
@@ -187,6 +234,7 @@ class ReplaySource:
             if full else None
         if self._active is not None:
             arena.set_genomes(self._active, exp.ea.output_bias)
+            self._last, self._period = self._active[0], self._period + 1
         self._encounters = []
 
     def advance(self, n: int) -> None:
@@ -233,6 +281,23 @@ class ReplaySource:
                "finished": arena.tick >= self.exp.ticks}
         self._pairs, self._points = [], []
         return out
+
+    def robot_detail(self, r: int) -> dict[str, Any] | None:
+        """Robot ``r`` now: sensors, last outputs, its island and the offspring under
+        evaluation (docs/spec.md §3), or the genome it ran last between evaluations."""
+        arena = self.arena
+        if not 0 <= r < arena.n_robots:
+            return None
+        isl = self.islands[r]
+        genome, key = isl.active, None
+        if genome is None and self._last is not None:
+            genome = self._last[r]
+        if genome is not None:
+            key = f"replay-{r}-{self._period}"
+        return {"robot": r, "tick": arena.tick,
+                "sensors": [float(v) for v in arena.observations()[0, r]],
+                "outputs": _outputs(arena, r), "island": island_summary(isl),
+                "genome_key": key, "genome": None if genome is None else genome_drawing(genome)}
 
     def matches_saved(self) -> bool | None:
         """At the run's end: whether the replayed islands equal the saved population

@@ -14,15 +14,22 @@ WebSocket (``/ws``, JSON). Three kinds of source:
   socket (``swarmevo.distributed.publish``). Watching never slows the server.
 
 The first two are simulated here: play, pause and speed (multiples of real
-time, 50 ticks per second, docs/spec.md units) act on the simulation. A watched server
-runs on its own: pause freezes the picture only, and there is no speed.
+time, 50 ticks per second, docs/spec.md units, or ``max``: as fast as this
+machine runs) act on the simulation, but only from the page that started the
+run: the URL the command prints carries a per-run token; every other page is a
+viewer, whose pause freezes its own picture (:mod:`swarmevo.viz.guard`: Host and
+Origin checks, message shapes, rate limits). A watched server runs on its own:
+pause freezes each page's own picture only, and there is no speed.
 
-Messages to the page: ``hello`` (what is shown: label, note, mode, controls),
-``frame`` (tick, scene, scores, islands' best fitness and genome size,
-migrations since the last frame, new chart points, paused, speed), ``status``
-(a message for the banner, e.g. no scenes from the watched address).
-Messages from the page: ``{"cmd": "pause"|"play"}``, ``{"cmd": "speed",
-"value": X}``.
+Messages to the page: ``hello`` (what is shown: label, note, mode, whether this
+page controls the run, chart labels), ``frame`` (tick, scene, scores, islands'
+best fitness and genome size, migrations since the last frame, new chart
+points, paused, speed, ticks per second lately), ``robot`` (the robot this page
+selected: sensors, outputs, island, the genome it runs drawn as in the paper's
+Fig. 3), ``history``, ``status`` (a message for the banner, e.g. no scenes from
+the watched address). Messages from the page: ``{"cmd": "pause"|"play"}``,
+``{"cmd": "speed", "value": X}`` (X one of the offered speeds or ``"max"``),
+``{"cmd": "select", "robot": R}`` (R a robot or null).
 """
 
 from __future__ import annotations
@@ -30,6 +37,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import json
+import logging
 import math
 import socket
 import threading
@@ -40,11 +48,29 @@ from pathlib import Path
 from typing import Any
 
 from swarmevo.viz.commands import UsageError
+from swarmevo.viz.guard import (
+    BadMessage,
+    Bucket,
+    Drops,
+    allowed_hosts,
+    host_allowed,
+    is_loopback_host,
+    is_wildcard,
+    log,
+    new_token,
+    origin_allowed,
+    parse_command,
+    token_matches,
+)
 
 FPS = 60  # frames per second at most (the page redraws on requestAnimationFrame)
-SPEEDS = (0.25, 0.5, 1.0, 2.0, 4.0, 8.0, 16.0, 32.0, 64.0, 128.0)
-MAX_SPEED = SPEEDS[-1]
+SPEEDS = (0.25, 0.5, 1.0, 2.0, 4.0, 8.0, 16.0, 32.0, 64.0, 128.0, 256.0, 512.0, 1024.0)
+MAX_SPEED = SPEEDS[-1]  # a fixed multiple at most; "max" runs as fast as the machine can
+MAX_CHUNK = 20_000  # ticks per frame at "max" (the encounter buffer holds any window's)
 HISTORY = 5000  # chart points kept for pages that open later
+MAX_MESSAGE = 4096  # bytes: a larger WebSocket frame closes that page's socket
+MAX_CLIENTS = 32  # pages served at once
+MESSAGE_RATE, MESSAGE_BURST = 20.0, 40.0  # a page's messages a second (a click is one)
 NO_SCENE_SECONDS = 2.0  # --connect: after this long without a scene the page says so
 MAX_PUBLISHED = 4 << 20  # bytes: a published scene is a few KB
 
@@ -170,6 +196,7 @@ class ConnectSource:
                      "the server runs on; the chart shows points dispensed per "
                      f"{self.window_ticks} ticks")
         self.end = None
+        self.last: dict[str, Any] | None = None  # the last frame sent (robot details)
         self._window_tick: int | None = None
         self._window_dispensed = 0
 
@@ -184,6 +211,16 @@ class ConnectSource:
             self._window_tick = tick // W * W
             frame["perf"] = [[self._window_tick, d - self._window_dispensed]]
             self._window_dispensed = d
+
+    def robot_detail(self, r: int) -> dict[str, Any] | None:
+        """What the published scene says of robot ``r``: its sensors and whether a
+        brain drives it (outputs, island and genome live in the remote brain)."""
+        if self.last is None or not 0 <= r < len(self.last["scene"]["robots"]):
+            return None
+        return {"robot": r, "tick": self.last["tick"],
+                "sensors": self.last["scene"]["robots"][r]["sensors"], "outputs": None,
+                "island": None, "live": self.last["islands"][r]["live"],
+                "genome_key": None, "genome": None}
 
     def close(self) -> None:
         pass
@@ -215,27 +252,47 @@ def bind_socket(host: str, port: int) -> socket.socket:
     return sock
 
 
+class _Client:
+    """One open page: whether it controls the run, what it selected, its message budget."""
+
+    def __init__(self, ws: Any, control: bool, peer: str) -> None:
+        self.ws, self.control, self.peer = ws, control, peer
+        self.selected: int | None = None
+        self.genome_key: str | None = None  # the genome drawing it already has
+        self.bucket = Bucket(MESSAGE_RATE, MESSAGE_BURST)
+
+
 class ViewServer:
     """Serves the page and plays a source; see the module docstring.
 
     ``start()`` runs it in a background thread (tests), ``serve_forever()`` in
     this one (the command). The socket is bound in the constructor, so a busy
-    port is reported before anything is simulated.
+    port is reported before anything is simulated. :attr:`url` is the
+    controlling page's address (it carries the run's token); :attr:`viewer_url`
+    is a read-only viewer's.
     """
 
     def __init__(self, source: Any, *, host: str = "127.0.0.1", port: int = 8765,
-                 speed: float = 1.0, paused: bool = False, fps: int = FPS) -> None:
+                 speed: float = 1.0, paused: bool = False, fps: int = FPS,
+                 token: str | None = None, max_clients: int = MAX_CLIENTS) -> None:
         self.source = source
         self.sock = bind_socket(host, port)
         self.host, self.port = host, self.sock.getsockname()[1]
-        self.speed = min(max(float(speed), SPEEDS[0]), MAX_SPEED)
+        self.allowed = allowed_hosts(host)
+        self.token = token or new_token()
+        self.speed = math.inf if speed == math.inf else min(max(float(speed), SPEEDS[0]),
+                                                              SPEEDS[-1])
         self.paused = bool(paused)
         self.fps = max(1, int(fps))
-        self.clients: set = set()
+        self.max_clients = int(max_clients)
+        self.clients: dict[Any, _Client] = {}
         self.history: list[list[float]] = []
         self.last: dict[str, Any] | None = None
         self.status: str | None = None
         self.frames_sent = 0
+        self.rate: float | None = None  # ticks per wall second lately
+        self.drops = Drops()
+        self.refused = 0  # requests refused for their Host or Origin
         self._changed = True  # a control changed: send a frame even without new ticks
         self._loop: asyncio.AbstractEventLoop | None = None
         self._thread: threading.Thread | None = None
@@ -245,13 +302,47 @@ class ViewServer:
         self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="swarmevo-view")
 
     @property
-    def url(self) -> str:
-        host = f"[{self.host}]" if ":" in self.host else self.host
+    def viewer_url(self) -> str:
+        host = self.host
+        if is_wildcard(host):
+            host = "127.0.0.1"
+        host = f"[{host}]" if ":" in host else host
         return f"http://{host}:{self.port}/"
+
+    @property
+    def url(self) -> str:
+        return f"{self.viewer_url}?token={self.token}"
+
+    @property
+    def controllable(self) -> bool:
+        """Whether the run itself can be paused and sped up (not a watched server)."""
+        return self.source.mode != "connect"
 
     # -- aiohttp app --------------------------------------------------------------
     def _app(self):
         from aiohttp import web
+
+        @web.middleware
+        async def checked(request, handler):
+            # DNS rebinding: a page of another name that resolves here is refused
+            if not host_allowed(request.headers.get("Host"), self.allowed):
+                self.refused += 1
+                self.drops.drop("request with a Host that is not this server's",
+                                request.remote or "")
+                return web.Response(status=403, text="swarmevo view: unknown Host\n")
+            if request.path == "/ws" and not origin_allowed(request.headers.get("Origin"),
+                                                            self.allowed, self.port):
+                self.refused += 1
+                self.drops.drop("WebSocket from another origin", request.remote or "")
+                return web.Response(status=403, text="swarmevo view: another origin\n")
+            response = await handler(request)
+            response.headers["X-Frame-Options"] = "DENY"
+            response.headers["Content-Security-Policy"] = (
+                "default-src 'self'; connect-src 'self'; img-src 'self' data:; "
+                "frame-ancestors 'none'")
+            response.headers["Referrer-Policy"] = "no-referrer"
+            response.headers["Cache-Control"] = "no-store"
+            return response
 
         async def page(request):
             return web.Response(body=_static("view.html"), content_type="text/html")
@@ -262,116 +353,192 @@ class ViewServer:
                 raise web.HTTPNotFound()
             return web.Response(body=_static(name), content_type=STATIC_TYPES[name])
 
-        app = web.Application()
+        app = web.Application(middlewares=[checked], client_max_size=1 << 12)
         app.router.add_get("/", page)
         app.router.add_get("/static/{name}", static)
         app.router.add_get("/ws", self._ws)
         return app
 
-    def _hello(self) -> dict[str, Any]:
+    def _hello(self, client: _Client) -> dict[str, Any]:
         src = self.source
+        control = client.control and self.controllable
         return {"t": "hello", "mode": src.mode, "label": src.label, "note": src.note,
-                "end": src.end, "speeds": list(SPEEDS), "speed": self.speed,
-                "paused": self.paused, "controls": {"speed": src.mode != "connect"},
-                "chart": "window performance" if src.mode == "replay" else
-                f"points dispensed per {getattr(src, 'window_ticks', 0)} ticks"}
+                "end": src.end, "speeds": [*SPEEDS, "max"], "speed": _speed_out(self.speed),
+                "paused": self.paused, "control": control,
+                "controls": {"speed": control, "pause": control},
+                "chart": {"title": "window performance" if src.mode == "replay" else
+                          f"points dispensed per {getattr(src, 'window_ticks', 0):,} ticks",
+                          "x": "tick (end of window)",
+                          "y": "performance (points dispensed)" if src.mode == "replay"
+                          else "points dispensed"}}
 
     async def _ws(self, request):
         from aiohttp import WSMsgType, web
 
-        ws = web.WebSocketResponse(heartbeat=20, max_msg_size=1 << 16)
+        if len(self.clients) >= self.max_clients:
+            self.drops.drop("page beyond the most pages served at once", request.remote or "")
+            return web.Response(status=503, text="swarmevo view: too many pages open\n")
+        ws = web.WebSocketResponse(heartbeat=20, max_msg_size=MAX_MESSAGE)
         await ws.prepare(request)
-        self.clients.add(ws)
+        client = _Client(ws, token_matches(request.query.get("token"), self.token),
+                         request.remote or "")
+        self.clients[ws] = client
         try:
-            await ws.send_str(json.dumps(self._hello()))
+            await ws.send_str(json.dumps(self._hello(client)))
             if self.history:
                 await ws.send_str(json.dumps({"t": "history", "perf": self.history}))
             if self.last is not None:
                 await ws.send_str(json.dumps({**self.last, "migrations": [], "perf": [],
-                                              "paused": self.paused, "speed": self.speed}))
+                                              "paused": self.paused,
+                                              "speed": self._speed_now()}))
             if self.status:
                 await ws.send_str(json.dumps({"t": "status", "message": self.status}))
             async for msg in ws:
                 if msg.type == WSMsgType.TEXT:
-                    self._command(msg.data)
-                elif msg.type == WSMsgType.ERROR:
+                    self._command(client, msg.data)
+                elif msg.type == WSMsgType.BINARY:
+                    self.drops.drop("binary message", client.peer)
+                elif msg.type == WSMsgType.ERROR:  # e.g. a frame over MAX_MESSAGE
+                    self.drops.drop(f"bad frame ({type(ws.exception()).__name__})",
+                                    client.peer)
                     break
+        except (TimeoutError, ConnectionError):
+            pass
         finally:
-            self.clients.discard(ws)
+            self.clients.pop(ws, None)
         return ws
 
-    def _command(self, text: str) -> None:
+    def _command(self, client: _Client, text: str) -> None:
+        """One message of a page; anything that is not a command it may give is
+        dropped (counted, logged at most every few seconds), never raised."""
+        if not client.bucket.take():
+            self.drops.drop("message beyond the rate limit", client.peer)
+            return
         try:
-            cmd = json.loads(text)
-        except ValueError:
+            cmd = parse_command(text, SPEEDS)
+        except BadMessage as err:
+            self.drops.drop(f"bad message: {err}", client.peer)
             return
-        if not isinstance(cmd, dict):
+        name = cmd["cmd"]
+        if name == "select":
+            client.selected, client.genome_key = cmd["robot"], None
+            self._changed = True
             return
-        if cmd.get("cmd") == "pause":
+        if not (client.control and self.controllable):
+            self.drops.drop(f"{name} from a read-only page", client.peer)
+            return
+        if name == "pause":
             self.paused = True
-        elif cmd.get("cmd") == "play":
+        elif name == "play":
             self.paused = False
-        elif cmd.get("cmd") == "speed" and self.source.mode != "connect":
-            v = cmd.get("value")
-            if isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v):
-                self.speed = min(max(float(v), SPEEDS[0]), MAX_SPEED)
+        elif name == "speed":
+            self.speed = cmd["value"]
         self._changed = True
+
+    def _speed_now(self) -> float | str | None:
+        return _speed_out(self.speed) if self.controllable else None
 
     async def _broadcast(self, message: dict[str, Any]) -> None:
         text = json.dumps(message)
         for ws in list(self.clients):
             if ws.closed:
-                self.clients.discard(ws)
+                self.clients.pop(ws, None)
                 continue
             with contextlib.suppress(ConnectionError, RuntimeError):
                 await ws.send_str(text)
 
-    async def _send_frame(self, frame: dict[str, Any]) -> None:
+    def _selected(self) -> set[int]:
+        return {c.selected for c in self.clients.values() if c.selected is not None}
+
+    def _details(self, robots: set[int]) -> dict[int, dict[str, Any] | None]:
+        detail = getattr(self.source, "robot_detail", None)
+        return {r: detail(r) if detail is not None else None for r in sorted(robots)}
+
+    async def _send_details(self, details: dict[int, dict[str, Any] | None]) -> None:
+        """Each page that selected a robot gets it; a genome drawing only when it changed."""
+        for ws, client in list(self.clients.items()):
+            r = client.selected
+            if r is None or r not in details or ws.closed:
+                continue
+            d = details[r]
+            if d is None:
+                message: dict[str, Any] = {"t": "robot", "robot": r, "missing": True}
+            else:
+                message = {"t": "robot", **d}
+                if d.get("genome_key") is not None and d["genome_key"] == client.genome_key:
+                    message["genome"] = "same"
+                client.genome_key = d.get("genome_key")
+            with contextlib.suppress(ConnectionError, RuntimeError):
+                await ws.send_str(json.dumps(message))
+
+    async def _send_frame(self, frame: dict[str, Any],
+                          details: dict[int, dict[str, Any] | None] | None = None) -> None:
         if frame.get("perf"):
             self.history = (self.history + frame["perf"])[-HISTORY:]
         self.last = frame
         self.frames_sent += 1
-        await self._broadcast({**frame, "paused": self.paused, "speed": self.speed})
+        await self._broadcast({**frame, "paused": self.paused, "speed": self._speed_now(),
+                               "rate": self.rate})
+        if details:
+            await self._send_details(details)
+        self.drops.flush()
 
     # -- playing --------------------------------------------------------------------
     async def _play(self) -> None:
-        """Simulate at ``speed`` times real time; one frame per step, at most ``fps``."""
+        """Simulate at ``speed`` times real time (``inf``: as fast as this machine
+        runs); one frame per step, at most ``fps`` a second."""
         loop = asyncio.get_running_loop()
         src = self.source
         step = 1.0 / self.fps
         self._changed = True
         owed, last = 0.0, loop.time()
+        chunk = 50.0  # ticks per frame at full speed, adapted to fill a frame's time
+        done_ticks, rate_from = 0, loop.time()
         while True:
             await asyncio.sleep(max(0.0, last + step - loop.time()))
             now = loop.time()
             dt, last = now - last, now
+            if now - rate_from >= 1.0:
+                self.rate = done_ticks / (now - rate_from)
+                done_ticks, rate_from = 0, now
             finished = src.end is not None and src.tick >= src.end
             if self.paused or finished:
                 owed = 0.0
                 if self._changed and self.last is not None:  # show the new state at once
                     self._changed = False
+                    details = await loop.run_in_executor(self._pool, self._details,
+                                                         self._selected())
                     await self._send_frame({**self.last, "migrations": [], "perf": [],
-                                            "finished": finished})
+                                            "finished": finished}, details)
                 continue
-            owed += self.speed * 50.0 * dt
-            # never more than 4 frames behind: a slow machine shows a slower run
-            cap = max(1.0, self.speed * 50.0 * step * 4)
-            owed = min(owed, cap)
-            n = int(owed)
-            if n == 0 and not self._changed:
-                continue
-            owed -= n
+            if self.speed == math.inf:
+                n = int(chunk)
+            else:
+                owed += self.speed * 50.0 * dt
+                # never more than 4 frames behind: a slow machine shows a slower run
+                owed = min(owed, max(1.0, self.speed * 50.0 * step * 4))
+                n = int(owed)
+                if n == 0 and not self._changed:
+                    continue
+                owed -= n
             self._changed = False
-            frame = await loop.run_in_executor(self._pool, self._advance, n)
-            await self._send_frame(frame)
+            t0 = time.perf_counter()
+            frame, details = await loop.run_in_executor(self._pool, self._advance, n,
+                                                        self._selected())
+            spent = time.perf_counter() - t0
+            if self.speed == math.inf and n:  # fill most of a frame's time with ticks
+                chunk = min(MAX_CHUNK, max(1.0, chunk * min(4.0, 0.8 * step / max(spent, 1e-6))))
+            done_ticks += n
+            await self._send_frame(frame, details)
 
-    def _advance(self, n: int) -> dict[str, Any]:
+    def _advance(self, n: int, selected: set[int]) -> tuple[dict[str, Any], dict]:
         if n:
             self.source.advance(n)
-        return self.source.frame()
+        return self.source.frame(), self._details(selected)
 
     async def _watch(self) -> None:
-        """``--connect``: forward published scenes, at most ``fps`` a second."""
+        """``--connect``: forward published scenes, at most ``fps`` a second. Pause
+        is each page's own (the page stops drawing); the server runs on."""
         import msgpack
         import zmq
         import zmq.asyncio
@@ -411,17 +578,19 @@ class ViewServer:
                     perf = frame["perf"]
                     if perf:
                         self.history = (self.history + perf)[-HISTORY:]
-                    if self.paused:
-                        pairs = []
-                        continue
-                    if loop.time() - last_sent >= 1.0 / self.fps:
+                    if loop.time() - last_sent >= 1.0 / self.fps or self._changed:
+                        self._changed = False
                         last_sent = loop.time()
                         frame["migrations"], pairs = pairs[-1000:], []
                         frame["perf"] = perf
                         self.last = frame
+                        src.last = frame
                         self.frames_sent += 1
-                        await self._broadcast({**frame, "paused": self.paused,
-                                               "speed": None})
+                        await self._broadcast({**frame, "paused": False, "speed": None})
+                        selected = self._selected()
+                        if selected:
+                            await self._send_details(self._details(selected))
+                        self.drops.flush()
                 elif loop.time() - heard > NO_SCENE_SECONDS:
                     what = "no scenes" if self.last is None else "no new scenes"
                     await self._set_status(
@@ -504,7 +673,12 @@ class ViewServer:
         self._pool.shutdown(wait=True)
         with contextlib.suppress(OSError):
             self.sock.close()
+        self.drops.flush(force=True)
         self.source.close()
+
+
+def _speed_out(speed: float) -> float | str:
+    return "max" if speed == math.inf else speed
 
 
 # -- the command ----------------------------------------------------------------------
@@ -551,11 +725,42 @@ def make_source(*, replay: str | Path | None = None, treatment: str | None = Non
     return src
 
 
-def view(*, host: str = "127.0.0.1", port: int = 8765, speed: float = 1.0,
-         paused: bool = False, seconds: float | None = None, say=print, **options: Any) -> None:
+def parse_speed(value: Any) -> float:
+    """``--speed``: a multiple of real time in [0.25, 1024], or ``max``."""
+    if isinstance(value, str) and value.strip().lower() == "max":
+        return math.inf
+    try:
+        v = float(value)
+    except (TypeError, ValueError, OverflowError):
+        v = math.nan
+    if not SPEEDS[0] <= v <= MAX_SPEED:
+        raise UsageError(f"--speed must be in [{SPEEDS[0]:g}, {MAX_SPEED:g}] or max, "
+                         f"got {str(value)[:40]}")
+    return v
+
+
+def _log_to(say_err) -> logging.Handler | None:
+    """The command's log lines (dropped messages) on stderr, once."""
+    if log.handlers or say_err is None:
+        return None
+
+    class _Say(logging.Handler):
+        def emit(self, record: logging.LogRecord) -> None:
+            with contextlib.suppress(Exception):
+                say_err(f"swarmevo view: {record.getMessage()}")
+
+    handler = _Say(logging.INFO)
+    log.addHandler(handler)
+    log.setLevel(logging.INFO)
+    log.propagate = False
+    return handler
+
+
+def view(*, host: str = "127.0.0.1", port: int = 8765, speed: Any = 1.0,
+         paused: bool = False, seconds: float | None = None, say=print, say_err=None,
+         **options: Any) -> None:
     """``swarmevo view``: serve the live view until Ctrl-C (see the module docstring)."""
-    if not SPEEDS[0] <= speed <= MAX_SPEED:
-        raise UsageError(f"--speed must be in [{SPEEDS[0]:g}, {MAX_SPEED:g}], got {speed:g}")
+    speed = parse_speed(speed)
     probe = bind_socket(host, port)  # a busy port is reported before anything is built
     probe.close()
     try:
@@ -568,8 +773,19 @@ def view(*, host: str = "127.0.0.1", port: int = 8765, speed: float = 1.0,
     except BaseException:
         source.close()
         raise
-    say(f"swarmevo view: {source.label} at {server.url} (Ctrl-C stops)")
+    handler = _log_to(say_err)
+    if not is_loopback_host(host):
+        reach = "every interface of this machine" if is_wildcard(host) else host
+        say(f"swarmevo view: warning: serving on {reach}, beyond loopback: anyone who can "
+            "reach it can watch this run (in the clear); only the URL below, with its "
+            "token, can pause it or change its speed")
+    say(f"swarmevo view: {source.label} at {server.url} (Ctrl-C stops; without the token "
+        "a page only watches)")
     try:
         server.serve_forever(seconds)
     except KeyboardInterrupt:  # the way to stop it: not an error
         say("swarmevo view: stopped")
+    finally:
+        if handler is not None:
+            log.removeHandler(handler)
+            log.propagate = True
