@@ -134,18 +134,20 @@ def test_canvas_shows_the_scene_colours(browser, served):
     def clear_of_robots(x, y, d):
         return all(math.hypot(x - r["x"], y - r["y"]) > r["radius"] + d for r in robots)
 
+    u = max(1.0, 200.0 / js(browser, "swarmView.scale()"))  # metres of 200 px/m text
+
     def under_a_label(x, y):
         # the text drawn last (view.js): a station's supply at its upper right (11 px,
         # left-aligned, above the anchor) and a robot's number at its lower left
-        # (right-aligned, below): 200 px/m, so about 0.12 x 0.06 m. A robot charging at a
+        # (right-aligned, below): at 200 px/m about 0.12 x 0.06 m. A robot charging at a
         # station can sit under it; where the robots are when the pause lands varies.
         for st in stations:
             ax, ay = st["x"] + st["radius"] * 1.45 * 0.8, st["y"] + st["radius"] * 1.45 * 0.8
-            if ax - 0.01 < x < ax + 0.12 and ay - 0.01 < y < ay + 0.07:
+            if ax - 0.01 * u < x < ax + 0.12 * u and ay - 0.01 * u < y < ay + 0.07 * u:
                 return True
         for o in robots:
             ax, ay = o["x"] - o["radius"] * 1.2, o["y"] - o["radius"] * 1.2
-            if ax - 0.07 < x < ax + 0.01 and ay - 0.07 < y < ay + 0.01:
+            if ax - 0.07 * u < x < ax + 0.01 * u and ay - 0.07 * u < y < ay + 0.01 * u:
                 return True
         return False
 
@@ -342,7 +344,9 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path, tiny_run):
             (["--port", "0", "--connect", "tcp://no-such-host.invalid:5"], "unknown host"),
             (["--port", "0", "--connect", "tcp://127.0.0.1:5", "--replicate", "1"],
              "--connect watches a running server"),
-            (["--port", "0", "--speed", "1000"], "--speed must be in"),
+            (["--port", "0", "--speed", "5000"], "--speed must be in"),
+            (["--port", "0", "--speed", "fast"], "--speed must be in"),
+            (["--port", "0", "--speed", "9" * 400], "--speed must be in"),
         ]
         for args, words in cases:
             result = _cli(args)
@@ -365,11 +369,11 @@ def test_view_serves_page_and_static_files():
             async with aiohttp.ClientSession() as session:
                 async with session.get(server.url) as r:
                     page = await r.text()
-                async with session.get(server.url + "static/view.js") as r:
+                async with session.get(server.viewer_url + "static/view.js") as r:
                     script = await r.text()
-                async with session.get(server.url + "static/../cli.py") as r:
+                async with session.get(server.viewer_url + "static/../cli.py") as r:
                     missing = r.status
-                async with session.ws_connect(server.url + "ws") as ws:
+                async with session.ws_connect(server.viewer_url + "ws") as ws:
                     hello = json.loads((await ws.receive(timeout=10)).data)
             return page, script, missing, hello
 
@@ -517,3 +521,186 @@ def test_publishing_never_changes_the_simulation():
     finally:
         pub.close()
         ctx.term()
+
+
+# -- the view as an instrument ----------------------------------------------------------
+
+HUNDRED = """
+name = "hundred"
+description = "100 robots at the paper's density (4 robots in 2 x 2 m)"
+seed = 1
+replicates = 1
+ticks = 10000
+window_ticks = 250
+
+[arena]
+n_robots = 100
+width = 10.0
+height = 10.0
+
+[ea]
+
+[[treatments]]
+name = "H"
+network = "H"
+population = "random"
+schedule = [{ kind = "change", tick = 0, mode = "red_blinking" }]
+"""
+
+
+def click_scene(driver, x, y):
+    """A real pointer click on the canvas at scene point (x, y)."""
+    from selenium.webdriver.common.action_chains import ActionChains
+
+    c, r = js(driver, f"swarmView.toPixel({x}, {y})")
+    arena = driver.find_element("id", "arena")
+    size = js(driver, "[arena.getBoundingClientRect().width, arena.width]")
+    f = size[0] / size[1]  # CSS pixels per canvas pixel
+    ActionChains(driver).move_to_element_with_offset(
+        arena, int(c * f - size[0] / 2), int(r * f - arena.size["height"] / 2)).click().perform()
+
+
+def no_overflow(driver):
+    """The page fits the window: nothing scrolls but the lists meant to."""
+    return js(driver, "[document.documentElement.scrollWidth <= innerWidth, "
+                      "document.documentElement.scrollHeight <= innerHeight, "
+                      "document.getElementById('arena').getBoundingClientRect().right <= innerWidth, "
+                      "document.getElementById('chart').getBoundingClientRect().right <= innerWidth]")
+
+
+@pytest.mark.slow
+def test_instrument_with_four_robots(browser, served, tiny_run):
+    """Legend, labelled chart with its history, robot selection (sensors, outputs, island,
+    genome, live), zoom and pan, and the speed up to max, on a replayed run."""
+    server = served(make_source(replay=tiny_run, treatment="H-Rec-Struct", replicate=0,
+                                tick=3100), speed=1.0)
+    open_page(browser, server)
+    legend = browser.find_element("id", "legend").text
+    for words in ("robot", "view cone", "proximity ray", "station", "supply", "migration",
+                  "wall", "box", "selected"):
+        assert words in legend, words
+    # the chart: labelled, with the windows closed before the page opened (history)
+    assert js(browser, "swarmView.hello.chart") == {
+        "title": "window performance", "x": "tick (end of window)",
+        "y": "performance (points dispensed)"}
+    assert js(browser, "swarmView.perf.length") >= 3  # windows ended at 1000, 2000, 3000
+    assert "windows; last" in browser.find_element("id", "chart-note").text
+    assert all(no_overflow(browser))
+
+    browser.find_element("id", "play").click()  # pause: robots stay where the click goes
+    wait_for(lambda: js(browser, "swarmView.frame.paused === true"), what="paused")
+    settle(browser)
+    js(browser, "(swarmView.redraw(), 0)")
+    r = js(browser, "swarmView.frame.scene.robots[2]")
+    click_scene(browser, r["x"], r["y"])
+    wait_for(lambda: js(browser, "swarmView.selected") == 2, what="robot 2 selected")
+    detail = wait_for(lambda: js(browser, "swarmView.detail"), what="robot 2's details")
+    assert detail["robot"] == 2 and len(detail["sensors"]) == 12
+    assert len(detail["outputs"]) == 2 and all(-1 <= v <= 1 for v in detail["outputs"])
+    isl = detail["island"]
+    assert isl["mu"] == len(isl["fitness"]) == len(isl["sizes"]) and isl["mu"] > 1
+    genome = js(browser, "swarmView.genome")
+    kinds = [n["kind"] for n in genome["nodes"]]
+    assert kinds.count("input") == 12 and kinds.count("output") == 2
+    assert genome["genes"] == genome["hidden"] + genome["n_links"] > 0
+    assert not browser.find_element("id", "robot").get_attribute("hidden")
+    assert "island: " in browser.find_element("id", "island").text
+    assert browser.find_element("css selector", "#robots tbody tr.selected").text.startswith("2")
+    # live: the details follow the robot as the run goes on
+    browser.find_element("id", "play").click()
+    t0 = detail["tick"]
+    wait_for(lambda: js(browser, "swarmView.detail.tick") > t0 + 50, what="live details")
+
+    # zoom about a point keeps that point where it was; pan moves the scene with the pointer
+    js(browser, "(swarmView.fit(), 0)")
+    k1 = js(browser, "swarmView.scale()")
+    before = js(browser, "swarmView.toPixel(0.5, 0.5)")
+    js(browser, f"(swarmView.zoomBy(2, {before[0]}, {before[1]}), 0)")
+    assert js(browser, "swarmView.scale()") == pytest.approx(2 * k1)
+    assert js(browser, "swarmView.toPixel(0.5, 0.5)") == pytest.approx(before)
+    js(browser, "(swarmView.panBy(30, -20), 0)")
+    after = js(browser, "swarmView.toPixel(0.5, 0.5)")
+    assert after == pytest.approx([before[0] + 30, before[1] - 20])
+    browser.find_element("id", "zoom-fit").click()
+    assert js(browser, "swarmView.scale()") == pytest.approx(k1)
+
+
+@pytest.mark.slow
+def test_speed_up_to_as_fast_as_it_runs(browser, served):
+    server = served(make_source(seed=6), speed=1.0)
+    open_page(browser, server)
+    labels = [o.text for o in browser.find_elements("css selector", "#speed option")]
+    assert labels[-2:] == ["1024×", "max (as fast as it runs)"]
+    from selenium.webdriver.support.ui import Select
+
+    Select(browser.find_element("id", "speed")).select_by_value("16")
+    wait_for(lambda: js(browser, "swarmView.speed") == 16, what="speed 16")
+    wait_for(lambda: (js(browser, "swarmView.rate") or 0) > 0, what="a rate")
+    time.sleep(2.2)
+    fixed = js(browser, "swarmView.rate")
+    Select(browser.find_element("id", "speed")).select_by_value("max")
+    wait_for(lambda: js(browser, "swarmView.speed") == "max", what="speed max")
+    time.sleep(3.2)
+    fastest = js(browser, "swarmView.rate")
+    print(f"\nticks per second at 16x: {fixed:.0f}, at max: {fastest:.0f}")
+    assert 0.5 * 16 * 50 < fixed < 1.5 * 16 * 50, fixed
+    assert fastest > 2 * fixed, (fixed, fastest)
+    assert "ticks/s" in browser.find_element("id", "rate").text
+
+
+@pytest.mark.slow
+def test_a_viewer_page_pauses_only_itself(browser, served):
+    server = served(make_source(seed=4), speed=2.0)
+    browser.get(server.viewer_url)  # no token: a viewer
+    wait_for(lambda: js(browser, "window.swarmView && swarmView.frame !== null"), timeout=120,
+             what="the first frame")
+    assert js(browser, "swarmView.control") is False
+    assert "viewer" in browser.find_element("id", "role").text
+    assert js(browser, "document.getElementById('speed').disabled")
+    browser.find_element("id", "play").click()
+    held = js(browser, "swarmView.tick")
+    t0 = server.source.tick
+    time.sleep(1.0)
+    assert js(browser, "swarmView.tick") == held  # this page froze
+    assert server.paused is False and server.source.tick > t0 + 20  # the run did not
+    browser.find_element("id", "play").click()
+    wait_for(lambda: js(browser, "swarmView.tick") > held, what="the picture to go on")
+
+
+@pytest.mark.slow
+def test_a_hundred_robots_fit_the_page(browser, served, tmp_path):
+    path = tmp_path / "hundred.toml"
+    path.write_text(HUNDRED)
+    server = served(make_source(experiment=str(path), window_ticks=250), speed=2.0)
+    open_page(browser, server)
+    assert len(js(browser, "swarmView.frame.scene.robots")) == 100
+    wait_for(lambda: len(browser.find_elements("css selector", "#robots tbody tr")) == 100,
+             what="100 rows")
+    assert all(no_overflow(browser)), no_overflow(browser)
+    box = js(browser, "[document.getElementById('robots-box').scrollHeight, "
+                      "document.getElementById('robots-box').clientHeight]")
+    assert box[0] > box[1]  # the table scrolls inside its box
+    # the whole 10 x 10 m arena is on the canvas, inside the window
+    corners = [js(browser, f"swarmView.toPixel({x}, {y})") for x in (0, 10) for y in (0, 10)]
+    size = js(browser, "[arena.width, arena.height]")
+    assert all(0 <= c <= size[0] and 0 <= r <= size[1] for c, r in corners), (corners, size)
+    # select robot 57 from its row, zoom in on it: its number is drawn
+    rows = browser.find_elements("css selector", "#robots tbody tr")
+    browser.execute_script("arguments[0].scrollIntoView()", rows[57])
+    rows[57].click()
+    wait_for(lambda: js(browser, "swarmView.selected") == 57, what="robot 57")
+    detail = wait_for(lambda: js(browser, "swarmView.detail"), timeout=60,
+                      what="robot 57's details")
+    assert detail["robot"] == 57 and len(detail["sensors"]) == 12
+    assert detail["island"] is None and js(browser, "swarmView.genome.genes") > 0
+    r = js(browser, "swarmView.frame.scene.robots[57]")
+    c, row = js(browser, f"swarmView.toPixel({r['x']}, {r['y']})")
+    js(browser, f"(swarmView.zoomBy(8, {c}, {row}), 0)")
+    assert js(browser, "swarmView.scale() * swarmView.frame.scene.robots[0].radius") >= 6
+    assert all(no_overflow(browser))
+    # frames keep coming and are drawn at 100 robots
+    f0, d0 = js(browser, "swarmView.frames"), js(browser, "swarmView.draws")
+    time.sleep(3.0)
+    f1, d1 = js(browser, "swarmView.frames"), js(browser, "swarmView.draws")
+    print(f"\n100 robots: {(f1 - f0) / 3:.1f} frames/s received, {(d1 - d0) / 3:.1f} drawn")
+    assert f1 > f0 and d1 > d0

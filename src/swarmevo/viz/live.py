@@ -67,6 +67,21 @@ def genome_drawing(genome: Any) -> dict[str, Any]:
             "hidden": len(lay.hidden_ids), "n_links": len(links)}
 
 
+class _Drawings:
+    """Genome drawings by key: a robot's genome changes once per evaluation, its
+    details go out with every frame."""
+
+    def __init__(self) -> None:
+        self._by_key: dict[str, dict[str, Any]] = {}
+
+    def get(self, key: str, genome: Any) -> dict[str, Any]:
+        if key not in self._by_key:
+            if len(self._by_key) >= 512:
+                self._by_key.clear()
+            self._by_key[key] = genome_drawing(genome)
+        return self._by_key[key]
+
+
 def _outputs(batch: Any, r: int) -> list[float] | None:
     """Robot ``r``'s motor commands of the last tick (left, right; docs/spec.md §2 outputs):
     the network outputs the kernel wrote into the batch's motor buffer."""
@@ -105,6 +120,7 @@ class SetupSource:
         self._points: list[list[float]] = []
         self._pairs: list[list[int]] = []
         self._sizes = [len(g) for g in self.setup.genomes]
+        self._drawings = _Drawings()
 
     @property
     def tick(self) -> int:
@@ -142,7 +158,7 @@ class SetupSource:
         return {"robot": r, "tick": self.batch.tick,
                 "sensors": [float(v) for v in self.batch.observations()[0, r]],
                 "outputs": _outputs(self.batch, r), "island": None,
-                "genome_key": f"setup-{r}", "genome": genome_drawing(g)}
+                "genome_key": f"setup-{r}", "genome": self._drawings.get(f"setup-{r}", g)}
 
     def close(self) -> None:
         pass
@@ -210,6 +226,7 @@ class ReplaySource:
         self._evaluations: list[list[float]] = []  # (first tick, score per robot)
         self._last: list | None = None  # the genomes the robots run (None before tick 0)
         self._period = 0
+        self._drawings = _Drawings()
 
     @property
     def arena(self):
@@ -297,7 +314,8 @@ class ReplaySource:
         return {"robot": r, "tick": arena.tick,
                 "sensors": [float(v) for v in arena.observations()[0, r]],
                 "outputs": _outputs(arena, r), "island": island_summary(isl),
-                "genome_key": key, "genome": None if genome is None else genome_drawing(genome)}
+                "genome_key": key,
+                "genome": None if genome is None else self._drawings.get(key, genome)}
 
     def matches_saved(self) -> bool | None:
         """At the run's end: whether the replayed islands equal the saved population

@@ -152,6 +152,7 @@ function hello(m) {
     : m.mode === "connect" ? "a watched server runs at its own speed"
       : "only the page that started the run (its URL has the token) sets the speed";
   setPaused(m.paused);
+  drawChart();
 }
 
 function setPaused(p) {
@@ -378,13 +379,14 @@ function draw() {
       ctx.fillText(st.occupant === null ? `${st.supply}` : `${st.supply}*`, c, row);
     }
   }
-  // a scale bar (1 m or what fits) at the lower left
-  const bar = [10, 5, 2, 1, 0.5, 0.2, 0.1, 0.05].find((b) => b * k <= W / 4) || 0.05;
-  ctx.fillStyle = "rgba(255,255,255,0.8)"; ctx.fillRect(6, H - 24, bar * k + 44, 20);
+  // a scale bar (1 m or what fits) at the lower right, over the margin
+  const bar = [10, 5, 2, 1, 0.5, 0.2, 0.1, 0.05].find((b) => b * k <= W / 5) || 0.05;
+  const bx = W - 50 - bar * k;
+  ctx.fillStyle = "rgba(255,255,255,0.8)"; ctx.fillRect(bx - 4, H - 18, bar * k + 50, 16);
   ctx.strokeStyle = "black"; ctx.lineWidth = 2;
-  ctx.beginPath(); ctx.moveTo(10, H - 10); ctx.lineTo(10 + bar * k, H - 10); ctx.stroke();
+  ctx.beginPath(); ctx.moveTo(bx, H - 8); ctx.lineTo(bx + bar * k, H - 8); ctx.stroke();
   ctx.fillStyle = "black"; ctx.textAlign = "left"; ctx.textBaseline = "middle";
-  ctx.fillText(`${bar} m`, 14 + bar * k, H - 12);
+  ctx.fillText(`${bar} m`, bx + bar * k + 4, H - 10);
   ctx.font = "12px sans-serif"; ctx.textBaseline = "top";
   ctx.fillText(`tick ${m.tick.toLocaleString("en")} (${(m.tick / 50).toFixed(1)} s)`, 8, 6);
   ctx.fillText(`dispensed ${m.dispensed.toLocaleString("en")}` +
@@ -440,12 +442,26 @@ function showRobot() {
   const isl = (m.islands || [])[i] || {};
   $("robot-title").textContent = `robot ${i}`;
   $("robot-summary").textContent = `at (${r.x.toFixed(2)}, ${r.y.toFixed(2)}) m, heading ` +
-    `${(r.heading * 180 / Math.PI).toFixed(0)}°, score ${fmt(m.scores[i])}` +
+    `${((r.heading * 180 / Math.PI) % 360 + 360) % 360 | 0}°, score ${fmt(m.scores[i])}` +
     (isl.live === false ? ", no brain connected" : "");
   const sensors = $("sensors").tBodies[0], outputs = $("outputs").tBodies[0];
   sensors.innerHTML = ""; outputs.innerHTML = "";
+  // docs/spec.md section 4 "Input order": camera left/middle/right R, G, B, proximity L, F, R
   const sv = d ? d.sensors : r.sensors;
-  sv.forEach((v, j) => barRow(sensors, INPUTS[j] || `in ${j}`, v, 0, 1));
+  const rows = [["left", 0], ["middle", 3], ["right", 6], ["prox L F R", 9]];
+  for (const [name, at] of rows) {
+    const tr = sensors.insertRow();
+    tr.insertCell().textContent = name;
+    for (let j = 0; j < 3; j++) {
+      const v = sv[at + j], cell = tr.insertCell();
+      cell.textContent = v === undefined ? "–" : v.toFixed(2);
+      cell.title = INPUTS[at + j];
+      cell.className = "sensor";
+      const a = v === undefined ? 0 : Math.min(Math.max(v, 0), 1);
+      const tint = at === 9 ? [217, 26, 26] : [[220, 0, 0], [0, 170, 0], [0, 0, 230]][j];
+      cell.style.background = `rgba(${tint[0]},${tint[1]},${tint[2]},${(0.6 * a).toFixed(3)})`;
+    }
+  }
   const ov = d && d.outputs ? d.outputs : null;
   OUTPUTS.forEach((name, j) => barRow(outputs, name, ov ? ov[j] : null, -1, 1));
   let text;
