@@ -686,7 +686,7 @@ def test_a_hundred_robots_fit_the_page(browser, served, tmp_path):
     assert all(0 <= c <= size[0] and 0 <= r <= size[1] for c, r in corners), (corners, size)
     # select robot 57 from its row, zoom in on it: its number is drawn
     rows = browser.find_elements("css selector", "#robots tbody tr")
-    browser.execute_script("arguments[0].scrollIntoView()", rows[57])
+    browser.execute_script("arguments[0].scrollIntoView({block: 'center'})", rows[57])
     rows[57].click()
     wait_for(lambda: js(browser, "swarmView.selected") == 57, what="robot 57")
     detail = wait_for(lambda: js(browser, "swarmView.detail"), timeout=60,

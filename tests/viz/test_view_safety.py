@@ -392,3 +392,37 @@ def test_cli_refuses_insecure_publish_beyond_loopback(tmp_path):
         lines = [line for line in result.output.splitlines() if line.strip()]
         assert len(lines) == 1 and "--publish" in lines[0] and "loopback" in lines[0], lines
     assert not (tmp_path / "s").exists()  # refused before anything started
+
+
+@pytest.mark.slow
+def test_the_one_command_swarm_can_be_watched(tmp_path):
+    """``swarm(publish=ADDR)``: its server publishes scenes a watcher receives."""
+    import threading
+
+    import msgpack
+    import zmq
+
+    from swarmevo.distributed import swarm
+    from swarmevo.viz.view import published_frame
+    from tests.viz.test_view import free_port
+
+    address = f"tcp://127.0.0.1:{free_port()}"
+    result: dict = {}
+    ctx = zmq.Context()
+    sub = ctx.socket(zmq.SUB)
+    sub.setsockopt(zmq.LINGER, 0)
+    sub.setsockopt(zmq.SUBSCRIBE, b"")
+    sub.connect(address)
+    thread = threading.Thread(target=lambda: result.update(swarm(
+        robots=1, ticks=5000, insecure=True, publish=address, out=tmp_path / "s",
+        timeout=240)), daemon=True)
+    thread.start()
+    try:
+        assert sub.poll(240_000), "no scene from the swarm's server"
+        frame = published_frame(msgpack.unpackb(sub.recv(), raw=False))
+        assert len(frame["scene"]["robots"]) == 1 and frame["tick"] >= 0
+    finally:
+        sub.close(0)
+        ctx.term()
+    thread.join(300)
+    assert result and not result["failed"], result

@@ -378,7 +378,8 @@ class ViewServer:
         if len(self.clients) >= self.max_clients:
             self.drops.drop("page beyond the most pages served at once", request.remote or "")
             return web.Response(status=503, text="swarmevo view: too many pages open\n")
-        ws = web.WebSocketResponse(heartbeat=20, max_msg_size=MAX_MESSAGE)
+        # a generous heartbeat: a page on a busy machine answers pings late
+        ws = web.WebSocketResponse(heartbeat=60, max_msg_size=MAX_MESSAGE)
         await ws.prepare(request)
         client = _Client(ws, token_matches(request.query.get("token"), self.token),
                          request.remote or "")
@@ -398,9 +399,11 @@ class ViewServer:
                     self._command(client, msg.data)
                 elif msg.type == WSMsgType.BINARY:
                     self.drops.drop("binary message", client.peer)
-                elif msg.type == WSMsgType.ERROR:  # e.g. a frame over MAX_MESSAGE
-                    self.drops.drop(f"bad frame ({type(ws.exception()).__name__})",
-                                    client.peer)
+                elif msg.type == WSMsgType.ERROR:
+                    err = ws.exception()
+                    if not isinstance(err, TimeoutError | ConnectionError):  # a peer gone quiet
+                        # is no attack; a frame over MAX_MESSAGE or a protocol error is
+                        self.drops.drop(f"bad frame ({type(err).__name__})", client.peer)
                     break
         except (TimeoutError, ConnectionError):
             pass

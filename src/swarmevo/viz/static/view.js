@@ -531,7 +531,7 @@ function drawGenome() {
   const ins = [], outs = [];
   for (const n of g.nodes) {
     const [x, y] = P(n);
-    ctx.beginPath(); ctx.arc(x, y, 4, 0, 2 * Math.PI);
+    ctx.beginPath(); ctx.arc(x, y, 3.5, 0, 2 * Math.PI);
     ctx.fillStyle = n.kind === "input" ? "rgb(230,230,230)" : n.kind === "output" ? "rgb(255,220,150)"
       : n.kind === "ghost" ? "white" : "rgb(200,225,255)";
     ctx.fill(); ctx.strokeStyle = "#444"; ctx.lineWidth = 1; ctx.stroke();
