@@ -291,6 +291,7 @@ class ViewServer:
         self.status: str | None = None
         self.frames_sent = 0
         self.rate: float | None = None  # ticks per wall second lately
+        self._tick_seconds = 1e-4  # simulation time per tick, measured as it runs
         self.drops = Drops()
         self.refused = 0  # requests refused for their Host or Origin
         self._changed = True  # a control changed: send a frame even without new ticks
@@ -495,7 +496,6 @@ class ViewServer:
         step = 1.0 / self.fps
         self._changed = True
         owed, last = 0.0, loop.time()
-        chunk = 50.0  # ticks per frame at full speed, adapted to fill a frame's time
         done_ticks, rate_from = 0, loop.time()
         while True:
             await asyncio.sleep(max(0.0, last + step - loop.time()))
@@ -514,8 +514,8 @@ class ViewServer:
                     await self._send_frame({**self.last, "migrations": [], "perf": [],
                                             "finished": finished}, details)
                 continue
-            if self.speed == math.inf:
-                n = int(chunk)
+            if self.speed == math.inf:  # simulate for most of a frame's time
+                n = int(min(MAX_CHUNK, max(1.0, 0.8 * step / self._tick_seconds)))
             else:
                 owed += self.speed * 50.0 * dt
                 # never more than 4 frames behind: a slow machine shows a slower run
@@ -525,18 +525,19 @@ class ViewServer:
                     continue
                 owed -= n
             self._changed = False
-            t0 = time.perf_counter()
             frame, details = await loop.run_in_executor(self._pool, self._advance, n,
                                                         self._selected())
-            spent = time.perf_counter() - t0
-            if self.speed == math.inf and n:  # fill most of a frame's time with ticks
-                chunk = min(MAX_CHUNK, max(1.0, chunk * min(4.0, 0.8 * step / max(spent, 1e-6))))
             done_ticks += n
             await self._send_frame(frame, details)
 
     def _advance(self, n: int, selected: set[int]) -> tuple[dict[str, Any], dict]:
         if n:
+            t0 = time.perf_counter()
             self.source.advance(n)
+            # seconds per tick (the simulation alone, not the frame), smoothed: "max"
+            # sizes its steps by it, so a slow frame does not shrink them
+            per_tick = (time.perf_counter() - t0) / n
+            self._tick_seconds = 0.7 * self._tick_seconds + 0.3 * max(per_tick, 1e-7)
         return self.source.frame(), self._details(selected)
 
     async def _watch(self) -> None:

@@ -253,10 +253,13 @@ function fitCanvas() {
   if (arena.width !== W || arena.height !== H) { arena.width = W; arena.height = H; }
 }
 
+let sized = false;  // the canvas matches its box (checked again when the box resizes)
+new ResizeObserver(() => { sized = false; dirty = true; }).observe($("stage"));
+
 function draw() {
   const m = view.frame;
   if (!m) return;
-  fitCanvas();
+  if (!sized) { fitCanvas(); sized = true; }  // reading the box's size forces a layout
   const s = m.scene, ctx = arena.getContext("2d"), W = arena.width, H = arena.height;
   ctx.setTransform(1, 0, 0, 1, 0, 0);
   ctx.fillStyle = "white";
@@ -628,7 +631,6 @@ function loop(now) {
   }
   requestAnimationFrame(loop);
 }
-window.addEventListener("resize", () => { dirty = true; });
 view.redraw = () => { draw(); panel(); };  // draw the last frame now (tests read pixels)
 drawChart();
 connect();
