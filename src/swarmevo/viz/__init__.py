@@ -24,7 +24,7 @@ _EXPORTS = {
     "AnimationError": "swarmevo.viz.clips",
     "draw_network": "swarmevo.viz.network",
     "network_layout": "swarmevo.viz.network",
-    "UsageError": "swarmevo.viz.commands",
+    "UsageError": "swarmevo.errors",
 }
 
 __getattr__, __dir__, __all__ = lazy_exports(__name__, globals(), _EXPORTS,
