@@ -363,7 +363,7 @@ def island_state_from_dict(data: Any, where: str = "island") -> Island:
             pending = PendingOffspring(_genome(p.genome, params.layout, w, parallel),
                                        tuple(p.parent_serials), p.weight, _info(p.info))
         last = None if doc.last is None else _info(doc.last)
-        return Island.from_state(IslandState(
+        island = Island.from_state(IslandState(
             params=params, members=tuple(members), next_serial=doc.next_serial,
             generator=doc.generator, pending=pending, last=last,
             migrations=doc.migrations, evaluations=doc.evaluations))
@@ -371,6 +371,7 @@ def island_state_from_dict(data: Any, where: str = "island") -> Island:
         raise
     except (KeyError, TypeError, ValueError, AttributeError, IndexError, OverflowError) as e:
         raise _fail(where, f"malformed island state ({type(e).__name__}: {e})") from None
+    return _reachable(island, where)
 
 
 # -- baseline robots (docs/spec.md §3.6, §3.7) ------------------------------------
@@ -487,11 +488,25 @@ def robot_state_from_dict(data: Any, where: str = "robot"):
         return island_state_from_dict(data, where)
     doc = _validate(model, data, where)
     try:
-        return build(doc, where)
+        robot = build(doc, where)
     except GenomeFormatError:
         raise
     except (KeyError, TypeError, ValueError, AttributeError, IndexError, OverflowError) as e:
         raise _fail(where, f"malformed robot state ({type(e).__name__}: {e})") from None
+    return _reachable(robot, where)
+
+
+def _reachable(robot, where: str):
+    """``robot`` if its state is one its algorithm can reach (serials, slots, step
+    sizes: ``swarmevo.experiment.validate.check_robot_state``), else
+    ``GenomeFormatError``."""
+    from swarmevo.experiment.validate import check_robot_state
+
+    try:
+        check_robot_state(robot)
+    except ValueError as e:
+        raise _fail(where, str(e)) from None
+    return robot
 
 
 # -- files ------------------------------------------------------------------

@@ -28,7 +28,6 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -50,8 +49,7 @@ from swarmevo.experiment.storage import (
     read_checkpoint,
     write_checkpoint,
 )
-
-_N_INPUTS = 12  # every arena network reads the 12 sensors (docs/spec.md §4)
+from swarmevo.io import GenomeFormatError
 
 ProgressFn = Callable[[str, int], None]  # (batch_id, ticks done in this batch)
 
@@ -138,6 +136,8 @@ class _Rows:
                 "lineage": self.lineage, "migrations": self.migrations}
 
 
+# the entries of a batch checkpoint's document (BatchRunner.checkpoint)
+_DOCUMENT = {"tick", "arena", "islands", "rows", "window_start", "window_dispensed"}
 # checkpoint part name -> (attribute of _Rows, dtypes)
 _PARTS = {"windows": ("windows", WINDOW_DTYPES), "evals": ("evals", EVALUATION_DTYPES),
           "lineage": ("lineage", LINEAGE_DTYPES), "migrations": ("migrations", MIGRATION_DTYPES)}
@@ -202,55 +202,6 @@ def _rows_from_arrays(d) -> _Rows:
     return out
 
 
-def _check_arena(got: dict, fresh: dict) -> None:
-    """A restored arena state fits the batch: everything but the networks and the
-    tick has the shapes and dtypes of a freshly built arena of the same batch
-    (the compiled kernel trusts them), and the packed networks are consistent
-    compressed rows of ``n_arenas * n_robots`` networks."""
-    for key, ref in fresh.items():
-        if key in ("tick", "networks"):
-            continue
-        have = got.get(key)
-        if isinstance(ref, dict) and all(isinstance(v, np.ndarray) for v in ref.values()):
-            if not isinstance(have, dict) or set(have) != set(ref):
-                raise CheckpointError(f"arena {key} arrays differ from this batch's")
-            for name, a in ref.items():
-                b = have[name]
-                if b.shape != a.shape or b.dtype != a.dtype:
-                    raise CheckpointError(f"arena {key}.{name} has shape {b.shape} "
-                                          f"{b.dtype}, this batch needs {a.shape} {a.dtype}")
-        elif isinstance(ref, np.ndarray):
-            if not isinstance(have, np.ndarray) or have.shape != ref.shape or (
-                    have.dtype != ref.dtype):
-                raise CheckpointError(f"arena {key} has another shape than this batch's")
-        elif have != ref:
-            raise CheckpointError(f"arena {key} differs from this batch's")
-    net = got.get("networks")
-    if not isinstance(net, dict):
-        raise CheckpointError("no arena networks")
-    if _NET_KEYS <= set(net):
-        _check_networks(net, fresh["networks"]["node_start"].shape[0] - 1)
-
-
-def _check_raw_networks(arena: Any, n_nets: int) -> None:
-    """:func:`_check_networks` on a snapshot as read, before a batch is built from it."""
-    net = arena.get("networks") if isinstance(arena, dict) else None
-    if isinstance(net, dict) and _NET_KEYS <= set(net):
-        _check_networks({k: np.asarray(net[k]) for k in _NET_KEYS}, n_nets)
-
-
-_NET_KEYS = {"node_start", "w_start", "w", "row_start", "link_src", "bias", "act", "link_w"}
-
-
-def _check_networks(net: dict, n_nets: int) -> None:
-    from swarmevo.network.packed import check_packed
-
-    try:
-        check_packed(net, n_nets, _N_INPUTS)
-    except ValueError:
-        raise CheckpointError("arena networks are not consistent packed networks") from None
-
-
 class BatchRunner:
     """Runs (or resumes) one batch; see the module docstring."""
 
@@ -261,7 +212,7 @@ class BatchRunner:
         treatments = {t.name: t for t in exp.treatments}
         self.treatments = [treatments[r.treatment] for r in batch.runs]
         if self.ckpt_path.exists():
-            self._restore()
+            self._restore(prepared_root)
         else:
             self._fresh(prepared_root)
 
@@ -292,44 +243,65 @@ class BatchRunner:
         return {"experiment": fingerprint({**resolved, "description": ""}),
                 "batch": fingerprint(self.batch.to_dict())}
 
-    def _restore(self) -> None:
-        from swarmevo.arena.batch import ArenaBatch
-        from swarmevo.io import GenomeFormatError, robot_state_from_dict
-
+    def _restore(self, prepared_root: Path | None) -> None:
+        """Continue from the checkpoint, after checking every value in it against
+        the experiment (:mod:`swarmevo.experiment.validate`, docs/spec.md §5.6):
+        nothing compiled reads it before."""
         path = self.ckpt_path
         try:
-            ck = read_checkpoint(path, self._fingerprints())
-            n = len(self.batch.runs)
-            islands, rows = ck["islands"], ck["rows"]
-            if not (isinstance(islands, list) and isinstance(rows, list)
-                    and len(islands) == len(rows) == n):
-                raise CheckpointError(f"does not hold {n} runs")
-            # the networks first: building the batch derives arrays from them
-            _check_raw_networks(ck["arena"], n * self.exp.arena_config.n_robots)
-            self.arena = ArenaBatch.from_state_dict(ck["arena"])
-            if self.arena.n_arenas != n:
-                raise CheckpointError(f"its arena state does not hold {n} arenas")
-            _check_arena(self.arena.state_dict(), ArenaBatch(
-                self.exp.arena_config, [r.seed(self.exp.seed, ARENA) for r in self.batch.runs],
-                [arena_schedule(t) for t in self.treatments]).state_dict())
-            self.islands = [[robot_state_from_dict(d, f"run {a} island {r}")
-                             for r, d in enumerate(_list(run, "islands"))]
-                            for a, run in enumerate(islands)]
-            if any(len(run) != self.arena.n_robots for run in self.islands):
-                raise CheckpointError(f"does not hold {self.arena.n_robots} islands per run")
-            self.rows = [_rows_from_arrays(r) for r in rows]
-            self.window_start = int(ck["window_start"])
-            self.window_dispensed = np.asarray(ck["window_dispensed"], np.int64)
-            if self.window_dispensed.shape != (n,):
-                raise CheckpointError("window counters of the wrong shape")
+            self._load_checked(read_checkpoint(path, self._fingerprints()), prepared_root)
         except (CheckpointError, GenomeFormatError, KeyError, TypeError, ValueError,
-                IndexError, AttributeError) as err:
+                IndexError, AttributeError, OverflowError) as err:
             reason = str(err).splitlines()[0] if str(err).strip() else type(err).__name__
             if not isinstance(err, CheckpointError | GenomeFormatError):
                 reason = f"{type(err).__name__}: {reason}"
             raise OutputDirError(
                 f"checkpoint {path} cannot be used ({reason}); delete it to redo that "
                 "batch from its start") from None
+
+    def _load_checked(self, ck: dict, prepared_root: Path | None) -> None:
+        from swarmevo.arena.batch import ArenaBatch
+        from swarmevo.experiment import validate as V
+        from swarmevo.io import robot_state_from_dict
+
+        exp, runs = self.exp, self.batch.runs
+        n, R = len(runs), exp.arena_config.n_robots
+        if set(ck) != _DOCUMENT:
+            raise CheckpointError("its document has other entries than a batch checkpoint")
+        tick = V.check_tick(ck["tick"], exp)
+        islands, rows = ck["islands"], ck["rows"]
+        if not (isinstance(islands, list) and isinstance(rows, list)
+                and len(islands) == len(rows) == n):
+            raise CheckpointError(f"does not hold {n} runs")
+        cache: dict = {}
+        starts = [starting_populations(exp, t, prepared_root, cache) for t in self.treatments]
+        limits = [V.run_limits(exp, t, start, tick)
+                  for t, start in zip(self.treatments, starts, strict=True)]
+        fresh = ArenaBatch(exp.arena_config, [r.seed(exp.seed, ARENA) for r in runs],
+                           [arena_schedule(t) for t in self.treatments]).state_dict()
+        V.check_arena(ck["arena"], fresh, exp, tick, limits)
+        self.arena = ArenaBatch.from_state_dict(ck["arena"])
+        self.islands = []
+        for a, (spec, t, start, run) in enumerate(zip(runs, self.treatments, starts, islands,
+                                                      strict=True)):
+            run = _list(run, "islands")
+            if len(run) != R:
+                raise CheckpointError(f"does not hold {R} islands per run")
+            restored = [robot_state_from_dict(d, f"run {a} island {r}")
+                        for r, d in enumerate(run)]
+            for r, (robot, ref) in enumerate(zip(restored, build_islands(exp, t, spec, R, start),
+                                                 strict=True)):
+                V.check_robot(robot, ref, limits[a], R, r, f"run {a} island {r}")
+            self.islands.append(restored)
+        dispensed = self.arena.dispensed
+        self.window_start, self.window_dispensed = V.check_windows(
+            ck["window_start"], ck["window_dispensed"], dispensed, exp, tick)
+        self.rows = [_rows_from_arrays(r) for r in rows]
+        for a, (spec, run_rows, run) in enumerate(zip(runs, self.rows, self.islands,
+                                                      strict=True)):
+            V.check_rows(run_rows.tables(), spec, exp, limits[a], R, exp.ea.mu,
+                         [V.robot_next_serial(x) for x in run], int(dispensed[a]),
+                         int(self.window_dispensed[a]))
 
     def checkpoint(self) -> None:
         from swarmevo.io import robot_state_to_dict
