@@ -35,7 +35,7 @@ from swarmevo.experiment.storage import (
     atomic_write_text,
     clean_temporaries,
 )
-from swarmevo.experiment.worker import check_populations
+from swarmevo.experiment.worker import check_checkpoints, check_populations
 
 DEFAULT_CHECKPOINT_SECONDS = 180.0  # "a few minutes of work"
 
@@ -260,6 +260,7 @@ def _run_stage(st: _Stage, summary: RunSummary, workers: int, scheduler, quiet: 
             results.checkpoint(b.batch_id).unlink(missing_ok=True)
     todo = [b for b in batches if not all((r.treatment, r.replicate) in finished
                                           for r in b.runs)]
+    check_checkpoints(exp, todo, results, st.prepared_root)  # nothing runs on a bad one
     n_robots = exp.arena_config.n_robots
     progress = Progress(
         exp.name, len(order), len(finished), {b.batch_id: len(b.runs) * n_robots for b in todo},

@@ -172,6 +172,26 @@ def _join_arrays(value: Any, arrays: Any, used: set) -> Any:
     return value
 
 
+def _check_sizes(arrays: Any) -> None:
+    """Every array of the archive holds the bytes its header claims, read from the
+    headers alone: a header claiming 800 GB is refused before anything is allocated."""
+    fmt = np.lib.format
+    for name in arrays.files:
+        info = arrays.zip.getinfo(f"{name}.npy")
+        with arrays.zip.open(info) as fh:
+            version = fmt.read_magic(fh)
+            if version not in ((1, 0), (2, 0)):  # what np.savez writes
+                raise CheckpointError(f"array {name!r} has an unknown format version")
+            reader = fmt.read_array_header_1_0 if version == (1, 0) else \
+                fmt.read_array_header_2_0
+            shape, _, dtype = reader(fh, max_header_size=10_000)
+            count = 1
+            for d in shape:
+                count *= int(d)
+            if dtype.hasobject or count * dtype.itemsize > info.file_size:
+                raise CheckpointError(f"array {name!r} claims more data than the file holds")
+
+
 def write_checkpoint(path: Path, document: dict, fingerprints: dict[str, str]) -> None:
     """Save ``document`` (JSON-able data and NumPy arrays, nested in dicts and
     lists) atomically as a data-only checkpoint; see the module docstring."""
@@ -220,11 +240,12 @@ def read_checkpoint(path: Path, fingerprints: dict[str, str]) -> dict:
                 for key, value in fingerprints.items():
                     if found.get(key) != value:
                         raise CheckpointError(f"written for another {key}")
+                _check_sizes(arrays)
                 document = _join_arrays(header.get("document"), arrays, set())
     except CheckpointError:
         raise
     except (OSError, ValueError, TypeError, EOFError, KeyError, zipfile.BadZipFile,
-            RecursionError) as err:
+            RecursionError, MemoryError) as err:
         raise CheckpointError(f"not a readable checkpoint ({type(err).__name__}: {err})"
                               ) from None
     if not isinstance(document, dict):

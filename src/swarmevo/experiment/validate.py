@@ -364,21 +364,20 @@ def _score_within(x: float | None, lim: Limits, what: str) -> None:
 def check_robot(robot, fresh, lim: Limits, n_robots: int, index: int, what: str) -> None:
     """A restored robot of any algorithm against a freshly built one of the same
     run (``fresh``: same settings, same generator stream) and the run's limits."""
-    from swarmevo.io import robot_state_to_dict
     from swarmevo.island import Island
     from swarmevo.medea import MedeaRobot
     from swarmevo.mu1online import Mu1Online
 
     if type(robot) is not type(fresh):
         raise _fail(f"{what} is not a robot of this treatment's algorithm")
-    got, ref = robot_state_to_dict(robot), robot_state_to_dict(fresh)
-    if got["params"] != ref["params"]:
+    st, ref = robot.state(), fresh.state()
+    if st.params != ref.params:
         raise _fail(f"{what} has other settings than the experiment's")
-    gen, gen0 = got["generator"], ref["generator"]
+    # a PCG64 stream's increment comes from its seed and never changes
+    gen, gen0 = st.generator, ref.generator
     if gen.get("bit_generator") != gen0.get("bit_generator") or not isinstance(
             gen.get("state"), dict) or gen["state"].get("inc") != gen0["state"].get("inc"):
         raise _fail(f"{what}: its generator is not the stream of its seed")
-    st = robot.state()
     if isinstance(robot, Island):
         if st.evaluations != lim.evaluations or st.pending is not None:
             raise _fail(f"{what} has {st.evaluations} evaluations, the tick makes "

@@ -117,6 +117,16 @@ def build_islands(exp: Experiment, t: Treatment, spec: RunSpec, n_robots: int,
     return robots
 
 
+def check_checkpoints(exp: Experiment, batches: list[BatchSpec], results: ResultsDir,
+                      prepared_root: Path | None) -> None:
+    """Restore, and so check (docs/spec.md §5.6), the checkpoint of every batch that
+    has one, before any batch runs: a crafted checkpoint stops the whole run with
+    one line, not after other batches ran."""
+    for b in batches:
+        if results.checkpoint(b.batch_id).exists():
+            BatchRunner(exp, b, results, prepared_root)
+
+
 @dataclass
 class _Rows:
     """Result rows of one run so far (plain lists: cheap to append; saved as arrays)."""
