@@ -70,3 +70,42 @@ def assert_same_results(a: Path, b: Path) -> None:
     assert ra["finished"] == rb["finished"]
     for name in ("lineage", "migrations"):
         assert ra[name].equals(rb[name]), name
+
+
+def stop_after_one_evaluation(exp, ref: Path, out: Path, batch_size: int = 3,
+                              which: tuple[int, ...] = (0,)):
+    """``out``: a copy of the finished folder ``ref`` whose batches ``which`` stopped
+    after their first evaluation (a checkpoint each) and nothing finished.
+    Returns its ResultsDir and the batches."""
+    import shutil
+
+    from swarmevo.experiment.plan import make_batches, plan_runs
+    from swarmevo.experiment.storage import ResultsDir
+    from swarmevo.experiment.worker import BatchRunner
+
+    shutil.copytree(ref, out)
+    (out / ".lock").unlink(missing_ok=True)
+    (out / "manifest.json").unlink()
+    for what in ("windows", "evaluations", "lineage", "migrations"):
+        (out / f"{what}.parquet").unlink()
+    shutil.rmtree(out / "parts")
+    shutil.rmtree(out / "populations")
+    results = ResultsDir(out)
+    batches = make_batches(plan_runs(exp), batch_size, "main")
+    for k in which:
+        assert not BatchRunner(exp, batches[k], results).run(should_stop=lambda: True)
+    return results, batches
+
+
+def assert_same_runs(a: Path, b: Path, runs) -> None:
+    """The parts and population files of ``runs`` (RunSpecs) are equal in both folders."""
+    from swarmevo.experiment.storage import TABLES, ResultsDir
+
+    ra, rb = ResultsDir(a), ResultsDir(b)
+    for r in runs:
+        for what in TABLES:
+            x = pq.read_table(ra.part(r.treatment, r.replicate, what))
+            y = pq.read_table(rb.part(r.treatment, r.replicate, what))
+            assert x.equals(y), (r, what)
+        assert json.loads(ra.population(r.treatment, r.replicate).read_text()) == \
+            json.loads(rb.population(r.treatment, r.replicate).read_text())

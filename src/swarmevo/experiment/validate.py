@@ -378,6 +378,10 @@ def check_robot(robot, fresh, lim: Limits, n_robots: int, index: int, what: str)
     if gen.get("bit_generator") != gen0.get("bit_generator") or not isinstance(
             gen.get("state"), dict) or gen["state"].get("inc") != gen0["state"].get("inc"):
         raise _fail(f"{what}: its generator is not the stream of its seed")
+    buffered, spare = gen.get("has_uint32"), gen.get("uinteger")
+    if buffered not in (0, 1) or isinstance(spare, bool) or not isinstance(spare, int) or \
+            not 0 <= spare < 1 << 32:
+        raise _fail(f"{what}: its generator's buffered draw is not a 32-bit one")
     if isinstance(robot, Island):
         if st.evaluations != lim.evaluations or st.pending is not None:
             raise _fail(f"{what} has {st.evaluations} evaluations, the tick makes "
