@@ -9,13 +9,14 @@ the batch finishes with the uninterrupted run's results bit for bit."""
 from __future__ import annotations
 
 import math
+import os
 import shutil
 import subprocess
 import sys
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from swarmevo.errors import UsageError
@@ -196,6 +197,7 @@ def test_a_crafted_checkpoint_stops_the_run_before_any_batch_runs(setup, tmp_pat
 # state that depends on the run's history (a pose moved a millimetre, a
 # generator's position in its stream, a flag flipped): such a checkpoint is one
 # the run could have written, and only a secret key could tell it apart.
+EXAMPLES = int(os.environ.get("SWARMEVO_FUZZ_EXAMPLES", "60"))  # more: a longer search
 HOSTILE_INTS = (-5, -10**9, 10**6, 10**12, 2**62, -2**62 - 1, 2**63 - 1)
 HOSTILE_FLOATS = (math.nan, math.inf, -math.inf, 1e300, -1e300, 1e308, -5.0, 1e6)
 
@@ -247,14 +249,19 @@ def _perturbation(leaves):
 
 
 def _apply(doc, perturbation) -> None:
+    """Set the element to hostile value number ``v``; one number in eight writes the
+    element's own value back (a checkpoint rewritten as it was must resume)."""
     (path, kind), k, v = perturbation
+    same = v % 8 == 7
     if kind in ("array", "strings"):
         a = _get(doc, path)
         i = np.unravel_index(k % a.size, a.shape)
-        a[i] = "x" if kind == "strings" else _hostile(a.dtype, v)
+        a[i] = a[i] if same else "x" if kind == "strings" else _hostile(a.dtype, v)
     else:
         parent = _get(doc, path[:-1])
-        parent[path[-1]] = _hostile(np.dtype(np.float64 if kind == "float" else np.int64), v)
+        if not same:
+            parent[path[-1]] = _hostile(np.dtype(np.float64 if kind == "float" else np.int64),
+                                        v)
 
 
 @pytest.fixture(scope="module")
@@ -274,7 +281,8 @@ def test_fuzz_a_crafted_checkpoint_is_refused_or_changes_nothing(setup, leaves, 
     ck = results.checkpoint(s["batch"].batch_id)
     outcomes = {"refused": 0, "identical": 0}
 
-    @settings(max_examples=60, deadline=None, suppress_health_check=list(HealthCheck))
+    @settings(max_examples=EXAMPLES, deadline=None, suppress_health_check=list(HealthCheck))
+    @example([(leaves[0], 0, 7)])  # rewritten as it was: it resumes
     @given(st.lists(_perturbation(leaves), min_size=1, max_size=2))
     def check(perturbations):
         doc = read_checkpoint(s["ck"], s["fps"])  # the good one, untouched on disk
@@ -292,4 +300,5 @@ def test_fuzz_a_crafted_checkpoint_is_refused_or_changes_nothing(setup, leaves, 
         outcomes["identical"] += 1
 
     check()
-    assert outcomes["refused"] > 0
+    print(outcomes)
+    assert outcomes["refused"] > 0 and outcomes["identical"] > 0  # both outcomes were tried
