@@ -29,19 +29,22 @@ from .helpers import assert_same_runs, stop_after_one_evaluation, write_tiny
 TICKS = 5000  # 2 evaluations of 2500 ticks: the checkpoint is at tick 2500
 
 
-@pytest.fixture(scope="module")
-def setup(tmp_path_factory):
-    folder = tmp_path_factory.mktemp("crafted")
-    toml = write_tiny(folder, ticks=TICKS)
+def _setup(folder, toml, batch_size: int) -> dict:
     exp = load_experiment(toml)
     ref = folder / "ref"
-    run_experiment(exp, ref, workers=1, quiet=True, batch_size=3)
+    run_experiment(exp, ref, workers=1, quiet=True, batch_size=batch_size)
     out = folder / "stopped"
-    results, batches = stop_after_one_evaluation(exp, ref, out)
+    results, batches = stop_after_one_evaluation(exp, ref, out, batch_size)
     ck = results.checkpoint(batches[0].batch_id)
     fps = BatchRunner(exp, batches[0], results)._fingerprints()  # the intact one restores
     return {"exp": exp, "toml": toml, "ref": ref, "out": out, "results": results,
             "batch": batches[0], "ck": ck, "good": ck.read_bytes(), "fps": fps}
+
+
+@pytest.fixture(scope="module")
+def setup(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("crafted")
+    return _setup(folder, write_tiny(folder, ticks=TICKS), 3)
 
 
 def _craft(s: dict, edit) -> None:
@@ -264,14 +267,24 @@ def _apply(doc, perturbation) -> None:
                                         v)
 
 
-@pytest.fixture(scope="module")
-def leaves(setup):
-    s = setup
-    return sorted(_leaves(read_checkpoint(s["ck"], s["fps"])), key=repr)
+@pytest.fixture(scope="module", params=["paper", "baselines"])
+def fuzzed(request, setup, tmp_path_factory):
+    """A stopped batch of the paper's islands (``setup``), or of every algorithm
+    (the baselines' experiment of test_algorithms: one batch of 8 runs)."""
+    if request.param == "paper":
+        s = setup
+    else:
+        from .test_algorithms import BASE
+
+        folder = tmp_path_factory.mktemp("crafted-baselines")
+        toml = folder / "baselines.toml"
+        toml.write_text(BASE.format(ticks=3000, robots=4))
+        s = _setup(folder, toml, 8)
+    return s, sorted(_leaves(read_checkpoint(s["ck"], s["fps"])), key=repr)
 
 
-def test_fuzz_a_crafted_checkpoint_is_refused_or_changes_nothing(setup, leaves, tmp_path_factory):
-    s = setup
+def test_fuzz_a_crafted_checkpoint_is_refused_or_changes_nothing(fuzzed, tmp_path_factory):
+    s, leaves = fuzzed
     assert len(leaves) > 500  # every array and number of the document, not a sample
     out = tmp_path_factory.mktemp("fuzz") / "out"
     shutil.copytree(s["out"], out)

@@ -455,7 +455,7 @@ def check_robot_state(robot) -> None:
                 raise ValueError(f"pending offspring's weight {pend.weight:g} is neither "
                                  "clone_weight nor recombinant_weight")
     elif isinstance(robot, Mu1Online):
-        mu = robot.params.mu if hasattr(robot, "params") else len(st.members)
+        mu = st.params.mu
         if st.next_serial > mu + st.evaluations:
             raise ValueError(f"next_serial {st.next_serial} is more than mu + evaluations")
         for k, (_, sigma, total, count, _) in enumerate(st.members):
@@ -494,7 +494,7 @@ def _rows_within(a: np.ndarray, lo: float, hi: float, what: str) -> None:
         raise _fail(f"result rows {what} hold a value outside [{lo:g}, {hi:g}]")
 
 
-def check_rows(tables: dict, spec, exp, lim: Limits, n_robots: int, mu: int,
+def check_rows(tables: dict, spec, exp, algorithm: str, lim: Limits, n_robots: int, mu: int,
                next_serials: Sequence[int], dispensed: int, window_dispensed: int) -> None:
     """One run's result rows so far (``_Rows.tables()`` of a checkpoint) against
     the plan: ``tick // window_ticks`` windows and ``evaluations x n_robots``
@@ -536,9 +536,14 @@ def check_rows(tables: dict, spec, exp, lim: Limits, n_robots: int, mu: int,
                  "evaluations.migrations")
     sim = _col(ev, "mate_similarity").astype(np.float64)
     rec = _col(ev, "recombinant").astype(bool)
-    if sim.size and (np.isnan(sim) == rec).any():
+    # the paper's island has a mate's similarity exactly for a recombinant; the
+    # baselines never have one (docs/spec.md §3.6, §3.7)
+    paper = algorithm == "paper"
+    if sim.size and ((np.isnan(sim) == rec).any() if paper else not np.isnan(sim).all()):
         raise _fail("result rows evaluations.mate_similarity disagree with recombinant")
-    _rows_within(sim[rec], 0.0, 1.0, "evaluations.mate_similarity")
+    if algorithm in ("medea", "monee") and rec.any():
+        raise _fail("result rows evaluations.recombinant: mEDEA/MONEE never recombine")
+    _rows_within(sim[~np.isnan(sim)], 0.0, 1.0, "evaluations.mate_similarity")
     lin, mig = tables["lineage"], tables["migrations"]
     events = np.concatenate([_col(lin, "event"), _col(mig, "event")]).astype(np.int64)
     _exact(np.sort(events), np.arange(events.size, dtype=np.int64), "event numbers")

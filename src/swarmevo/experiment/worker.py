@@ -307,9 +307,9 @@ class BatchRunner:
         self.window_start, self.window_dispensed = V.check_windows(
             ck["window_start"], ck["window_dispensed"], dispensed, exp, tick)
         self.rows = [_rows_from_arrays(r) for r in rows]
-        for a, (spec, run_rows, run) in enumerate(zip(runs, self.rows, self.islands,
-                                                      strict=True)):
-            V.check_rows(run_rows.tables(), spec, exp, limits[a], R, exp.ea.mu,
+        for a, (spec, t, run_rows, run) in enumerate(zip(runs, self.treatments, self.rows,
+                                                         self.islands, strict=True)):
+            V.check_rows(run_rows.tables(), spec, exp, t.algorithm, limits[a], R, exp.ea.mu,
                          [V.robot_next_serial(x) for x in run], int(dispensed[a]),
                          int(self.window_dispensed[a]))
 
