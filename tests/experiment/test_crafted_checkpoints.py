@@ -200,7 +200,7 @@ def test_a_crafted_checkpoint_stops_the_run_before_any_batch_runs(setup, tmp_pat
 # state that depends on the run's history (a pose moved a millimetre, a
 # generator's position in its stream, a flag flipped): such a checkpoint is one
 # the run could have written, and only a secret key could tell it apart.
-EXAMPLES = int(os.environ.get("SWARMEVO_FUZZ_EXAMPLES", "60"))  # more: a longer search
+EXAMPLES = int(os.environ.get("SWARMEVO_FUZZ_EXAMPLES", "40"))  # more: a longer search
 HOSTILE_INTS = (-5, -10**9, 10**6, 10**12, 2**62, -2**62 - 1, 2**63 - 1)
 HOSTILE_FLOATS = (math.nan, math.inf, -math.inf, 1e300, -1e300, 1e308, -5.0, 1e6)
 

@@ -361,9 +361,13 @@ def _score_within(x: float | None, lim: Limits, what: str) -> None:
                     f"(0..{lim.points_per_evaluation})")
 
 
-def check_robot(robot, fresh, lim: Limits, n_robots: int, index: int, what: str) -> None:
+def check_robot(robot, fresh, lim: Limits, next_serials: Sequence[int], index: int,
+                what: str) -> None:
     """A restored robot of any algorithm against a freshly built one of the same
-    run (``fresh``: same settings, same generator stream) and the run's limits."""
+    run (``fresh``: same settings, same generator stream) and the run's limits;
+    ``next_serials``: every robot's of the run (an adopted genome's serial is
+    one its sender gave)."""
+    n_robots = len(next_serials)
     from swarmevo.island import Island
     from swarmevo.medea import MedeaRobot
     from swarmevo.mu1online import Mu1Online
@@ -409,10 +413,16 @@ def check_robot(robot, fresh, lim: Limits, n_robots: int, index: int, what: str)
         if st.active is not None:
             _genome_within(st.active, lim.gene, f"{what} active genome")
         _score_within(st.last_score, lim, f"{what}: last score")
-        if st.adopted_from is not None and not (
-                0 <= st.adopted_from[0] < n_robots and st.adopted_from[0] != index):
-            raise _fail(f"{what}: adopted from robot {st.adopted_from[0]}, not another "
-                        f"of the {n_robots}")
+        # after a lifetime a robot adopted (and runs the genome, its sender's
+        # serial its parent) or went inactive (nothing)
+        adopted = st.adopted_from
+        if (st.active is None) != (adopted is None) or (adopted is None) != (
+                st.parent is None) or (adopted is not None and adopted[1] != st.parent):
+            raise _fail(f"{what}: active genome, parent and adoption disagree")
+        if adopted is not None and not (0 <= adopted[0] < n_robots and adopted[0] != index
+                                        and -1 <= adopted[1] < next_serials[adopted[0]]):
+            raise _fail(f"{what}: adopted from robot {adopted[0]} serial {adopted[1]}, not "
+                        f"one another of the {n_robots} robots gave")
 
 
 def robot_next_serial(robot) -> int:

@@ -299,9 +299,10 @@ class BatchRunner:
                 raise CheckpointError(f"does not hold {R} islands per run")
             restored = [robot_state_from_dict(d, f"run {a} island {r}")
                         for r, d in enumerate(run)]
+            serials = [V.robot_next_serial(x) for x in restored]
             for r, (robot, ref) in enumerate(zip(restored, build_islands(exp, t, spec, R, start),
                                                  strict=True)):
-                V.check_robot(robot, ref, limits[a], R, r, f"run {a} island {r}")
+                V.check_robot(robot, ref, limits[a], serials, r, f"run {a} island {r}")
             self.islands.append(restored)
         dispensed = self.arena.dispensed
         self.window_start, self.window_dispensed = V.check_windows(
