@@ -10,7 +10,10 @@ bug in swarmevo and shows as one. Ctrl-C during a run raises
 
 from __future__ import annotations
 
-__all__ = ["AnimationError", "ConfigError", "ExperimentInterrupted", "GenomeFormatError",
+from pathlib import Path
+
+__all__ = ["AnimationError", "ChangedFileError", "CheckpointError", "ConfigError",
+           "DamagedFileError", "ExperimentInterrupted", "GenomeFormatError",
            "MissingExtraError", "MissingPreparedError", "OutputDirError", "ScheduleError", "UsageError"]
 
 
@@ -33,6 +36,32 @@ class MissingPreparedError(ConfigError):
 
 class OutputDirError(UsageError):
     """The output folder holds results of a different experiment (or is not usable)."""
+
+
+class CheckpointError(UsageError):
+    """A checkpoint file is not one this version can use, or holds a state the run
+    could not have reached (a crafted value); the message says which."""
+
+
+class DamagedFileError(UsageError):
+    """A bookkeeping file of a results folder is damaged; ``path`` names it."""
+
+    def __init__(self, path: Path, err: BaseException | str) -> None:
+        self.path = Path(path)
+        reason = err if isinstance(err, str) else (
+            f"{type(err).__name__}: {str(err).splitlines()[0] if str(err).strip() else ''}")
+        super().__init__(f"{path} is damaged ({reason.rstrip(': ')})")
+
+
+class ChangedFileError(UsageError):
+    """A file of a results folder is not the one its manifest (or compaction
+    record) lists: edited, swapped or added since it was written."""
+
+    def __init__(self, path: Path, how: str) -> None:
+        self.path = Path(path)
+        super().__init__(f"{path} {how}: it was changed after swarmevo wrote it (edited, "
+                         "swapped or copied in); restore it, or delete it and run "
+                         "`swarmevo run` on the folder to redo it")
 
 
 class ScheduleError(UsageError):

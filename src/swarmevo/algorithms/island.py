@@ -355,7 +355,36 @@ class Island:
         island._last = state.last
         island._migrations = count(state.migrations, "migrations")
         island._evaluations = count(state.evaluations, "evaluations")
+        _check_reachable(island.state())
         return island
+
+
+def _check_reachable(st: IslandState) -> None:
+    """Raise ValueError unless ``st`` is a state an island can reach (a state read
+    from data is hostile input): serials below the next serial and no more of them
+    than the members that ever entered, slots in range, the pending offspring's
+    parents serials of this island and its weight one of the settings'."""
+    p = st.params
+    if st.next_serial > p.mu + st.evaluations + st.migrations:
+        raise ValueError(f"next_serial {st.next_serial} is more than mu + evaluations "
+                         "+ migrations (one serial per member that entered)")
+    infos = [i for i in (st.last, None if st.pending is None else st.pending.info) if i]
+    for info in infos:
+        for name in ("parent", "mate", "replaced"):
+            v = getattr(info, name)
+            if v is not None and not 0 <= v < p.mu:
+                raise ValueError(f"offspring info {name} {v} is not a slot (0..{p.mu - 1})")
+        s = info.mate_similarity
+        if s is not None and not 0.0 <= s <= 1.0:
+            raise ValueError(f"mate similarity {s:g} is outside [0, 1]")
+    if st.pending is not None:
+        pend = st.pending
+        if not 1 <= len(pend.parent_serials) <= 2 or any(
+                s >= st.next_serial for s in pend.parent_serials):
+            raise ValueError("pending offspring's parents are not serials of this island")
+        if pend.weight not in (p.clone_weight, p.recombinant_weight):
+            raise ValueError(f"pending offspring's weight {pend.weight:g} is neither "
+                             "clone_weight nor recombinant_weight")
 
 
 @dataclass(frozen=True)

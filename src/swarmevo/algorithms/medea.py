@@ -285,4 +285,9 @@ class MedeaRobot:
         robot._parent = state.parent
         robot._adopted_from = None if state.adopted_from is None else (
             int(state.adopted_from[0]), int(state.adopted_from[1]))
+        if robot._adoptions > robot._lifetimes or robot._next_serial != 1 + robot._adoptions:
+            # a state read from data is hostile input: one serial per adoption
+            raise ValueError(f"serial {robot._serial}, next_serial {robot._next_serial}, "
+                             f"{robot._adoptions} adoptions in {robot._lifetimes} lifetimes: "
+                             "not one serial per adoption")
         return robot

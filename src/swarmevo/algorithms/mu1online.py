@@ -249,7 +249,28 @@ class Mu1Online:
         robot._pending = state.pending
         robot._rng = generator_from_state(state.generator)
         robot._evaluations = int(state.evaluations)
+        _check_reachable(robot.state())
         return robot
+
+
+def _check_reachable(st: Mu1OnlineState) -> None:
+    """Raise ValueError unless ``st`` is a state the strategy can reach (a state read
+    from data is hostile input): one serial per member that entered, step sizes
+    inside their bounds, evaluation counts no more than the robot's."""
+    mu = st.params.mu
+    if st.next_serial > mu + st.evaluations:
+        raise ValueError(f"next_serial {st.next_serial} is more than mu + evaluations")
+    for k, (_, sigma, total, count, _) in enumerate(st.members):
+        if not SIGMA_MIN <= sigma <= SIGMA_MAX:
+            raise ValueError(f"member {k}: sigma {sigma:g} outside [{SIGMA_MIN:g}, {SIGMA_MAX:g}]")
+        if count > st.evaluations or total < 0:
+            raise ValueError(f"member {k}: {count} evaluations of {st.evaluations} "
+                             f"(score sum {total:g})")
+    if st.pending is not None:
+        _kind, slot, _, sigma, parents = st.pending
+        if not (-1 <= slot < mu and SIGMA_MIN <= sigma <= SIGMA_MAX
+                and all(s < st.next_serial for s in parents)):
+            raise ValueError("pending offspring names no slot, sigma or parent of the robot")
 
 
 def same_topology(base: Genome, mu: int, rng: np.random.Generator, weight_range: float = 1.0,

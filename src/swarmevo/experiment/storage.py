@@ -47,7 +47,12 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from swarmevo.errors import UsageError
+from swarmevo.errors import (  # noqa: F401 - the results folder's errors, named here too
+    ChangedFileError,
+    CheckpointError,
+    DamagedFileError,
+    UsageError,
+)
 
 # The package's one atomic writer lives in swarmevo.io; re-exported here.
 from swarmevo.io import TMP_MARK, atomic_write_bytes  # noqa: F401
@@ -137,9 +142,6 @@ CHECKPOINT_VERSION = 3  # version 1 was a pickle (never read); 2 had no gene-flo
 _ARRAY = "$array"
 
 
-class CheckpointError(ValueError):
-    """A checkpoint file is not one this version can use (the message says why)."""
-
 
 def _split_arrays(value: Any, arrays: dict[str, np.ndarray]) -> Any:
     """The document with every array (and NumPy scalar) moved into ``arrays``."""
@@ -174,6 +176,26 @@ def _join_arrays(value: Any, arrays: Any, used: set) -> Any:
     if isinstance(value, list):
         return [_join_arrays(v, arrays, used) for v in value]
     return value
+
+
+def _check_sizes(arrays: Any) -> None:
+    """Every array of the archive holds the bytes its header claims, read from the
+    headers alone: a header claiming 800 GB is refused before anything is allocated."""
+    fmt = np.lib.format
+    for name in arrays.files:
+        info = arrays.zip.getinfo(f"{name}.npy")
+        with arrays.zip.open(info) as fh:
+            version = fmt.read_magic(fh)
+            if version not in ((1, 0), (2, 0)):  # what np.savez writes
+                raise CheckpointError(f"array {name!r} has an unknown format version")
+            reader = fmt.read_array_header_1_0 if version == (1, 0) else \
+                fmt.read_array_header_2_0
+            shape, _, dtype = reader(fh, max_header_size=10_000)
+            count = 1
+            for d in shape:
+                count *= int(d)
+            if dtype.hasobject or count * dtype.itemsize > info.file_size:
+                raise CheckpointError(f"array {name!r} claims more data than the file holds")
 
 
 def write_checkpoint(path: Path, document: dict, fingerprints: dict[str, str]) -> None:
@@ -258,26 +280,18 @@ def read_checkpoint(path: Path, fingerprints: dict[str, str]) -> dict:
                 for key, value in fingerprints.items():
                     if found.get(key) != value:
                         raise CheckpointError(f"written for another {key}")
+                _check_sizes(arrays)
                 document = _join_arrays(header.get("document"), arrays, set())
     except CheckpointError:
         raise
     except (OSError, ValueError, TypeError, EOFError, KeyError, zipfile.BadZipFile,
-            RecursionError) as err:
+            RecursionError, MemoryError) as err:
         raise CheckpointError(f"not a readable checkpoint ({type(err).__name__}: {err})"
                               ) from None
     if not isinstance(document, dict):
         raise CheckpointError("not a swarmevo batch checkpoint (no document)")
     return document
 
-
-class DamagedFileError(UsageError):
-    """A bookkeeping file of a results folder is damaged; ``path`` names it."""
-
-    def __init__(self, path: Path, err: BaseException | str) -> None:
-        self.path = Path(path)
-        reason = err if isinstance(err, str) else (
-            f"{type(err).__name__}: {str(err).splitlines()[0] if str(err).strip() else ''}")
-        super().__init__(f"{path} is damaged ({reason.rstrip(': ')})")
 
 
 def parquet_rows(path: Path) -> int | None:
@@ -320,16 +334,6 @@ MAX_MANIFEST_BYTES = 64 << 20
 PREPARED_FILES = ("P.json", "H.json", "selection.json")
 _HEX = re.compile(r"^[0-9a-f]{64}$")
 
-
-class ChangedFileError(UsageError):
-    """A file of a results folder is not the one its manifest (or compaction
-    record) lists: edited, swapped or added since it was written."""
-
-    def __init__(self, path: Path, how: str) -> None:
-        self.path = Path(path)
-        super().__init__(f"{path} {how}: it was changed after swarmevo wrote it (edited, "
-                         "swapped or copied in); restore it, or delete it and run "
-                         "`swarmevo run` on the folder to redo it")
 
 
 def file_digest(path: Path) -> str:
