@@ -1,37 +1,81 @@
-"""The on-board algorithms a treatment can choose (docs/spec.md §3, §3.6, §3.7).
+"""The on-board algorithms a treatment can choose (docs/spec.md §3, §3.6-§3.9): name -> factory.
 
-``algorithm = "paper"`` is the paper's (mu+1) island EA (:class:`~swarmevo.algorithms.island.Island`);
-the baselines are ``"mu1-online"`` (:class:`~swarmevo.algorithms.mu1online.Mu1Online`),
-``"medea"`` and ``"monee"`` (:class:`~swarmevo.algorithms.medea.MedeaRobot`). Every one
-follows the same cycle, ``genome = robot.next_offspring()``, a lifetime (an
-evaluation period), ``robot.report(score)``, and offers the same read access
-(``population``, ``serials``, ``records``, ``active_parents``,
-``last_offspring``, ``migrations``, ``evaluations``), so the runner, the
-robot processes and the results tables treat them alike. What differs is
-made here: the starting robots of a treatment, and what happens when two
-robots meet (:func:`meet`).
+This is the only place an algorithm's name is looked up. Each entry
+(:class:`Algorithm`) knows how to make a robot from the experiment's
+``EASettings`` and a start, which exchange rule its robots follow when they
+meet, which robots are its own, and the name of its checkpoint format
+(``swarmevo.io.robots``). A new algorithm is one module in this package and
+one line in :data:`REGISTRY` (plus its state codec when it needs a new format).
 
-Each robot draws from its own generator, from the same streams as the
-paper's islands (the ``ISLAND`` stream for the algorithm, ``POPULATION`` for
-random starting genomes), so one seed fixes every algorithm's run.
+Exchange rules (docs/spec.md §3.8):
+
+- ``"migration"``: the paper's islands swap members with their fitness records
+  (tickets, ``emigrant``/``immigrate``; the runner applies them, docs/spec.md §3.4);
+- ``"broadcast"``: mEDEA and MONEE hear each other's active genome and the
+  score of the lifetime so far;
+- ``"best_genome"``: odNEAT robots offer their fittest member, each accepts
+  by its own rule;
+- ``"none"``: (mu+1)-online exchanges nothing.
+
+Each robot draws from its own generator, from the same streams as the paper's
+islands (the ``ISLAND`` stream for the algorithm, ``POPULATION`` for random
+starting genomes), so one seed fixes every algorithm's run.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
 import numpy as np
 
-from swarmevo.algorithms.island import FitnessRecord, Island, random_genome, random_population
-from swarmevo.genome import Genome
+from swarmevo.algorithms.base import FitnessRecord, random_genome
+from swarmevo.algorithms.island import Island, random_population
+from swarmevo.algorithms.medea import MedeaParams, MedeaRobot
+from swarmevo.algorithms.mu1online import Mu1Online, Mu1OnlineParams, same_topology
+from swarmevo.algorithms.odneat import OdneatRobot
+from swarmevo.genome import Genome, NeuronLayout
 
-__all__ = ["ALGORITHMS", "fittest", "make_robot", "meet", "uses_islands"]
+__all__ = ["ALGORITHMS", "REGISTRY", "Algorithm", "Transfer", "entry", "exchange", "fittest",
+           "make_robot", "meet", "name_of", "uses_islands"]
 
-#: The names a treatment's ``algorithm`` takes (docs/spec.md §3.6-§3.7).
-ALGORITHMS = ("paper", "mu1-online", "medea", "monee")
+Start = tuple[list[Genome], list[FitnessRecord] | None] | None
 
 
-def uses_islands(algorithm: str) -> bool:
-    """True for the paper's algorithm: migration between islands at encounters."""
-    return algorithm == "paper"
+@dataclass(frozen=True)
+class Transfer:
+    """A genome one robot offered another at an encounter (a ``migrations`` row):
+    from ``origin`` (its member ``origin_serial``) to ``destination``, which put it
+    in ``slot`` with ``serial`` (both -1: refused)."""
+
+    origin: int
+    destination: int
+    origin_serial: int
+    genome: Genome
+    slot: int
+    serial: int
+
+
+@dataclass(frozen=True)
+class Algorithm:
+    """One registered algorithm.
+
+    ``make(ea, network, structural, recombination, population_rng, robot_rng,
+    start)`` builds a robot (``start``: starting genomes and records, or None
+    for random ones from ``population_rng``; ``robot_rng`` becomes its own
+    generator); ``owns(robot)`` tells its robots apart; ``exchange`` names its
+    rule and ``meet(a, b, i, j, score_a, score_b)`` applies it to two robots
+    that met (None for ``"migration"``, which the runner applies with tickets);
+    ``state_format`` names its checkpoint document in ``swarmevo.io.robots``.
+    """
+
+    name: str
+    make: Callable[..., Any]
+    owns: Callable[[Any], bool]
+    exchange: str
+    meet: Callable[..., tuple[Transfer, ...]] | None
+    state_format: str
 
 
 def fittest(genomes: list[Genome], records: list[FitnessRecord] | None) -> Genome:
@@ -44,58 +88,155 @@ def fittest(genomes: list[Genome], records: list[FitnessRecord] | None) -> Genom
     return genomes[best]
 
 
-def make_robot(algorithm: str, ea, network: str, structural: bool, recombination: bool,
-               population_rng: np.random.Generator, robot_rng: np.random.Generator,
-               start: tuple[list[Genome], list[FitnessRecord] | None] | None):
-    """One robot of a treatment. ``ea``: the experiment's ``EASettings``;
-    ``start``: its starting genomes and records, or None for random ones drawn
-    from ``population_rng``; ``robot_rng`` becomes the robot's own generator."""
-    if algorithm == "paper":
-        params = ea.island_params(network, structural, recombination)
-        if start is None:
-            genomes, records = random_population(params, population_rng, ea.initial_hidden), None
-        else:
-            genomes, records = start
-        return Island(genomes, params, robot_rng, records)
-    from swarmevo.genome import NeuronLayout
+# -- the factories ---------------------------------------------------------------
+def _make_island(ea, network, structural, recombination, population_rng, robot_rng,
+                 start: Start):
+    params = ea.island_params(network, structural, recombination)
+    if start is None:
+        genomes, records = random_population(params, population_rng, ea.initial_hidden), None
+    else:
+        genomes, records = start
+    return Island(genomes, params, robot_rng, records)
 
-    mutation = ea.mutation_params(network, structural)
-    if algorithm == "mu1-online":
-        from swarmevo.algorithms.mu1online import Mu1Online, Mu1OnlineParams, same_topology
 
-        if start is not None:
-            raise ValueError("mu1-online starts from random weights of one topology")
-        params = Mu1OnlineParams(mu=ea.mu, reevaluation=ea.mu1_reevaluation,
-                                 sigma_init=ea.mu1_sigma_init, crossover=recombination)
-        base = random_genome(mutation, NeuronLayout(), population_rng, ea.initial_hidden)
-        members = same_topology(base, ea.mu, population_rng, ea.init_weight_range,
-                                ea.init_bias_range)
-        return Mu1Online(members, params, robot_rng)
-    if algorithm in ("medea", "monee"):
-        from swarmevo.algorithms.medea import MedeaParams, MedeaRobot
+def _make_mu1(ea, network, structural, recombination, population_rng, robot_rng, start: Start):
+    if start is not None:
+        raise ValueError("mu1-online starts from random weights of one topology")
+    params = Mu1OnlineParams(mu=ea.mu, reevaluation=ea.mu1_reevaluation,
+                             sigma_init=ea.mu1_sigma_init, crossover=recombination)
+    base = random_genome(ea.mutation_params(network, structural), NeuronLayout(),
+                         population_rng, ea.initial_hidden)
+    members = same_topology(base, ea.mu, population_rng, ea.init_weight_range,
+                            ea.init_bias_range)
+    return Mu1Online(members, params, robot_rng)
 
-        params = MedeaParams(task_selection=algorithm == "monee", tournament=ea.monee_tournament,
+
+def _medea_factory(task_selection: bool):
+    def make(ea, network, structural, recombination, population_rng, robot_rng, start: Start):
+        mutation = ea.mutation_params(network, structural)
+        params = MedeaParams(task_selection=task_selection, tournament=ea.monee_tournament,
                              mutation=mutation, layout=NeuronLayout())
         genome = random_genome(mutation, NeuronLayout(), population_rng, ea.initial_hidden) \
             if start is None else fittest(*start)
         return MedeaRobot(genome, params, robot_rng)
-    raise ValueError(f"unknown algorithm {algorithm!r}; one of {', '.join(ALGORITHMS)}")
+    return make
+
+
+def _make_odneat(ea, network, structural, recombination, population_rng, robot_rng,
+                 start: Start):
+    params = ea.odneat_params(network, structural, recombination)
+    if start is None:
+        genomes = [random_genome(params.mutation, params.layout, population_rng,
+                                 ea.initial_hidden) for _ in range(ea.mu)]
+    else:
+        genomes = start[0]  # Formula-2 records are points, not energy: untested here
+    return OdneatRobot(genomes, params, robot_rng)
+
+
+# -- the exchange rules -----------------------------------------------------------
+def _broadcast(a, b, i: int, j: int, score_a: float, score_b: float) -> tuple[Transfer, ...]:
+    """mEDEA/MONEE: both robots hear the other's active genome with the score of
+    its current lifetime (MONEE's selection criterion); nothing enters a
+    population until a lifetime ends, so no transfer is returned."""
+    sent_a, sent_b = a.broadcast(score_a), b.broadcast(score_b)
+    if sent_a is not None:
+        b.receive(i, sent_a.genome, sent_a.score, sent_a.serial)
+    if sent_b is not None:
+        a.receive(j, sent_b.genome, sent_b.score, sent_b.serial)
+    return ()
+
+
+def _best_genome(a, b, i: int, j: int, score_a: float, score_b: float) -> tuple[Transfer, ...]:
+    """odNEAT: each robot offers its fittest member; the other accepts it by its
+    own rule (docs/spec.md §3.9). Both offers are made before either is taken."""
+    offer_a, offer_b = a.offer(), b.offer()
+    out = []
+    for src, dst, robot, offer in ((j, i, a, offer_b), (i, j, b, offer_a)):
+        slot = robot.accept(offer.genome, offer.fitness)
+        out.append(Transfer(src, dst, offer.serial, offer.genome,
+                            -1 if slot is None else slot,
+                            -1 if slot is None else robot.serials[slot]))
+    return tuple(out)
+
+
+def _nothing(a, b, i, j, score_a, score_b) -> tuple[Transfer, ...]:
+    return ()
+
+
+def _is_medea(task_selection: bool) -> Callable[[Any], bool]:
+    return lambda robot: isinstance(robot, MedeaRobot) \
+        and robot.params.task_selection is task_selection
+
+
+#: Every algorithm a treatment's ``algorithm`` names (docs/spec.md §3.8), in the
+#: order reports list them.
+REGISTRY: dict[str, Algorithm] = {a.name: a for a in (
+    Algorithm("paper", _make_island, lambda r: isinstance(r, Island), "migration", None,
+              "swarmevo-island"),
+    Algorithm("mu1-online", _make_mu1, lambda r: isinstance(r, Mu1Online), "none", _nothing,
+              "swarmevo-mu1online"),
+    Algorithm("medea", _medea_factory(False), _is_medea(False), "broadcast", _broadcast,
+              "swarmevo-medea"),
+    Algorithm("monee", _medea_factory(True), _is_medea(True), "broadcast", _broadcast,
+              "swarmevo-medea"),
+    Algorithm("odneat", _make_odneat, lambda r: isinstance(r, OdneatRobot), "best_genome",
+              _best_genome, "swarmevo-odneat"),
+)}
+
+#: The names a treatment's ``algorithm`` takes.
+ALGORITHMS = tuple(REGISTRY)
+
+
+def entry(algorithm: str) -> Algorithm:
+    """The registered algorithm of that name; ValueError names the others."""
+    try:
+        return REGISTRY[algorithm]
+    except (KeyError, TypeError):
+        raise ValueError(f"unknown algorithm {str(algorithm)[:40]!r}; one of "
+                         f"{', '.join(ALGORITHMS)}") from None
+
+
+def name_of(robot: Any) -> str:
+    """The name of the algorithm whose robot ``robot`` is."""
+    for a in REGISTRY.values():
+        if a.owns(robot):
+            return a.name
+    raise TypeError(f"{type(robot).__name__} is not a robot of a registered algorithm")
+
+
+def uses_islands(algorithm: str) -> bool:
+    """True for the paper's algorithm: migration between islands at encounters."""
+    return entry(algorithm).exchange == "migration"
+
+
+def make_robot(algorithm: str, ea, network: str, structural: bool, recombination: bool,
+               population_rng: np.random.Generator, robot_rng: np.random.Generator,
+               start: Start):
+    """One robot of a treatment. ``ea``: the experiment's ``EASettings``;
+    ``start``: its starting genomes and records, or None for random ones drawn
+    from ``population_rng``; ``robot_rng`` becomes the robot's own generator."""
+    return entry(algorithm).make(ea, network, structural, recombination, population_rng,
+                                 robot_rng, start)
+
+
+def exchange(algorithm: str, a, b, i: int, j: int, score_a: float,
+             score_b: float) -> tuple[Transfer, ...]:
+    """Robots ``a`` (robot ``i``) and ``b`` (robot ``j``) met (an encounter,
+    docs/spec.md §4.6): the algorithm's own exchange rule; returns the genomes
+    that were offered into a population (none for mEDEA/MONEE and (mu+1)-online).
+    The paper's migration is the runner's (tickets, records, docs/spec.md §3.4)."""
+    rule = entry(algorithm).meet
+    if rule is None:
+        raise ValueError(f"exchange() is not for algorithm {algorithm!r} (its migration "
+                         "is the runner's)")
+    return rule(a, b, i, j, score_a, score_b)
 
 
 def meet(algorithm: str, a, b, i: int, j: int, score_a: float, score_b: float) -> bool:
-    """Robots ``a`` (robot ``i``) and ``b`` (robot ``j``) met (a migration
-    encounter, docs/spec.md §4.6), for the algorithms without islands:
-    mEDEA/MONEE robots broadcast their active genome to each other, with the
-    score of their current lifetime (MONEE's selection criterion); (mu+1)-online
-    robots exchange nothing. Returns True when something was exchanged.
-    The paper's migration is the runner's (tickets, records, docs/spec.md §3.4)."""
-    if algorithm in ("medea", "monee"):
-        sent_a, sent_b = a.broadcast(score_a), b.broadcast(score_b)
-        if sent_a is not None:
-            b.receive(i, sent_a.genome, sent_a.score, sent_a.serial)
-        if sent_b is not None:
-            a.receive(j, sent_b.genome, sent_b.score, sent_b.serial)
-        return sent_a is not None or sent_b is not None
-    if algorithm == "mu1-online":
-        return False
-    raise ValueError(f"meet() is not for algorithm {algorithm!r}")
+    """:func:`exchange`, True when something was sent: mEDEA/MONEE robots that
+    are active broadcast, odNEAT robots always offer, (mu+1)-online sends nothing."""
+    if entry(algorithm).exchange == "broadcast":
+        sent = a.active is not None or b.active is not None
+        exchange(algorithm, a, b, i, j, score_a, score_b)
+        return sent
+    return bool(exchange(algorithm, a, b, i, j, score_a, score_b))

@@ -14,7 +14,7 @@ from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, Strict, model_validator
 
-__all__ = ["EASettings", "SBool", "SFloat", "SInt", "SStr", "StrictModel"]
+__all__ = ["EASettings", "OdneatSettings", "SBool", "SFloat", "SInt", "SStr", "StrictModel"]
 
 SInt = Annotated[int, Strict()]
 SFloat = Annotated[float, Strict()]  # strict floats still take TOML integers
@@ -26,6 +26,25 @@ class StrictModel(BaseModel):
     """Frozen, no unknown keys: the base of every settings model."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+# -- odNEAT's own settings (docs/spec.md §3.9): the [ea.odneat] table ----------------
+class OdneatSettings(StrictModel):
+    """``[ea.odneat]``: odNEAT's settings (docs/spec.md §3.9 names each default's
+    source); the rules live in :class:`~swarmevo.algorithms.odneat.OdneatParams`."""
+
+    population_size: SInt = 20
+    compatibility: SFloat = 0.5
+    tournament: SInt = 2
+    tabu_size: SInt = 10
+    tabu_timeout: SInt = 15
+    tabu_similarity: SFloat = 0.98
+    tabu_value_distance: SFloat = 0.05
+    initial_energy: SFloat = 100.0
+    max_energy: SFloat = 200.0
+    energy_per_point: SFloat = 10.0
+    energy_cost: SFloat = 0.02
+    maturation: SInt = 5000
 
 
 class EASettings(StrictModel):
@@ -59,15 +78,19 @@ class EASettings(StrictModel):
     mu1_reevaluation: SFloat = Field(default=0.2, ge=0.0, le=1.0)
     mu1_sigma_init: SFloat = Field(default=1.0, ge=1e-5, le=10.0)
     monee_tournament: SInt = Field(default=2, ge=1, le=1000)
+    # odNEAT's settings (docs/spec.md §3.9)
+    odneat: OdneatSettings = OdneatSettings()
 
     @model_validator(mode="after")
     def _rules(self) -> EASettings:
         try:
             self.island_params("H", structural=True, recombination=True)
+            self.odneat_params("H", structural=True, recombination=True)
         except ValueError as err:
             # "IslandParams.mu must be ..." -> "mu must be ...": the key the user wrote
             # "@key" puts the key into the error's location (format_validation_error)
-            raise ValueError(re.sub(r"^(MutationParams|IslandParams)\.", "@", str(err))) from None
+            msg = re.sub(r"^OdneatParams\.", "@odneat.", str(err))
+            raise ValueError(re.sub(r"^(MutationParams|IslandParams)\.", "@", msg)) from None
         return self
 
     def mutation_params(self, network: str, structural: bool):
@@ -90,3 +113,20 @@ class EASettings(StrictModel):
         return IslandParams(mu=self.mu, recombination=recombination,
                             similarity_window=tuple(self.similarity_window), mutation=mutation,
                             layout=NeuronLayout(), survivor_ties=self.survivor_ties)
+
+    def odneat_params(self, network: str, structural: bool, recombination: bool):
+        """The :class:`~swarmevo.algorithms.odneat.OdneatParams` of a treatment with
+        these factors (its period is ``evaluation_ticks``)."""
+        from swarmevo.algorithms.odneat import OdneatParams
+        from swarmevo.genome import NeuronLayout
+
+        o = self.odneat
+        return OdneatParams(
+            population_size=o.population_size, compatibility=o.compatibility,
+            tournament=o.tournament, tabu_size=o.tabu_size, tabu_timeout=o.tabu_timeout,
+            tabu_similarity=o.tabu_similarity, tabu_value_distance=o.tabu_value_distance,
+            initial_energy=o.initial_energy, max_energy=o.max_energy,
+            energy_per_point=o.energy_per_point, energy_cost=o.energy_cost,
+            maturation=o.maturation, period_ticks=self.evaluation_ticks,
+            recombination=recombination, max_redraws=self.max_redraws,
+            mutation=self.mutation_params(network, structural), layout=NeuronLayout())

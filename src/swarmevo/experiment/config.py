@@ -61,8 +61,9 @@ class Treatment(StrictModel):
     recombination: SBool = True
     population: SStr = "random"
     schedule: tuple[ScheduleEntry, ...] = ()
-    #: the on-board algorithm (docs/spec.md §3.6-§3.7): the paper's island EA or a baseline
-    algorithm: Literal["paper", "mu1-online", "medea", "monee"] = "paper"
+    #: the on-board algorithm (docs/spec.md §3.6-§3.9; swarmevo.algorithms.registry):
+    #: the paper's island EA or a benchmark algorithm
+    algorithm: Literal["paper", "mu1-online", "medea", "monee", "odneat"] = "paper"
 
     @model_validator(mode="after")
     def _check(self) -> Treatment:
@@ -187,6 +188,11 @@ class Experiment(StrictModel):
         ):
             raise ValueError("an experiment that selects prepared populations must start "
                              "from random or file populations")
+        if any(t.algorithm == "odneat" for t in self.treatments) \
+                and self.ea.odneat.population_size < self.ea.mu:
+            # docs/spec.md §3.9: an odNEAT robot starts from mu genomes
+            raise ValueError(f"ea.odneat.population_size ({self.ea.odneat.population_size}) "
+                             f"must be at least ea.mu ({self.ea.mu}) for an odneat treatment")
         return self
 
     # -- derived -------------------------------------------------------------------
@@ -225,7 +231,10 @@ class Experiment(StrictModel):
 #: Settings added after results folders were first written, with the value the
 #: code before them had: a saved config without one meant that value. Resuming
 #: such a folder (its experiment.toml, its checkpoints) stays possible.
-ADDED_SETTINGS: dict[str, dict[str, Any]] = {"arena": {"robot_contacts": "block"}}
+ADDED_SETTINGS: dict[str, dict[str, Any]] = {
+    "arena": {"robot_contacts": "block"},
+    "ea": {"odneat": EASettings.model_fields["odneat"].default.model_dump()},
+}
 
 
 #: Settings that came with the baseline algorithms (docs/spec.md §3.6-3.8): a saved

@@ -260,6 +260,10 @@ class BatchRunner:
         self.ckpt_path = results.checkpoint(batch.batch_id)
         treatments = {t.name: t for t in exp.treatments}
         self.treatments = [treatments[r.treatment] for r in batch.runs]
+        from swarmevo.algorithms.registry import entry
+
+        #: each run's exchange rule (swarmevo.algorithms.registry)
+        self._rules = [entry(t.algorithm).exchange for t in self.treatments]
         if self.ckpt_path.exists():
             self._restore()
         else:
@@ -406,7 +410,7 @@ class BatchRunner:
         for enc in encounters:
             for a, i, j, tick in zip(enc.arena.tolist(), enc.robot_a.tolist(),
                                      enc.robot_b.tolist(), enc.tick.tolist(), strict=True):
-                if self.treatments[a].algorithm != "paper":
+                if self._rules[a] != "migration":
                     continue
                 isl_i, isl_j = self.islands[a][i], self.islands[a][j]
                 ti, tj = isl_i.emigrant(), isl_j.emigrant()
@@ -417,19 +421,26 @@ class BatchRunner:
                                       isl.serials[ticket.slot] if ok else -1)
 
     def _broadcast(self, encounters) -> None:
-        """The encounters of the algorithms without islands (swarmevo.algorithms.meet):
-        mEDEA/MONEE robots hear each other's genome and this lifetime's score."""
-        from swarmevo.algorithms.registry import meet
+        """The encounters of the algorithms without islands, by their own rule
+        (swarmevo.algorithms.registry.exchange): mEDEA/MONEE robots hear each
+        other's genome and this lifetime's score; odNEAT robots offer their
+        fittest member, each offer a row of ``migrations``."""
+        from swarmevo.algorithms.registry import exchange
 
         scores = self.arena.scores
+        rules = self._rules
         for enc in encounters:
-            for a, i, j in zip(enc.arena.tolist(), enc.robot_a.tolist(), enc.robot_b.tolist(),
-                               strict=True):
-                algorithm = self.treatments[a].algorithm
-                if algorithm in ("medea", "monee"):
-                    run = self.islands[a]
-                    meet(algorithm, run[i], run[j], i, j, float(scores[a, i]),
-                         float(scores[a, j]))
+            for a, i, j, tick in zip(enc.arena.tolist(), enc.robot_a.tolist(),
+                                     enc.robot_b.tolist(), enc.tick.tolist(), strict=True):
+                if rules[a] in ("migration", "none"):
+                    continue
+                run = self.islands[a]
+                sent = exchange(self.treatments[a].algorithm, run[i], run[j], i, j,
+                                float(scores[a, i]), float(scores[a, j]))
+                for t in sent:
+                    _record_migration(self.batch.runs[a], self.rows[a], tick, t.origin,
+                                      t.destination, t.origin_serial, t.genome, t.slot,
+                                      t.serial)
 
     def _finish_evaluation(self, t0: int, active, encounters) -> None:
         # migration_timing "encounter": before report. An island does nothing
@@ -445,7 +456,8 @@ class BatchRunner:
         t_end = t0 + self.exp.ea.evaluation_ticks
         for a, (spec, run) in enumerate(zip(self.batch.runs, self.islands, strict=True)):
             ev = self.rows[a].evals
-            medea = self.treatments[a].algorithm in ("medea", "monee")
+            rule = self._rules[a]
+            medea = rule == "broadcast"
             for r, isl in enumerate(run):
                 info = isl.last_offspring
                 genome = active[a][r]
@@ -458,6 +470,15 @@ class BatchRunner:
                                           origin_serial, isl.active, 0, isl.serial)
                     elif before:  # went inactive: its slot is empty (docs/design.md "Results")
                         _lineage_row(spec, self.rows[a], r, t0, before, -1, 0, genome)
+                elif rule == "best_genome":
+                    # odNEAT: a controller is an offspring row when its lifetime ends
+                    # (docs/spec.md §3.9), in the slot it took or discarded
+                    parents = isl.active_parents
+                    slot = isl.report(score)
+                    if isl.lifetime_ended:
+                        _record_offspring(spec, self.rows[a], r, t0, parents, genome,
+                                          -1 if slot is None else slot,
+                                          -1 if slot is None else isl.serials[slot])
                 else:
                     parents = isl.active_parents
                     slot = isl.report(score)

@@ -4,8 +4,9 @@
   [{"genome", "record", "serial"}, ...], "next_serial", "generator":
   <bit_generator.state>, "pending", "last", "migrations", "evaluations"}``
   (:func:`island_state_to_dict`);
-- baseline robots: ``swarmevo-mu1online`` and ``swarmevo-medea`` documents
-  (:func:`robot_state_to_dict` picks by the robot's type).
+- the benchmark's robots: ``swarmevo-mu1online``, ``swarmevo-medea`` and
+  ``swarmevo-odneat`` documents (:func:`robot_state_to_dict` picks the format the
+  robot's algorithm names in :mod:`swarmevo.algorithms.registry`).
 
 A restored robot continues bit for bit: generator state, pending offspring and
 serials are part of the state. Malformed data raises ``GenomeFormatError``.
@@ -26,9 +27,10 @@ from swarmevo.io import schema
 from swarmevo.io.codec import VERSION, fail, genome_value, join, record_value, validate
 from swarmevo.io.genomes import genome_to_dict, layout_from_dict, layout_to_dict, record_to_dict
 
-__all__ = ["ISLAND_FORMAT", "MEDEA_FORMAT", "MU1_FORMAT", "island_state_from_dict",
-           "island_state_to_dict", "medea_state_to_dict", "mu1_state_to_dict",
-           "robot_state_from_dict", "robot_state_to_dict"]
+__all__ = ["ISLAND_FORMAT", "MEDEA_FORMAT", "MU1_FORMAT", "ODNEAT_FORMAT",
+           "island_state_from_dict", "island_state_to_dict", "medea_state_to_dict",
+           "mu1_state_to_dict", "odneat_state_to_dict", "robot_state_from_dict",
+           "robot_state_to_dict"]
 
 ISLAND_FORMAT = "swarmevo-island"
 # -- island state (checkpoints) -------------------------------------------------
@@ -199,31 +201,105 @@ def _medea_from_doc(doc: schema.MedeaDoc, where: str):
         adopted_from=None if doc.adopted_from is None else tuple(doc.adopted_from)))
 
 
+# -- odNEAT (docs/spec.md §3.9) ----------------------------------------------------
+ODNEAT_FORMAT = "swarmevo-odneat"
+
+
+def _odneat_params_to_dict(params) -> dict[str, Any]:
+    d = dataclasses.asdict(params)
+    d["layout"] = layout_to_dict(params.layout)
+    return d
+
+
+def odneat_state_to_dict(robot) -> dict[str, Any]:
+    """Everything of an :class:`~swarmevo.algorithms.odneat.OdneatRobot` (internal
+    population with species, tabu list, active controller and energy, generator)
+    as JSON-able data; :func:`robot_state_from_dict` continues it bit-identically."""
+    st = robot.state()
+    act = st.active
+    return {
+        "format": ODNEAT_FORMAT, "version": VERSION,
+        "params": _odneat_params_to_dict(st.params),
+        "members": [{"genome": genome_to_dict(m.genome), "fitness": m.fitness,
+                     "serial": m.serial, "species": m.species} for m in st.members],
+        "next_serial": st.next_serial, "next_species": st.next_species,
+        "tabu": [{"genome": genome_to_dict(g), "lifetimes_left": t} for g, t in st.tabu],
+        "active": None if act is None else {
+            "genome": genome_to_dict(act.genome), "parent_serials": list(act.parent_serials),
+            "info": dataclasses.asdict(act.info), "energy": act.energy, "age": act.age,
+            "energy_sum": act.energy_sum, "samples": act.samples},
+        "last": None if st.last is None else dataclasses.asdict(st.last),
+        "lifetime_ended": st.lifetime_ended,
+        "generator": _plain(st.generator),
+        "migrations": st.migrations, "evaluations": st.evaluations, "lifetimes": st.lifetimes,
+    }
+
+
+def _odneat_from_doc(doc: schema.OdneatDoc, where: str):
+    from swarmevo.algorithms.odneat import (
+        ActiveController,
+        OdneatMember,
+        OdneatParams,
+        OdneatRobot,
+        OdneatState,
+    )
+
+    raw = dict(doc.params)
+    if not isinstance(raw.get("mutation"), dict) or "layout" not in raw:
+        raise fail(join(where, "params"), "expected the fields mutation (an object) and layout")
+    layout = layout_from_dict(raw["layout"], join(where, "params: layout"))
+    params = OdneatParams(**{**raw, "mutation": MutationParams(**raw["mutation"]),
+                             "layout": layout})
+    parallel = bool(params.mutation.parallel_links)
+
+    def genome(g, w):
+        return genome_value(g, layout, join(where, w), parallel)
+
+    members = tuple(OdneatMember(genome(m.genome, f"member {k}"), m.fitness, m.serial,
+                                 m.species) for k, m in enumerate(doc.members))
+    tabu = tuple((genome(t.genome, f"tabu {k}"), t.lifetimes_left)
+                 for k, t in enumerate(doc.tabu))
+    active = None
+    if doc.active is not None:
+        a = doc.active
+        active = ActiveController(genome(a.genome, "active"), tuple(a.parent_serials),
+                                  _info(a.info), a.energy, a.age, a.energy_sum, a.samples)
+    return OdneatRobot.from_state(OdneatState(
+        params=params, members=members, next_serial=doc.next_serial,
+        next_species=doc.next_species, tabu=tabu, active=active,
+        last=None if doc.last is None else _info(doc.last),
+        lifetime_ended=doc.lifetime_ended, generator=doc.generator,
+        migrations=doc.migrations, evaluations=doc.evaluations, lifetimes=doc.lifetimes))
+
+
+#: format -> (state to data, document model, data to robot); the island's is its own
+_CODECS = {
+    MU1_FORMAT: (mu1_state_to_dict, schema.Mu1OnlineDoc, _mu1_from_doc),
+    MEDEA_FORMAT: (medea_state_to_dict, schema.MedeaDoc, _medea_from_doc),
+    ODNEAT_FORMAT: (odneat_state_to_dict, schema.OdneatDoc, _odneat_from_doc),
+}
+
+
 def robot_state_to_dict(robot) -> dict[str, Any]:
-    """The checkpoint document of any on-board algorithm's robot: an
-    :class:`~swarmevo.algorithms.island.Island` (the paper's), a ``Mu1Online`` or a ``MedeaRobot``."""
-    from swarmevo.algorithms.medea import MedeaRobot
-    from swarmevo.algorithms.mu1online import Mu1Online
+    """The checkpoint document of any registered algorithm's robot, in the format
+    its registry entry names (``swarmevo.algorithms.registry``)."""
+    from swarmevo.algorithms.registry import entry, name_of
 
     if isinstance(robot, Island):
         return island_state_to_dict(robot)
-    if isinstance(robot, Mu1Online):
-        return mu1_state_to_dict(robot)
-    if isinstance(robot, MedeaRobot):
-        return medea_state_to_dict(robot)
-    raise TypeError(f"no checkpoint format for {type(robot).__name__}")
+    fmt = entry(name_of(robot)).state_format
+    if fmt not in _CODECS:
+        raise TypeError(f"no checkpoint format for {type(robot).__name__}")
+    return _CODECS[fmt][0](robot)
 
 
 def robot_state_from_dict(data: Any, where: str = "robot"):
     """Validated inverse of :func:`robot_state_to_dict`, told apart by ``format``;
     raises only ``GenomeFormatError``."""
     kind = data.get("format") if isinstance(data, dict) else None
-    if kind == MU1_FORMAT:
-        model, build = schema.Mu1OnlineDoc, _mu1_from_doc
-    elif kind == MEDEA_FORMAT:
-        model, build = schema.MedeaDoc, _medea_from_doc
-    else:
+    if kind not in _CODECS:
         return island_state_from_dict(data, where)
+    _, model, build = _CODECS[kind]
     doc = validate(model, data, where)
     try:
         return build(doc, where)

@@ -283,6 +283,55 @@ class MedeaDoc(_Model):
     adopted_from: tuple[Count, Annotated[int, Strict(), Field(ge=-1, le=MAX_COUNT)]] | None
 
 
+# -- odNEAT's checkpoint (docs/spec.md §3.9) -------------------------------------
+class OdneatMemberDoc(_Model):
+    """A member of an odNEAT robot's internal population."""
+
+    genome: GenomeDoc
+    fitness: Number
+    serial: Count
+    species: Count
+
+
+class TabuDoc(_Model):
+    """A tabu list entry: a failed genome and the lifetimes it stays."""
+
+    genome: GenomeDoc
+    lifetimes_left: Count
+
+
+class ActiveDoc(_Model):
+    """The controller an odNEAT robot runs, with its energy and age."""
+
+    genome: GenomeDoc
+    parent_serials: Annotated[list[Count], Field(min_length=1, max_length=2)]
+    info: InfoDoc
+    energy: Number
+    age: Count
+    energy_sum: Number
+    samples: Count
+
+
+class OdneatDoc(_Model):
+    """A checkpoint of one odNEAT robot (``OdneatRobot.state()``); ``params`` is
+    checked by ``OdneatParams`` itself (``mutation`` and ``layout`` nested)."""
+
+    format: Literal["swarmevo-odneat"]
+    version: Version
+    params: dict[str, Any]
+    members: Annotated[list[OdneatMemberDoc], Field(min_length=1, max_length=10_000)]
+    next_serial: Count
+    next_species: Count
+    tabu: Annotated[list[TabuDoc], Field(max_length=10_000)]
+    active: ActiveDoc | None
+    last: InfoDoc | None
+    lifetime_ended: Annotated[bool, Strict()]
+    generator: dict[str, Any]
+    migrations: Count
+    evaluations: Count
+    lifetimes: Count
+
+
 # -- migration messages (docs/spec.md §3.4; docs/wire-format.md) ------------------
 class _Migration(_Model):
     format: Literal["swarmevo-migration"]
