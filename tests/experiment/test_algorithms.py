@@ -1,4 +1,4 @@
-"""docs/spec.md §3.6-§3.7: the baselines in the experiment runner (treatment key
+"""docs/spec.md §3.6-§3.9: the benchmark's algorithms in the experiment runner (treatment key
 ``algorithm``): config rules, scripted outcomes through the runner, gene-flow
 tables a replay accepts, checkpoints that resume bit-identically."""
 
@@ -25,6 +25,10 @@ n_robots = {robots}
 [ea]
 evaluation_ticks = 500
 
+[ea.odneat]
+energy_cost = 0.2
+maturation = 1000
+
 [[treatments]]
 name = "paper"
 network = "H"
@@ -45,6 +49,11 @@ name = "monee"
 network = "P"
 structural = false
 algorithm = "monee"
+
+[[treatments]]
+name = "odneat"
+network = "H"
+algorithm = "odneat"
 """
 
 
@@ -67,6 +76,16 @@ def test_algorithm_key_is_checked():
     with pytest.raises(ConfigError, match="population"):
         parse_experiment(_data(algorithm="mu1-online", structural=False,
                                population="prepared:H"), "x.toml")
+    with pytest.raises(ConfigError, match=r"ea\.odneat\.population_size .* at least ea\.mu"):
+        parse_experiment({**_data(algorithm="odneat"), "ea": {"odneat": {"population_size": 5}}},
+                         "x.toml")
+    with pytest.raises(ConfigError, match=r"ea\.odneat\.energy: unknown key"):
+        parse_experiment({**_data(algorithm="odneat"), "ea": {"odneat": {"energy": 5}}},
+                         "x.toml")
+    with pytest.raises(ConfigError, match=r"ea\.odneat\.compatibility"):
+        parse_experiment({**_data(), "ea": {"odneat": {"compatibility": 2.0}}}, "x.toml")
+    # a small odNEAT population is fine for treatments that do not run odNEAT
+    parse_experiment({**_data(), "ea": {"odneat": {"population_size": 5}}}, "x.toml")
     exp = parse_experiment(_data(algorithm="monee"), "x.toml")
     assert exp.treatments[0].algorithm == "monee"
     assert exp.resolved()["treatments"][0]["algorithm"] == "monee"
@@ -86,7 +105,8 @@ def test_every_algorithm_runs_and_records_its_evaluations(finished):
     ev = res["evaluations"]
     # 4 robots x 10 evaluation periods x 2 replicates per treatment
     assert ev.groupby("treatment").size().to_dict() == {t: 80 for t in
-                                                        ("medea", "monee", "mu1", "paper")}
+                                                        ("medea", "monee", "mu1", "odneat",
+                                                         "paper")}
     mu1 = ev[ev["treatment"] == "mu1"]
     # (mu+1)-online: one fixed topology per robot, never a migration
     assert (mu1.groupby(["replicate", "robot"])["genome_size"].nunique() == 1).all()
@@ -115,6 +135,33 @@ def test_medea_adoptions_are_migration_rows_the_replay_accepts(finished):
         assert rp.stale_origins == 0 and rp.unknown_parents == 0, (t, r)
         if t in ("medea", "monee"):
             assert all(len(p) <= 1 for p in rp.final)  # one active genome or none
+
+
+def test_odneat_lifetimes_and_exchanges_are_rows_the_replay_accepts(finished):
+    from swarmevo.analysis.geneflow import replay_run
+
+    _, res = finished
+    lin = res["lineage"].to_pandas()
+    mig = res["migrations"].to_pandas()
+    ev = res["evaluations"].to_pandas()
+    od_lin = lin[(lin["treatment"] == "odneat") & (lin["parents"].map(len) > 0)]
+    od_mig = mig[mig["treatment"] == "odneat"]
+    # a controller is one lineage row when its lifetime ends, after at least its
+    # maturation (2 periods): fewer rows than evaluation periods
+    od_ev = ev[ev["treatment"] == "odneat"]
+    assert 0 < len(od_lin) <= len(od_ev) // 2
+    assert ((od_lin["tick"] + 500) % 500 == 0).all() and (od_lin["tick"] >= 500).all()
+    # every offer is a row: accepted ones got a slot and a serial, refused ones -1
+    assert len(od_mig) > 0 and (od_mig["origin"] != od_mig["destination"]).all()
+    assert ((od_mig["slot"] >= 0) == (od_mig["serial"] >= 0)).all()
+    accepted = od_mig[od_mig["serial"] >= 0].groupby(["replicate", "destination"]).size()
+    last = od_ev.sort_values("tick").groupby(["replicate", "robot"])["migrations"].last()
+    assert (last.reindex(accepted.index) == accepted).all()
+    for r in (0, 1):
+        rp = replay_run(lin[(lin["treatment"] == "odneat") & (lin["replicate"] == r)],
+                        od_mig[od_mig["replicate"] == r], 500, 2500, 5000)
+        assert rp.stale_origins == 0 and rp.unknown_parents == 0
+        assert all(10 <= len(p) <= 20 for p in rp.final)  # mu to population_size
 
 
 def test_final_populations_hold_each_algorithms_members(finished):
@@ -165,7 +212,7 @@ def test_baselines_resume_bit_identically(tmp_path, finished):
     # the restored batch holds robots of every algorithm, from their own documents
     restored = BatchRunner(exp, batch, results)
     kinds = {type(run[0]).__name__ for run in restored.islands}
-    assert kinds == {"Island", "Mu1Online", "MedeaRobot"}
+    assert kinds == {"Island", "Mu1Online", "MedeaRobot", "OdneatRobot"}
     run_experiment(exp, out, workers=1, quiet=True, batch_size=8)
     assert_same_results(ref, out)
 
@@ -181,8 +228,8 @@ def test_report_puts_the_algorithms_side_by_side(finished, tmp_path):
     text = (report / "report.md").read_text()
     assert "## Algorithms side by side" in text
     table = pd.read_csv(report / "algorithms.csv")
-    assert list(table["algorithm"]) == ["paper", "mu1-online", "medea", "monee"]
-    assert table["z_vs_paper"].isna().tolist() == [True, False, False, False]
+    assert list(table["algorithm"]) == ["paper", "mu1-online", "medea", "monee", "odneat"]
+    assert table["z_vs_paper"].isna().tolist() == [True, False, False, False, False]
     # the medians and the rank-sum p are those of the last full windows themselves
     w = pd.read_parquet(out / "windows.parquet")
     last = w[w["window"] == w["window"].max()]
@@ -195,4 +242,4 @@ def test_report_puts_the_algorithms_side_by_side(finished, tmp_path):
                 p = stats.mannwhitneyu(mine, paper, method="asymptotic").pvalue
                 assert row.p_vs_paper == pytest.approx(p)
     kw = pd.read_csv(report / "algorithm_tests.csv")
-    assert len(kw) == 1 and kw["treatments"].iloc[0] == 4
+    assert len(kw) == 1 and kw["treatments"].iloc[0] == 5
