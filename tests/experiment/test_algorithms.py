@@ -143,7 +143,7 @@ def test_odneat_lifetimes_and_exchanges_are_rows_the_replay_accepts(finished):
     _, res = finished
     lin = res["lineage"].to_pandas()
     mig = res["migrations"].to_pandas()
-    ev = res["evaluations"].to_pandas()
+    ev = res["evaluations"]
     od_lin = lin[(lin["treatment"] == "odneat") & (lin["parents"].map(len) > 0)]
     od_mig = mig[mig["treatment"] == "odneat"]
     # a controller is one lineage row when its lifetime ends, after at least its

@@ -1,10 +1,11 @@
-"""The on-board algorithms (docs/spec.md §3, §3.6-§3.8): one robot's evolution each.
+"""The on-board algorithms (docs/spec.md §3, §3.6-§3.9): one robot's evolution each.
 
 ``base`` holds the contract every algorithm keeps (:class:`OnBoardAlgorithm`)
 and what they share (fitness records, offspring info); ``island`` is the
-paper's (mu+1) island EA; ``mu1online``, ``medea`` the baselines;
-``registry`` maps a treatment's ``algorithm`` name to its robots and its
-exchange rule; ``testing`` checks that an algorithm keeps the contract.
+paper's (mu+1) island EA; ``mu1online``, ``medea`` the baselines, ``odneat``
+odNEAT; ``registry`` maps a treatment's ``algorithm`` name to its robots, its
+exchange rule and its checkpoint format; ``testing`` checks that an algorithm
+keeps the contract.
 """
 
 from swarmevo._lazy import lazy_exports
@@ -22,7 +23,11 @@ _EXPORTS = {
     "Mu1OnlineParams": "swarmevo.algorithms.mu1online",
     "MedeaRobot": "swarmevo.algorithms.medea",
     "MedeaParams": "swarmevo.algorithms.medea",
+    "OdneatRobot": "swarmevo.algorithms.odneat",
+    "OdneatParams": "swarmevo.algorithms.odneat",
     "ALGORITHMS": "swarmevo.algorithms.registry",
+    "REGISTRY": "swarmevo.algorithms.registry",
+    "check_algorithm": "swarmevo.algorithms.testing",
     "make_robot": "swarmevo.algorithms.registry",
     "meet": "swarmevo.algorithms.registry",
 }

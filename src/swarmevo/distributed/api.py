@@ -142,8 +142,11 @@ def starting_robot(algorithm: str, population: str | Path | None, seed: int | No
         return starting_island(population, seed, params, index, hidden)
     from swarmevo.algorithms.registry import ALGORITHMS, make_robot
 
-    if algorithm not in ALGORITHMS:
-        raise ValueError(f"--algorithm must be one of {', '.join(ALGORITHMS)}, got "
+    # the robot processes know the encounters of these (brain.py); odNEAT runs in
+    # the experiment runner only
+    known = tuple(a for a in ALGORITHMS if a != "odneat")
+    if algorithm not in known:
+        raise ValueError(f"--algorithm must be one of {', '.join(known)}, got "
                          f"{str(algorithm)[:40]!r}")
     if resume:
         log.info("resuming from checkpoint %s", checkpoint)
