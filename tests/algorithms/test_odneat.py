@@ -212,7 +212,7 @@ def test_robots_that_meet_exchange_their_best_genomes():
 
 # -- state ----------------------------------------------------------------------------
 def test_bad_settings_and_starts_are_refused():
-    with pytest.raises(ValueError, match="initial_energy"):
+    with pytest.raises(ValueError, match="initial_energy must be > 0 and at most max_energy"):
         params(initial_energy=300.0)
     with pytest.raises(ValueError, match="compatibility"):
         params(compatibility=1.5)

@@ -243,3 +243,31 @@ def test_report_puts_the_algorithms_side_by_side(finished, tmp_path):
                 assert row.p_vs_paper == pytest.approx(p)
     kw = pd.read_csv(report / "algorithm_tests.csv")
     assert len(kw) == 1 and kw["treatments"].iloc[0] == 5
+
+
+def test_hostile_odneat_settings_are_one_line_errors_or_valid():
+    import math
+
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+
+    from swarmevo.algorithms.settings import OdneatSettings
+
+    values = st.one_of(st.sampled_from([0, -1, 2**63, 10**400, math.inf, -math.inf, math.nan,
+                                        1e308, True, "", None, [], {}]),
+                       st.integers(), st.floats(allow_nan=True, allow_infinity=True))
+
+    @settings(max_examples=200, deadline=None)
+    @given(st.sampled_from(sorted(OdneatSettings.model_fields)), values)
+    def check(key, value):
+        data = {**_data(algorithm="odneat"), "ea": {"odneat": {key: value}}}
+        try:
+            exp = parse_experiment(data, "x.toml")
+        except ConfigError as err:
+            text = str(err)
+            assert text.startswith("x.toml: ") and "\n" not in text
+            assert "ea.odneat." in text and key in text  # the key the user wrote
+        else:
+            exp.ea.odneat_params("H", True, True)  # valid settings make valid params
+
+    check()

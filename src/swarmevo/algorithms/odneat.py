@@ -91,8 +91,10 @@ class OdneatParams:
                 raise ValueError(f"OdneatParams.{name} must lie in [0, 1]")
         if not 0.0 <= self.tabu_value_distance < math.inf:
             raise ValueError("OdneatParams.tabu_value_distance must be a finite number >= 0")
-        if not 0.0 < self.initial_energy <= self.max_energy < math.inf:
-            raise ValueError("OdneatParams energies must be 0 < initial_energy <= max_energy")
+        if not 0.0 < self.max_energy < math.inf:
+            raise ValueError("OdneatParams.max_energy must be a finite number > 0")
+        if not 0.0 < self.initial_energy <= self.max_energy:
+            raise ValueError("OdneatParams.initial_energy must be > 0 and at most max_energy")
         for name in ("energy_per_point", "energy_cost"):
             if not 0.0 <= getattr(self, name) < math.inf:
                 raise ValueError(f"OdneatParams.{name} must be a finite number >= 0")
