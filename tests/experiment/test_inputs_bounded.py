@@ -136,6 +136,7 @@ def test_the_cap_counts_what_variants_would_list(tmp_path):
     ({"replicates": 10**9}, "replicates"),
     ({"replicates": 1.5}, "replicates"),
     ({"defaults": "v9"}, "defaults"),
+    ({"defaults": ["v1"]}, "defaults"),
     ({"design": 3}, "design"),
     ({"experiment": 3}, "experiment"),
     ({"name": 3}, "sweep name"),

@@ -169,7 +169,7 @@ def _check_sweep(s: Sweep, source: str) -> None:
                                      or not 1 <= s.replicates <= MAX_REPLICATES):
         raise ConfigError(f"{source}: replicates {s.replicates!r}: an integer from 1 to "
                           f"{MAX_REPLICATES}")
-    if s.defaults is not None and s.defaults not in PRESETS:
+    if s.defaults is not None and (not isinstance(s.defaults, str) or s.defaults not in PRESETS):
         raise ConfigError(f"{source}: defaults {s.defaults!r}: use one of "
                           f"{', '.join(sorted(PRESETS))}")
     if not s.vary:
