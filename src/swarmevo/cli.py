@@ -34,12 +34,6 @@ app = typer.Typer(
 USAGE_EXIT = 2
 BUG_EXIT = 1
 
-# Commands whose library (swarmevo.distributed) still reports user errors as a
-# plain ValueError; for them a ValueError stays a usage error until it raises
-# swarmevo.errors.UsageError. Everywhere else a ValueError is a bug.
-_VALUE_ERROR_IS_USAGE = frozenset({"arena_server_cmd", "robot", "swarm", "keys"})
-
-
 def _usage_errors() -> tuple[type[BaseException], ...]:
     """Exception types that mean 'the input is at fault': :class:`UsageError`
     (config, output-folder, viz and online errors subclass it) and
@@ -62,8 +56,6 @@ def usage_guard(func: Callable[..., Any]) -> Callable[..., Any]:
     Anything else is a bug in swarmevo and exits with code 1 and a one-line
     "internal error". Set ``SWARMEVO_DEBUG=1`` to get the full traceback instead.
     """
-    value_error_is_usage = func.__name__ in _VALUE_ERROR_IS_USAGE
-
     @wraps(func)
     def wrapper(*args: Any, **kwargs: Any) -> Any:
         try:
@@ -77,8 +69,7 @@ def usage_guard(func: Callable[..., Any]) -> Callable[..., Any]:
         except Exception as exc:
             if os.environ.get("SWARMEVO_DEBUG"):  # developers: the whole traceback
                 raise
-            if isinstance(exc, _usage_errors()) or (value_error_is_usage
-                                                    and isinstance(exc, ValueError)):
+            if isinstance(exc, _usage_errors()):
                 typer.echo(f"swarmevo: error: {_first_line(exc)}", err=True)
                 raise typer.Exit(USAGE_EXIT) from None
             if isinstance(exc, OSError):
@@ -390,15 +381,31 @@ def arena_server_cmd(
     typer.echo(json.dumps(result, default=str))
 
 
+EA_HELP = "the [ea] settings: a TOML file (an experiment file's [ea] table, or a bare table of its keys)"
+SET_HELP = "one [ea] key, KEY=VALUE with a TOML value, e.g. --set mu=6 (repeatable; over --ea)"
+
+
+def _ea(ea: Path | None, keys: list[str] | None, eval_ticks: int | None) -> dict[str, Any]:
+    """The robots' ``[ea]`` settings from ``--ea``, ``--set`` and ``--eval-ticks``."""
+    from swarmevo.distributed.api import parse_keys, robot_settings
+
+    table = parse_keys(keys or [])
+    if eval_ticks is not None:
+        table["evaluation_ticks"] = eval_ticks
+    return robot_settings(ea, **table).model_dump(mode="json")
+
+
 @app.command()
 @usage_guard
 def robot(
     connect: Annotated[str, typer.Option(help="address of the arena server")] = "tcp://127.0.0.1:5570",
-    population: Annotated[Path | None, typer.Option(help="population file: robot i starts from island i")] = None,
+    ea: Annotated[Path | None, typer.Option(help=EA_HELP)] = None,
+    set_: Annotated[list[str] | None, typer.Option("--set", help=SET_HELP)] = None,
+    population: Annotated[Path | None, typer.Option(help="population file: robot i starts from island i (mod the islands)")] = None,
     seed: Annotated[int | None, typer.Option(help="seed of this robot's island (default: fresh entropy)")] = None,
-    checkpoint: Annotated[Path | None, typer.Option(help="checkpoint file: resumed from if it exists, written every evaluation")] = None,
+    checkpoint: Annotated[Path | None, typer.Option(help="checkpoint file: resumed from if it exists, written every evaluation and at the end")] = None,
     slot: Annotated[int, typer.Option(help="robot index to ask the world for (-1: any free one)")] = -1,
-    eval_ticks: Annotated[int, typer.Option(min=1, help="ticks per evaluation period")] = 2500,
+    eval_ticks: Annotated[int | None, typer.Option(min=1, help="ticks per evaluation period (the [ea] key evaluation_ticks, 2500)")] = None,
     network: Annotated[str, typer.Option(help="network type of random genomes: H or P")] = "H",
     structural: Annotated[bool, typer.Option(help="structural mutation on/off")] = True,
     recombination: Annotated[bool, typer.Option(help="recombination on/off")] = True,
@@ -411,16 +418,15 @@ def robot(
     insecure: Annotated[bool, typer.Option("--insecure", help="no authentication or encryption (loopback only)")] = False,
     algorithm: Annotated[str, typer.Option(help="on-board algorithm: paper, mu1-online, medea or monee (docs/spec.md §3.8)")] = "paper",
 ) -> None:
-    """One robot brain: its island, its network, its evaluations and its migrations."""
+    """One robot brain: its on-board algorithm, its network, its evaluations and its exchanges."""
     from swarmevo.distributed import robot as run_robot
     from swarmevo.distributed.world import WorldGone
 
-    if network not in ("H", "P"):
-        raise UsageError(f"--network must be H or P, got {network!r}")
+    settings = _ea(ea, set_, eval_ticks)
     try:
-        result = run_robot(connect=connect, population=population, seed=seed,
-                           checkpoint=checkpoint, slot=slot, eval_ticks=eval_ticks,
-                           network=network, structural=structural, recombination=recombination,
+        result = run_robot(connect=connect, ea=settings, population=population, seed=seed,
+                           checkpoint=checkpoint, slot=slot, network=network,
+                           structural=structural, recombination=recombination,
                            log_path=log_path, migrate_bind=migrate_bind,
                            migrate_advertise=migrate_advertise, max_ticks=max_ticks, key=key,
                            swarm=swarm, insecure=insecure, algorithm=algorithm)
@@ -438,17 +444,22 @@ def swarm(
     ticks: Annotated[int | None, typer.Option(min=1, help="ticks to run")] = 100_000,
     out: Annotated[Path, typer.Option(help="folder for logs, checkpoints and summaries")] = Path("runs/swarm"),
     realtime: Annotated[bool, typer.Option("--realtime", help="50 ticks/s instead of lockstep")] = False,
-    eval_ticks: Annotated[int, typer.Option(min=1, help="ticks per evaluation period")] = 2500,
-    population: Annotated[Path | None, typer.Option(help="population file: robot i starts from island i")] = None,
+    ea: Annotated[Path | None, typer.Option(help=EA_HELP)] = None,
+    set_: Annotated[list[str] | None, typer.Option("--set", help=SET_HELP)] = None,
+    eval_ticks: Annotated[int | None, typer.Option(min=1, help="ticks per evaluation period (the [ea] key evaluation_ticks, 2500)")] = None,
+    population: Annotated[Path | None, typer.Option(help="population file: robot i starts from island i (mod the islands)")] = None,
     insecure: Annotated[bool, typer.Option("--insecure", help="no keys: plain TCP on loopback")] = False,
     algorithm: Annotated[str, typer.Option(help="every robot's on-board algorithm: paper, mu1-online, medea or monee")] = "paper",
+    network: Annotated[str, typer.Option(help="network type of random genomes: H or P")] = "H",
+    structural: Annotated[bool, typer.Option(help="structural mutation on/off")] = True,
+    recombination: Annotated[bool, typer.Option(help="recombination on/off")] = True,
 ) -> None:
     """Start an arena server and N robot processes here (keys made in OUT/keys); stop them all cleanly."""
     from swarmevo.distributed import swarm as run_swarm
 
-    kwargs: dict[str, Any] = {"eval_ticks": eval_ticks}
-    if algorithm != "paper":
-        kwargs["algorithm"] = algorithm
+    kwargs: dict[str, Any] = {"ea": _ea(ea, set_, eval_ticks), "algorithm": algorithm,
+                              "network": network, "structural": structural,
+                              "recombination": recombination}
     if population is not None:
         kwargs["population"] = str(population)
     result = run_swarm(robots=robots, seed=seed, ticks=ticks, out=out, realtime=realtime,

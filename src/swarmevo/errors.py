@@ -11,7 +11,7 @@ bug in swarmevo and shows as one. Ctrl-C during a run raises
 from __future__ import annotations
 
 __all__ = ["AnimationError", "ConfigError", "ExperimentInterrupted", "GenomeFormatError",
-           "MissingPreparedError", "OutputDirError", "ScheduleError", "UsageError"]
+           "MissingPreparedError", "OutputDirError", "ScheduleError", "SwarmError", "UsageError"]
 
 
 class UsageError(ValueError):
@@ -37,6 +37,12 @@ class OutputDirError(UsageError):
 
 class ScheduleError(UsageError):
     """A schedule entry that does not fit the arena (e.g. a station index out of range)."""
+
+
+class SwarmError(UsageError):
+    """A swarm that cannot run as asked: an address, a key or swarm file, a
+    robot checkpoint of another algorithm or settings, a population a robot
+    cannot start from (docs/wire-format.md, "Security"; docs/spec.md §3.8)."""
 
 
 class AnimationError(UsageError):

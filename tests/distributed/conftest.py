@@ -11,7 +11,7 @@ import pytest
 
 from swarmevo.arena.batch import ArenaBatch
 from swarmevo.arena.config import ArenaConfig
-from swarmevo.distributed.api import _island, island_params, robot_seed
+from swarmevo.distributed.api import build_robot, robot_seed, robot_settings
 from swarmevo.distributed.launcher import Swarm
 from swarmevo.io import load_population
 
@@ -22,10 +22,19 @@ EVAL = 100
 
 
 def robot_kwargs(**over):
-    kw = {"eval_ticks": EVAL, "idle_timeout": 20.0, "exchange_timeout": 1.0, **EA}
-    kw["similarity_window"] = list(kw["similarity_window"])
+    """Keyword arguments of ``api.robot`` for the test swarms; ``ea`` keys among
+    ``over`` (``mu=4``) go into its ``[ea]`` table."""
+    ea = {"evaluation_ticks": EVAL, **EA, **over.pop("ea", {})}
+    ea["similarity_window"] = list(ea["similarity_window"])
+    kw = {"ea": ea, "idle_timeout": 20.0, "exchange_timeout": 1.0}
     kw.update(over)
     return kw
+
+
+def make_robot(algorithm: str, seed: int | None, index: int = 0, start=None, **ea):
+    """A robot as a robot process builds it, with the test swarms' settings."""
+    settings = robot_settings({"evaluation_ticks": EVAL, **EA, **ea})
+    return build_robot(algorithm, settings, seed=seed, start=start, index=index)
 
 
 @pytest.fixture
@@ -63,9 +72,7 @@ def reference_run(seed: int, ticks: int):
     """The in-process simulator's loop (experiment/worker.py) with the swarm's seeds."""
     config = ArenaConfig(**ARENA)
     batch = ArenaBatch(config, [seed], [[]])
-    params = island_params(mu=EA["mu"], similarity_window=EA["similarity_window"])
-    islands = [_island(None, None, robot_seed(seed, k), params, k, 5)
-               for k in range(config.n_robots)]
+    islands = [make_robot("paper", robot_seed(seed, k), k) for k in range(config.n_robots)]
     scores: list[list[float]] = [[] for _ in islands]
     for _ in range(ticks // EVAL):
         active = [isl.next_offspring() for isl in islands]
@@ -84,10 +91,9 @@ def reference_run(seed: int, ticks: int):
 
 
 def initial_hidden_ids(seed: int, n: int) -> list[set[int]]:
-    params = island_params(mu=EA["mu"])
-    return [{int(i) for g in _island(None, None, robot_seed(seed, k), params, k, 5).population
+    return [{int(i) for g in make_robot("paper", robot_seed(seed, k), k).population
              for i in g.hidden_ids} for k in range(n)]
 
 
-__all__ = ["ARENA", "EVAL", "final_island", "initial_hidden_ids", "make_swarm",
+__all__ = ["ARENA", "EVAL", "final_island", "initial_hidden_ids", "make_robot", "make_swarm",
            "migration_address", "np", "read_jsonl", "reference_run", "robot_kwargs"]

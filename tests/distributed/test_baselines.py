@@ -12,7 +12,7 @@ import pytest
 
 from swarmevo.algorithms.medea import MedeaRobot
 from swarmevo.algorithms.mu1online import Mu1Online
-from swarmevo.distributed.api import island_params, starting_robot
+from swarmevo.distributed.api import read_start, robot_settings
 from swarmevo.distributed.brain import RobotBrain, load_checkpoint, save_checkpoint, sender_id
 from swarmevo.distributed.exchange import Endpoint, ImmigrationLimits
 from swarmevo.distributed.transport import InProcessHub, InProcessTransport
@@ -20,14 +20,13 @@ from swarmevo.distributed.wire import Message, WireError, decode, encode
 from swarmevo.distributed.world import Encounter, Percept, World
 from swarmevo.genome import Genome
 from swarmevo.io import robot_state_to_dict
-from tests.distributed.conftest import read_jsonl
+from tests.distributed.conftest import make_robot, read_jsonl
 
-PARAMS = island_params(mu=4)
 EVAL = 10
 
 
 def baseline(algorithm: str, seed: int):
-    return starting_robot(algorithm, None, seed, PARAMS, 0)
+    return make_robot(algorithm, seed, mu=4)
 
 
 def genome(seed: int = 0) -> Genome:
@@ -280,14 +279,14 @@ def test_checkpoints_of_the_baselines_continue_bit_identically(tmp_path, algorit
     robot.report(5.0)
     path = tmp_path / "c.json"
     save_checkpoint(path, robot, 40)
-    back = load_checkpoint(path, PARAMS, algorithm)
+    back = load_checkpoint(path, algorithm)
     assert robot_state_to_dict(back) == robot_state_to_dict(robot)
     a, b = robot.next_offspring(), back.next_offspring()
     assert a == b
     for other in ("paper", "mu1-online", "medea", "monee"):
         if other != algorithm:
             with pytest.raises(ValueError, match="algorithm"):
-                load_checkpoint(path, PARAMS, other)
+                load_checkpoint(path, other)
 
 
 def test_an_inactive_robot_checkpoints_and_resumes(tmp_path):
@@ -296,29 +295,35 @@ def test_an_inactive_robot_checkpoints_and_resumes(tmp_path):
     robot.report(0.0)
     path = tmp_path / "c.json"
     save_checkpoint(path, robot, 10)
-    back = load_checkpoint(path, PARAMS, "medea")
+    back = load_checkpoint(path, "medea")
     assert isinstance(back, MedeaRobot) and back.active is None
 
 
 def test_a_paper_checkpoint_is_not_a_baseline_one(tmp_path):
-    island = starting_robot("paper", None, 1, PARAMS, 0)
+    island = baseline("paper", 1)
     path = tmp_path / "c.json"
     save_checkpoint(path, island, 0)
     with pytest.raises(ValueError, match="algorithm"):
-        load_checkpoint(path, PARAMS, "medea")
-    assert not isinstance(load_checkpoint(path, PARAMS), Mu1Online)
+        load_checkpoint(path, "medea")
+    assert not isinstance(load_checkpoint(path, "paper"), Mu1Online)
 
 
 def test_unknown_algorithm_and_mu1_from_a_population_are_one_line_errors(tmp_path):
-    with pytest.raises(ValueError, match="algorithm"):
-        starting_robot("neat", None, 1, PARAMS, 0)
+    from swarmevo.distributed.api import treatment_settings
+    from swarmevo.errors import UsageError
     from swarmevo.io import save_population
 
+    settings = robot_settings(mu=4)
+    with pytest.raises(UsageError, match="algorithm"):
+        treatment_settings(settings, "neat", "H", True, True)
     pop = tmp_path / "pop.json"
-    save_population(pop, [starting_robot("paper", None, 1, PARAMS, 0)])
-    with pytest.raises(ValueError, match="mu1-online"):
-        starting_robot("mu1-online", pop, 1, PARAMS, 0)
-    assert isinstance(starting_robot("medea", pop, 1, PARAMS, 0), MedeaRobot)
+    save_population(pop, [baseline("paper", 1)])
+    with pytest.raises(UsageError, match="mu1-online"):
+        read_start(pop, "mu1-online", settings)
+    with pytest.raises(UsageError, match="mu is 6"):
+        read_start(pop, "paper", robot_settings(mu=6))
+    start = read_start(pop, "medea", settings)
+    assert isinstance(make_robot("medea", 1, start=start, mu=4), MedeaRobot)
 
 
 # -- a lockstep swarm repeats the in-process runner ------------------------------------------
@@ -329,14 +334,12 @@ def medea_reference(seed: int, ticks: int):
     from swarmevo.arena.batch import ArenaBatch
     from swarmevo.arena.config import ArenaConfig
     from swarmevo.distributed.api import robot_seed
-    from tests.distributed.conftest import ARENA, EA
+    from tests.distributed.conftest import ARENA
     from tests.distributed.conftest import EVAL as SWARM_EVAL
 
     config = ArenaConfig(**ARENA)
     batch = ArenaBatch(config, [seed], [[]])
-    params = island_params(mu=EA["mu"], similarity_window=EA["similarity_window"])
-    robots = [starting_robot("medea", None, robot_seed(seed, k), params, k)
-              for k in range(config.n_robots)]
+    robots = [make_robot("medea", robot_seed(seed, k), k) for k in range(config.n_robots)]
     scores: list[list[float]] = [[] for _ in robots]
     for _ in range(ticks // SWARM_EVAL):
         batch.set_genomes([[r.next_offspring() for r in robots]])
@@ -376,7 +379,7 @@ def test_a_lockstep_medea_swarm_repeats_the_in_process_runner(tmp_path):
         rows = read_jsonl(tmp_path / f"robot-{k}.evaluations.jsonl")
         assert [r["score"] for r in rows] == scores[k]
         assert [r["migrations"] for r in rows][-1] == ref.migrations
-        got = load_checkpoint(tmp_path / f"robot-{k}.checkpoint.json", None, "medea")
+        got = load_checkpoint(tmp_path / f"robot-{k}.checkpoint.json", "medea")
         assert got.active == ref.active and got.serial == ref.serial
         assert (got.lifetimes, got.adoptions) == (ref.lifetimes, ref.adoptions)
         summary = json.loads((tmp_path / f"robot-{k}.json").read_text())

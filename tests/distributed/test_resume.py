@@ -50,7 +50,7 @@ def test_resumed_robot_keeps_its_counters_and_never_repeats_a_tick(tmp_path):
     first = brain(FakeWorld(0, 35), Island.random(PARAMS, np.random.default_rng(1)), tmp_path)
     first.run()
     ckpt = tmp_path / "robot.checkpoint.json"
-    island = load_checkpoint(ckpt, PARAMS)
+    island = load_checkpoint(ckpt, "paper")
     assert island.evaluations == 3 and island.evaluations == first.island.evaluations
     assert checkpoint_tick(ckpt) == 30
     # the world starts again at tick 0 (a new server); the robot resumes from its checkpoint

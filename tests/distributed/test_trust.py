@@ -257,7 +257,7 @@ def test_swarm_whose_robots_all_fail_exits_nonzero_within_seconds(tmp_path):
     holder, port = busy_port()
     try:
         t0 = time.monotonic()
-        result = swarm(robots=2, ticks=None, out=tmp_path / "s", eval_ticks=100,
+        result = swarm(robots=2, ticks=None, out=tmp_path / "s", evaluation_ticks=100,
                        migrate_bind=f"tcp://127.0.0.1:{port}")
         took = time.monotonic() - t0
     finally:
@@ -272,7 +272,7 @@ def test_swarm_whose_server_fails_stops_its_robots_and_exits_nonzero(tmp_path):
     holder, port = busy_port()
     try:
         t0 = time.monotonic()
-        result = swarm(robots=2, ticks=None, out=tmp_path / "s", eval_ticks=100,
+        result = swarm(robots=2, ticks=None, out=tmp_path / "s", evaluation_ticks=100,
                        bind=f"tcp://127.0.0.1:{port}")
         took = time.monotonic() - t0
     finally:

@@ -163,6 +163,12 @@ class Mu1Online:
                              parent=parents[0], mate=parents[1] if len(parents) == 2 else None)
 
     @property
+    def active(self) -> Genome | None:
+        """The genome under evaluation (an offspring or a member re-evaluated), or
+        None between ``report`` and ``next_offspring``."""
+        return None if self._pending is None else self._pending[2]
+
+    @property
     def reevaluating(self) -> bool | None:
         """True while a member is being re-evaluated, False for an offspring, None idle."""
         return None if self._pending is None else self._pending[0] == "re"

@@ -23,7 +23,8 @@ import numpy as np
 from swarmevo.algorithms.island import FitnessRecord, Island, random_genome, random_population
 from swarmevo.genome import Genome
 
-__all__ = ["ALGORITHMS", "fittest", "make_robot", "meet", "uses_islands"]
+__all__ = ["ALGORITHMS", "fittest", "make_robot", "meet", "start_island", "takes_population",
+           "uses_islands"]
 
 #: The names a treatment's ``algorithm`` takes (docs/spec.md §3.6-§3.7).
 ALGORITHMS = ("paper", "mu1-online", "medea", "monee")
@@ -32,6 +33,22 @@ ALGORITHMS = ("paper", "mu1-online", "medea", "monee")
 def uses_islands(algorithm: str) -> bool:
     """True for the paper's algorithm: migration between islands at encounters."""
     return algorithm == "paper"
+
+
+def takes_population(algorithm: str) -> bool:
+    """False for (mu+1)-online, whose robots start from random weights of one
+    topology (docs/spec.md §3.7); the others start from a population file."""
+    return algorithm != "mu1-online"
+
+
+def start_island(robot: int, islands: int) -> int:
+    """The island of a starting population that robot ``robot`` starts from
+    (docs/spec.md §5: robot i starts from island i), cycling through the
+    islands when there are fewer than robots: ``robot mod islands``. The
+    runner, the robot processes and the viz all place robots by this rule."""
+    if islands < 1:
+        raise ValueError("a starting population needs at least one island")
+    return int(robot) % int(islands)
 
 
 def fittest(genomes: list[Genome], records: list[FitnessRecord] | None) -> Genome:

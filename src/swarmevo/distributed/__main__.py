@@ -4,7 +4,8 @@
 calls :func:`~swarmevo.distributed.api.arena_server` or
 :func:`~swarmevo.distributed.api.robot` with those keyword arguments and writes
 the returned summary to RESULT.json if given. Exit codes: 0 done, 1 the world
-went away for good, 2 a usage error (one line on stderr), 143 SIGTERM.
+went away for good (or a bug: its traceback), 2 a usage error (one line on
+stderr), 143 SIGTERM.
 """
 
 from __future__ import annotations
@@ -37,6 +38,7 @@ def main(argv: list[str]) -> int:
     signal.signal(signal.SIGINT, on_signal)
     from swarmevo.distributed import api
     from swarmevo.distributed.world import WorldGone
+    from swarmevo.errors import UsageError
 
     kwargs = json.loads(argv[1])
     fn = api.arena_server if argv[0] == "server" else api.robot
@@ -45,7 +47,7 @@ def main(argv: list[str]) -> int:
     except WorldGone as e:
         logging.getLogger("swarmevo.distributed").error("%s", e)
         return 143 if stopping.is_set() else 1
-    except (ValueError, FileNotFoundError) as e:
+    except (UsageError, OSError) as e:  # the input is at fault; anything else is a bug
         if os.environ.get("SWARMEVO_DEBUG"):
             raise
         line = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__

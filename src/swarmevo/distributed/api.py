@@ -3,29 +3,43 @@
 Keyword arguments only; the CLI layer (``cli.py``) maps options onto them.
 Seeds (no global randomness): the arena server's arena is ``ArenaBatch(config,
 [seed])``; a robot with ``seed=S`` draws its initial population from
-``SeedSequence(S, spawn_key=(2,))`` and runs its island on
+``SeedSequence(S, spawn_key=(2,))`` and runs its algorithm on
 ``SeedSequence(S, spawn_key=(1,))``; ``swarm(seed=S)`` gives the server ``S``
 and robot ``k`` the seed :func:`robot_seed` ``(S, k)``.
 
-``algorithm`` (docs/spec.md §3.8): ``"paper"`` (the island EA, the default),
-``"mu1-online"``, ``"medea"`` or ``"monee"``; a baseline robot is
-:func:`swarmevo.algorithms.make_robot`'s, from the same two streams.
+Settings: a robot takes the runner's ``[ea]`` settings
+(:class:`~swarmevo.algorithms.settings.EASettings`, docs/spec.md §3, §6, §7):
+``ea`` is an ``EASettings``, a mapping of its keys, or a TOML file (its
+``[ea]`` table, or a bare table of those keys), and keyword arguments of the
+same names override single keys (:func:`robot_settings`). The treatment's
+factors are ``algorithm`` (docs/spec.md §3.8: ``"paper"``, ``"mu1-online"``,
+``"medea"`` or ``"monee"``), ``network``, ``structural`` and ``recombination``.
+The robot is built once, by :func:`swarmevo.algorithms.make_robot` as the
+runner builds it, from its checkpoint if that exists (the whole state,
+:func:`~swarmevo.distributed.brain.load_checkpoint`), else from island
+:func:`~swarmevo.algorithms.registry.start_island` of ``population``, else
+from random genomes.
 
 Security (docs/wire-format.md, "Security"): both take ``key`` (this
 member's key file) and ``swarm`` (the swarm file), or ``insecure=True``,
-which is refused unless every address is loopback.
+which is refused unless every address is loopback. Every mistake in the
+input is a :class:`~swarmevo.errors.UsageError` with one line, found before
+the robot joins anything.
 """
 
 from __future__ import annotations
 
 import logging
+import math
+import tomllib
+from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from pydantic import ValidationError
 
-from swarmevo.algorithms.island import Island, IslandParams, random_population
-from swarmevo.arena.config import ArenaConfig
+from swarmevo.algorithms.settings import EASettings
 from swarmevo.distributed.brain import (
     RobotBrain,
     checkpoint_tick,
@@ -37,12 +51,13 @@ from swarmevo.distributed.security import check_address, resolve_security
 from swarmevo.distributed.server import ArenaServer
 from swarmevo.distributed.transport import ZmqTransport
 from swarmevo.distributed.world import ArenaClient
-from swarmevo.genome import MutationParams
+from swarmevo.errors import ConfigError, SwarmError
 
-__all__ = ["DEFAULT_ADDRESS", "arena_server", "baseline_settings", "island_params", "robot",
-           "robot_seed", "robot_streams", "starting_island", "starting_robot"]
+__all__ = ["DEFAULT_ADDRESS", "arena_config", "arena_server", "build_robot", "parse_keys", "read_start",
+           "robot", "robot_seed", "robot_settings", "robot_streams", "treatment_settings"]
 
 DEFAULT_ADDRESS = "tcp://127.0.0.1:5570"
+MAX_SETTINGS_BYTES = 1 << 20  # an experiment file is a few kB
 log = logging.getLogger(__name__)
 
 
@@ -53,18 +68,160 @@ def robot_seed(seed: int, k: int) -> int:
 
 
 def robot_streams(seed: int) -> tuple[np.random.SeedSequence, np.random.SeedSequence]:
-    """(island stream, initial population stream) of a robot with ``seed``."""
+    """(algorithm stream, initial population stream) of a robot with ``seed``."""
     return (np.random.SeedSequence(seed, spawn_key=(1,)),
             np.random.SeedSequence(seed, spawn_key=(2,)))
 
 
-def island_params(*, mu: int = 10, network: str = "H", structural: bool = True,
-                  recombination: bool = True,
-                  similarity_window: tuple[float, float] = (0.5, 0.98)) -> IslandParams:
-    """docs/spec.md §3 defaults, with the treatment switches of docs/spec.md §5."""
-    return IslandParams(mu=mu, recombination=recombination,
-                        similarity_window=tuple(similarity_window),
-                        mutation=MutationParams(structural=structural, network=network))
+def _read_table(path: Path) -> dict[str, Any]:
+    """The ``[ea]`` table of a TOML file: of an experiment file (its ``ea``
+    table, the defaults when it has none) or the bare table itself."""
+    where = f"--ea {path}"
+    try:
+        with open(path, "rb") as fh:
+            raw = fh.read(MAX_SETTINGS_BYTES + 1)
+    except OSError as e:
+        raise ConfigError(f"{where}: cannot be read ({e.strerror or e})") from None
+    if len(raw) > MAX_SETTINGS_BYTES:
+        raise ConfigError(f"{where}: larger than {MAX_SETTINGS_BYTES} bytes")
+    try:
+        data = tomllib.loads(raw.decode("utf-8"))
+    except UnicodeDecodeError:
+        raise ConfigError(f"{where}: not UTF-8 text") from None
+    except (tomllib.TOMLDecodeError, RecursionError) as e:
+        raise ConfigError(f"{where}: not valid TOML: {str(e)[:200]}") from None
+    if "ea" in data:
+        table = data["ea"]
+        if not isinstance(table, dict):
+            raise ConfigError(f"{where}: ea must be a table")
+        return table
+    from swarmevo.experiment.config import Experiment
+
+    if any(k in Experiment.model_fields for k in data):  # an experiment file, default [ea]
+        return {}
+    return data
+
+
+def robot_settings(ea: EASettings | Mapping[str, Any] | str | Path | None = None,
+                   **keys: Any) -> EASettings:
+    """The ``[ea]`` settings of a robot: ``ea`` (see module docstring) with
+    ``keys`` overriding single keys, validated as the runner validates them
+    (unknown keys and bad values are a one-line ``ConfigError``)."""
+    if ea is None:
+        table: dict[str, Any] = {}
+    elif isinstance(ea, EASettings):
+        table = ea.model_dump()
+    elif isinstance(ea, Mapping):
+        table = dict(ea)
+    elif isinstance(ea, str | Path):
+        table = _read_table(Path(ea))
+    else:
+        raise ConfigError(f"ea must be settings, a table or a TOML file, not "
+                          f"{type(ea).__name__}")
+    table.update(keys)
+    try:
+        settings = EASettings.model_validate(table)
+    except ValidationError as err:
+        from swarmevo.experiment.config import format_validation_error
+
+        raise ConfigError(f"[ea]: {format_validation_error(err)}") from None
+    if settings.migration_timing != "encounter":
+        raise ConfigError("[ea]: migration_timing: robot processes migrate at encounters "
+                          "(docs/spec.md §3.4); 'period_end' is the simulator's")
+    return settings
+
+
+def parse_keys(items: Iterable[str]) -> dict[str, Any]:
+    """``KEY=VALUE`` strings (``--set``) as a table: VALUE is a TOML value
+    (``6``, ``0.5``, ``[0.1, 1.0]``, ``true``), else the text itself."""
+    out: dict[str, Any] = {}
+    for item in items:
+        key, eq, text = str(item).partition("=")
+        key = key.strip()
+        if not eq or not key:
+            raise ConfigError(f"--set {str(item)[:80]!r}: expected KEY=VALUE")
+        try:
+            out[key] = tomllib.loads(f"v = {text.strip()}")["v"]
+        except (tomllib.TOMLDecodeError, RecursionError):
+            out[key] = text.strip()
+    return out
+
+
+def treatment_settings(settings: EASettings, algorithm: str, network: str, structural: bool,
+                       recombination: bool) -> dict[str, Any]:
+    """Everything a robot runs under, as data: what its checkpoint records and
+    a resume must match (a checkpoint of other settings is refused)."""
+    from swarmevo.algorithms.registry import ALGORITHMS
+
+    if algorithm not in ALGORITHMS:
+        raise ConfigError(f"--algorithm must be one of {', '.join(ALGORITHMS)}, got "
+                          f"{str(algorithm)[:40]!r}")
+    if network not in ("H", "P"):
+        raise ConfigError(f"--network must be H or P, got {str(network)[:40]!r}")
+    return {"algorithm": algorithm, "network": network, "structural": bool(structural),
+            "recombination": bool(recombination), "ea": settings.model_dump(mode="json")}
+
+
+def read_start(population: str | Path | None, algorithm: str, settings: EASettings
+               ) -> list[tuple[list, list]] | None:
+    """Every island of ``population`` as ``(genomes, records)``, checked for
+    ``algorithm`` (an island of ``mu`` members where the algorithm keeps
+    islands, at least one member otherwise), or None without a file. One
+    line for each mistake, so launchers check this before starting anything."""
+    if population is None:
+        return None
+    from swarmevo.algorithms.registry import takes_population, uses_islands
+    from swarmevo.genome import NeuronLayout
+    from swarmevo.io import load_population
+
+    if not takes_population(algorithm):
+        raise SwarmError(f"{algorithm} starts from random weights of one topology: "
+                         "it takes no --population")
+    pop = load_population(population, NeuronLayout())
+    if not pop.islands:
+        raise SwarmError(f"{population}: the population file has no islands")
+    start = []
+    for k in range(len(pop.islands)):
+        genomes, records = list(pop.genomes(k)), list(pop.records(k))
+        if uses_islands(algorithm) and len(genomes) != settings.mu:
+            raise SwarmError(f"{population}: island {k} has {len(genomes)} genomes, "
+                             f"mu is {settings.mu}")
+        if not genomes:
+            raise SwarmError(f"{population}: island {k} is empty")
+        start.append((genomes, records))
+    return start
+
+
+def build_robot(algorithm: str, settings: EASettings, *, network: str = "H",
+                structural: bool = True, recombination: bool = True, seed: int | None = None,
+                start: list[tuple[list, list]] | None = None, index: int = 0):
+    """Robot ``index`` of a treatment, as the runner builds it
+    (:func:`swarmevo.algorithms.make_robot`): from island
+    ``start_island(index, len(start))`` of ``start`` (:func:`read_start`) or
+    random genomes drawn from ``seed`` (None: fresh OS entropy)."""
+    from swarmevo.algorithms.registry import make_robot, start_island
+
+    algo_ss, pop_ss = robot_streams(seed) if seed is not None else (
+        np.random.SeedSequence(), np.random.SeedSequence())
+    given = None if start is None else start[start_island(index, len(start))]
+    return make_robot(algorithm, settings, network, structural, recombination,
+                      np.random.default_rng(pop_ss), np.random.default_rng(algo_ss), given)
+
+
+def arena_config(arena: Mapping[str, Any] | None = None, robots: int | None = None):
+    """The ``ArenaConfig`` of ``arena`` (its fields) with ``robots`` robots;
+    a bad field is a one-line ``ConfigError`` naming it."""
+    from swarmevo.arena.config import ArenaConfig
+
+    fields = dict(arena or {})
+    if robots is not None:
+        fields["n_robots"] = robots
+    try:
+        return ArenaConfig(**fields)
+    except ValidationError as err:
+        from swarmevo.experiment.config import format_validation_error
+
+        raise ConfigError(f"arena: {format_validation_error(err)}") from None
 
 
 def arena_server(*, bind: str = DEFAULT_ADDRESS, seed: int = 0, ticks: int | None = None,
@@ -88,10 +245,7 @@ def arena_server(*, bind: str = DEFAULT_ADDRESS, seed: int = 0, ticks: int | Non
     check_address(bind, "--bind", bind=True)
     security = resolve_security(key=key, swarm=swarm, insecure=insecure, role="server",
                                 addresses={"--bind": bind})
-    fields = dict(arena or {})
-    if robots is not None:
-        fields["n_robots"] = robots
-    server = ArenaServer(ArenaConfig(**fields), seed, schedule=schedule, bind=bind,
+    server = ArenaServer(arena_config(arena, robots), seed, schedule=schedule, bind=bind,
                          realtime=realtime, rate=rate, ticks=ticks, wait_for=wait_for,
                          robot_timeout=robot_timeout, lease=lease, ban_seconds=ban_seconds,
                          security=security, summary=summary, stop_when=stop_when,
@@ -99,118 +253,58 @@ def arena_server(*, bind: str = DEFAULT_ADDRESS, seed: int = 0, ticks: int | Non
     return server.serve()
 
 
-def starting_island(population: str | Path | None, seed: int | None, params: IslandParams,
-                    index: int, hidden: int = 5) -> Island:
-    """The island a robot starts from without a checkpoint; every mistake in
-    the population file (wrong layout, empty or wrong-size island) is a
-    one-line ValueError, so launchers can check it before starting anything."""
-    if population is not None:
-        from swarmevo.io import load_population
-
-        pop = load_population(population, params.layout)
-        if not pop.islands:
-            raise ValueError(f"{population}: the population file has no islands")
-        k = index % len(pop.islands)
-        n = len(pop.genomes(k))
-        if n != params.mu:
-            raise ValueError(f"{population}: island {k} has {n} genomes, --mu is {params.mu}")
-    return _island(population, None, seed, params, index, hidden)
-
-
-def baseline_settings(*, mu: int = 10, similarity_window: tuple[float, float] = (0.5, 0.98),
-                      hidden: int = 5, mu1_reevaluation: float = 0.2,
-                      mu1_sigma_init: float = 1.0, monee_tournament: int = 2):
-    """The experiment's ``EASettings`` a baseline robot is made from (the other
-    keys at their defaults, as :func:`island_params` leaves them)."""
-    from swarmevo.algorithms.settings import EASettings
-
-    return EASettings(mu=mu, similarity_window=tuple(similarity_window), initial_hidden=hidden,
-                      mu1_reevaluation=mu1_reevaluation, mu1_sigma_init=mu1_sigma_init,
-                      monee_tournament=monee_tournament)
+def _limits(robot: Any, settings: EASettings, max_rate: float | None, max_growth: float,
+            start: list[tuple[list, list]] | None) -> ImmigrationLimits:
+    """The EA's limits on what this robot takes from others (``ImmigrationLimits``):
+    the most a period can earn at the world's ``max_rate``, or the records the
+    swarm started with if they claim more (a population from runs with longer
+    periods); the heaviest starting record and the largest weight one
+    offspring adds (the paper's ``clone_weight``/``recombinant_weight``)."""
+    records = list(robot.records) + [r for _, rs in (start or ()) for r in rs]
+    own = max([max(r.own_score, r.fitness) for r in records], default=0.0)
+    ticks = settings.evaluation_ticks
+    rate = float(max_rate or 0.0)
+    params = getattr(robot, "params", None)
+    weights = [getattr(params, n, None) for n in ("clone_weight", "recombinant_weight")]
+    weights = [float(w) for w in weights if isinstance(w, int | float) and math.isfinite(w)]
+    return ImmigrationLimits(
+        max_growth=max_growth, max_score=max(rate * ticks + 1.0, own), eval_ticks=ticks,
+        offspring_weight=max(weights) if weights else None, max_rate=rate,
+        start_weight=max([r.offspring_weight_sum for r in records], default=0.0))
 
 
-def starting_robot(algorithm: str, population: str | Path | None, seed: int | None,
-                   params: IslandParams, index: int, hidden: int = 5,
-                   checkpoint: Path | None = None, **settings: Any):
-    """The robot of ``algorithm`` a robot process starts from: its ``checkpoint``
-    if that exists, else :func:`starting_island` (the paper's) or
-    ``make_robot``'s baseline from ``population`` (island ``index % islands``)
-    or random genomes. Every mistake is a one-line ValueError (launchers check
-    this before starting anything). ``settings``: :func:`baseline_settings`'s."""
-    resume = checkpoint is not None and checkpoint.exists()
-    if algorithm == "paper" and not resume:
-        return starting_island(population, seed, params, index, hidden)
-    from swarmevo.algorithms.registry import ALGORITHMS, make_robot
-
-    if algorithm not in ALGORITHMS:
-        raise ValueError(f"--algorithm must be one of {', '.join(ALGORITHMS)}, got "
-                         f"{str(algorithm)[:40]!r}")
-    if resume:
-        log.info("resuming from checkpoint %s", checkpoint)
-        return load_checkpoint(checkpoint, params, algorithm)
-    isl_ss, pop_ss = robot_streams(seed) if seed is not None else (
-        np.random.SeedSequence(), np.random.SeedSequence())
-    ea = baseline_settings(mu=params.mu, similarity_window=params.similarity_window,
-                           hidden=hidden, **settings)
-    start = None
-    if population is not None:
-        from swarmevo.io import load_population
-
-        pop = load_population(population, params.layout)
-        if not pop.islands:
-            raise ValueError(f"{population}: the population file has no islands")
-        k = index % len(pop.islands)
-        start = (pop.genomes(k), pop.records(k))
-    m = params.mutation
-    return make_robot(algorithm, ea, m.network, m.structural, params.recombination,
-                      np.random.default_rng(pop_ss), np.random.default_rng(isl_ss), start)
-
-
-def _island(population: str | Path | None, checkpoint: Path | None, seed: int | None,
-            params: IslandParams, index: int, hidden: int) -> Island:
-    if checkpoint is not None and checkpoint.exists():
-        log.info("resuming from checkpoint %s", checkpoint)
-        return load_checkpoint(checkpoint, params)
-    isl_ss, pop_ss = robot_streams(seed) if seed is not None else (
-        np.random.SeedSequence(), np.random.SeedSequence())
-    if population is not None:
-        from swarmevo.io import load_population
-
-        pop = load_population(population, params.layout)
-        k = index % len(pop.islands)  # docs/spec.md §5: robot i starts from island i
-        return Island(pop.genomes(k), params, isl_ss, pop.records(k))
-    return Island(random_population(params, np.random.default_rng(pop_ss), hidden), params,
-                  isl_ss)
-
-
-def robot(*, connect: str = DEFAULT_ADDRESS, population: str | Path | None = None,
+def robot(*, connect: str = DEFAULT_ADDRESS,
+          ea: EASettings | Mapping[str, Any] | str | Path | None = None,
+          algorithm: str = "paper", network: str = "H", structural: bool = True,
+          recombination: bool = True, population: str | Path | None = None,
           seed: int | None = None, checkpoint: str | Path | None = None,
-          log_path: str | Path | None = None, eval_ticks: int = 2500, mu: int = 10,
-          network: str = "H", structural: bool = True, recombination: bool = True,
-          similarity_window: tuple[float, float] = (0.5, 0.98), hidden: int = 5,
+          log_path: str | Path | None = None,
           migrate_bind: str = "tcp://127.0.0.1:0", migrate_advertise: str | None = None,
           exchange_timeout: float = 2.0, idle_timeout: float = 30.0,
           reconnect_timeout: float = 60.0, slot: int = -1, max_ticks: int | None = None,
           max_growth: float = 4.0, key: str | Path | None = None,
           swarm: str | Path | None = None, insecure: bool = False,
-          stop_when=None, algorithm: str = "paper", mu1_reevaluation: float = 0.2,
-          mu1_sigma_init: float = 1.0, monee_tournament: int = 2) -> dict[str, Any]:
+          stop_when=None, **ea_keys: Any) -> dict[str, Any]:
     """One robot brain against the arena server at ``connect``; returns a summary.
 
-    Starts from ``checkpoint`` if that file exists, else from ``population``
-    (island ``robot index % islands``), else from random genomes drawn from
-    ``seed``. ``seed=None`` takes fresh OS entropy (not reproducible).
+    Settings and the robot itself: see the module docstring (``ea`` and
+    ``ea_keys``: the ``[ea]`` settings, e.g. ``mu=6, evaluation_ticks=100``).
+    Starts from ``checkpoint`` if that file exists (it must be of the same
+    settings), else from ``population`` (island ``start_island(index,
+    islands)``), else from random genomes drawn from ``seed``
+    (``seed=None``: fresh OS entropy, not reproducible); the checkpoint is
+    written at every boundary and when the robot stops.
     ``slot``: the robot index to ask the world for (-1: any free one).
     If the server goes away the robot keeps asking to rejoin (with backoff)
     for ``reconnect_timeout`` seconds after ``idle_timeout`` seconds of
     silence; a restarted server gets it back from its last checkpoint.
     Immigrants larger than ``max_growth`` times our largest member, or with a
-    record no robot can earn, are refused (``ImmigrationLimits``).
-    ``stop_when``: polled; True ends the robot cleanly (checkpoint written).
-    ``algorithm``: the on-board algorithm (module docstring); its checkpoint
-    must be of the same one. ``mu1_reevaluation``, ``mu1_sigma_init`` and
-    ``monee_tournament``: the baselines' ``[ea]`` keys (docs/spec.md §3.8).
+    record or score no robot can have earned by then, are refused
+    (``ImmigrationLimits``). ``stop_when``: polled; True ends the robot
+    cleanly (checkpoint written).
     """
+    settings = robot_settings(ea, **ea_keys)
+    fingerprint = treatment_settings(settings, algorithm, network, structural, recombination)
     check_address(connect, "--connect", bind=False)
     check_address(migrate_bind, "--migrate-bind", bind=True)
     addresses = {"--connect": connect, "--migrate-bind": migrate_bind}
@@ -218,15 +312,11 @@ def robot(*, connect: str = DEFAULT_ADDRESS, population: str | Path | None = Non
         addresses["--migrate-advertise"] = migrate_advertise
     security = resolve_security(key=key, swarm=swarm, insecure=insecure, role="robot",
                                 addresses=addresses)
-    params = island_params(mu=mu, network=network, structural=structural,
-                           recombination=recombination, similarity_window=similarity_window)
     ckpt = None if checkpoint is None else Path(checkpoint)
     resume = ckpt is not None and ckpt.exists()
-    settings = {"mu1_reevaluation": mu1_reevaluation, "mu1_sigma_init": mu1_sigma_init,
-                "monee_tournament": monee_tournament}
-    if algorithm != "paper" or not resume:  # check the population file before we join anything
-        starting_robot(algorithm, population, seed, params, max(slot, 0), hidden, ckpt,
-                       **settings)
+    # everything is checked before we join anything
+    start = read_start(population, algorithm, settings)
+    restored = load_checkpoint(ckpt, algorithm, fingerprint) if resume else None
     transport = ZmqTransport(migrate_bind, advertise=migrate_advertise, security=security)
     try:
         world = ArenaClient(connect, slot=slot, idle_timeout=idle_timeout,
@@ -237,30 +327,26 @@ def robot(*, connect: str = DEFAULT_ADDRESS, population: str | Path | None = Non
         raise
     try:
         index = world.connect(transport.address)
-        if algorithm == "paper":
-            island = _island(population, ckpt, seed, params, index, hidden)
+        if restored is not None:
+            log.info("resuming from checkpoint %s", ckpt)
+            body = restored
         else:
-            island = starting_robot(algorithm, population, seed, params, index, hidden, ckpt,
-                                    **settings)
-        # the most a robot can earn in one period, or our own starting records
-        # if they claim more (a population from runs with longer periods)
-        own = max([max(r.own_score, r.fitness) for r in island.records], default=0.0)
-        max_score = max(float(world.max_rate or 0.0) * eval_ticks + 1.0, own)
-        endpoint = Endpoint(island, transport, timeout=exchange_timeout,
-                            immigration=ImmigrationLimits(max_growth=max_growth,
-                                                          max_score=max_score))
+            body = build_robot(algorithm, settings, network=network, structural=structural,
+                               recombination=recombination, seed=seed, start=start, index=index)
+        endpoint = Endpoint(body, transport, timeout=exchange_timeout,
+                            immigration=_limits(body, settings, world.max_rate, max_growth,
+                                                start))
         log.info("robot %d at %s (migration %s)%s", index, connect, transport.address,
                  " without authentication" if security.insecure else f" as {security.key.name}")
         resume_tick = checkpoint_tick(ckpt) if resume else 0
         if resume and log_path is not None:
             drop_orphan_rows(log_path, resume_tick)  # a kill between row and checkpoint
-        brain = RobotBrain(world, island, endpoint, eval_ticks=eval_ticks, checkpoint=ckpt,
-                           log_path=log_path, robot=index, resume_tick=resume_tick)
+        brain = RobotBrain(world, body, endpoint, eval_ticks=settings.evaluation_ticks,
+                           checkpoint=ckpt, log_path=log_path, robot=index,
+                           resume_tick=resume_tick, output_bias=settings.output_bias,
+                           settings=fingerprint)
         summary = brain.run(max_ticks, stop_when)
-        if ckpt is not None:
-            from swarmevo.distributed.brain import save_checkpoint
-
-            save_checkpoint(ckpt, brain.island, brain.last_tick)
+        brain.save()  # the whole state, an offspring under evaluation included
         return summary
     finally:
         world.close()

@@ -1,11 +1,14 @@
-"""One robot's brain: its island, its network, its evaluation cycle, its exchanges (docs/spec.md §2, 3).
+"""One robot's brain: its on-board algorithm, its network, its evaluation cycle, its exchanges (docs/spec.md §2, 3).
 
-The island is the paper's (``algorithm = "paper"``) or a baseline robot of
-:mod:`swarmevo.algorithms.registry` (docs/spec.md §3.6-§3.8): at encounters
-(mu+1)-online exchanges nothing, mEDEA/MONEE robots send each other their
-active genome with the score of the current lifetime so far
-(:meth:`~swarmevo.distributed.exchange.Endpoint.broadcast`); everything else
-below is the same for every algorithm.
+The robot is any on-board algorithm of :mod:`swarmevo.algorithms.registry`
+(docs/spec.md §3, §3.6-§3.8); the brain only uses what the algorithm object
+offers: ``next_offspring``/``report`` for the cycle, and at encounters
+``emigrant``/``immigrate`` (the paper's islands migrate members through
+:meth:`~swarmevo.distributed.exchange.Endpoint.exchange`) or
+``broadcast``/``receive`` (mEDEA/MONEE send each other their active genome
+with the score of the current lifetime so far,
+:meth:`~swarmevo.distributed.exchange.Endpoint.broadcast`); an algorithm
+with neither ((mu+1)-online) exchanges nothing.
 
 Per percept, in this order (the in-process runner's order, per island, so
 that a lockstep swarm repeats a simulator run; see ``docs/wire-format.md``):
@@ -21,14 +24,17 @@ that a lockstep swarm repeats a simulator run; see ``docs/wire-format.md``):
 
 A robot that joins mid-period stands still until the next boundary.
 
-Resuming (docs/spec.md §3.4-§3.5, docs/wire-format.md): the checkpoint written at each
-boundary holds the island (its generator state and its evaluation and
-migration counters included) and the robot's *swarm time* of that boundary.
-A robot resumed from it, or one whose world restarted
+Resuming (docs/spec.md §3.4-§3.5, docs/wire-format.md): the checkpoint holds the
+robot's whole state (:func:`swarmevo.io.robot_state_to_dict`: members,
+serials, generator state, counters and an offspring under evaluation) and
+the robot's *swarm time*. It is written at each boundary and, when the
+robot stops cleanly, once more with the offspring it was evaluating. A
+robot resumed from it, or one whose world restarted
 (:class:`~swarmevo.distributed.world.WorldRestarted`: the evaluation under way
-is void), goes on from that state; its swarm time is the world tick plus an
-offset, a multiple of ``eval_ticks`` chosen so that time never goes back, so
-``evaluations.jsonl`` never repeats a tick.
+is void), goes on from that state: an offspring whose evaluation was cut off
+is evaluated again, whole, from the next boundary. Its swarm time is the
+world tick plus an offset, a multiple of ``eval_ticks`` chosen so that time
+never goes back, so ``evaluations.jsonl`` never repeats a tick.
 """
 
 from __future__ import annotations
@@ -42,14 +48,15 @@ from typing import Any
 
 import numpy as np
 
-from swarmevo.algorithms.island import Island, IslandParams, IslandState
+from swarmevo.algorithms.island import Island
 from swarmevo.distributed.exchange import Endpoint, robot_layout
 from swarmevo.distributed.world import World, WorldRestarted
+from swarmevo.errors import SwarmError
 from swarmevo.genome import Genome
 from swarmevo.network import Network
 
-__all__ = ["RobotBrain", "algorithm_of", "checkpoint_tick", "drop_orphan_rows", "load_checkpoint",
-           "save_checkpoint", "sender_id"]
+__all__ = ["CHECKPOINT_KIND", "RobotBrain", "algorithm_of", "checkpoint_tick",
+           "drop_orphan_rows", "load_checkpoint", "save_checkpoint", "sender_id"]
 
 log = logging.getLogger(__name__)
 CHECKPOINT_KIND = "swarmevo-robot-checkpoint"
@@ -63,66 +70,48 @@ def algorithm_of(robot: Any) -> str:
     return name if name in ("medea", "monee") else "mu1-online"
 
 
-def save_checkpoint(path: str | Path, island: Any, tick: int) -> None:
-    """Population file (``swarmevo.io``) of this one island plus its generator
-    state, so a restarted robot continues its own random stream. A baseline
-    robot's file holds its members and, in ``metadata.state``, its whole state
-    (``swarmevo.io.robot_state_to_dict``: data only)."""
-    from swarmevo.io import save_population
+def save_checkpoint(path: str | Path, robot: Any, tick: int,
+                    settings: dict[str, Any] | None = None) -> None:
+    """A population file (``swarmevo.io``) of the robot's members whose
+    ``metadata.state`` is its whole state (``swarmevo.io.robot_state_to_dict``:
+    data only, the same codec for every algorithm), with its swarm time
+    ``tick`` and the ``settings`` it runs under (what a resume must match)."""
+    from swarmevo.io import robot_state_to_dict, save_population
 
-    if not isinstance(island, Island):
-        from swarmevo.io import robot_state_to_dict
-
-        save_population(path, [island], metadata={
-            "kind": CHECKPOINT_KIND, "algorithm": algorithm_of(island), "tick": int(tick),
-            "evaluations": island.evaluations, "migrations": island.migrations,
-            "state": robot_state_to_dict(island)},
-            layout=robot_layout(island))
-        return
-    state = island.generator.bit_generator.state
-    save_population(path, [island], metadata={
-        "kind": CHECKPOINT_KIND, "tick": int(tick), "evaluations": island.evaluations,
-        "migrations": island.migrations, "rng": _jsonable(state)})
+    save_population(path, [robot], metadata={
+        "kind": CHECKPOINT_KIND, "algorithm": algorithm_of(robot), "tick": int(tick),
+        "evaluations": robot.evaluations, "migrations": robot.migrations,
+        "settings": settings, "state": robot_state_to_dict(robot)},
+        layout=robot_layout(robot))
 
 
-def _count(meta: dict, name: str, path: str | Path) -> int:
-    v = meta.get(name, 0)
-    if isinstance(v, bool) or not isinstance(v, int) or v < 0:
-        raise ValueError(f"{path}: checkpoint field {name!r} is not a count")
-    return v
+def load_checkpoint(path: str | Path, algorithm: str,
+                    settings: dict[str, Any] | None = None) -> Any:
+    """The robot of a checkpoint, exactly as it was saved (serials, generator,
+    an offspring under evaluation). A checkpoint of another algorithm or,
+    when ``settings`` are given, of other settings is a :class:`SwarmError`;
+    a malformed one a ``GenomeFormatError``."""
+    from swarmevo.io import load_population, robot_state_from_dict
 
-
-def load_checkpoint(path: str | Path, params: IslandParams | None,
-                    algorithm: str = "paper") -> Any:
-    """The island of a checkpoint, generator state and counters included; for
-    a baseline ``algorithm`` its robot (``params`` unused). A checkpoint of
-    another algorithm is a ValueError."""
-    from swarmevo.io import load_population
-
-    pop = load_population(path, None if params is None else params.layout)
-    meta = pop.metadata
-    if len(pop.islands) != 1 or meta.get("kind") != CHECKPOINT_KIND:
-        raise ValueError(f"{path} is not a robot checkpoint")
-    found = meta.get("algorithm", "paper")
+    meta = load_population(path).metadata
+    if meta.get("kind") != CHECKPOINT_KIND:
+        raise SwarmError(f"{path} is not a robot checkpoint")
+    found = meta.get("algorithm")
     if found != algorithm:
-        raise ValueError(f"{path} is a checkpoint of algorithm {str(found)[:40]!r}, "
+        raise SwarmError(f"{path} is a checkpoint of algorithm {str(found)[:40]!r}, "
                          f"not {algorithm!r}")
-    if algorithm != "paper":
-        from swarmevo.io import robot_state_from_dict
-
-        robot = robot_state_from_dict(meta.get("state"), f"{path}: state")
-        if algorithm_of(robot) != algorithm:
-            raise ValueError(f"{path}: its state is not of algorithm {algorithm!r}")
-        return robot
-    members = tuple((g, r, k) for k, (g, r) in enumerate(zip(pop.genomes(0), pop.records(0),
-                                                             strict=True)))
-    try:
-        return Island.from_state(IslandState(
-            params=params, members=members, next_serial=len(members), generator=meta["rng"],
-            pending=None, last=None, migrations=_count(meta, "migrations", path),
-            evaluations=_count(meta, "evaluations", path)))
-    except (KeyError, TypeError, ValueError) as e:
-        raise ValueError(f"{path}: not a usable robot checkpoint: {e}") from None
+    if "state" not in meta:
+        raise SwarmError(f"{path}: the checkpoint holds no robot state; resume it with the "
+                         "version that wrote it, or start without it")
+    if settings is not None and meta.get("settings") != settings:
+        saved = meta.get("settings") if isinstance(meta.get("settings"), dict) else {}
+        keys = sorted(k for k in set(saved) | set(settings) if saved.get(k) != settings.get(k))
+        raise SwarmError(f"{path} was written under other settings ({', '.join(keys)[:200]} "
+                         "differ); use the same settings or another --checkpoint")
+    robot = robot_state_from_dict(meta["state"], f"{path}: state")
+    if algorithm_of(robot) != algorithm:
+        raise SwarmError(f"{path}: its state is not of algorithm {algorithm!r}")
+    return robot
 
 
 def checkpoint_tick(path: str | Path) -> int:
@@ -169,14 +158,6 @@ def drop_orphan_rows(log_path: str | Path, resume_tick: int) -> int:
     return dropped
 
 
-def _jsonable(x: Any) -> Any:
-    if isinstance(x, dict):
-        return {k: _jsonable(v) for k, v in x.items()}
-    if isinstance(x, np.integer | np.ndarray):
-        return x.tolist()
-    return x
-
-
 def sender_id(identity: str) -> int:
     """The number a peer goes by in ``MedeaRobot.receive``: 56 bits of the SHA-256
     of the identity the transport vouches for (its key, or its address when
@@ -187,49 +168,63 @@ def sender_id(identity: str) -> int:
 class RobotBrain:
     """Runs one robot against a :class:`World` (see module docstring).
 
-    ``island``: an :class:`~swarmevo.algorithms.island.Island` (the paper's algorithm) or a
-    baseline robot of :func:`swarmevo.algorithms.make_robot`.
+    ``island``: the robot's on-board algorithm object (an
+    :class:`~swarmevo.algorithms.island.Island`, or any robot of
+    :func:`swarmevo.algorithms.make_robot`), possibly restored with an
+    offspring under evaluation. ``output_bias``: the outputs' fixed bias
+    (the ``[ea]`` key, docs/spec.md §2). ``settings``: written into every
+    checkpoint (see :func:`save_checkpoint`).
     """
 
     def __init__(self, world: World, island: Any, endpoint: Endpoint, *,
                  eval_ticks: int = 2500, checkpoint: str | Path | None = None,
                  log_path: str | Path | None = None, robot: int | None = None,
-                 resume_tick: int = 0) -> None:
+                 resume_tick: int = 0, output_bias: float = -0.5,
+                 settings: dict[str, Any] | None = None) -> None:
         if eval_ticks < 1:
             raise ValueError("eval_ticks must be >= 1")
-        self.algorithm = algorithm_of(island)
-        if not self._idle(island):
-            raise ValueError("the island has an offspring under evaluation")
         self.world, self.island, self.endpoint = world, island, endpoint
-        # what we go back to if the world restarts: the island at the last
+        # what we go back to if the world restarts: the robot at the last
         # boundary (= the checkpoint file) and its swarm time
-        self._snapshot: IslandState | Any = island.state()
+        self._snapshot: Any = island.state()
         self._snapshot_tick = resume_tick
+        self._restored = True  # an offspring cut off before this brain started runs again
         self.offset: int | None = None  # swarm time - world tick, set by the first percept
         self.restarts = 0
         self.eval_ticks = eval_ticks
+        self.output_bias = float(output_bias)
+        self.settings = settings
         self.checkpoint = None if checkpoint is None else Path(checkpoint)
         self.log_path = None if log_path is None else Path(log_path)
         self.robot = robot
         self.network: Network | None = None
         self.genome: Genome | None = None
-        self.parents: tuple[Genome, Genome | None] | None = None
+        self.parents: tuple[Genome | None, Genome | None] = (None, None)
+        self.info: Any = None
         self.score = 0.0
         self.eval_start = 0
         self.ticks = 0
         self.last_tick = resume_tick  # swarm time of the last percept
         self.exchanges: dict[str, int] = {}
-
-    def _idle(self, robot: Any) -> bool:
-        """No offspring under evaluation (mEDEA/MONEE keep none between lifetimes)."""
-        if self.algorithm == "paper":
-            return robot.active is None
-        return self.algorithm != "mu1-online" or robot.active_parents is None
+        # what the algorithm offers at an encounter (module docstring)
+        if hasattr(island, "emigrant") and hasattr(island, "immigrate"):
+            self._encounter = self._migrate
+        elif hasattr(island, "broadcast") and hasattr(island, "receive"):
+            self._encounter = self._broadcast
+        else:
+            self._encounter = None
 
     def _log(self, row: dict) -> None:
         if self.log_path is not None:
             with self.log_path.open("a", encoding="utf-8") as f:
                 f.write(json.dumps(row) + "\n")
+
+    def save(self, tick: int | None = None) -> None:
+        """Write the checkpoint: the robot as it is now, at swarm time ``tick``
+        (default: the last percept's)."""
+        if self.checkpoint is not None:
+            save_checkpoint(self.checkpoint, self.island,
+                            self.last_tick if tick is None else tick, self.settings)
 
     def _align(self, world_tick: int) -> None:
         """Choose the offset at the first percept of a world: the smallest
@@ -241,24 +236,21 @@ class RobotBrain:
         log.warning("%s: resuming from the checkpoint of tick %d", why, self._snapshot_tick)
         self.restarts += 1
         self.island = self.endpoint.island = type(self.island).from_state(self._snapshot)
-        self.network, self.genome, self.parents = None, None, None  # stand still
+        self._restored = True
+        self.network, self.genome = None, None  # stand still
         self.score = 0.0
         self.robot = why.robot
         self.offset = None
 
     def _boundary(self, tick: int) -> None:
         """``tick``: swarm time (world tick + offset)."""
-        isl = self.island
-        # mEDEA/MONEE: a lifetime under way is simply a genome running (none pends)
-        if self.genome is not None and (self.algorithm in ("medea", "monee")
-                                        or not self._idle(isl)):
-            if self.algorithm == "paper":
-                info = isl.last_offspring
-                isl.report(self.score)
-                parent, mate = self.parents
-                replaced = isl.last_offspring.replaced
-            else:
-                info, parent, mate, replaced = self._report_baseline(isl)
+        robot = self.island
+        if self.genome is not None:  # a whole lifetime ends: report it
+            took = robot.report(self.score)
+            # the slot taken (the paper's and (mu+1)-online's report), or 0 when
+            # an mEDEA/MONEE robot adopted a genome (its report says whether)
+            replaced = (0 if took else None) if isinstance(took, bool) else took
+            info, (parent, mate) = self.info, self.parents
             sim = info.mate_similarity
             self._log({"robot": self.robot, "tick": self.eval_start, "score": self.score,
                        "genome_size": len(self.genome), "hidden": self.genome.n_nodes,
@@ -267,37 +259,35 @@ class RobotBrain:
                        "mate_similarity": None if sim is None or math.isnan(sim) else sim,
                        "parent_hidden_ids": None if parent is None else list(parent.hidden_ids),
                        "mate_hidden_ids": None if mate is None else list(mate.hidden_ids),
-                       "migrations": isl.migrations, "replaced": replaced})
-        if self.checkpoint is not None:
-            save_checkpoint(self.checkpoint, isl, tick)
-        self._snapshot, self._snapshot_tick = isl.state(), tick
-        pop = isl.population
-        self.genome = isl.next_offspring()
-        if self.algorithm == "paper":
-            info = isl.last_offspring
-            self.parents = (pop[info.parent], None if info.mate is None else pop[info.mate])
-        self.network = Network(self.genome, layout=self.endpoint.layout)
+                       "migrations": robot.migrations, "replaced": replaced})
+        self.save(tick)
+        self._snapshot, self._snapshot_tick = robot.state(), tick
+        self._next_lifetime(tick)
+
+    def _next_lifetime(self, tick: int) -> None:
+        """The genome of the coming lifetime: the offspring a restored robot
+        still holds (its evaluation was cut off), else ``next_offspring()``;
+        its parents (by serial) and info are kept for its row."""
+        robot = self.island
+        held = getattr(robot, "active", None) if self._restored else None
+        self._restored = False
+        self.genome = held if held is not None else robot.next_offspring()
+        members = dict(zip(robot.serials, robot.population, strict=True))
+        serials = robot.active_parents or ()
+        self.parents = (members.get(serials[0]) if serials else None,
+                        members.get(serials[1]) if len(serials) > 1 else None)
+        self.info = robot.last_offspring
+        self.network = Network(self.genome, layout=self.endpoint.layout,
+                               output_bias=self.output_bias)
         self.score = 0.0
         self.eval_start = tick
 
-    def _report_baseline(self, robot: Any) -> tuple[Any, Genome | None, Genome | None,
-                                                    int | None]:
-        """Report a baseline's lifetime; (offspring info, parent, mate, replaced) for
-        its ``evaluations.jsonl`` row. Parents are members named by serial (an
-        mEDEA/MONEE robot's is its active genome; none while inactive); replaced:
-        the slot taken ((mu+1)-online), 0 when mEDEA/MONEE adopted a genome."""
-        info = robot.last_offspring
-        members = dict(zip(robot.serials, robot.population, strict=True))
-        parent = members.get(info.parent)
-        mate = None if info.mate is None else members.get(info.mate)
-        took = robot.report(self.score)
-        replaced = took if self.algorithm == "mu1-online" else (0 if took else None)
-        return info, parent, mate, replaced
+    def _migrate(self, e: Any) -> str:
+        """A migration encounter (emigrant/immigrate through the exchange protocol)."""
+        return self.endpoint.exchange(e.xid, e.peer, e.initiator, e.key or None)
 
-    def _meet(self, e: Any) -> str:
-        """One encounter of a baseline robot; its outcome (``"none"``: (mu+1)-online)."""
-        if self.algorithm == "mu1-online":
-            return "none"
+    def _broadcast(self, e: Any) -> str:
+        """A broadcast encounter: send ours, keep what the peer sent (broadcast/receive)."""
         robot = self.island
         outcome, heard = self.endpoint.broadcast(e.xid, e.peer, robot.broadcast(self.score),
                                                  e.key or None)
@@ -317,14 +307,12 @@ class RobotBrain:
         if self.offset is None:
             self._align(p.tick)
         self.last_tick = p.tick + self.offset
+        self.endpoint.tick = self.last_tick  # what a peer's record can claim by now
         self.score += p.points
-        if self.algorithm == "mu1-online":
+        if self._encounter is None:
             self.endpoint.pump(0.0)  # nothing is expected: drop what a peer sends anyway
         for e in p.encounters:
-            if self.algorithm == "paper":
-                outcome = self.endpoint.exchange(e.xid, e.peer, e.initiator, e.key or None)
-            else:
-                outcome = self._meet(e)
+            outcome = "none" if self._encounter is None else self._encounter(e)
             self.exchanges[outcome] = self.exchanges.get(outcome, 0) + 1
         if p.tick % self.eval_ticks == 0:
             self._boundary(self.last_tick)

@@ -71,7 +71,18 @@ class ImmigrationLimits:
       can earn), a record must be one a robot can earn in the periods it
       claims: ``min_score <= own_score <= max_score`` and
       ``min_score * w <= offspring_score_sum <= max_score * w`` for its
-      ``offspring_weight_sum`` w (so its fitness is within the score range).
+      ``offspring_weight_sum`` w (so its fitness is within the score range);
+    - record weight: with ``offspring_weight`` (the largest weight one
+      evaluated offspring adds to a parent's record) and ``eval_ticks`` set, at
+      swarm time ``tick`` a member can have been a parent in at most
+      ``tick // eval_ticks + 1`` evaluations since it joined the swarm (one
+      offspring is evaluated per period on the one island a member is on), so
+      ``w <= start_weight + (tick // eval_ticks + 1) * offspring_weight``
+      (``start_weight``: the heaviest record the swarm started with); a larger
+      weight would make a record immortal (Formula 2 would hardly move);
+    - a broadcast score (mEDEA/MONEE: the sender's score of its lifetime so
+      far): with ``max_rate`` (points per tick) and ``eval_ticks`` set, at most
+      what the ticks of the current period so far can give, plus one point.
     """
 
     max_growth: float = 4.0
@@ -81,6 +92,10 @@ class ImmigrationLimits:
     max_genes: int = 4096
     max_score: float | None = None
     min_score: float = 0.0
+    eval_ticks: int | None = None
+    offspring_weight: float | None = None
+    start_weight: float = 0.0
+    max_rate: float | None = None
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.max_growth) and self.max_growth >= 1.0):
@@ -91,14 +106,45 @@ class ImmigrationLimits:
         if self.max_score is not None and not (math.isfinite(self.max_score)
                                                and self.max_score >= self.min_score):
             raise ValueError("ImmigrationLimits.max_score must be finite and >= min_score")
+        if self.eval_ticks is not None and not (isinstance(self.eval_ticks, int)
+                                                and self.eval_ticks >= 1):
+            raise ValueError("ImmigrationLimits.eval_ticks must be a positive integer")
+        for name in ("offspring_weight", "start_weight", "max_rate"):
+            v = getattr(self, name)
+            if v is not None and not (math.isfinite(v) and v >= 0):
+                raise ValueError(f"ImmigrationLimits.{name} must be finite and >= 0")
 
-    def check(self, genome: Genome, record: Any, island: Island) -> str | None:
-        """Why ``genome``/``record`` may not immigrate into ``island``, or None."""
+    def max_weight(self, tick: int | None) -> float | None:
+        """The largest ``offspring_weight_sum`` a record can have at swarm time ``tick``."""
+        if tick is None or self.eval_ticks is None or self.offspring_weight is None:
+            return None
+        return self.start_weight + (max(0, int(tick)) // self.eval_ticks + 1) \
+            * self.offspring_weight
+
+    def max_broadcast_score(self, tick: int | None) -> float | None:
+        """The most points a lifetime can have earned by world tick ``tick``: its
+        period's ticks so far (``((tick - 1) mod eval_ticks) + 1``; evaluations
+        are aligned on world ticks, docs/spec.md §4.2) at ``max_rate``, plus one."""
+        if tick is None or self.eval_ticks is None or self.max_rate is None:
+            return self.max_score
+        elapsed = (int(tick) - 1) % self.eval_ticks + 1
+        bound = self.max_rate * elapsed + 1.0
+        return bound if self.max_score is None else min(bound, self.max_score)
+
+    def check(self, genome: Genome, record: Any, island: Island,
+              tick: int | None = None) -> str | None:
+        """Why ``genome``/``record`` may not immigrate into ``island`` at swarm
+        time ``tick``, or None."""
         why = self._size(genome, island)
         if why is not None:
             return why
+        w = record.offspring_weight_sum
+        most = self.max_weight(tick)
+        if most is not None and w > most * (1.0 + 1e-9):
+            return (f"record weight {w} impossible by tick {tick} (at most {most} in "
+                    f"{tick // self.eval_ticks + 1} periods)")
         if self.max_score is not None:
-            lo, hi, w = self.min_score, self.max_score, record.offspring_weight_sum
+            lo, hi = self.min_score, self.max_score
             slack = 1e-9 * max(1.0, abs(hi), abs(lo)) * (1.0 + w)
             if not lo <= record.own_score <= hi:
                 return f"own score {record.own_score} outside [{lo}, {hi}]"
@@ -107,15 +153,18 @@ class ImmigrationLimits:
                         f"in {w} periods")
         return None
 
-    def check_broadcast(self, genome: Genome, score: float, robot: Any) -> str | None:
+    def check_broadcast(self, genome: Genome, score: float, robot: Any,
+                        tick: int | None = None) -> str | None:
         """Why a broadcast genome with ``score`` (its sender's score of one lifetime
-        so far) may not reach ``robot``, or None. An inactive robot has no member
-        to measure against: only the ceiling ``max_genes`` bounds it then."""
+        so far) may not reach ``robot`` at tick ``tick``, or None. An inactive
+        robot has no member to measure against: only the ceiling ``max_genes``
+        bounds it then."""
         why = self._size(genome, robot)
         if why is not None:
             return why
-        if self.max_score is not None and not self.min_score <= score <= self.max_score:
-            return f"own score {score} outside [{self.min_score}, {self.max_score}]"
+        hi = self.max_broadcast_score(tick)
+        if hi is not None and not self.min_score <= score <= hi:
+            return f"own score {score} outside [{self.min_score}, {hi}] by tick {tick}"
         return None
 
     def _size(self, genome: Genome, robot: Any) -> str | None:
@@ -182,6 +231,9 @@ class Endpoint:
         self.refused = 0  # valid immigrants refused by the EA limits
         self.refusals: dict[str, int] = {}  # ... by kind ("size", "record")
         self.heard: dict[int, Message] = {}  # broadcasts received, until broadcast() returns
+        #: swarm time now (the brain sets it each percept): records and scores
+        #: are judged by what could have been earned by then
+        self.tick: int | None = None
         self._warn = LogLimiter(log)
 
     @property
@@ -307,7 +359,7 @@ class Endpoint:
 
     def _refuse(self, ex: _Exchange, msg: Message) -> bool:
         """Apply the EA limits; on refusal abort the exchange and count it."""
-        why = self.immigration.check(msg.genome, msg.record, self.island)
+        why = self.immigration.check(msg.genome, msg.record, self.island, self.tick)
         if why is None:
             return False
         self._refused(ex, "immigrant", why)
@@ -317,7 +369,7 @@ class Endpoint:
 
     def _refused(self, ex: _Exchange, what: str, why: str) -> None:
         self.refused += 1
-        kind = "size" if why.startswith("genome") else "record"
+        kind = "size" if why.startswith("genome") else "record"  # score and weight: record
         self.refusals[kind] = self.refusals.get(kind, 0) + 1
         self._warn.warning("exchange %d: refused the %s from %s: %s", ex.xid, what, ex.peer, why)
 
@@ -368,7 +420,7 @@ class Endpoint:
         if msg.kind == "abort":
             self._finish(ex, "silent")
         elif msg.kind == "broadcast":
-            why = self.immigration.check_broadcast(msg.genome, msg.score, self.island)
+            why = self.immigration.check_broadcast(msg.genome, msg.score, self.island, self.tick)
             if why is None:
                 self.heard[ex.xid] = msg
                 self._finish(ex, "done")

@@ -23,7 +23,14 @@ import time
 from pathlib import Path
 from typing import Any
 
-from swarmevo.distributed.api import island_params, robot_seed, starting_robot
+from swarmevo.distributed.api import (
+    arena_config,
+    read_start,
+    robot_seed,
+    robot_settings,
+    treatment_settings,
+)
+from swarmevo.distributed.brain import load_checkpoint
 from swarmevo.distributed.security import (
     KeyPair,
     SwarmFile,
@@ -31,6 +38,7 @@ from swarmevo.distributed.security import (
     check_loopback,
     make_keys,
 )
+from swarmevo.errors import SwarmError
 
 __all__ = ["Swarm", "SwarmFailed", "free_port", "swarm", "swarm_keys"]
 
@@ -153,29 +161,37 @@ def swarm_keys(out: str | Path, robots: int) -> Path:
     return keys
 
 
-def _check_inputs(robots: int, seed: int, robot_kwargs: dict[str, Any], out: Path,
+def _robot_options(robot_kwargs: dict[str, Any]) -> dict[str, Any]:
+    """The robots' keyword arguments with their ``[ea]`` settings resolved
+    once (``ea`` and the loose keys of the same names) into one ``ea`` table,
+    so every robot process gets the same validated settings."""
+    from swarmevo.algorithms.settings import EASettings
+
+    rest = {k: v for k, v in robot_kwargs.items() if k not in EASettings.model_fields}
+    keys = {k: v for k, v in robot_kwargs.items() if k in EASettings.model_fields}
+    settings = robot_settings(rest.pop("ea", None), **keys)
+    return {**rest, "ea": settings.model_dump(mode="json")}
+
+
+def _check_inputs(robots: int, options: dict[str, Any], out: Path,
                   arena: dict[str, Any] | None) -> None:
     """What would make the server or every robot die at once, found before anything starts."""
     if robots < 1:
-        raise ValueError("--robots must be at least 1")
-    from swarmevo.arena.config import ArenaConfig
-
-    ArenaConfig(**{**(arena or {}), "n_robots": robots})
-    params = island_params(**{k: robot_kwargs[k] for k in (
-        "mu", "network", "structural", "recombination", "similarity_window")
-        if k in robot_kwargs})
-    population = robot_kwargs.get("population")
+        raise SwarmError("--robots must be at least 1")
+    arena_config(arena, robots)
+    settings = robot_settings(options["ea"])
+    algorithm = options.get("algorithm", "paper")
+    fingerprint = treatment_settings(settings, algorithm, options.get("network", "H"),
+                                     options.get("structural", True),
+                                     options.get("recombination", True))
+    population = options.get("population")
     if population is not None and not Path(population).is_file():
-        raise FileNotFoundError(f"population file {population} does not exist")
-    eval_ticks = robot_kwargs.get("eval_ticks", 2500)
-    if not isinstance(eval_ticks, int) or eval_ticks < 1:
-        raise ValueError("--eval-ticks must be a positive integer")
-    settings = {k: robot_kwargs[k] for k in (
-        "mu1_reevaluation", "mu1_sigma_init", "monee_tournament") if k in robot_kwargs}
-    for k in range(robots):
-        starting_robot(robot_kwargs.get("algorithm", "paper"), population, robot_seed(seed, k),
-                       params, k, robot_kwargs.get("hidden", 5),
-                       out / f"robot-{k}.checkpoint.json", **settings)
+        raise SwarmError(f"population file {population} does not exist")
+    read_start(population, algorithm, settings)
+    for k in range(robots):  # a checkpoint to resume from must fit these settings
+        ckpt = Path(options.get("checkpoint") or out / f"robot-{k}.checkpoint.json")
+        if ckpt.exists():
+            load_checkpoint(ckpt, algorithm, fingerprint)
 
 
 class _Signalled(Exception):
@@ -193,7 +209,9 @@ def swarm(*, robots: int = 4, seed: int = 0, ticks: int | None = None,
     Robot ``k`` gets seed ``robot_seed(seed, k)`` and writes
     ``OUT/robot-k.{log,json,checkpoint.json,evaluations.jsonl}``; the server
     writes ``OUT/server.log`` and ``OUT/server-summary.json``. Other keyword
-    arguments go to every :func:`~swarmevo.distributed.api.robot`.
+    arguments go to every :func:`~swarmevo.distributed.api.robot` (``ea`` and
+    the ``[ea]`` keys are resolved here, once, and checked with the arena,
+    the population file and any checkpoints to resume before anything starts).
     Returns the server summary, each process's exit code and ``failed``: the
     processes that ended with an error (empty when all went well).
     """
@@ -202,7 +220,8 @@ def swarm(*, robots: int = 4, seed: int = 0, ticks: int | None = None,
         check_address(bind, "--bind", bind=True)
         if insecure:
             check_loopback(bind, "--bind")
-    _check_inputs(robots, seed, robot_kwargs, out, arena)
+    options = _robot_options(robot_kwargs)
+    _check_inputs(robots, options, out, arena)
     if not insecure:
         swarm_keys(out, robots)
     (out / "server-summary.json").unlink(missing_ok=True)  # a previous run's
@@ -220,7 +239,7 @@ def swarm(*, robots: int = 4, seed: int = 0, ticks: int | None = None,
             s.start_server(seed=seed, ticks=ticks, realtime=realtime, rate=rate, robots=robots,
                            arena=arena)
             for k in range(robots):
-                s.start_robot(k, seed=robot_seed(seed, k), **robot_kwargs)
+                s.start_robot(k, seed=robot_seed(seed, k), **options)
             try:
                 deadline = None if timeout is None else time.monotonic() + timeout
                 while s.server.poll() is None:

@@ -31,6 +31,7 @@ import numpy as np
 import zmq
 
 from swarmevo.distributed.security import check_address
+from swarmevo.errors import SwarmError
 
 __all__ = ["ScenePublisher", "VERSION"]
 
@@ -44,7 +45,7 @@ class ScenePublisher:
     def __init__(self, address: str, context: zmq.Context, rate: float = 60.0) -> None:
         check_address(address, "--publish", bind=True)
         if not 0 < rate <= 1000:
-            raise ValueError(f"--publish-rate must be in (0, 1000], got {rate:g}")
+            raise SwarmError(f"--publish-rate must be in (0, 1000], got {rate:g}")
         self.interval = 1.0 / rate
         self.sock = context.socket(zmq.PUB)
         self.sock.setsockopt(zmq.LINGER, 0)
@@ -53,7 +54,7 @@ class ScenePublisher:
             self.sock.bind(address)
         except zmq.ZMQError as e:
             self.sock.close(0)
-            raise ValueError(f"cannot publish on {address}: {e.strerror}") from None
+            raise SwarmError(f"cannot publish on {address}: {e.strerror}") from None
         self.address = self.sock.getsockopt_string(zmq.LAST_ENDPOINT)
         self._next = 0.0
         self._scores: np.ndarray | None = None

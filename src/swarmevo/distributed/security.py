@@ -33,6 +33,8 @@ from typing import Any
 
 import zmq
 
+from swarmevo.errors import SwarmError
+
 __all__ = [
     "KEY_FORMAT",
     "SWARM_FORMAT",
@@ -56,7 +58,7 @@ _NAME = re.compile(r"^[A-Za-z0-9_.-]{1,64}$")
 
 def _check_z85(value: Any, what: str) -> str:
     if not isinstance(value, str) or not _Z85.match(value):
-        raise ValueError(f"{what} is not a CURVE key (40 Z85 characters)")
+        raise SwarmError(f"{what} is not a CURVE key (40 Z85 characters)")
     return value
 
 
@@ -71,7 +73,7 @@ class KeyPair:
     @classmethod
     def generate(cls, name: str) -> KeyPair:
         if not _NAME.match(name):
-            raise ValueError(f"member name {name!r}: use 1-64 letters, digits, '_', '.', '-'")
+            raise SwarmError(f"member name {name!r}: use 1-64 letters, digits, '_', '.', '-'")
         public, secret = zmq.curve_keypair()
         return cls(name, public.decode("ascii"), secret.decode("ascii"))
 
@@ -91,11 +93,11 @@ class KeyPair:
         d = _read_json(path, KEY_FORMAT, "key file")
         name = d.get("name")
         if not isinstance(name, str) or not _NAME.match(name):
-            raise ValueError(f"{path}: key file has no valid name")
+            raise SwarmError(f"{path}: key file has no valid name")
         public = _check_z85(d.get("public"), f"{path}: public key")
         secret = _check_z85(d.get("secret"), f"{path}: secret key")
         if zmq.curve_public(secret.encode("ascii")).decode("ascii") != public:
-            raise ValueError(f"{path}: the public key does not belong to the secret key")
+            raise SwarmError(f"{path}: the public key does not belong to the secret key")
         return cls(name, public, secret)
 
 
@@ -119,26 +121,26 @@ class SwarmFile:
         server = _check_z85(d.get("server"), f"{path}: server key")
         robots = d.get("robots")
         if not isinstance(robots, dict) or not robots:
-            raise ValueError(f"{path}: swarm file lists no robots")
+            raise SwarmError(f"{path}: swarm file lists no robots")
         for name, key in robots.items():
             if not _NAME.match(str(name)):
-                raise ValueError(f"{path}: robot name {name!r} is not valid")
+                raise SwarmError(f"{path}: robot name {name!r} is not valid")
             _check_z85(key, f"{path}: key of robot {name}")
         if len(set(robots.values())) != len(robots) or server in robots.values():
-            raise ValueError(f"{path}: a key is listed twice")
+            raise SwarmError(f"{path}: a key is listed twice")
         return cls(server, dict(robots))
 
 
 def _read_json(path: str | Path, fmt: str, what: str) -> dict:
     p = Path(path)
     if not p.is_file():
-        raise FileNotFoundError(f"{what} {p} does not exist")
+        raise SwarmError(f"{what} {p} does not exist")
     try:
         d = json.loads(p.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
-        raise ValueError(f"{p}: not a readable {what}: {e}") from None
+        raise SwarmError(f"{p}: not a readable {what}: {e}") from None
     if not isinstance(d, dict) or d.get("format") != fmt or d.get("v") != 1:
-        raise ValueError(f"{p}: not a {what} (format {fmt!r}, version 1)")
+        raise SwarmError(f"{p}: not a {what} (format {fmt!r}, version 1)")
     return d
 
 
@@ -151,15 +153,15 @@ def make_keys(out: str | Path, robots: int | list[str], *, force: bool = False) 
     """
     names = [f"robot-{k}" for k in range(robots)] if isinstance(robots, int) else list(robots)
     if not names:
-        raise ValueError("a swarm needs at least one robot")
+        raise SwarmError("a swarm needs at least one robot")
     if len(set(names)) != len(names) or "server" in names:
-        raise ValueError("robot names must be unique and not 'server'")
+        raise SwarmError("robot names must be unique and not 'server'")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     paths = {"server": out / "server.key", **{n: out / f"{n}.key" for n in names}}
     existing = [str(p) for p in [*paths.values(), out / "swarm.json"] if p.exists()]
     if existing and not force:
-        raise ValueError(f"{existing[0]} exists; pass force (--force) to replace the keys")
+        raise SwarmError(f"{existing[0]} exists; pass force (--force) to replace the keys")
     pairs = {n: KeyPair.generate(n) for n in paths}
     for n, p in paths.items():
         pairs[n].save(p)
@@ -185,22 +187,22 @@ def check_address(address: str, what: str, *, bind: bool) -> str:
     a server that never answers).
     """
     if not isinstance(address, str):
-        raise ValueError(f"{what}: address must be a string")
+        raise SwarmError(f"{what}: address must be a string")
     if address.startswith("ipc://") and len(address) > 6:
         return address
     m = _TCP.match(address)
     if m is None:
-        raise ValueError(f"{what} {address!r}: expected tcp://HOST:PORT or ipc://PATH")
+        raise SwarmError(f"{what} {address!r}: expected tcp://HOST:PORT or ipc://PATH")
     host, port = m.group(1).strip("[]"), m.group(2)
     if port == "*" and not bind:
-        raise ValueError(f"{what} {address!r}: a port number is needed to connect")
+        raise SwarmError(f"{what} {address!r}: a port number is needed to connect")
     if port != "*" and not (0 if bind else 1) <= int(port) <= 65535:
-        raise ValueError(f"{what} {address!r}: port out of range")
+        raise SwarmError(f"{what} {address!r}: port out of range")
     if not bind or host != "*":
         try:
             socket.getaddrinfo(host, None)
         except OSError:
-            raise ValueError(f"{what} {address!r}: unknown host {host!r}") from None
+            raise SwarmError(f"{what} {address!r}: unknown host {host!r}") from None
     return address
 
 
@@ -221,7 +223,7 @@ def is_loopback(address: str) -> bool:
 
 def check_loopback(address: str, what: str) -> None:
     if not is_loopback(address):
-        raise ValueError(f"--insecure is only allowed on loopback; {what} is {address} "
+        raise SwarmError(f"--insecure is only allowed on loopback; {what} is {address} "
                          "(make keys with `swarmevo keys` instead)")
 
 
@@ -297,19 +299,19 @@ def resolve_security(*, key: str | Path | None, swarm: str | Path | None, insecu
     """
     if insecure:
         if key is not None or swarm is not None:
-            raise ValueError("--insecure cannot be combined with --key/--swarm")
+            raise SwarmError("--insecure cannot be combined with --key/--swarm")
         for what, address in addresses.items():
             if address is not None:
                 check_loopback(address, what)
         return Security()
     if key is None or swarm is None:
-        raise ValueError("no keys: pass --key and --swarm (make them with `swarmevo keys`), "
+        raise SwarmError("no keys: pass --key and --swarm (make them with `swarmevo keys`), "
                          "or --insecure on loopback")
     pair, members = KeyPair.load(key), SwarmFile.load(swarm)
     robots = frozenset(members.robots.values())
     if role == "server":
         if pair.public != members.server:
-            raise ValueError(f"{key} is not the server key listed in {swarm}")
+            raise SwarmError(f"{key} is not the server key listed in {swarm}")
     elif pair.public not in robots:
-        raise ValueError(f"{key} ({pair.name}) is not a robot of {swarm}")
+        raise SwarmError(f"{key} ({pair.name}) is not a robot of {swarm}")
     return Security(pair, members.server, robots)

@@ -63,6 +63,7 @@ from swarmevo.arena.config import ArenaConfig
 from swarmevo.distributed import world_protocol as wp
 from swarmevo.distributed.logs import LogLimiter
 from swarmevo.distributed.security import Security, check_address
+from swarmevo.errors import SwarmError
 
 __all__ = ["ArenaServer", "seed_router_ids"]
 
@@ -137,7 +138,7 @@ class ArenaServer:
             self.sock.bind(bind)
         except zmq.ZMQError as e:
             self._close()
-            raise ValueError(f"cannot listen on {bind}: {e.strerror}") from None
+            raise SwarmError(f"cannot listen on {bind}: {e.strerror}") from None
         self.address = self.sock.getsockopt_string(zmq.LAST_ENDPOINT)
         try:  # after the bind: a busy address is reported before anything compiles
             if publish is not None:

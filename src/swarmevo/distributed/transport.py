@@ -33,6 +33,7 @@ import zmq
 
 from swarmevo.distributed.logs import LogLimiter
 from swarmevo.distributed.security import Security, check_address
+from swarmevo.errors import SwarmError
 
 __all__ = ["InProcessHub", "InProcessTransport", "Transport", "ZmqTransport"]
 
@@ -182,7 +183,7 @@ class ZmqTransport(Transport):
             self._pull.bind(bind)
         except zmq.ZMQError as e:
             self._close_sockets()
-            raise ValueError(f"cannot listen on {bind}: {e.strerror}") from None
+            raise SwarmError(f"cannot listen on {bind}: {e.strerror}") from None
         bound = self._pull.getsockopt_string(zmq.LAST_ENDPOINT)
         # A wildcard bind is reachable under another name; the caller says which.
         self.address = advertise if advertise is not None else bound

@@ -22,6 +22,7 @@ import zmq
 from swarmevo.distributed import world_protocol as wp
 from swarmevo.distributed.logs import LogLimiter
 from swarmevo.distributed.security import Security, check_address
+from swarmevo.errors import SwarmError
 
 __all__ = ["ArenaClient", "Encounter", "Percept", "World", "WorldGone", "WorldRestarted",
            "routing_id"]
@@ -146,7 +147,7 @@ class ArenaClient(World):
             self.sock.connect(address)
         except zmq.ZMQError as e:
             self.sock.close(linger=0)
-            raise ValueError(f"cannot connect to {address}: {e.strerror}") from None
+            raise SwarmError(f"cannot connect to {address}: {e.strerror}") from None
         self.robot: int | None = None
         self.session: str | None = None
         self.max_rate: float | None = None

@@ -105,13 +105,13 @@ def build_islands(exp: Experiment, t: Treatment, spec: RunSpec, n_robots: int,
                   start: Populations | None) -> list:
     """One robot per arena robot, of the treatment's algorithm (swarmevo.algorithms.registry):
     robot ``r`` starts from island ``r`` of ``start`` (round-robin) or random genomes."""
-    from swarmevo.algorithms.registry import make_robot
+    from swarmevo.algorithms.registry import make_robot, start_island
 
     robots = []
     for r in range(n_robots):
         given = None
         if start is not None:
-            given = start[r % len(start)]
+            given = start[start_island(r, len(start))]
             _check_start(exp, t, given[0])
         robots.append(make_robot(t.algorithm, exp.ea, t.network, t.structural, t.recombination,
                                  spec.rng(exp.seed, POPULATION, r),

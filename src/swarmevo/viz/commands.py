@@ -130,6 +130,7 @@ class Setup:
 def make_setup(*, experiment: str | None = None, treatment: str | None = None,
                population: str | Path | None = None, seed: int = 0) -> Setup:
     """Resolve the options shared by ``render`` and ``animate`` (see module docstring)."""
+    from swarmevo.algorithms.registry import start_island
     from swarmevo.arena.config import ArenaConfig
     from swarmevo.arena.schedule import Change
     from swarmevo.genome import Genome
@@ -173,7 +174,7 @@ def make_setup(*, experiment: str | None = None, treatment: str | None = None,
         # robot i runs island i, cycling when there are fewer islands than robots,
         # as the runner does when it builds islands from a starting population
         best = best_members(islands)
-        genomes = [best[r % len(best)].genome for r in range(n_robots)]
+        genomes = [best[start_island(r, len(best))].genome for r in range(n_robots)]
         label += f", best of {Path(population).name}"
     else:
         rng = np.random.default_rng(seed)
