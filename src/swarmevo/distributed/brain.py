@@ -104,14 +104,26 @@ def load_checkpoint(path: str | Path, algorithm: str,
         raise SwarmError(f"{path}: the checkpoint holds no robot state; resume it with the "
                          "version that wrote it, or start without it")
     if settings is not None and meta.get("settings") != settings:
-        saved = meta.get("settings") if isinstance(meta.get("settings"), dict) else {}
-        keys = sorted(k for k in set(saved) | set(settings) if saved.get(k) != settings.get(k))
+        keys = _differ(meta.get("settings"), settings)
         raise SwarmError(f"{path} was written under other settings ({', '.join(keys)[:200]} "
                          "differ); use the same settings or another --checkpoint")
     robot = robot_state_from_dict(meta["state"], f"{path}: state")
     if algorithm_of(robot) != algorithm:
         raise SwarmError(f"{path}: its state is not of algorithm {algorithm!r}")
     return robot
+
+
+def _differ(saved: Any, settings: dict[str, Any]) -> list[str]:
+    """The keys (``ea.mu``, ``network``) whose values differ."""
+    saved = saved if isinstance(saved, dict) else {}
+    out = []
+    for k in sorted(set(saved) | set(settings), key=str):
+        a, b = saved.get(k), settings.get(k)
+        if isinstance(a, dict) and isinstance(b, dict):
+            out += [f"{k}.{sub}" for sub in _differ(a, b)]
+        elif a != b:
+            out.append(str(k))
+    return out
 
 
 def checkpoint_tick(path: str | Path) -> int:

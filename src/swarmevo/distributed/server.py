@@ -13,6 +13,11 @@ step.
 - realtime: ``rate`` ticks per second; a robot that is late is driven by its
   last command; a robot silent for ``robot_timeout`` is dropped.
 
+A command counts only for a tick the protocol allows at that moment: the
+current tick (realtime: the current one or an earlier one); one for a tick to
+come is garbage, so no member can claim to have acted ahead and keep its
+slot without acting.
+
 Who may join (docs/wire-format.md, "Security"): with ``security`` (a
 :class:`~swarmevo.distributed.security.Security` with keys) the ROUTER is a
 CURVE server and only robots whose public key is in the swarm file get
@@ -269,13 +274,25 @@ class ArenaServer:
             self._by_id.pop(identity, None)
             self.slots[r] = _Slot()
         else:  # act
-            s = self.slots[r]
-            if m["tick"] >= s.acted or self.realtime:
-                s.command = np.array(m["motors"], dtype=np.float64)
-                if m["tick"] > s.acted:
-                    s.good += 1
-                s.acted = max(s.acted, m["tick"])
-                s.acted_at = now
+            self._act(identity, self.slots[r], m["tick"], m["motors"], now)
+
+    def _act(self, identity: bytes, s: _Slot, tick: int, motors: list, now: float) -> None:
+        """A motor command, taken only for a tick the protocol allows now: the
+        current tick (lockstep), or the current or an earlier one (realtime: the
+        newest command drives the robot, late or not). A command for a tick that
+        has not come is garbage: nobody can act ahead of the world, so nobody
+        can hold a slot by claiming to have acted on ticks to come."""
+        t = self.batch.tick
+        if tick > t:
+            return self._garbage(identity, f"act for tick {tick}, the world is at tick {t}")
+        if tick < t and not self.realtime:
+            return  # a late duplicate (a reconnect): the world has gone on
+        if tick >= s.acted or self.realtime:
+            s.command = np.array(motors, dtype=np.float64)
+            if tick > s.acted:
+                s.good += 1
+            s.acted = max(s.acted, tick)
+            s.acted_at = now
 
     @staticmethod
     def _is_hello(data: bytes) -> bool:

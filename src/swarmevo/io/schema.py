@@ -335,7 +335,7 @@ Address = Annotated[str, Strict(), Field(min_length=1, max_length=MAX_ADDRESS)]
 # the peer's authenticated key, "" when the world runs insecure
 PeerKey = Annotated[str, Strict(), Field(max_length=0)] | Annotated[
     str, Strict(), Field(min_length=KEY_LEN, max_length=KEY_LEN)]
-Tick = Annotated[int, Strict()]
+Tick = Annotated[int, Strict(), Field(ge=0, le=MAX_COUNT)]  # the server bounds it further
 
 
 class _World(_Model):
