@@ -216,6 +216,47 @@ def test_a_member_gone_silent_loses_its_lease_long_before_robot_timeout(make_swa
         assert f"robot {k} dropped" not in text(s.out / "server.log")
 
 
+def test_a_member_acting_for_a_tick_to_come_squats_no_slot(make_swarm):
+    """One act for tick 2^62 used to make a member never late and never dropped
+    (slots full, every encounter with it a timeout); now it is garbage: the
+    member, heartbeating but not acting on the world's tick, loses its slot and
+    the next member gets it."""
+    s = make_swarm()
+    s.start_server(seed=3, ticks=None, robots=2, arena={**ARENA, "n_robots": 2}, wait_for=1,
+                   robot_timeout=2.0, ban_seconds=60.0)
+    s.start_robot(0, seed=robot_seed(3, 0), **robot_kwargs())
+    rows = s.out / "robot-0.evaluations.jsonl"
+    wait_for(lambda: len(read_jsonl(rows)) >= 1, 90, "the world to tick")
+    ctx = zmq.Context()
+    try:
+        squatter = client(ctx, s.bind)
+        squatter.send(HELLO)
+        got: list[dict] = []
+        wait_for(lambda: got.extend(replies(squatter, 0.2)) or any(
+            m["t"] == "welcome" for m in got), 30, "the squatter's welcome")
+        squatter.send(wp.encode("act", tick=2**62, motors=[0.0, 0.0]))
+        dropped = "robot 1 dropped"
+
+        def heartbeat_until_dropped() -> bool:
+            squatter.send(HELLO)
+            replies(squatter, 0.2)
+            return dropped in text(s.out / "server.log")
+
+        wait_for(heartbeat_until_dropped, 60, "the squatter to lose its slot")
+        newcomer = client(ctx, s.bind)
+        newcomer.send(HELLO)
+        seen: list[dict] = []
+        wait_for(lambda: seen.extend(replies(newcomer, 0.2)) or any(
+            m["t"] == "welcome" for m in seen), 30, "a welcome for the next member")
+    finally:
+        ctx.destroy(linger=0)
+        s.server.terminate()
+        s.wait_server(30)
+    summary = json.loads((s.out / "server-summary.json").read_text())
+    assert summary["garbage"] >= 1
+    assert "the world is at tick" in text(s.out / "server.log")
+
+
 def test_robots_survive_a_server_restart_and_resume_from_their_checkpoints(make_swarm):
     s = make_swarm()
     swarm_keys(s.out, 2)

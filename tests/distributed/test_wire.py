@@ -236,3 +236,57 @@ def test_fuzz_structured_fields(value, key):
     body = msgpack.unpackb(VALID, raw=False)
     body[key] = value
     _check(pack(body))
+
+
+# -- every algorithm's messages: broadcasts (mEDEA/MONEE) and the world's -----------------
+BROADCAST = encode(Message("broadcast", 5, "tcp://127.0.0.1:9", Genome.random(
+    np.random.default_rng(4)), score=3.5, serial=2))
+
+
+@settings(max_examples=800)
+@given(json_like, st.sampled_from(["genome", "score", "serial", "xid", "from", "v", "kind",
+                                   "record"]))
+def test_fuzz_broadcast_fields(value, key):
+    body = msgpack.unpackb(BROADCAST, raw=False)
+    body[key] = value
+    try:
+        msg = decode(pack(body))
+    except WireError:
+        return
+    if msg.kind == "broadcast":
+        assert math.isfinite(msg.score) and isinstance(msg.serial, int) and msg.serial >= 0
+        assert np.isfinite(msg.genome.link_weight).all() and msg.record is None
+
+
+WORLD = {
+    "robot": {"hello": {"migrate": "tcp://127.0.0.1:9", "slot": -1},
+              "act": {"tick": 3, "motors": [0.5, -0.5]}, "bye": {}},
+    "server": {"welcome": {"robot": 0, "tick": 0, "session": "s", "max_rate": 0.1},
+               "obs": {"tick": 1, "sensors": [0.0] * 12, "points": 1.0, "encounters": []},
+               "full": {}, "stop": {}},
+}
+
+
+@settings(max_examples=1500)
+@given(st.sampled_from([(side, t) for side, ts in WORLD.items() for t in ts]),
+       st.sampled_from(["t", "v", "tick", "motors", "migrate", "slot", "robot", "session",
+                        "max_rate", "sensors", "points", "encounters", "extra"]), json_like)
+def test_fuzz_world_messages(kind, key, value):
+    """A world message is either refused with ProtocolError or well formed: ticks are
+    counts (the server then takes an act only for its current tick), motors in [-1, 1]."""
+    from swarmevo.distributed import world_protocol as wp
+
+    side, t = kind
+    fields = {**WORLD[side][t], key: value}
+    try:
+        data = msgpack.packb({"t": t, "v": wp.VERSION, **fields}, use_bin_type=True)
+    except (OverflowError, TypeError, ValueError):
+        return
+    try:
+        m = wp.decode(data, side)
+    except wp.ProtocolError:
+        return
+    if "tick" in m:
+        assert isinstance(m["tick"], int) and 0 <= m["tick"] < 2**63
+    if m["t"] == "act":
+        assert all(math.isfinite(x) and -1.0 <= x <= 1.0 for x in m["motors"])
