@@ -374,11 +374,43 @@ def arena_server_cmd(
     """Run the foraging arena as a world for remote robot brains."""
     from swarmevo.distributed import arena_server
 
+    stopping = _process_logging("arena-server")
     result = arena_server(bind=bind, seed=seed, ticks=ticks, robots=robots, wait_for=wait_for,
                           realtime=realtime, rate=rate, robot_timeout=robot_timeout,
                           summary=summary, key=key, swarm=swarm, insecure=insecure,
-                          publish=publish, publish_rate=publish_rate)
+                          publish=publish, publish_rate=publish_rate,
+                          stop_when=stopping.is_set)
     typer.echo(json.dumps(result, default=str))
+    if stopping.is_set():
+        # what is kept: each robot's own checkpoint, never the world's state
+        typer.echo("interrupted: the world has stopped and told its robots to stop (each "
+                   "keeps its checkpoint); the world's own state is not kept, a new "
+                   "arena-server starts a new world from --seed", err=True)
+        raise typer.Exit(stopping.code)
+
+
+def _process_logging(role: str):
+    """Log lines (joins, drops, a progress line every 10 s) on stderr, and
+    Ctrl-C/SIGTERM as a flag the command's loop polls, so it stops through its
+    normal exit path (the server tells its robots; a robot writes its checkpoint)."""
+    import logging
+    import signal
+    import threading
+
+    if not logging.getLogger().handlers:
+        logging.basicConfig(level=logging.INFO, stream=sys.stderr,
+                            format=f"%(asctime)s {role} %(levelname)s %(message)s")
+    stopping = threading.Event()
+    stopping.code = 130  # type: ignore[attr-defined]  # the exit code: 130 Ctrl-C, 143 SIGTERM
+
+    def on_signal(signum: int, _frame: Any) -> None:
+        stopping.code = 143 if signum == signal.SIGTERM else 130  # type: ignore[attr-defined]
+        stopping.set()
+
+    if threading.current_thread() is threading.main_thread():
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, on_signal)
+    return stopping
 
 
 EA_HELP = "the [ea] settings: a TOML file (an experiment file's [ea] table, or a bare table of its keys)"
@@ -423,17 +455,25 @@ def robot(
     from swarmevo.distributed.world import WorldGone
 
     settings = _ea(ea, set_, eval_ticks)
+    stopping = _process_logging("robot")
     try:
         result = run_robot(connect=connect, ea=settings, population=population, seed=seed,
                            checkpoint=checkpoint, slot=slot, network=network,
                            structural=structural, recombination=recombination,
                            log_path=log_path, migrate_bind=migrate_bind,
                            migrate_advertise=migrate_advertise, max_ticks=max_ticks, key=key,
-                           swarm=swarm, insecure=insecure, algorithm=algorithm)
+                           swarm=swarm, insecure=insecure, algorithm=algorithm,
+                           stop_when=stopping.is_set)
     except WorldGone as exc:
         typer.echo(f"swarmevo: error: {exc}", err=True)
         raise typer.Exit(1) from None
     typer.echo(json.dumps(result, default=str))
+    if stopping.is_set():
+        kept = (f"its checkpoint {checkpoint} is kept (the offspring under evaluation "
+                "included): run the same command to resume" if checkpoint is not None else
+                "without --checkpoint its state is not kept")
+        typer.echo(f"interrupted: the robot has stopped; {kept}", err=True)
+        raise typer.Exit(stopping.code)
 
 
 @app.command()
@@ -463,7 +503,8 @@ def swarm(
     if population is not None:
         kwargs["population"] = str(population)
     result = run_swarm(robots=robots, seed=seed, ticks=ticks, out=out, realtime=realtime,
-                       insecure=insecure, **kwargs)
+                       insecure=insecure, progress=lambda line: typer.echo(line, err=True),
+                       **kwargs)
     typer.echo(json.dumps(result, default=str, indent=2))
     if result["failed"]:
         typer.echo(f"swarmevo: error: failed: {', '.join(result['failed'])} (logs in {out})",
@@ -471,6 +512,8 @@ def swarm(
         raise typer.Exit(1)
     stopped = [s for s in result["stopped_by"] if s in ("SIGTERM", "SIGINT")]
     if stopped:
+        typer.echo(f"interrupted: every process was stopped; the robots' checkpoints in {out} "
+                   "are kept: run the same command to resume", err=True)
         raise typer.Exit(143 if stopped[0] == "SIGTERM" else 130)
 
 

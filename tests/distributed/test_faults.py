@@ -99,16 +99,21 @@ def test_killed_robot_stops_alone_and_rejoins_from_its_checkpoint(make_swarm):
 
 @pytest.mark.slow
 def test_robot_killed_during_a_genome_exchange(make_swarm, tmp_path):
+    """Event-driven, so it holds on a loaded machine: the dead robot goes silent
+    and loses its slot by its lease (no heartbeat for 5 s), while a live robot,
+    heartbeating however slow it is, keeps its slot (robot_timeout is long); the
+    waits below are only there so that a bug fails instead of hanging."""
     script = tmp_path / "die_after_answer.py"
     script.write_text(DIE_AFTER_ANSWER)
     s = make_swarm()
-    s.start_server(seed=3, ticks=600, robots=4, arena=ARENA, robot_timeout=3.0)
+    s.start_server(seed=3, ticks=600, robots=4, arena=ARENA, robot_timeout=600.0, lease=5.0)
     for k in range(4):
         s.start_robot(k, script=str(script) if k == 3 else None, seed=robot_seed(3, k),
-                      **robot_kwargs())
-    assert s.wait_server(120) == 0
+                      **robot_kwargs(idle_timeout=600.0))
+    assert s.robots[3].wait(600) == 9  # it died right after sending its answer
+    assert s.wait_server(600) == 0
     for p in s.robots.values():
-        p.wait(30)
+        p.wait(120)
     assert s.robots[3].returncode == 9  # it died right after sending its answer
     assert [s.robots[k].returncode for k in range(3)] == [0, 0, 0]
     summary = json.loads((s.out / "server-summary.json").read_text())

@@ -123,3 +123,55 @@ def test_swarm_refuses_a_checkpoint_of_other_settings_before_starting_anything(t
     with pytest.raises(SwarmError, match="ea.mu"):
         swarm(robots=2, out=out, insecure=True, ea={"mu": 5})
     assert not (out / "server.log").exists()
+
+
+# -- progress and what Ctrl-C keeps -------------------------------------------------
+def test_progress_is_due_once_a_period():
+    from swarmevo.distributed.logs import Progress
+
+    clock = [0.0]
+    p = Progress(10.0, clock=lambda: clock[0])
+    seen = []
+    for t in range(0, 35):
+        clock[0] = float(t)
+        seen.append(p.due())
+    assert [t for t, d in enumerate(seen) if d] == [10, 20, 30]
+
+
+def test_the_swarm_progress_line_reads_what_the_processes_write(tmp_path):
+    from swarmevo.distributed.launcher import _progress_line
+
+    assert _progress_line(tmp_path, 2) == "swarm: not started; evaluations 0, 0"
+    (tmp_path / "server.log").write_text(
+        "t server swarmevo.distributed.server INFO tick 120 (50 ticks/s), 2 robots live\n"
+        "t server swarmevo.distributed.server INFO tick 640 (52 ticks/s), 2 robots live\n")
+    (tmp_path / "robot-1.evaluations.jsonl").write_text("{}\n{}\n{}\n")
+    assert _progress_line(tmp_path, 2) == "swarm: tick 640; evaluations 0, 3"
+
+
+def test_ctrl_c_on_the_server_says_that_only_the_robots_keep_their_state(tmp_path):
+    import signal
+    import time
+
+    from swarmevo.distributed.launcher import free_port
+
+    p = subprocess.Popen([sys.executable, "-m", "swarmevo.cli", "arena-server", "--insecure",
+                          "--bind", f"tcp://127.0.0.1:{free_port()}"],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         env=dict(os.environ, PYTHONUNBUFFERED="1"))
+    try:
+        lines = []
+        deadline = time.monotonic() + 120
+        while not any("arena server at" in line for line in lines):  # it logs as it goes
+            assert time.monotonic() < deadline and p.poll() is None, lines
+            lines.append(p.stderr.readline())
+        p.send_signal(signal.SIGINT)
+        out, err = p.communicate(timeout=60)
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.wait(10)
+    assert p.returncode == 130, err
+    assert "the world's own state is not kept" in err and "keeps its checkpoint" in err
+    assert "checkpoints are kept, run the same command" not in err
+    assert '"ticks": 0' in out

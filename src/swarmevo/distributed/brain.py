@@ -50,6 +50,7 @@ import numpy as np
 
 from swarmevo.algorithms.island import Island
 from swarmevo.distributed.exchange import Endpoint, robot_layout
+from swarmevo.distributed.logs import PROGRESS_SECONDS, Progress
 from swarmevo.distributed.world import World, WorldRestarted
 from swarmevo.errors import SwarmError
 from swarmevo.genome import Genome
@@ -192,7 +193,8 @@ class RobotBrain:
                  eval_ticks: int = 2500, checkpoint: str | Path | None = None,
                  log_path: str | Path | None = None, robot: int | None = None,
                  resume_tick: int = 0, output_bias: float = -0.5,
-                 settings: dict[str, Any] | None = None) -> None:
+                 settings: dict[str, Any] | None = None,
+                 progress_seconds: float = PROGRESS_SECONDS) -> None:
         if eval_ticks < 1:
             raise ValueError("eval_ticks must be >= 1")
         self.world, self.island, self.endpoint = world, island, endpoint
@@ -205,6 +207,7 @@ class RobotBrain:
         self.restarts = 0
         self.eval_ticks = eval_ticks
         self.output_bias = float(output_bias)
+        self.progress_seconds = progress_seconds  # a progress line in the log this often
         self.settings = settings
         self.checkpoint = None if checkpoint is None else Path(checkpoint)
         self.log_path = None if log_path is None else Path(log_path)
@@ -335,9 +338,15 @@ class RobotBrain:
 
     def run(self, max_ticks: int | None = None, stop_when=None) -> dict[str, Any]:
         """Until the world ends (or ``max_ticks`` percepts, or ``stop_when()``); returns a summary."""
+        progress = Progress(self.progress_seconds)
         while ((max_ticks is None or self.ticks < max_ticks)
                and not (stop_when is not None and stop_when()) and self.step()):
-            pass
+            if progress.due():
+                log.info("robot %s: swarm time %d, %d evaluations, %d migrations, %s",
+                         self.robot, self.last_tick, self.island.evaluations,
+                         self.island.migrations, ", ".join(
+                             f"{n} {k}" for k, n in sorted(self.exchanges.items())) or
+                         "no encounters yet")
         return {"robot": self.robot, "ticks": self.ticks, "evaluations": self.island.evaluations,
                 "migrations": self.island.migrations, "exchanges": dict(self.exchanges),
                 "rejected": self.endpoint.rejected, "refused": self.endpoint.refused,

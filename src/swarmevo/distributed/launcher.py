@@ -14,6 +14,7 @@ from __future__ import annotations
 import json
 import logging
 import os
+import re
 import signal
 import socket
 import subprocess
@@ -31,6 +32,7 @@ from swarmevo.distributed.api import (
     treatment_settings,
 )
 from swarmevo.distributed.brain import load_checkpoint
+from swarmevo.distributed.logs import PROGRESS_SECONDS, Progress
 from swarmevo.distributed.security import (
     KeyPair,
     SwarmFile,
@@ -194,6 +196,29 @@ def _check_inputs(robots: int, options: dict[str, Any], out: Path,
             load_checkpoint(ckpt, algorithm, fingerprint)
 
 
+def _progress_line(out: Path, robots: int) -> str:
+    """``swarm: tick T; evaluations 3, 3, 2, 3`` from the files the processes write
+    (the server log's last progress line, the robots' ``evaluations.jsonl``)."""
+    tick = "not started"
+    try:
+        with (out / "server.log").open("rb") as f:
+            f.seek(0, 2)
+            f.seek(max(0, f.tell() - 8192))
+            ticks = re.findall(rb"INFO tick (\d+) \(", f.read())
+        if ticks:
+            tick = f"tick {int(ticks[-1])}"
+    except OSError:
+        pass
+    counts = []
+    for k in range(robots):
+        try:
+            with (out / f"robot-{k}.evaluations.jsonl").open("rb") as f:
+                counts.append(str(sum(1 for _ in f)))
+        except OSError:
+            counts.append("0")
+    return f"swarm: {tick}; evaluations {', '.join(counts)}"
+
+
 class _Signalled(Exception):
     pass
 
@@ -201,7 +226,8 @@ class _Signalled(Exception):
 def swarm(*, robots: int = 4, seed: int = 0, ticks: int | None = None,
           out: str | Path = "runs/swarm", bind: str | None = None, realtime: bool = False,
           rate: float = 50.0, arena: dict[str, Any] | None = None, timeout: float | None = None,
-          insecure: bool = False, poll: float = 0.2, **robot_kwargs: Any) -> dict[str, Any]:
+          insecure: bool = False, poll: float = 0.2, progress=None,
+          progress_seconds: float = PROGRESS_SECONDS, **robot_kwargs: Any) -> dict[str, Any]:
     """Start a server and ``robots`` robot processes, supervise them until the
     server ends (after ``ticks`` ticks, Ctrl-C, SIGTERM or ``timeout``
     seconds) or every robot has died, then stop everything.
@@ -214,6 +240,8 @@ def swarm(*, robots: int = 4, seed: int = 0, ticks: int | None = None,
     the population file and any checkpoints to resume before anything starts).
     Returns the server summary, each process's exit code and ``failed``: the
     processes that ended with an error (empty when all went well).
+    ``progress``: called with a line (the world's tick, each robot's
+    evaluations so far) every ``progress_seconds`` (default: the log).
     """
     out = Path(out)
     if bind is not None:
@@ -242,7 +270,10 @@ def swarm(*, robots: int = 4, seed: int = 0, ticks: int | None = None,
                 s.start_robot(k, seed=robot_seed(seed, k), **options)
             try:
                 deadline = None if timeout is None else time.monotonic() + timeout
+                every = Progress(progress_seconds)
                 while s.server.poll() is None:
+                    if every.due():
+                        (progress or log.info)(_progress_line(out, robots))
                     codes = s.codes()
                     dead = [n for n, c in codes.items() if n != "server" and c is not None]
                     if len(dead) == robots:

@@ -1,10 +1,14 @@
-"""Rate-limited warnings: a flood of bad messages must not become a flood of log lines.
+"""Rate-limited warnings, and progress lines for long-running processes.
+
+A flood of bad messages must not become a flood of log lines:
 
 :class:`LogLimiter` lets at most ``burst`` lines of each kind (each message
 template) through per ``period`` seconds; what it holds back is counted and
 reported in the next line of that kind that goes through ("... and N more
 like it"). The counters of rejected messages are kept elsewhere and stay
-exact.
+exact. :class:`Progress` says when the next periodic progress line of a
+server, robot or swarm is due (every ``every`` seconds), so a run that is not
+watched on a terminal still shows in its log that it is alive and how far it is.
 """
 
 from __future__ import annotations
@@ -12,7 +16,9 @@ from __future__ import annotations
 import logging
 import time
 
-__all__ = ["LogLimiter"]
+__all__ = ["PROGRESS_SECONDS", "LogLimiter", "Progress"]
+
+PROGRESS_SECONDS = 10.0
 
 
 class LogLimiter:
@@ -44,4 +50,19 @@ class LogLimiter:
             msg = f"{msg} (and {kind[2]} more like it not logged)"
             kind[2] = 0
         self.logger.warning(msg, *args)
+        return True
+
+
+class Progress:
+    """``due()`` is True once every ``every`` seconds (the first time after ``every``)."""
+
+    def __init__(self, every: float = PROGRESS_SECONDS, clock=time.monotonic) -> None:
+        self.every, self.clock = every, clock
+        self._next = clock() + every
+
+    def due(self) -> bool:
+        now = self.clock()
+        if now < self._next:
+            return False
+        self._next = now + self.every
         return True

@@ -66,7 +66,7 @@ import zmq
 from swarmevo.arena.batch import ArenaBatch
 from swarmevo.arena.config import ArenaConfig
 from swarmevo.distributed import world_protocol as wp
-from swarmevo.distributed.logs import LogLimiter
+from swarmevo.distributed.logs import PROGRESS_SECONDS, LogLimiter, Progress
 from swarmevo.distributed.security import Security, check_address
 from swarmevo.errors import SwarmError
 
@@ -116,8 +116,9 @@ class ArenaServer:
                  good_ticks: int = 100, lease: float = 3.0, security: Security | None = None,
                  summary: str | Path | None = None, context: zmq.Context | None = None,
                  stop_when=None, publish: str | None = None,
-                 publish_rate: float = 60.0) -> None:
+                 publish_rate: float = 60.0, progress_seconds: float = PROGRESS_SECONDS) -> None:
         check_address(bind, "--bind", bind=True)
+        self.progress_seconds = progress_seconds  # a progress line in the log this often
         self.config = ArenaConfig() if config is None else config
         self.realtime, self.rate, self.ticks = realtime, rate, ticks
         self.wait_for = self.config.n_robots if wait_for is None else wait_for
@@ -413,8 +414,17 @@ class ArenaServer:
             self._pump(0.1)
         t0, tick0 = time.monotonic(), self.batch.tick
         next_time = t0
+        progress, last = Progress(self.progress_seconds), (t0, tick0)
         try:
             while self._running():
+                if progress.due():
+                    now = time.monotonic()
+                    log.info("tick %d (%.0f ticks/s), %d robots live, %d joins, %d drops, "
+                             "%d encounters", self.batch.tick,
+                             (self.batch.tick - last[1]) / max(now - last[0], 1e-9),
+                             len(self.live), self.stats["joins"], self.stats["drops"],
+                             self.stats["encounters"])
+                    last = (now, self.batch.tick)
                 if not self.live:
                     self._pump(0.1)  # nobody to simulate for: pause the world
                     next_time = time.monotonic()
