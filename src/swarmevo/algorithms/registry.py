@@ -23,7 +23,7 @@ import numpy as np
 from swarmevo.algorithms.island import FitnessRecord, Island, random_genome, random_population
 from swarmevo.genome import Genome
 
-__all__ = ["ALGORITHMS", "fittest", "make_robot", "meet", "start_island", "takes_population",
+__all__ = ["ALGORITHMS", "algorithm_name", "fittest", "make_robot", "meet", "start_island", "takes_population",
            "uses_islands"]
 
 #: The names a treatment's ``algorithm`` takes (docs/spec.md §3.6-§3.7).
@@ -33,6 +33,21 @@ ALGORITHMS = ("paper", "mu1-online", "medea", "monee")
 def uses_islands(algorithm: str) -> bool:
     """True for the paper's algorithm: migration between islands at encounters."""
     return algorithm == "paper"
+
+
+def algorithm_name(robot) -> str:
+    """The name in :data:`ALGORITHMS` of a robot that :func:`make_robot` made
+    (what checkpoints record); a ValueError for any other object."""
+    from swarmevo.algorithms.medea import MedeaRobot
+    from swarmevo.algorithms.mu1online import Mu1Online
+
+    if isinstance(robot, Island):
+        return "paper"
+    if isinstance(robot, Mu1Online):
+        return "mu1-online"
+    if isinstance(robot, MedeaRobot):
+        return robot.params.name
+    raise ValueError(f"{type(robot).__name__} is not a robot of a registered algorithm")
 
 
 def takes_population(algorithm: str) -> bool:

@@ -48,7 +48,7 @@ from typing import Any
 
 import numpy as np
 
-from swarmevo.algorithms.island import Island
+from swarmevo.algorithms.registry import algorithm_name
 from swarmevo.distributed.exchange import Endpoint, robot_layout
 from swarmevo.distributed.logs import PROGRESS_SECONDS, Progress
 from swarmevo.distributed.world import World, WorldRestarted
@@ -56,19 +56,11 @@ from swarmevo.errors import SwarmError
 from swarmevo.genome import Genome
 from swarmevo.network import Network
 
-__all__ = ["CHECKPOINT_KIND", "RobotBrain", "algorithm_of", "checkpoint_tick",
+__all__ = ["CHECKPOINT_KIND", "RobotBrain", "checkpoint_tick",
            "drop_orphan_rows", "load_checkpoint", "save_checkpoint", "sender_id"]
 
 log = logging.getLogger(__name__)
 CHECKPOINT_KIND = "swarmevo-robot-checkpoint"
-
-
-def algorithm_of(robot: Any) -> str:
-    """The ``algorithm`` name (``swarmevo.algorithms.ALGORITHMS``) of a robot object."""
-    if isinstance(robot, Island):
-        return "paper"
-    name = getattr(getattr(robot, "params", None), "name", None)  # MedeaParams: medea, monee
-    return name if name in ("medea", "monee") else "mu1-online"
 
 
 def save_checkpoint(path: str | Path, robot: Any, tick: int,
@@ -80,7 +72,7 @@ def save_checkpoint(path: str | Path, robot: Any, tick: int,
     from swarmevo.io import robot_state_to_dict, save_population
 
     save_population(path, [robot], metadata={
-        "kind": CHECKPOINT_KIND, "algorithm": algorithm_of(robot), "tick": int(tick),
+        "kind": CHECKPOINT_KIND, "algorithm": algorithm_name(robot), "tick": int(tick),
         "evaluations": robot.evaluations, "migrations": robot.migrations,
         "settings": settings, "state": robot_state_to_dict(robot)},
         layout=robot_layout(robot))
@@ -109,7 +101,7 @@ def load_checkpoint(path: str | Path, algorithm: str,
         raise SwarmError(f"{path} was written under other settings ({', '.join(keys)[:200]} "
                          "differ); use the same settings or another --checkpoint")
     robot = robot_state_from_dict(meta["state"], f"{path}: state")
-    if algorithm_of(robot) != algorithm:
+    if algorithm_name(robot) != algorithm:
         raise SwarmError(f"{path}: its state is not of algorithm {algorithm!r}")
     return robot
 
