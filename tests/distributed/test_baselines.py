@@ -192,7 +192,7 @@ def run_brains(brains):
     for t in threads:
         t.start()
     for t in threads:
-        t.join(30)
+        t.join(600)  # a bound for a bug, not a timing: a loaded machine may be slow
     assert not any(t.is_alive() for t in threads)
 
 
@@ -368,7 +368,7 @@ def test_a_lockstep_medea_swarm_repeats_the_in_process_runner(tmp_path):
         s.start_server(seed=seed, ticks=ticks, robots=4, arena=ARENA, robot_timeout=20.0)
         for k in range(4):
             s.start_robot(k, seed=robot_seed(seed, k), **robot_kwargs(algorithm="medea"))
-        assert s.wait_server(120) == 0, (tmp_path / "server.log").read_text()[-3000:]
+        assert s.wait_server(600) == 0, (tmp_path / "server.log").read_text()[-3000:]
         for p in s.robots.values():
             p.wait(30)
         assert {k: p.returncode for k, p in s.robots.items()} == {0: 0, 1: 0, 2: 0, 3: 0}

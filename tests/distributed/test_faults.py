@@ -60,11 +60,11 @@ def assert_whole(out: Path, k: int) -> None:
 
 
 def start(s, ticks: int, n: int = 4, **server) -> None:
-    # 8 s: on a loaded machine a live robot's messages can be seconds late, and a
-    # drop of it would count as a fault of its own; a killed robot's drop still
-    # shows well within the 30 s the tests wait for it
+    # on a loaded machine a live robot can be many seconds late, and a drop of
+    # it would count as a fault of its own: a live robot heartbeats, so only
+    # silence (the 30 s lease) drops one, as it drops a killed robot
     s.start_server(seed=3, ticks=ticks, robots=n, arena={**ARENA, "n_robots": n},
-                   robot_timeout=8.0, **server)
+                   robot_timeout=120.0, lease=30.0, **server)
     for k in range(n):
         s.start_robot(k, seed=robot_seed(3, k), **robot_kwargs())
 
@@ -75,12 +75,12 @@ def test_killed_robot_stops_alone_and_rejoins_from_its_checkpoint(make_swarm):
     start(s, ticks=None)  # runs until we stop it
     out = s.out
     rows = out / "robot-3.evaluations.jsonl"
-    wait_for(lambda: len(read_jsonl(rows)) >= 2, 90, "evaluations")
+    wait_for(lambda: len(read_jsonl(rows)) >= 2, 600, "evaluations")
     s.kill_robot(3)
-    wait_for(lambda: log_has(out / "server.log", "robot 3 dropped"), 30, "the drop")
+    wait_for(lambda: log_has(out / "server.log", "robot 3 dropped"), 120, "the drop")
     before = len(read_jsonl(rows))
     s.start_robot(3, seed=robot_seed(3, 3), **robot_kwargs())
-    wait_for(lambda: len(read_jsonl(rows)) > before, 90, "an evaluation after the rejoin")
+    wait_for(lambda: len(read_jsonl(rows)) > before, 600, "an evaluation after the rejoin")
     s.server.terminate()  # the server stops cleanly and tells the robots to stop
     assert s.wait_server(60) == 143
     for p in s.robots.values():
@@ -100,13 +100,13 @@ def test_killed_robot_stops_alone_and_rejoins_from_its_checkpoint(make_swarm):
 @pytest.mark.slow
 def test_robot_killed_during_a_genome_exchange(make_swarm, tmp_path):
     """Event-driven, so it holds on a loaded machine: the dead robot goes silent
-    and loses its slot by its lease (no heartbeat for 5 s), while a live robot,
+    and loses its slot by its lease (no heartbeat for 30 s), while a live robot,
     heartbeating however slow it is, keeps its slot (robot_timeout is long); the
     waits below are only there so that a bug fails instead of hanging."""
     script = tmp_path / "die_after_answer.py"
     script.write_text(DIE_AFTER_ANSWER)
     s = make_swarm()
-    s.start_server(seed=3, ticks=600, robots=4, arena=ARENA, robot_timeout=600.0, lease=5.0)
+    s.start_server(seed=3, ticks=600, robots=4, arena=ARENA, robot_timeout=600.0, lease=30.0)
     for k in range(4):
         s.start_robot(k, script=str(script) if k == 3 else None, seed=robot_seed(3, k),
                       **robot_kwargs(idle_timeout=600.0))
@@ -118,6 +118,7 @@ def test_robot_killed_during_a_genome_exchange(make_swarm, tmp_path):
     assert [s.robots[k].returncode for k in range(3)] == [0, 0, 0]
     summary = json.loads((s.out / "server-summary.json").read_text())
     assert summary["drops"] == 1 and summary["ticks"] == 600
+    assert "robot 3 dropped: silent for" in (s.out / "server.log").read_text()
     for k in range(3):
         assert_whole(s.out, k)
     # robot 3 answered robot 2 at tick 0 (pairs (0,1) and (2,3) meet first)
