@@ -35,12 +35,6 @@ app = typer.Typer(
 USAGE_EXIT = 2
 BUG_EXIT = 1
 
-# Commands whose library (swarmevo.distributed) still reports user errors as a
-# plain ValueError; for them a ValueError stays a usage error until it raises
-# swarmevo.errors.UsageError. Everywhere else a ValueError is a bug.
-_VALUE_ERROR_IS_USAGE = frozenset({"arena_server_cmd", "robot", "swarm", "keys"})
-
-
 def _usage_errors() -> tuple[type[BaseException], ...]:
     """Exception types that mean 'the input is at fault': :class:`UsageError`
     (config, output-folder, viz and online errors subclass it) and
@@ -63,8 +57,6 @@ def usage_guard(func: Callable[..., Any]) -> Callable[..., Any]:
     Anything else is a bug in swarmevo and exits with code 1 and a one-line
     "internal error". Set ``SWARMEVO_DEBUG=1`` to get the full traceback instead.
     """
-    value_error_is_usage = func.__name__ in _VALUE_ERROR_IS_USAGE
-
     @wraps(func)
     def wrapper(*args: Any, **kwargs: Any) -> Any:
         try:
@@ -78,8 +70,7 @@ def usage_guard(func: Callable[..., Any]) -> Callable[..., Any]:
         except Exception as exc:
             if os.environ.get("SWARMEVO_DEBUG"):  # developers: the whole traceback
                 raise
-            if isinstance(exc, _usage_errors()) or (value_error_is_usage
-                                                    and isinstance(exc, ValueError)):
+            if isinstance(exc, _usage_errors()):
                 typer.echo(f"swarmevo: error: {_first_line(exc)}", err=True)
                 raise typer.Exit(USAGE_EXIT) from None
             extra = missing_extra_line(exc, f"swarmevo {func.__name__.removesuffix('_cmd')}")
@@ -388,22 +379,70 @@ def arena_server_cmd(
     """Run the foraging arena as a world for remote robot brains."""
     from swarmevo.distributed import arena_server
 
+    stopping = _process_logging("arena-server")
     result = arena_server(bind=bind, seed=seed, ticks=ticks, robots=robots, wait_for=wait_for,
                           realtime=realtime, rate=rate, robot_timeout=robot_timeout,
                           summary=summary, key=key, swarm=swarm, insecure=insecure,
-                          publish=publish, publish_rate=publish_rate)
+                          publish=publish, publish_rate=publish_rate,
+                          stop_when=stopping.is_set)
     typer.echo(json.dumps(result, default=str))
+    if stopping.is_set():
+        # what is kept: each robot's own checkpoint, never the world's state
+        typer.echo("interrupted: the world has stopped and told its robots to stop (each "
+                   "keeps its checkpoint); the world's own state is not kept, a new "
+                   "arena-server starts a new world from --seed", err=True)
+        raise typer.Exit(stopping.code)
+
+
+def _process_logging(role: str):
+    """Log lines (joins, drops, a progress line every 10 s) on stderr, and
+    Ctrl-C/SIGTERM as a flag the command's loop polls, so it stops through its
+    normal exit path (the server tells its robots; a robot writes its checkpoint)."""
+    import logging
+    import signal
+    import threading
+
+    if not logging.getLogger().handlers:
+        logging.basicConfig(level=logging.INFO, stream=sys.stderr,
+                            format=f"%(asctime)s {role} %(levelname)s %(message)s")
+    stopping = threading.Event()
+    stopping.code = 130  # type: ignore[attr-defined]  # the exit code: 130 Ctrl-C, 143 SIGTERM
+
+    def on_signal(signum: int, _frame: Any) -> None:
+        stopping.code = 143 if signum == signal.SIGTERM else 130  # type: ignore[attr-defined]
+        stopping.set()
+
+    if threading.current_thread() is threading.main_thread():
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, on_signal)
+    return stopping
+
+
+EA_HELP = "the [ea] settings: a TOML file (an experiment file's [ea] table, or a bare table of its keys)"
+SET_HELP = "one [ea] key, KEY=VALUE with a TOML value, e.g. --set mu=6 (repeatable; over --ea)"
+
+
+def _ea(ea: Path | None, keys: list[str] | None, eval_ticks: int | None) -> dict[str, Any]:
+    """The robots' ``[ea]`` settings from ``--ea``, ``--set`` and ``--eval-ticks``."""
+    from swarmevo.distributed.api import parse_keys, robot_settings
+
+    table = parse_keys(keys or [])
+    if eval_ticks is not None:
+        table["evaluation_ticks"] = eval_ticks
+    return robot_settings(ea, **table).model_dump(mode="json")
 
 
 @app.command()
 @usage_guard
 def robot(
     connect: Annotated[str, typer.Option(help="address of the arena server")] = "tcp://127.0.0.1:5570",
-    population: Annotated[Path | None, typer.Option(help="population file: robot i starts from island i")] = None,
+    ea: Annotated[Path | None, typer.Option(help=EA_HELP)] = None,
+    set_: Annotated[list[str] | None, typer.Option("--set", help=SET_HELP)] = None,
+    population: Annotated[Path | None, typer.Option(help="population file: robot i starts from island i (mod the islands)")] = None,
     seed: Annotated[int | None, typer.Option(help="seed of this robot's island (default: fresh entropy)")] = None,
-    checkpoint: Annotated[Path | None, typer.Option(help="checkpoint file: resumed from if it exists, written every evaluation")] = None,
+    checkpoint: Annotated[Path | None, typer.Option(help="checkpoint file: resumed from if it exists, written every evaluation and at the end")] = None,
     slot: Annotated[int, typer.Option(help="robot index to ask the world for (-1: any free one)")] = -1,
-    eval_ticks: Annotated[int, typer.Option(min=1, help="ticks per evaluation period")] = 2500,
+    eval_ticks: Annotated[int | None, typer.Option(min=1, help="ticks per evaluation period (the [ea] key evaluation_ticks, 2500)")] = None,
     network: Annotated[str, typer.Option(help="network type of random genomes: H or P")] = "H",
     structural: Annotated[bool, typer.Option(help="structural mutation on/off")] = True,
     recombination: Annotated[bool, typer.Option(help="recombination on/off")] = True,
@@ -416,23 +455,30 @@ def robot(
     insecure: Annotated[bool, typer.Option("--insecure", help="no authentication or encryption (loopback only)")] = False,
     algorithm: Annotated[str, typer.Option(help="on-board algorithm: paper, mu1-online, medea or monee (docs/spec.md §3.8)")] = "paper",
 ) -> None:
-    """One robot brain: its island, its network, its evaluations and its migrations."""
+    """One robot brain: its on-board algorithm, its network, its evaluations and its exchanges."""
     from swarmevo.distributed import robot as run_robot
     from swarmevo.distributed.world import WorldGone
 
-    if network not in ("H", "P"):
-        raise UsageError(f"--network must be H or P, got {network!r}")
+    settings = _ea(ea, set_, eval_ticks)
+    stopping = _process_logging("robot")
     try:
-        result = run_robot(connect=connect, population=population, seed=seed,
-                           checkpoint=checkpoint, slot=slot, eval_ticks=eval_ticks,
-                           network=network, structural=structural, recombination=recombination,
+        result = run_robot(connect=connect, ea=settings, population=population, seed=seed,
+                           checkpoint=checkpoint, slot=slot, network=network,
+                           structural=structural, recombination=recombination,
                            log_path=log_path, migrate_bind=migrate_bind,
                            migrate_advertise=migrate_advertise, max_ticks=max_ticks, key=key,
-                           swarm=swarm, insecure=insecure, algorithm=algorithm)
+                           swarm=swarm, insecure=insecure, algorithm=algorithm,
+                           stop_when=stopping.is_set)
     except WorldGone as exc:
         typer.echo(f"swarmevo: error: {exc}", err=True)
         raise typer.Exit(1) from None
     typer.echo(json.dumps(result, default=str))
+    if stopping.is_set():
+        kept = (f"its checkpoint {checkpoint} is kept (the offspring under evaluation "
+                "included): run the same command to resume" if checkpoint is not None else
+                "without --checkpoint its state is not kept")
+        typer.echo(f"interrupted: the robot has stopped; {kept}", err=True)
+        raise typer.Exit(stopping.code)
 
 
 @app.command()
@@ -443,22 +489,28 @@ def swarm(
     ticks: Annotated[int | None, typer.Option(min=1, help="ticks to run")] = 100_000,
     out: Annotated[Path, typer.Option(help="folder for logs, checkpoints and summaries")] = Path("runs/swarm"),
     realtime: Annotated[bool, typer.Option("--realtime", help="50 ticks/s instead of lockstep")] = False,
-    eval_ticks: Annotated[int, typer.Option(min=1, help="ticks per evaluation period")] = 2500,
-    population: Annotated[Path | None, typer.Option(help="population file: robot i starts from island i")] = None,
+    ea: Annotated[Path | None, typer.Option(help=EA_HELP)] = None,
+    set_: Annotated[list[str] | None, typer.Option("--set", help=SET_HELP)] = None,
+    eval_ticks: Annotated[int | None, typer.Option(min=1, help="ticks per evaluation period (the [ea] key evaluation_ticks, 2500)")] = None,
+    population: Annotated[Path | None, typer.Option(help="population file: robot i starts from island i (mod the islands)")] = None,
     insecure: Annotated[bool, typer.Option("--insecure", help="no keys: plain TCP on loopback")] = False,
     algorithm: Annotated[str, typer.Option(help="every robot's on-board algorithm: paper, mu1-online, medea or monee")] = "paper",
+    network: Annotated[str, typer.Option(help="network type of random genomes: H or P")] = "H",
+    structural: Annotated[bool, typer.Option(help="structural mutation on/off")] = True,
+    recombination: Annotated[bool, typer.Option(help="recombination on/off")] = True,
     publish: Annotated[str | None, typer.Option(help="the server also publishes scenes here for `swarmevo view --connect` (e.g. tcp://127.0.0.1:5571)")] = None,
 ) -> None:
     """Start an arena server and N robot processes here (keys made in OUT/keys); stop them all cleanly."""
     from swarmevo.distributed import swarm as run_swarm
 
-    kwargs: dict[str, Any] = {"eval_ticks": eval_ticks}
-    if algorithm != "paper":
-        kwargs["algorithm"] = algorithm
+    kwargs: dict[str, Any] = {"ea": _ea(ea, set_, eval_ticks), "algorithm": algorithm,
+                              "network": network, "structural": structural,
+                              "recombination": recombination}
     if population is not None:
         kwargs["population"] = str(population)
     result = run_swarm(robots=robots, seed=seed, ticks=ticks, out=out, realtime=realtime,
-                       insecure=insecure, publish=publish, **kwargs)
+                       insecure=insecure, publish=publish,
+                       progress=lambda line: typer.echo(line, err=True), **kwargs)
     typer.echo(json.dumps(result, default=str, indent=2))
     if result["failed"]:
         typer.echo(f"swarmevo: error: failed: {', '.join(result['failed'])} (logs in {out})",
@@ -466,6 +518,8 @@ def swarm(
         raise typer.Exit(1)
     stopped = [s for s in result["stopped_by"] if s in ("SIGTERM", "SIGINT")]
     if stopped:
+        typer.echo(f"interrupted: every process was stopped; the robots' checkpoints in {out} "
+                   "are kept: run the same command to resume", err=True)
         raise typer.Exit(143 if stopped[0] == "SIGTERM" else 130)
 
 

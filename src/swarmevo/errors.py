@@ -14,7 +14,9 @@ from pathlib import Path
 
 __all__ = ["AnimationError", "ChangedFileError", "CheckpointError", "ConfigError",
            "DamagedFileError", "ExperimentInterrupted", "GenomeFormatError",
-           "MissingExtraError", "MissingPreparedError", "OutputDirError", "ScheduleError", "UsageError"]
+           "MissingExtraError", "MissingPreparedError", "OutputDirError", "ScheduleError",
+           "SwarmError", "UsageError"]
+
 
 
 class UsageError(ValueError):
@@ -66,6 +68,12 @@ class ChangedFileError(UsageError):
 
 class ScheduleError(UsageError):
     """A schedule entry that does not fit the arena (e.g. a station index out of range)."""
+
+
+class SwarmError(UsageError):
+    """A swarm that cannot run as asked: an address, a key or swarm file, a
+    robot checkpoint of another algorithm or settings, a population a robot
+    cannot start from (docs/wire-format.md, "Security"; docs/spec.md §3.8)."""
 
 
 class AnimationError(UsageError):

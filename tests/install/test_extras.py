@@ -92,7 +92,8 @@ def test_a_robot_process_runs_without_extras(tmp_path):
         with Swarm(Path({str(tmp_path / 'swarm')!r})) as s:
             s.start_server(seed=1, ticks=400, robots=2, arena=arena, robot_timeout=300.0)
             for k in range(2):
-                s.start_robot(k, seed=k + 1, eval_ticks=100, idle_timeout=300.0, mu=4)
+                s.start_robot(k, seed=k + 1, idle_timeout=300.0,
+                              ea={{"evaluation_ticks": 100, "mu": 4}})
             code = s.wait_server(600)
             for p in s.robots.values():
                 p.wait(300)

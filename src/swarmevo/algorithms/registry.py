@@ -37,8 +37,10 @@ from swarmevo.algorithms.mu1online import Mu1Online, Mu1OnlineParams, same_topol
 from swarmevo.algorithms.odneat import OdneatRobot
 from swarmevo.genome import Genome, NeuronLayout
 
-__all__ = ["ALGORITHMS", "REGISTRY", "Algorithm", "Transfer", "entry", "exchange", "fittest",
-           "make_robot", "meet", "name_of", "uses_islands"]
+__all__ = ["ALGORITHMS", "REGISTRY", "Algorithm", "Transfer", "entry",
+           "exchange", "fittest", "make_robot", "meet", "name_of", "start_island",
+           "takes_population", "uses_islands"]
+
 
 Start = tuple[list[Genome], list[FitnessRecord] | None] | None
 
@@ -76,6 +78,22 @@ class Algorithm:
     exchange: str
     meet: Callable[..., tuple[Transfer, ...]] | None
     state_format: str
+
+
+def takes_population(algorithm: str) -> bool:
+    """False for (mu+1)-online, whose robots start from random weights of one
+    topology (docs/spec.md §3.7); the others start from a population file."""
+    return algorithm != "mu1-online"
+
+
+def start_island(robot: int, islands: int) -> int:
+    """The island of a starting population that robot ``robot`` starts from
+    (docs/spec.md §5: robot i starts from island i), cycling through the
+    islands when there are fewer than robots: ``robot mod islands``. The
+    runner, the robot processes and the viz all place robots by this rule."""
+    if islands < 1:
+        raise ValueError("a starting population needs at least one island")
+    return int(robot) % int(islands)
 
 
 def fittest(genomes: list[Genome], records: list[FitnessRecord] | None) -> Genome:
@@ -197,7 +215,7 @@ def entry(algorithm: str) -> Algorithm:
 
 
 def name_of(robot: Any) -> str:
-    """The name of the algorithm whose robot ``robot`` is."""
+    """The name of the algorithm whose robot ``robot`` is (what checkpoints record)."""
     for a in REGISTRY.values():
         if a.owns(robot):
             return a.name

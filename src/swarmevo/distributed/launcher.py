@@ -14,6 +14,7 @@ from __future__ import annotations
 import json
 import logging
 import os
+import re
 import signal
 import socket
 import subprocess
@@ -23,7 +24,15 @@ import time
 from pathlib import Path
 from typing import Any
 
-from swarmevo.distributed.api import island_params, robot_seed, starting_robot
+from swarmevo.distributed.api import (
+    arena_config,
+    read_start,
+    robot_seed,
+    robot_settings,
+    treatment_settings,
+)
+from swarmevo.distributed.brain import load_checkpoint
+from swarmevo.distributed.logs import PROGRESS_SECONDS, Progress
 from swarmevo.distributed.security import (
     KeyPair,
     SwarmFile,
@@ -31,6 +40,7 @@ from swarmevo.distributed.security import (
     check_loopback,
     make_keys,
 )
+from swarmevo.errors import SwarmError
 
 __all__ = ["Swarm", "SwarmFailed", "free_port", "swarm", "swarm_keys"]
 
@@ -153,29 +163,60 @@ def swarm_keys(out: str | Path, robots: int) -> Path:
     return keys
 
 
-def _check_inputs(robots: int, seed: int, robot_kwargs: dict[str, Any], out: Path,
+def _robot_options(robot_kwargs: dict[str, Any]) -> dict[str, Any]:
+    """The robots' keyword arguments with their ``[ea]`` settings resolved
+    once (``ea`` and the loose keys of the same names) into one ``ea`` table,
+    so every robot process gets the same validated settings."""
+    from swarmevo.algorithms.settings import EASettings
+
+    rest = {k: v for k, v in robot_kwargs.items() if k not in EASettings.model_fields}
+    keys = {k: v for k, v in robot_kwargs.items() if k in EASettings.model_fields}
+    settings = robot_settings(rest.pop("ea", None), **keys)
+    return {**rest, "ea": settings.model_dump(mode="json")}
+
+
+def _check_inputs(robots: int, options: dict[str, Any], out: Path,
                   arena: dict[str, Any] | None) -> None:
     """What would make the server or every robot die at once, found before anything starts."""
     if robots < 1:
-        raise ValueError("--robots must be at least 1")
-    from swarmevo.arena.config import ArenaConfig
-
-    ArenaConfig(**{**(arena or {}), "n_robots": robots})
-    params = island_params(**{k: robot_kwargs[k] for k in (
-        "mu", "network", "structural", "recombination", "similarity_window")
-        if k in robot_kwargs})
-    population = robot_kwargs.get("population")
+        raise SwarmError("--robots must be at least 1")
+    arena_config(arena, robots)
+    settings = robot_settings(options["ea"])
+    algorithm = options.get("algorithm", "paper")
+    fingerprint = treatment_settings(settings, algorithm, options.get("network", "H"),
+                                     options.get("structural", True),
+                                     options.get("recombination", True))
+    population = options.get("population")
     if population is not None and not Path(population).is_file():
-        raise FileNotFoundError(f"population file {population} does not exist")
-    eval_ticks = robot_kwargs.get("eval_ticks", 2500)
-    if not isinstance(eval_ticks, int) or eval_ticks < 1:
-        raise ValueError("--eval-ticks must be a positive integer")
-    settings = {k: robot_kwargs[k] for k in (
-        "mu1_reevaluation", "mu1_sigma_init", "monee_tournament") if k in robot_kwargs}
+        raise SwarmError(f"population file {population} does not exist")
+    read_start(population, algorithm, settings)
+    for k in range(robots):  # a checkpoint to resume from must fit these settings
+        ckpt = Path(options.get("checkpoint") or out / f"robot-{k}.checkpoint.json")
+        if ckpt.exists():
+            load_checkpoint(ckpt, algorithm, fingerprint)
+
+
+def _progress_line(out: Path, robots: int) -> str:
+    """``swarm: tick T; evaluations 3, 3, 2, 3`` from the files the processes write
+    (the server log's last progress line, the robots' ``evaluations.jsonl``)."""
+    tick = "not started"
+    try:
+        with (out / "server.log").open("rb") as f:
+            f.seek(0, 2)
+            f.seek(max(0, f.tell() - 8192))
+            ticks = re.findall(rb"INFO tick (\d+) \(", f.read())
+        if ticks:
+            tick = f"tick {int(ticks[-1])}"
+    except OSError:
+        pass
+    counts = []
     for k in range(robots):
-        starting_robot(robot_kwargs.get("algorithm", "paper"), population, robot_seed(seed, k),
-                       params, k, robot_kwargs.get("hidden", 5),
-                       out / f"robot-{k}.checkpoint.json", **settings)
+        try:
+            with (out / f"robot-{k}.evaluations.jsonl").open("rb") as f:
+                counts.append(str(sum(1 for _ in f)))
+        except OSError:
+            counts.append("0")
+    return f"swarm: {tick}; evaluations {', '.join(counts)}"
 
 
 class _Signalled(Exception):
@@ -186,6 +227,7 @@ def swarm(*, robots: int = 4, seed: int = 0, ticks: int | None = None,
           out: str | Path = "runs/swarm", bind: str | None = None, realtime: bool = False,
           rate: float = 50.0, arena: dict[str, Any] | None = None, timeout: float | None = None,
           insecure: bool = False, poll: float = 0.2, publish: str | None = None,
+          progress=None, progress_seconds: float = PROGRESS_SECONDS,
           **robot_kwargs: Any) -> dict[str, Any]:
     """Start a server and ``robots`` robot processes, supervise them until the
     server ends (after ``ticks`` ticks, Ctrl-C, SIGTERM or ``timeout``
@@ -194,10 +236,14 @@ def swarm(*, robots: int = 4, seed: int = 0, ticks: int | None = None,
     Robot ``k`` gets seed ``robot_seed(seed, k)`` and writes
     ``OUT/robot-k.{log,json,checkpoint.json,evaluations.jsonl}``; the server
     writes ``OUT/server.log`` and ``OUT/server-summary.json``. Other keyword
-    arguments go to every :func:`~swarmevo.distributed.api.robot`. ``publish``:
+    arguments go to every :func:`~swarmevo.distributed.api.robot` (``ea`` and
+    the ``[ea]`` keys are resolved here, once, and checked with the arena,
+    the population file and any checkpoints to resume before anything starts). ``publish``:
     the server also publishes its scenes there for ``swarmevo view --connect``.
     Returns the server summary, each process's exit code and ``failed``: the
     processes that ended with an error (empty when all went well).
+    ``progress``: called with a line (the world's tick, each robot's
+    evaluations so far) every ``progress_seconds`` (default: the log).
     """
     out = Path(out)
     if bind is not None:
@@ -208,7 +254,8 @@ def swarm(*, robots: int = 4, seed: int = 0, ticks: int | None = None,
         check_address(publish, "--publish", bind=True)
         if insecure:
             check_loopback(publish, "--publish")
-    _check_inputs(robots, seed, robot_kwargs, out, arena)
+    options = _robot_options(robot_kwargs)
+    _check_inputs(robots, options, out, arena)
     if not insecure:
         swarm_keys(out, robots)
     (out / "server-summary.json").unlink(missing_ok=True)  # a previous run's
@@ -226,10 +273,13 @@ def swarm(*, robots: int = 4, seed: int = 0, ticks: int | None = None,
             s.start_server(seed=seed, ticks=ticks, realtime=realtime, rate=rate, robots=robots,
                            arena=arena, **({} if publish is None else {"publish": publish}))
             for k in range(robots):
-                s.start_robot(k, seed=robot_seed(seed, k), **robot_kwargs)
+                s.start_robot(k, seed=robot_seed(seed, k), **options)
             try:
                 deadline = None if timeout is None else time.monotonic() + timeout
+                every = Progress(progress_seconds)
                 while s.server.poll() is None:
+                    if every.due():
+                        (progress or log.info)(_progress_line(out, robots))
                     codes = s.codes()
                     dead = [n for n, c in codes.items() if n != "server" and c is not None]
                     if len(dead) == robots:

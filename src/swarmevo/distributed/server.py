@@ -13,6 +13,11 @@ step.
 - realtime: ``rate`` ticks per second; a robot that is late is driven by its
   last command; a robot silent for ``robot_timeout`` is dropped.
 
+A command counts only for a tick the protocol allows at that moment: the
+current tick (realtime: the current one or an earlier one); one for a tick to
+come is garbage, so no member can claim to have acted ahead and keep its
+slot without acting.
+
 Who may join (docs/wire-format.md, "Security"): with ``security`` (a
 :class:`~swarmevo.distributed.security.Security` with keys) the ROUTER is a
 CURVE server and only robots whose public key is in the swarm file get
@@ -61,8 +66,9 @@ import zmq
 from swarmevo.arena.batch import ArenaBatch
 from swarmevo.arena.config import ArenaConfig
 from swarmevo.distributed import world_protocol as wp
-from swarmevo.distributed.logs import LogLimiter
+from swarmevo.distributed.logs import PROGRESS_SECONDS, LogLimiter, Progress
 from swarmevo.distributed.security import Security, check_address
+from swarmevo.errors import SwarmError
 
 __all__ = ["ArenaServer", "seed_router_ids"]
 
@@ -110,8 +116,9 @@ class ArenaServer:
                  good_ticks: int = 100, lease: float = 3.0, security: Security | None = None,
                  summary: str | Path | None = None, context: zmq.Context | None = None,
                  stop_when=None, publish: str | None = None,
-                 publish_rate: float = 60.0) -> None:
+                 publish_rate: float = 60.0, progress_seconds: float = PROGRESS_SECONDS) -> None:
         check_address(bind, "--bind", bind=True)
+        self.progress_seconds = progress_seconds  # a progress line in the log this often
         self.config = ArenaConfig() if config is None else config
         self.realtime, self.rate, self.ticks = realtime, rate, ticks
         self.wait_for = self.config.n_robots if wait_for is None else wait_for
@@ -137,7 +144,7 @@ class ArenaServer:
             self.sock.bind(bind)
         except zmq.ZMQError as e:
             self._close()
-            raise ValueError(f"cannot listen on {bind}: {e.strerror}") from None
+            raise SwarmError(f"cannot listen on {bind}: {e.strerror}") from None
         self.address = self.sock.getsockopt_string(zmq.LAST_ENDPOINT)
         try:  # after the bind: a busy address is reported before anything compiles
             if publish is not None:
@@ -268,13 +275,25 @@ class ArenaServer:
             self._by_id.pop(identity, None)
             self.slots[r] = _Slot()
         else:  # act
-            s = self.slots[r]
-            if m["tick"] >= s.acted or self.realtime:
-                s.command = np.array(m["motors"], dtype=np.float64)
-                if m["tick"] > s.acted:
-                    s.good += 1
-                s.acted = max(s.acted, m["tick"])
-                s.acted_at = now
+            self._act(identity, self.slots[r], m["tick"], m["motors"], now)
+
+    def _act(self, identity: bytes, s: _Slot, tick: int, motors: list, now: float) -> None:
+        """A motor command, taken only for a tick the protocol allows now: the
+        current tick (lockstep), or the current or an earlier one (realtime: the
+        newest command drives the robot, late or not). A command for a tick that
+        has not come is garbage: nobody can act ahead of the world, so nobody
+        can hold a slot by claiming to have acted on ticks to come."""
+        t = self.batch.tick
+        if tick > t:
+            return self._garbage(identity, f"act for tick {tick}, the world is at tick {t}")
+        if tick < t and not self.realtime:
+            return  # a late duplicate (a reconnect): the world has gone on
+        if tick >= s.acted or self.realtime:
+            s.command = np.array(motors, dtype=np.float64)
+            if tick > s.acted:
+                s.good += 1
+            s.acted = max(s.acted, tick)
+            s.acted_at = now
 
     @staticmethod
     def _is_hello(data: bytes) -> bool:
@@ -395,8 +414,17 @@ class ArenaServer:
             self._pump(0.1)
         t0, tick0 = time.monotonic(), self.batch.tick
         next_time = t0
+        progress, last = Progress(self.progress_seconds), (t0, tick0)
         try:
             while self._running():
+                if progress.due():
+                    now = time.monotonic()
+                    log.info("tick %d (%.0f ticks/s), %d robots live, %d joins, %d drops, "
+                             "%d encounters", self.batch.tick,
+                             (self.batch.tick - last[1]) / max(now - last[0], 1e-9),
+                             len(self.live), self.stats["joins"], self.stats["drops"],
+                             self.stats["encounters"])
+                    last = (now, self.batch.tick)
                 if not self.live:
                     self._pump(0.1)  # nobody to simulate for: pause the world
                     next_time = time.monotonic()
