@@ -1,0 +1,561 @@
+"""Exact vision in a large arena: only what can be seen is visited (docs/spec.md §4.6,
+docs/design.md "Vision").
+
+The same sensor as :mod:`swarmevo.arena.vision` (the same tangent intervals,
+depth tests, tie rule and wall integral), for arenas with many discs and boxes
+held in a :mod:`swarmevo.arena.grid`:
+
+1. **Front to back, until covered.** The cells are visited in square rings
+   around the observer's cell (ring k: the cells k cells away), only those that
+   the view cone, grown by the largest disc radius, meets. Every disc or box
+   found in the cone becomes a candidate with its tangent interval, an upper
+   bound on its depth anywhere over that interval (a disc: the distance of its
+   centre; a box: of its farthest corner) and a lower bound (the distance of its
+   nearest point). After ring k, nothing not yet found is nearer than
+   ``k h - r_max``; a candidate whose upper bound is below that marks the 64
+   equal sectors (in tangent space) of the view that its interval wholly
+   covers. Once every sector is marked, nothing farther can show anywhere in
+   the view, and the search stops (occlusion culling). It also stops when a ring
+   has no cell in the cone inside the arena.
+2. **Sort.** The events (bin edges, candidate tangents) are merge-sorted,
+   stable: O(c log c) for c candidates.
+3. **Sweep.** The candidates covering the current interval are kept in a binary
+   heap ordered by their lower depth bounds; an interval's nearest candidate is
+   found by visiting the heap from its root and skipping every subtree whose
+   root's bound exceeds the best depth found so far (a branch and bound, exact):
+   a few depth tests where the old sweep tested every covering candidate.
+
+Nearest is decided as in :mod:`~swarmevo.arena.vision`: the smallest depth,
+and between equal depths the first in the order discs (by row), then boxes,
+so the colour seen in every direction is the one the full sweep finds. The
+intervals differ (culled candidates add no events), so the sums are equal up
+to rounding, not bit for bit; the kernel uses this path only for arenas too
+large for the other (:data:`GRID_MIN_OBJECTS`), so the paper's arena keeps its
+bits.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from swarmevo._jit import U as _U
+from swarmevo._jit import kernel
+from swarmevo.arena.grid import cell_index
+from swarmevo.arena.vision import (
+    _HDR,
+    _INF,
+    _MAX_BINS,
+    _MIN_DT,
+    _bin_tangents,
+    _depth,
+    _perim,
+    _silhouette,
+    _wall_integral,
+    fast_atan,
+)
+
+#: An arena with at least this many discs and boxes uses the grid (kernel, batch).
+GRID_MIN_OBJECTS = 64
+# per candidate: code, t_lo, t_hi, fx, fy, q, r, g, b (as vision._REC), then the lower
+# and upper bounds of its depth, and its tie key (discs by row, then boxes)
+_REC = 12
+_SECTORS = 64
+_FULL = np.uint64(0xFFFFFFFFFFFFFFFF)
+_ONE = np.uint64(1)
+_STAMP = _HDR - 1  # header slot: views computed with this scratch (box stamps)
+# a lower depth bound is lowered by this fraction so that rounding cannot prune the
+# candidate that the depth test would find nearest
+_LB_SLACK = 1e-9
+
+
+@kernel(error_model="numpy")
+def vision_grid_scratch_size(n_discs, n_boxes):
+    """Scratch length for :func:`vision_grid_bins` (docs/spec.md §4.6)."""
+    n_obj = n_discs + n_boxes
+    n_ev = 2 * n_obj + _MAX_BINS + 1
+    return _HDR + _REC * n_obj + 7 * n_ev + 5 * n_obj + n_boxes + 1
+
+
+@kernel(inline="always", error_model="numpy")
+def _cell_outside(cx, cy, e, ch, sh, lx, ly, rtx, rty):
+    """True when a square of half side e centred at (cx, cy) (observer frame
+    origin, world axes) lies wholly behind or beyond an edge line of the cone."""
+    return (cx * ch + cy * sh + e * (abs(ch) + abs(sh)) < 0.0) | (
+        cx * lx + cy * ly - e * (abs(lx) + abs(ly)) > 0.0) | (
+        cx * rtx + cy * rty + e * (abs(rtx) + abs(rty)) < 0.0)
+
+
+@kernel(inline="always", error_model="numpy")
+def _sector_mask(t_lo, t_hi, big_t):
+    """Bits of the sectors of [-T, T] (64 equal parts in tangent) wholly inside
+    [t_lo, t_hi]."""
+    w = 2.0 * big_t / _SECTORS
+    lo = (t_lo + big_t) / w if t_lo > -big_t else 0.0
+    hi = (t_hi + big_t) / w if t_hi < big_t else float(_SECTORS)
+    k0 = int(math.ceil(lo))
+    k1 = int(math.floor(hi))  # sectors k0 .. k1 - 1
+    if k0 < 0:
+        k0 = 0
+    if k1 > _SECTORS:
+        k1 = _SECTORS
+    if k1 <= k0:
+        return np.uint64(0)
+    n = k1 - k0
+    bits = _FULL if n >= _SECTORS else (_ONE << np.uint64(n)) - _ONE
+    return bits << np.uint64(k0)
+
+
+@kernel(inline="always", error_model="numpy")
+def _add_candidate(scratch, n_c, code, key, t_lo, t_hi, fx, fy, q, col, ci, lb, ub, et, ea, ec,
+                   n_ev, big_t):
+    c = _HDR + _REC * n_c
+    scratch[_U(c)] = code
+    scratch[_U(c + 1)] = t_lo
+    scratch[_U(c + 2)] = t_hi
+    scratch[_U(c + 3)] = fx
+    scratch[_U(c + 4)] = fy
+    scratch[_U(c + 5)] = q
+    scratch[_U(c + 6)] = col[_U(ci), 0]
+    scratch[_U(c + 7)] = col[_U(ci), 1]
+    scratch[_U(c + 8)] = col[_U(ci), 2]
+    scratch[_U(c + 9)] = lb
+    scratch[_U(c + 10)] = ub
+    scratch[_U(c + 11)] = key
+    if -big_t < t_lo:
+        scratch[_U(et + n_ev)] = t_lo
+        scratch[_U(ea + n_ev)] = fast_atan(t_lo)
+        scratch[_U(ec + n_ev)] = 2.0 * n_c
+        n_ev += 1
+    if t_hi < big_t:
+        scratch[_U(et + n_ev)] = t_hi
+        scratch[_U(ea + n_ev)] = fast_atan(t_hi)
+        scratch[_U(ec + n_ev)] = 2.0 * n_c + 1.0
+        n_ev += 1
+    return n_ev
+
+
+@kernel(inline="always", error_model="numpy")
+def _disc_in_view(scratch, i, px, py, ch, sh, self_idx, discs, disc_col, big_t, sec, et, ea, ec,
+                  n_ev, n_c):
+    """Disc row i as a candidate when it is in the cone (vision._disc_candidates'
+    test and tangents); returns (n_ev, n_c)."""
+    if i == self_idx:
+        return n_ev, n_c
+    r = discs[_U(i), 2]
+    rx = discs[_U(i), 0] - px
+    ry = discs[_U(i), 1] - py
+    fx = rx * ch + ry * sh
+    fy = ry * ch - rx * sh
+    if (fx < -r) | (fy - big_t * fx > r * sec) | (fy + big_t * fx < -r * sec):
+        return n_ev, n_c
+    q = fx * fx + fy * fy - r * r
+    if q <= 0.0:
+        t_lo = -_INF
+        t_hi = _INF
+        lb = 0.0
+        ub = 0.0
+    else:
+        s = math.sqrt(q)
+        vx = fx * s + fy * r
+        vy = fy * s - fx * r
+        lx = fx * s - fy * r
+        ly = fy * s + fx * r
+        if vx <= 0.0 and lx <= 0.0:
+            return n_ev, n_c
+        t_lo = vy / vx if vx > 0.0 else -_INF
+        t_hi = ly / lx if lx > 0.0 else _INF
+        d = math.sqrt(fx * fx + fy * fy)
+        lb = max(d - r, 0.0)
+        ub = d
+    if t_lo >= big_t or t_hi <= -big_t:
+        return n_ev, n_c
+    n_ev = _add_candidate(scratch, n_c, float(i), float(i), t_lo, t_hi, fx, fy, q, disc_col, i,
+                          lb, ub, et, ea, ec, n_ev, big_t)
+    return n_ev, n_c + 1
+
+
+@kernel(inline="always", error_model="numpy")
+def _box_in_view(scratch, j, n_d, px, py, ch, sh, boxes, box_col, big_t, lx, ly, rtx, rty, et,
+                 ea, ec, n_ev, n_c):
+    """Box j as a candidate when it is in the cone (vision._box_candidates' test and
+    silhouette); returns (n_ev, n_c)."""
+    uj = _U(j)
+    x0 = boxes[uj, 0]
+    y0 = boxes[uj, 1]
+    x1 = boxes[uj, 2]
+    y1 = boxes[uj, 3]
+    hw = 0.5 * (x1 - x0)
+    hh = 0.5 * (y1 - y0)
+    cx = x0 + hw - px
+    cy = y0 + hh - py
+    if (cx * ch + cy * sh + hw * abs(ch) + hh * abs(sh) < 0.0) | (
+            cx * lx + cy * ly - hw * abs(lx) - hh * abs(ly) > 0.0) | (
+            cx * rtx + cy * rty + hw * abs(rtx) + hh * abs(rty) < 0.0):
+        return n_ev, n_c
+    inside, ax, ay, bx, by = _silhouette(px, py, x0, y0, x1, y1)
+    if inside:
+        t_lo = -_INF
+        t_hi = _INF
+        lb = 0.0
+        ub = 0.0
+    else:
+        rx = ax - px
+        ry = ay - py
+        afx = rx * ch + ry * sh
+        afy = ry * ch - rx * sh
+        rx = bx - px
+        ry = by - py
+        bfx = rx * ch + ry * sh
+        bfy = ry * ch - rx * sh
+        if afx * bfy - afy * bfx < 0.0:
+            afx, afy, bfx, bfy = bfx, bfy, afx, afy
+        if afx <= 0.0 and bfx <= 0.0:
+            return n_ev, n_c
+        t_lo = afy / afx if afx > 0.0 else -_INF
+        t_hi = bfy / bfx if bfx > 0.0 else _INF
+        gx = max(x0 - px, 0.0, px - x1)
+        gy = max(y0 - py, 0.0, py - y1)
+        lb = math.sqrt(gx * gx + gy * gy)
+        fx_ = max(abs(x0 - px), abs(x1 - px))
+        fy_ = max(abs(y0 - py), abs(y1 - py))
+        ub = math.sqrt(fx_ * fx_ + fy_ * fy_)
+    if t_lo >= big_t or t_hi <= -big_t:
+        return n_ev, n_c
+    n_ev = _add_candidate(scratch, n_c, float(-1 - j), float(n_d + j), t_lo, t_hi, 0.0, 0.0,
+                          0.0, box_col, j, lb, ub, et, ea, ec, n_ev, big_t)
+    return n_ev, n_c + 1
+
+
+@kernel(inline="always", error_model="numpy")
+def _merge_sort(scratch, et, ea, ec, tt, ta, tc, n):
+    """Stable sort of the events (et, ea, ec)[0:n] by tangent, bottom-up merges
+    through the buffers (tt, ta, tc); the result ends in (et, ea, ec)."""
+    src_t, src_a, src_c = et, ea, ec
+    dst_t, dst_a, dst_c = tt, ta, tc
+    width = 1
+    while width < n:
+        lo = 0
+        while lo < n:
+            mid = min(lo + width, n)
+            hi = min(lo + 2 * width, n)
+            i = lo
+            j = mid
+            k = lo
+            while k < hi:
+                take_left = j >= hi or (i < mid and
+                                        scratch[_U(src_t + i)] <= scratch[_U(src_t + j)])
+                s = i if take_left else j
+                scratch[_U(dst_t + k)] = scratch[_U(src_t + s)]
+                scratch[_U(dst_a + k)] = scratch[_U(src_a + s)]
+                scratch[_U(dst_c + k)] = scratch[_U(src_c + s)]
+                if take_left:
+                    i += 1
+                else:
+                    j += 1
+                k += 1
+            lo = hi
+        src_t, dst_t = dst_t, src_t
+        src_a, dst_a = dst_a, src_a
+        src_c, dst_c = dst_c, src_c
+        width *= 2
+    if src_t != et:
+        for k in range(n):
+            scratch[_U(et + k)] = scratch[_U(src_t + k)]
+            scratch[_U(ea + k)] = scratch[_U(src_a + k)]
+            scratch[_U(ec + k)] = scratch[_U(src_c + k)]
+
+
+@kernel(inline="always", error_model="numpy")
+def _lb(scratch, m):
+    return scratch[_U(_HDR + _REC * m + 9)]
+
+
+@kernel(inline="always", error_model="numpy")
+def _heap_push(scratch, hp, hpos, n, m):
+    """Insert candidate m into the heap (ordered by lower depth bound); returns its size."""
+    key = _lb(scratch, m)
+    j = n
+    while j > 0:
+        parent = (j - 1) >> 1
+        pm = int(scratch[_U(hp + parent)])
+        if _lb(scratch, pm) <= key:
+            break
+        scratch[_U(hp + j)] = pm
+        scratch[_U(hpos + pm)] = j
+        j = parent
+    scratch[_U(hp + j)] = m
+    scratch[_U(hpos + m)] = j
+    return n + 1
+
+
+@kernel(inline="always", error_model="numpy")
+def _heap_remove(scratch, hp, hpos, n, m):
+    """Remove candidate m from the heap; returns its size."""
+    j = int(scratch[_U(hpos + m)])
+    n -= 1
+    scratch[_U(hpos + m)] = -1.0
+    if j == n:
+        return n
+    last = int(scratch[_U(hp + n)])
+    key = _lb(scratch, last)
+    # up
+    while j > 0:
+        parent = (j - 1) >> 1
+        pm = int(scratch[_U(hp + parent)])
+        if _lb(scratch, pm) <= key:
+            break
+        scratch[_U(hp + j)] = pm
+        scratch[_U(hpos + pm)] = j
+        j = parent
+    # down
+    while True:
+        a = 2 * j + 1
+        if a >= n:
+            break
+        b = a + 1
+        ca = int(scratch[_U(hp + a)])
+        child = a
+        cm = ca
+        if b < n:
+            cb = int(scratch[_U(hp + b)])
+            if _lb(scratch, cb) < _lb(scratch, ca):
+                child = b
+                cm = cb
+        if _lb(scratch, cm) >= key:
+            break
+        scratch[_U(hp + j)] = cm
+        scratch[_U(hpos + cm)] = j
+        j = child
+    scratch[_U(hp + j)] = last
+    scratch[_U(hpos + last)] = j
+    return n
+
+
+@kernel(inline="always", error_model="numpy")
+def _nearest_in_heap(scratch, hp, n_h, stack, t, vv, dx, dy, px, py, boxes):
+    """The record of the nearest covering candidate (ties: the smaller key), by a
+    pruned walk of the heap: a subtree whose root's lower bound exceeds the best
+    depth found holds nothing nearer (docs/design.md "Vision")."""
+    root = int(scratch[_U(hp)])
+    if n_h == 1:
+        return _HDR + _REC * root
+    norm = math.sqrt(vv)  # depths are in units of |(1, t)|, bounds in metres
+    best = _INF
+    best_key = _INF
+    best_c = _HDR + _REC * root
+    n_s = 1
+    scratch[_U(stack)] = 0.0
+    while n_s > 0:
+        n_s -= 1
+        j = int(scratch[_U(stack + n_s)])
+        m = int(scratch[_U(hp + j)])
+        c = _HDR + _REC * m
+        if scratch[_U(c + 9)] * (1.0 - _LB_SLACK) > best * norm:
+            continue
+        s = _depth(scratch, c, t, vv, dx, dy, px, py, boxes)
+        key = scratch[_U(c + 11)]
+        if s < best or (s == best and key < best_key):
+            best = s
+            best_key = key
+            best_c = c
+        a = 2 * j + 1
+        if a < n_h:
+            scratch[_U(stack + n_s)] = a
+            n_s += 1
+            if a + 1 < n_h:
+                scratch[_U(stack + n_s)] = a + 1
+                n_s += 1
+    return best_c
+
+
+@kernel(error_model="numpy")
+def _vision_grid_core(px, py, ch, sh, self_idx, width, height, stripe_len, wall_col, boxes,
+                      box_col, discs, disc_col, fov, n_bins, out, off, scratch, h, nx, ny, r_max,
+                      cell_start, cell_item, box_start, box_item):
+    """Fill out[off : off + 3*n_bins] (docs/spec.md §4.6) from the grid: the
+    candidates front to back until the view is covered, then sort and sweep
+    (module docstring)."""
+    n_d = discs.shape[0]
+    n_b = boxes.shape[0]
+    if n_bins > _MAX_BINS or n_bins < 1:
+        raise ValueError("vision: n_bins must be in 1..16")
+    if scratch.shape[0] < vision_grid_scratch_size(n_d, n_b):
+        raise ValueError("vision: scratch too short, see vision_grid_scratch_size")
+    half = 0.5 * fov
+    binw = fov / n_bins
+    big_t, sec = _bin_tangents(scratch, fov, n_bins)
+    n_obj = n_d + n_b
+    n_evmax = 2 * n_obj + _MAX_BINS + 1
+    et = _HDR + _REC * n_obj
+    ea = et + n_evmax
+    ep = ea + n_evmax
+    ec = ep + n_evmax
+    tt = ec + n_evmax
+    ta = tt + n_evmax
+    tc = ta + n_evmax
+    cs = tc + n_evmax  # candidate states
+    hpos = cs + n_obj  # heap position of a candidate, -1 outside
+    hp = hpos + n_obj  # the heap (candidate numbers)
+    stack = hp + n_obj
+    pend = stack + n_obj  # candidates not yet counted in the coverage
+    stamp = pend + n_obj  # per box: the view that last met it
+    view = scratch[_U(_STAMP)] + 1.0
+    if not (view >= 1.0 and view < 1e15):
+        view = 1.0
+        for j in range(n_b):
+            scratch[_U(stamp + j)] = 0.0
+    scratch[_U(_STAMP)] = view
+    n_ev = 0
+    for k in range(n_bins + 1):
+        scratch[_U(et + n_ev)] = scratch[_U(5 + k)]
+        scratch[_U(ea + n_ev)] = binw * k - half
+        scratch[_U(ec + n_ev)] = -1.0
+        n_ev += 1
+    # edge lines of the cone (vision._box_candidates)
+    lx = -sh - big_t * ch
+    ly = ch - big_t * sh
+    rtx = -sh + big_t * ch
+    rty = ch + big_t * sh
+    e = 0.5 * h + r_max
+    ci = cell_index(px, h, nx)
+    cj = cell_index(py, h, ny)
+    k_max = max(ci, nx - 1 - ci, cj, ny - 1 - cj)
+    n_c = 0
+    n_p = 0  # pending candidates
+    n_seen = 0
+    covered = np.uint64(0)
+    for k in range(k_max + 1):
+        met = False
+        # ring k: rows cj - k and cj + k in full, columns ci - k and ci + k between
+        for side in range(4):
+            if side < 2:
+                j = cj - k if side == 0 else cj + k
+                if j < 0 or j >= ny or (side == 1 and k == 0):
+                    continue
+                a0 = max(ci - k, 0)
+                a1 = min(ci + k, nx - 1)
+            else:
+                i = ci - k if side == 2 else ci + k
+                if i < 0 or i >= nx or k == 0:
+                    continue
+                a0 = max(cj - k + 1, 0)
+                a1 = min(cj + k - 1, ny - 1)
+            for a in range(a0, a1 + 1):
+                if side < 2:
+                    i = a
+                else:
+                    j = a
+                if _cell_outside((i + 0.5) * h - px, (j + 0.5) * h - py, e, ch, sh, lx, ly,
+                                 rtx, rty):
+                    continue
+                met = True
+                c = i + nx * j
+                for q in range(cell_start[_U(c)], cell_start[_U(c + 1)]):
+                    n_ev, n_c = _disc_in_view(scratch, cell_item[_U(q)], px, py, ch, sh,
+                                              self_idx, discs, disc_col, big_t, sec, et, ea, ec,
+                                              n_ev, n_c)
+                for q in range(box_start[_U(c)], box_start[_U(c + 1)]):
+                    b = box_item[_U(q)]
+                    if scratch[_U(stamp + b)] == view:
+                        continue
+                    scratch[_U(stamp + b)] = view
+                    n_ev, n_c = _box_in_view(scratch, b, n_d, px, py, ch, sh, boxes, box_col,
+                                             big_t, lx, ly, rtx, rty, et, ea, ec, n_ev, n_c)
+        if not met:
+            break
+        for m in range(n_seen, n_c):  # the new candidates wait for their bound
+            scratch[_U(pend + n_p)] = m
+            n_p += 1
+        n_seen = n_c
+        # nothing not yet found lies nearer than k h - r_max
+        reach = k * h - r_max
+        kept = 0
+        for w in range(n_p):
+            m = int(scratch[_U(pend + w)])
+            rc = _HDR + _REC * m
+            if scratch[_U(rc + 10)] < reach:
+                covered |= _sector_mask(scratch[_U(rc + 1)], scratch[_U(rc + 2)], big_t)
+            else:
+                scratch[_U(pend + kept)] = m
+                kept += 1
+        n_p = kept
+        if covered == _FULL:
+            break
+    _merge_sort(scratch, et, ea, ec, tt, ta, tc, n_ev)
+    _grid_shade(px, py, ch, sh, width, height, stripe_len, wall_col, boxes, fov, n_bins, out,
+                off, scratch, et, ea, ep, ec, cs, hpos, hp, stack, n_ev, n_c, big_t)
+
+
+@kernel(inline="always", error_model="numpy")
+def _grid_shade(px, py, ch, sh, width, height, stripe_len, wall_col, boxes, fov, n_bins, out, off,
+                scratch, et, ea, ep, ec, cs, hpos, hp, stack, n_ev, n_c, big_t):
+    """vision._shade with the covering candidates in a heap (module docstring)."""
+    binw = fov / n_bins
+    for k in range(3 * n_bins):
+        out[_U(off + k)] = 0.0
+    for k in range(n_ev):
+        scratch[_U(ep + k)] = -1.0
+    n_h = 0
+    for m in range(n_c):
+        scratch[_U(hpos + m)] = -1.0
+        on = not (-big_t < scratch[_U(_HDR + _REC * m + 1)])
+        scratch[_U(cs + m)] = 1.0 if on else 0.0
+        if on:
+            n_h = _heap_push(scratch, hp, hpos, n_h, m)
+    edges = 0
+    for k in range(n_ev - 1):
+        code = scratch[_U(ec + k)]
+        if code < 0.0:
+            edges += 1
+        else:
+            m = int(code) >> 1
+            before = scratch[_U(cs + m)]
+            after = before + (-1.0 if int(code) & 1 else 1.0)
+            scratch[_U(cs + m)] = after
+            if after == 1.0:
+                n_h = _heap_push(scratch, hp, hpos, n_h, m)
+            elif before == 1.0:
+                n_h = _heap_remove(scratch, hp, hpos, n_h, m)
+        t_a = scratch[_U(et + k)]
+        t_b = scratch[_U(et + k + 1)]
+        if t_b - t_a < _MIN_DT:
+            continue
+        a_a = scratch[_U(ea + k)]
+        a_b = scratch[_U(ea + k + 1)]
+        b = min(max(n_bins - edges, 0), n_bins - 1)
+        o = off + 3 * b
+        w = a_b - a_a
+        if n_h > 0:
+            t = 0.5 * (t_a + t_b)
+            vv = 1.0 + t * t
+            dx = ch - t * sh
+            dy = sh + t * ch
+            best_c = _nearest_in_heap(scratch, hp, n_h, stack, t, vv, dx, dy, px, py, boxes)
+            out[_U(o)] += w * scratch[_U(best_c + 6)]
+            out[_U(o + 1)] += w * scratch[_U(best_c + 7)]
+            out[_U(o + 2)] += w * scratch[_U(best_c + 8)]
+        else:
+            pa = scratch[_U(ep + k)]
+            if pa < 0.0:
+                pa = _perim(px, py, ch - t_a * sh, sh + t_a * ch, width, height)
+            pb = _perim(px, py, ch - t_b * sh, sh + t_b * ch, width, height)
+            scratch[_U(ep + k + 1)] = pb
+            _wall_integral(px, py, ch, sh, t_a, a_a, pa, t_b, a_b, pb, width, height,
+                           stripe_len, wall_col, out, o)
+    inv = 1.0 / binw
+    for k in range(3 * n_bins):
+        out[_U(off + k)] *= inv
+
+
+@kernel(error_model="numpy")
+def vision_grid_bins(px, py, heading, self_idx, width, height, stripe_len, wall_col, boxes,
+                     box_col, discs, disc_col, fov, n_bins, out, scratch, h, nx, ny, r_max,
+                     cell_start, cell_item, box_start, box_item):
+    """:func:`swarmevo.arena.vision.vision_bins` from a grid (docs/spec.md §4.6):
+    ``h, nx, ny`` and the tables of :mod:`swarmevo.arena.grid` built from these
+    ``discs`` and ``boxes``; ``r_max`` at least every disc's radius."""
+    _vision_grid_core(px, py, math.cos(heading), math.sin(heading), self_idx, width, height,
+                      stripe_len, wall_col, boxes, box_col, discs, disc_col, fov, n_bins, out, 0,
+                      scratch, h, nx, ny, r_max, cell_start, cell_item, box_start, box_item)
