@@ -18,6 +18,7 @@ import numpy as np
 
 from swarmevo.arena import kernel as K
 from swarmevo.arena.config import ArenaConfig
+from swarmevo.arena.grid import box_grid, grid_shape
 from swarmevo.arena.layout import box_arrays, place_robots, place_stations
 from swarmevo.arena.noise import noise_key
 from swarmevo.arena.physics import CONTACTS, substeps
@@ -29,8 +30,9 @@ from swarmevo.arena.schedule import (
     check_relocations,
     expand,
 )
-from swarmevo.arena.sensors import sensor_scratch_size
+from swarmevo.arena.sensors import sensor_grid_scratch_size, sensor_scratch_size
 from swarmevo.arena.stations import RECHARGE_RULES, palette
+from swarmevo.arena.vision_grid import GRID_MIN_OBJECTS
 from swarmevo.network.packed import group_lanes, group_scratch_size
 
 # Names of the per-arena state arrays, in snapshot order.
@@ -174,10 +176,28 @@ class ArenaBatch:
             blink_black=c.blink_black_ticks, grace=c.migration_grace, net_scratch=1,
             single_station=bool(c.single_station),
             recharge_rule=RECHARGE_RULES.index(c.recharge_rule),
-            contacts=CONTACTS.index(c.robot_contacts))
+            contacts=CONTACTS.index(c.robot_contacts), grid=False, grid_h=1.0, grid_nx=1,
+            grid_ny=1, r_max=max(c.robot_radius, c.station_radius))
         boxes, box_col = box_arrays(c)
+        # a large arena keeps its discs and boxes in a grid (docs/design.md "Arena")
+        self._grid = S + R + len(boxes) >= GRID_MIN_OBJECTS
+        n_d = S + R
+        if self._grid:
+            reach = max(c.robot_radius + c.proximity_range, c.migration_range,
+                        c.charge_range) + self._params.r_max
+            gh, gnx, gny = grid_shape(c.width, c.height, n_d, self._params.r_max, reach)
+            self._params = self._params._replace(grid=True, grid_h=gh, grid_nx=gnx, grid_ny=gny)
+            box_start, box_item = box_grid(boxes, gh, gnx, gny)
+        else:
+            gnx = gny = 1
+            box_start, box_item = np.zeros(2, np.int64), np.zeros(0, np.int64)
         self._geo = K.Geometry(np.array(c.stripe_colors, dtype=np.float64), boxes, box_col,
-                               palette(c), proximity_dirs(c.proximity_angles))
+                               palette(c), proximity_dirs(c.proximity_angles), box_start,
+                               box_item)
+        self._cell_start = np.zeros((n_a, gnx * gny + 1), np.int64)
+        self._cell_item = np.zeros((n_a, n_d if self._grid else 1), np.int64)
+        self._near = np.zeros((n_a, n_d + len(boxes) + 1), np.int64)
+        self._moved = np.zeros((n_a, 1))
         # vision's disc list: stations then robots (x, y, r) with their colours
         self._discs = np.zeros((n_a, S + R, 3))
         self._discs[:, :S, :2] = st["stations"]
@@ -201,7 +221,8 @@ class ArenaBatch:
                               net["link_src"], net["link_w"], net["bias"], self.n_robots)
         n_net = group_scratch_size(net["node_start"], derived[0])
         self._params = self._params._replace(net_scratch=n_net)
-        n_vis = sensor_scratch_size(self.n_stations + self.n_robots, len(self._geo.boxes))
+        size = sensor_grid_scratch_size if self._grid else sensor_scratch_size
+        n_vis = size(self.n_stations + self.n_robots, len(self._geo.boxes))
         self._scratch = np.zeros((self.n_arenas, n_net + n_vis))
         self._nets = K.Nets(*(net[name] for name in _NET), *derived)
 
@@ -237,7 +258,8 @@ class ArenaBatch:
         enc_n = np.zeros(self.n_arenas, np.int64)
         enc_lost = np.zeros(self.n_arenas, np.int64)
         run = K.run_ticks if self._parallel(n_ticks) else K.run_ticks_serial
-        buf = K.Buffers(self._inputs, self._motors, self._scratch, enc, enc_n, enc_lost)
+        buf = K.Buffers(self._inputs, self._motors, self._scratch, enc, enc_n, enc_lost,
+                        *self._grid_buffers())
         run(n_ticks, self._tick, use_networks, actions, self._params, self._geo, self._state,
             self._events, self._nets, buf)
         self._tick += n_ticks
@@ -251,6 +273,9 @@ class ArenaBatch:
         order = np.lexsort((np.arange(len(arena)), arena, rows[:, 0]))
         return Encounters(arena[order], rows[order, 0].copy(), rows[order, 1].copy(),
                           rows[order, 2].copy())
+
+    def _grid_buffers(self) -> tuple[np.ndarray, ...]:
+        return self._cell_start, self._cell_item, self._near, self._moved
 
     def _parallel(self, n_ticks: int) -> bool:
         # Starting the worker threads costs tens of microseconds (more on a busy
@@ -275,7 +300,8 @@ class ArenaBatch:
     def observations(self) -> np.ndarray:
         """The 12 sensor values of every robot in the current state, ``(A, R, 12)``."""
         sense = K.sense_all if self._parallel(4) else K.sense_all_serial
-        buf = K.Buffers(self._inputs, self._motors, self._scratch, *_NO_ENCOUNTERS)
+        buf = K.Buffers(self._inputs, self._motors, self._scratch, *_NO_ENCOUNTERS,
+                        *self._grid_buffers())
         sense(self._tick, self._params, self._geo, self._state, buf)
         return self._inputs.copy()
 

@@ -24,9 +24,9 @@ SBool = Annotated[bool, Strict()]
 #: sensible arena, low enough that no setting can make swarmevo hang, run out
 #: of memory or overflow.
 UPPER_BOUNDS: dict[str, float] = {
-    "width": 100.0, "height": 100.0, "stripe_length": 100.0, "n_robots": 256,
+    "width": 100.0, "height": 100.0, "stripe_length": 100.0, "n_robots": 4096,
     "robot_radius": 1.0, "max_wheel_speed": 10.0, "axle_length": 1.0,
-    "ticks_per_second": 1000, "n_stations": 256, "station_radius": 1.0,
+    "ticks_per_second": 1000, "n_stations": 16384, "station_radius": 1.0,
     "station_min_spacing": 10.0, "station_clearance": 10.0, "robot_start_clearance": 1.0,
     "max_supply": 1_000_000, "charge_ticks": 10_000_000, "recharge_ticks": 10_000_000,
     "charge_range_extra": 10.0, "blink_period": 1_000_000, "blink_black_ticks": 1_000_000,
@@ -42,7 +42,7 @@ LOWER_BOUNDS: dict[str, float] = {
 }
 #: At most this many wall stripes, obstacles and sub-steps per tick.
 MAX_STRIPES = 10_000
-MAX_BOXES = 64
+MAX_BOXES = 4096
 MAX_SUBSTEPS = 100
 
 
@@ -93,6 +93,36 @@ def _paper_boxes() -> tuple[Box, ...]:
         Box(x=1.3, y=0.5, color=(0.0, 0.55, 0.0)),
         Box(x=0.8, y=1.3, color=(0.0, 0.75, 0.0)),
     )
+
+
+#: What ``scale_to_robots`` sets (docs/spec.md §4.9).
+SCALED_FIELDS = ("width", "height", "n_robots", "n_stations", "boxes")
+#: The paper's arena per 4 robots: 2 m x 2 m, 10 stations, 3 boxes (docs/spec.md §4).
+_PAPER_ROBOTS, _PAPER_SIDE, _PAPER_STATIONS = 4, 2.0, 10
+
+
+def scaled_arena(n_robots: int) -> dict:
+    """The settings ``scale_to_robots = n_robots`` stands for (docs/spec.md §4.9): the
+    paper's arena at its density of robots, stations and boxes. The side grows by
+    ``s = sqrt(n_robots / 4)``; the stations are ``round(2.5 n_robots)``; the
+    paper's three boxes repeat in each tile of an ``m x m`` tiling, ``m = max(1,
+    round(s))``, at their places in a 2 m tile scaled to the tile's side."""
+    s = math.sqrt(n_robots / _PAPER_ROBOTS)
+    side = _PAPER_SIDE * s
+    m = max(1, round(s))
+    tile = side / m
+    boxes = []
+    for ty in range(m):
+        for tx in range(m):
+            for b in _paper_boxes():
+                # the centre keeps its place in the tile; the size stays the paper's
+                cx = (b.x + 0.5 * b.width) / _PAPER_SIDE * tile + tx * tile
+                cy = (b.y + 0.5 * b.height) / _PAPER_SIDE * tile + ty * tile
+                boxes.append(Box(x=cx - 0.5 * b.width, y=cy - 0.5 * b.height, width=b.width,
+                                 height=b.height, color=b.color))
+    return {"width": side, "height": side, "n_robots": n_robots,
+            "n_stations": round(_PAPER_STATIONS * n_robots / _PAPER_ROBOTS),
+            "boxes": tuple(boxes)}
 
 
 class ArenaConfig(_Frozen):
@@ -173,6 +203,30 @@ class ArenaConfig(_Frozen):
     # stricter (physics.SLACK, 1e-7 m), so any positive value is kept.
     overlap_tolerance: SFloat = 0.001
     placement_attempts: SInt = 200
+
+    # an input only: the paper's arena scaled to this many robots at constant
+    # density (docs/spec.md §4.9; :func:`scaled_arena`); validation replaces it by
+    # the settings it stands for, so the field itself always reads None
+    scale_to_robots: SInt | None = None
+
+    @model_validator(mode="before")
+    @classmethod
+    def _scale(cls, data):
+        if not isinstance(data, dict) or data.get("scale_to_robots") is None:
+            return data
+        n = data["scale_to_robots"]
+        if isinstance(n, bool) or not isinstance(n, int):
+            raise ValueError(f"scale_to_robots must be an integer, got {n!r}")
+        hi = int(UPPER_BOUNDS["n_robots"])
+        if not 1 <= n <= hi:
+            raise ValueError(f"scale_to_robots must lie in 1..{hi}, got {_shown(n)}")
+        given = [k for k in SCALED_FIELDS if k in data]
+        if given:
+            raise ValueError(f"scale_to_robots sets {', '.join(SCALED_FIELDS)}; do not give "
+                             f"{', '.join(given)} as well")
+        out = {k: v for k, v in data.items() if k != "scale_to_robots"}
+        out.update(scaled_arena(n))
+        return out
 
     @field_validator(
         "width", "height", "stripe_length", "robot_radius", "max_wheel_speed", "axle_length",

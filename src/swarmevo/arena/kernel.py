@@ -28,14 +28,16 @@ stations:
 
 from __future__ import annotations
 
+import math
 from collections import namedtuple
 
 from numba import prange
 
 from swarmevo._jit import kernel
+from swarmevo.arena.grid import build_disc_grid, gather
 from swarmevo.arena.noise import add_sensor_noise
-from swarmevo.arena.physics import move_robots
-from swarmevo.arena.sensors import sensors
+from swarmevo.arena.physics import move_robots, move_robots_grid
+from swarmevo.arena.sensors import sensors, sensors_grid
 from swarmevo.arena.stations import fill_station_colors, update_stations
 from swarmevo.network.packed import group_step
 
@@ -47,10 +49,12 @@ Params = namedtuple("Params", [
     "width", "height", "stripe", "robot_r", "station_r", "vmax", "axle", "dt",
     "charge_range", "fov", "prox_range", "mig_range", "act_noise", "sensor_noise",
     "substeps", "max_supply", "charge_ticks", "recharge_ticks", "blink_period",
-    "blink_black", "grace", "net_scratch", "single_station", "recharge_rule", "contacts"])
+    "blink_black", "grace", "net_scratch", "single_station", "recharge_rule", "contacts",
+    "grid", "grid_h", "grid_nx", "grid_ny", "r_max"])
 #: ``wall_col[n_col, 3]``, ``boxes[n_b, 4]`` (x0, y0, x1, y1), ``box_col[n_b, 3]``,
 #: ``palette[3, 3]`` (black, red, blue), ``prox_dirs[3, 2]``.
-Geometry = namedtuple("Geometry", ["wall_col", "boxes", "box_col", "palette", "prox_dirs"])
+Geometry = namedtuple("Geometry", ["wall_col", "boxes", "box_col", "palette", "prox_dirs",
+                                   "box_start", "box_item"])
 #: ``stations[A, S, 2]``, ``pose[A, R, 3]`` (x, y, heading), ``discs[A, S+R, 3]``
 #: (stations then robots, x, y, r: the vision's disc list), ``disc_col[A, S+R, 3]``,
 #: ``supply``, ``occupant``, ``charge``, ``recharge``, ``mode``, ``phase`` ``[A, S]``,
@@ -73,7 +77,8 @@ Nets = namedtuple("Nets", [
 #: ``inputs[A, R, 12]``, ``motors[A, R, 2]``, ``scratch[A, n]`` (network scratch,
 #: then vision scratch), ``enc[A, cap, 3]`` (tick, i, j), ``enc_n[A]`` (recorded),
 #: ``enc_lost[A]`` (overflow count).
-Buffers = namedtuple("Buffers", ["inputs", "motors", "scratch", "enc", "enc_n", "enc_lost"])
+Buffers = namedtuple("Buffers", ["inputs", "motors", "scratch", "enc", "enc_n", "enc_lost",
+                                 "cell_start", "cell_item", "near", "moved"])
 
 NEVER = -(1 << 62)  # last migration tick of a robot that never migrated
 
@@ -110,6 +115,14 @@ def _refresh_discs(a, t, p, geo, st):
         st.discs[a, n_st + r, 1] = st.pose[a, r, 1]
 
 
+@kernel(inline="always")
+def _build_grid(a, p, st, buf):
+    """The grid of arena a's discs as they stand (robots moved: none yet)."""
+    build_disc_grid(st.discs[a], p.grid_h, p.grid_nx, p.grid_ny, buf.cell_start[a],
+                    buf.cell_item[a])
+    buf.moved[a, 0] = 0.0
+
+
 @kernel()
 def sense_arena(a, t, p, geo, st, buf):
     """Fill ``buf.inputs[a]`` with the 12 sensor values of every robot at tick t
@@ -118,6 +131,18 @@ def sense_arena(a, t, p, geo, st, buf):
     n_st = st.supply.shape[1]
     vis_scratch = buf.scratch[a, p.net_scratch:]
     pose, inputs = st.pose, buf.inputs
+    if p.grid:
+        _build_grid(a, p, st, buf)
+        for r in range(pose.shape[1]):
+            sensors_grid(pose[a, r, 0], pose[a, r, 1], pose[a, r, 2], p.robot_r, n_st + r,
+                         p.width, p.height, p.stripe, geo.wall_col, geo.boxes, geo.box_col,
+                         st.discs[a], st.disc_col[a], p.fov, geo.prox_dirs, p.prox_range,
+                         inputs[a, r], vis_scratch, p.grid_h, p.grid_nx, p.grid_ny, p.r_max,
+                         buf.cell_start[a], buf.cell_item[a], geo.box_start, geo.box_item)
+            if p.sensor_noise > 0.0:
+                add_sensor_noise(st.noise_key[a], t, r, pose.shape[1], p.sensor_noise,
+                                 inputs[a, r])
+        return
     for r in range(pose.shape[1]):
         sensors(pose[a, r, 0], pose[a, r, 1], pose[a, r, 2], p.robot_r, n_st + r,
                 p.width, p.height, p.stripe, geo.wall_col, geo.boxes, geo.box_col,
@@ -153,6 +178,55 @@ def _encounters(a, t, p, st, buf):
                     buf.enc_lost[a] += 1
 
 
+@kernel(inline="always")
+def _measure_moved(a, st, buf):
+    """The largest distance a robot of arena a has moved since the grid was built."""
+    n_st = st.supply.shape[1]
+    best = 0.0
+    for r in range(st.pose.shape[1]):
+        dx = st.pose[a, r, 0] - st.discs[a, n_st + r, 0]
+        dy = st.pose[a, r, 1] - st.discs[a, n_st + r, 1]
+        best = max(best, math.sqrt(dx * dx + dy * dy))
+    buf.moved[a, 0] = best
+
+
+@kernel(inline="always")
+def _encounters_grid(a, t, p, st, buf, geo):
+    """:func:`_encounters` over the robots the grid puts within range of each robot:
+    pairs (i, j) in the same order, so the same records (docs/design.md "Arena")."""
+    pose, last_mig = st.pose, st.last_mig
+    n = pose.shape[1]
+    n_st = st.supply.shape[1]
+    r2 = p.mig_range * p.mig_range
+    grace = p.grace
+    near = buf.near[a]
+    d = p.mig_range + buf.moved[a, 0]
+    for i in range(n):
+        if t - last_mig[a, i] < grace:
+            continue
+        m = gather(pose[a, i, 0], pose[a, i, 1], d, p.grid_h, p.grid_nx, p.grid_ny,
+                   buf.cell_start[a], buf.cell_item[a], near, near.shape[0])
+        for k in range(m):
+            j = near[k] - n_st
+            if j <= i:
+                continue
+            if t - last_mig[a, i] < grace or t - last_mig[a, j] < grace:
+                continue
+            dx = pose[a, i, 0] - pose[a, j, 0]
+            dy = pose[a, i, 1] - pose[a, j, 1]
+            if dx * dx + dy * dy <= r2:
+                last_mig[a, i] = t
+                last_mig[a, j] = t
+                kk = buf.enc_n[a]
+                if kk < buf.enc.shape[1]:
+                    buf.enc[a, kk, 0] = t
+                    buf.enc[a, kk, 1] = i
+                    buf.enc[a, kk, 2] = j
+                    buf.enc_n[a] = kk + 1
+                else:
+                    buf.enc_lost[a] += 1
+
+
 @kernel()
 def arena_ticks(a, n_ticks, t0, use_networks, actions, p, geo, st, ev, net, buf):
     """Advance arena ``a`` by ``n_ticks`` ticks starting at tick ``t0``.
@@ -173,14 +247,29 @@ def arena_ticks(a, n_ticks, t0, use_networks, actions, p, geo, st, ev, net, buf)
             m = buf.motors[a]
         else:
             m = actions[a]
-        move_robots(st.pose[a], m, p.vmax, p.axle, p.dt, p.substeps, p.robot_r, p.width,
-                    p.height, geo.boxes, st.stations[a], p.station_r, p.act_noise,
-                    st.noise_key[a], t, p.contacts)
+            if p.grid:
+                _refresh_discs(a, t, p, geo, st)
+                _build_grid(a, p, st, buf)
+        if p.grid and p.contacts == 0:
+            move_robots_grid(st.pose[a], m, p.vmax, p.axle, p.dt, p.substeps, p.robot_r,
+                             p.width, p.height, geo.boxes, st.stations[a], p.station_r,
+                             p.act_noise, st.noise_key[a], t, p.grid_h, p.grid_nx, p.grid_ny,
+                             buf.cell_start[a], buf.cell_item[a], geo.box_start, geo.box_item,
+                             st.discs[a], st.supply.shape[1], buf.near[a], buf.moved[a])
+        else:
+            move_robots(st.pose[a], m, p.vmax, p.axle, p.dt, p.substeps, p.robot_r, p.width,
+                        p.height, geo.boxes, st.stations[a], p.station_r, p.act_noise,
+                        st.noise_key[a], t, p.contacts)
+            if p.grid:
+                _measure_moved(a, st, buf)
         st.dispensed[a] += update_stations(
             st.pose[a], st.stations[a], p.charge_range, st.supply[a], st.occupant[a],
             st.since[a], st.charge[a], st.recharge[a], st.score[a], t, p.max_supply,
             p.charge_ticks, p.recharge_ticks, p.single_station, p.recharge_rule)
-        _encounters(a, t, p, st, buf)
+        if p.grid:
+            _encounters_grid(a, t, p, st, buf, geo)
+        else:
+            _encounters(a, t, p, st, buf)
         _apply_events(a, t + 1, st, ev)
 
 

@@ -106,6 +106,13 @@ def _place_discs(
     lo_y, hi_y = margin, config.height - margin
     if lo_x > hi_x or lo_y > hi_y:
         return None
+    # The candidates are drawn as always (64 at a time) and the first that keeps its
+    # gaps is taken; they are tested one by one against the centres near them (a
+    # hash of cells of the largest gap), which decides exactly what testing every
+    # centre would: a centre farther than a cell away keeps any gap.
+    near = _Near(max(other_gap, self_gap))
+    for x, y in np.asarray(others, dtype=np.float64).reshape(-1, 2):
+        near.add(float(x), float(y), other_gap)
     placed = np.empty((n, 2))
     for i in range(n):
         found = False
@@ -115,18 +122,41 @@ def _place_discs(
             tried += m
             cx = rng.uniform(lo_x, hi_x, m)
             cy = rng.uniform(lo_y, hi_y, m)
-            ok = _box_distance(cx, cy, rects) >= box_gap
-            for pts, gap in ((others, other_gap), (placed[:i], self_gap)):
-                if len(pts):
-                    d2 = (cx[:, None] - pts[None, :, 0]) ** 2 + (cy[:, None] - pts[None, :, 1]) ** 2
-                    ok &= (d2 >= gap * gap).all(axis=1)
-            hits = np.flatnonzero(ok)
-            if len(hits):
-                placed[i] = (cx[hits[0]], cy[hits[0]])
-                found = True
+            clear = _box_distance(cx, cy, rects) >= box_gap
+            for k in np.flatnonzero(clear):
+                x, y = float(cx[k]), float(cy[k])
+                if near.keeps_gaps(x, y):
+                    placed[i] = (cx[k], cy[k])
+                    near.add(x, y, self_gap)
+                    found = True
+                    break
         if not found:
             return None
     return placed
+
+
+class _Near:
+    """Centres with the gap each must keep from a new one, hashed by cells of side
+    ``cell`` (the largest gap)."""
+
+    def __init__(self, cell: float) -> None:
+        self.cell = cell if cell > 0.0 else 1.0
+        self.cells: dict[tuple[int, int], list[tuple[float, float, float]]] = {}
+
+    def add(self, x: float, y: float, gap: float) -> None:
+        key = (int(x // self.cell), int(y // self.cell))
+        self.cells.setdefault(key, []).append((x, y, gap))
+
+    def keeps_gaps(self, x: float, y: float) -> bool:
+        i, j = int(x // self.cell), int(y // self.cell)
+        for di in (-1, 0, 1):
+            for dj in (-1, 0, 1):
+                for px, py, gap in self.cells.get((i + di, j + dj), ()):
+                    dx = x - px
+                    dy = y - py
+                    if not dx * dx + dy * dy >= gap * gap:
+                        return False
+        return True
 
 
 def station_gaps(config: ArenaConfig) -> tuple[float, float]:

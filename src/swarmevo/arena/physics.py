@@ -33,6 +33,7 @@ import math
 
 from swarmevo._jit import U as _U
 from swarmevo._jit import kernel
+from swarmevo.arena.grid import gather
 from swarmevo.arena.noise import ACTUATOR_SLOT, normal_pair
 
 # Push-out passes per sub-step; a robot in a corner touching two things needs 2-3.
@@ -285,3 +286,199 @@ def move_robots(pose, motors, vmax, axle, dt, n_sub, r, width, height, rects, st
             if h >= math.pi or h < -math.pi:
                 h -= 2 * math.pi * math.floor((h + math.pi) / (2 * math.pi))
             pose[_U(i), 2] = h
+
+
+# ------------------------------------------------------------------ with a grid
+# The functions above test every box, station and robot. In a large arena the
+# kernel hands them only the ones near the moving robot (``near``: box indices,
+# then disc rows of the grid, stations before robots, each ascending), gathered
+# within a radius that covers the move and ``_DRIFT`` of push-out; a push-out that
+# drifts farther falls back to the full functions. A box, station or robot left
+# out is one that the full functions would test without effect (no overlap, so
+# no push and no refusal), visited in the same order otherwise: the same bits.
+
+
+@kernel(inline="always")
+def _clear_near(px, py, i, pose, r, width, height, rects, stations, station_r, near, nb, nd,
+                n_st):
+    """:func:`_clear` over the gathered boxes and discs only."""
+    if min(max(px, r), width - r) != px or min(max(py, r), height - r) != py:
+        return False
+    r2 = r * r
+    for k in range(nb):
+        b = near[_U(k)]
+        qx = min(max(px, rects[_U(b), 0]), rects[_U(b), 2])
+        qy = min(max(py, rects[_U(b), 1]), rects[_U(b), 3])
+        dx = px - qx
+        dy = py - qy
+        if dx * dx + dy * dy < r2:
+            return False
+    ds = station_r + r
+    ds2 = ds * ds
+    dr = 2 * r
+    dr2 = dr * dr
+    for k in range(nb, nb + nd):
+        row = near[_U(k)]
+        if row < n_st:
+            dx = px - stations[_U(row), 0]
+            dy = py - stations[_U(row), 1]
+            if dx * dx + dy * dy < ds2:
+                return False
+        else:
+            j = row - n_st
+            if j != i:
+                dx = px - pose[_U(j), 0]
+                dy = py - pose[_U(j), 1]
+                if dx * dx + dy * dy < dr2:
+                    return False
+    return True
+
+
+@kernel(inline="always")
+def _free_near(px, py, i, pose, r, width, height, rects, stations, station_r, near, nb, nd,
+               n_st):
+    """:func:`_free` over the gathered boxes and discs only."""
+    lo = r - SLACK
+    if px < lo or py < lo or px > width - lo or py > height - lo:
+        return False
+    lo2 = lo * lo
+    for k in range(nb):
+        b = near[_U(k)]
+        if rects[_U(b), 0] < px < rects[_U(b), 2] and rects[_U(b), 1] < py < rects[_U(b), 3]:
+            return False
+        qx = min(max(px, rects[_U(b), 0]), rects[_U(b), 2])
+        qy = min(max(py, rects[_U(b), 1]), rects[_U(b), 3])
+        if (px - qx) ** 2 + (py - qy) ** 2 < lo2:
+            return False
+    ds = station_r + r - SLACK
+    ds2 = ds * ds
+    dr = 2 * r - SLACK
+    dr2 = dr * dr
+    for k in range(nb, nb + nd):
+        row = near[_U(k)]
+        if row < n_st:
+            if (px - stations[_U(row), 0]) ** 2 + (py - stations[_U(row), 1]) ** 2 < ds2:
+                return False
+        else:
+            j = row - n_st
+            if j != i and (px - pose[_U(j), 0]) ** 2 + (py - pose[_U(j), 1]) ** 2 < dr2:
+                return False
+    return True
+
+
+@kernel(inline="always")
+def _resolve_near(px, py, ox, oy, i, pose, r, width, height, rects, stations, station_r, near,
+                  nb, nd, n_st):
+    """:func:`_resolve` over the gathered boxes and discs only; also returns the
+    largest distance from (ox, oy) the position reached on the way."""
+    far2 = (px - ox) ** 2 + (py - oy) ** 2
+    for _ in range(_PASSES):
+        moved = False
+        nx = min(max(px, r), width - r)
+        ny = min(max(py, r), height - r)
+        if nx != px or ny != py:
+            px, py, moved = nx, ny, True
+            far2 = max(far2, (px - ox) ** 2 + (py - oy) ** 2)
+        for k in range(nb):
+            ub = _U(near[_U(k)])
+            px, py, hit = _push_box(px, py, rects[ub, 0], rects[ub, 1], rects[ub, 2], rects[ub, 3],
+                                    r)
+            moved |= hit
+            far2 = max(far2, (px - ox) ** 2 + (py - oy) ** 2)
+        for k in range(nb, nb + nd):
+            row = near[_U(k)]
+            if row < n_st:
+                us = _U(row)
+                px, py, hit = _push_circle(px, py, stations[us, 0], stations[us, 1],
+                                           station_r + r, ox - stations[us, 0],
+                                           oy - stations[us, 1])
+                moved |= hit
+            else:
+                j = row - n_st
+                if j != i:
+                    px, py, hit = _push_circle(px, py, pose[_U(j), 0], pose[_U(j), 1], 2 * r,
+                                               ox - pose[_U(j), 0], oy - pose[_U(j), 1])
+                    moved |= hit
+            far2 = max(far2, (px - ox) ** 2 + (py - oy) ** 2)
+        if not moved:
+            break
+    return px, py, math.sqrt(far2)
+
+
+#: How far a push-out may carry a robot from where its sub-step started before the
+#: gathered neighbours no longer cover it (then the full functions run), in radii.
+_DRIFT = 2.0
+
+
+@kernel()
+def move_robots_grid(pose, motors, vmax, axle, dt, n_sub, r, width, height, rects, stations,
+                     station_r, noise_sd, noise_key, t, h, nx, ny, cell_start, cell_item,
+                     box_start, box_item, built, n_st, near, moved):
+    """:func:`move_robots` with "block" contacts, testing only what the grid puts
+    near each robot (the same bits, see above). ``built[n_discs, 3]``: the disc
+    list the grid was built from (robot i at row ``n_st + i``); ``moved[0]``:
+    the largest distance a robot has moved since, kept up to date; ``near``: an
+    int64 work array of at least n_boxes + n_discs."""
+    h_dt = dt / n_sub
+    n = pose.shape[0]
+    cap = near.shape[0]
+    d_reach = max(2 * r, station_r + r)
+    drift = _DRIFT * r
+    for i in range(n):
+        ml = motors[_U(i), 0]
+        mr = motors[_U(i), 1]
+        ml = 0.0 if ml != ml else min(max(ml, -1.0), 1.0)
+        mr = 0.0 if mr != mr else min(max(mr, -1.0), 1.0)
+        if noise_sd > 0.0:
+            z0, z1 = normal_pair(noise_key, t, i, n, ACTUATOR_SLOT)
+            vl = min(max((ml + noise_sd * z0) * vmax, -vmax), vmax)
+            vr = min(max((mr + noise_sd * z1) * vmax, -vmax), vmax)
+            v = 0.5 * (vl + vr)
+            w = (vr - vl) / axle
+        else:
+            v = 0.5 * vmax * (ml + mr)
+            w = vmax * (mr - ml) / axle
+        step = abs(v) * h_dt
+        for _ in range(n_sub):
+            h_ = pose[_U(i), 2]
+            hm = h_ + 0.5 * w * h_dt
+            ox = pose[_U(i), 0]
+            oy = pose[_U(i), 1]
+            px = ox + v * h_dt * math.cos(hm)
+            py = oy + v * h_dt * math.sin(hm)
+            nb = gather(ox, oy, r + step + drift, h, nx, ny, box_start, box_item, near, cap)
+            nd = -1
+            if nb >= 0:
+                nd = gather(ox, oy, d_reach + step + drift + moved[0], h, nx, ny, cell_start,
+                            cell_item, near[nb:], cap - nb)
+            if nd < 0:  # more than the work array holds: the full functions
+                nb = -1
+            if nb >= 0 and _clear_near(px, py, i, pose, r, width, height, rects, stations,
+                                       station_r, near, nb, nd, n_st):
+                pose[_U(i), 0] = px
+                pose[_U(i), 1] = py
+            else:
+                qx, qy, far = px, py, _INF_DRIFT
+                if nb >= 0:
+                    qx, qy, far = _resolve_near(px, py, ox, oy, i, pose, r, width, height, rects,
+                                                stations, station_r, near, nb, nd, n_st)
+                if far <= step + drift:
+                    ok = _free_near(qx, qy, i, pose, r, width, height, rects, stations,
+                                    station_r, near, nb, nd, n_st)
+                else:
+                    qx, qy = _resolve(px, py, ox, oy, i, pose, r, width, height, rects, stations,
+                                      station_r)
+                    ok = _free(qx, qy, i, pose, r, width, height, rects, stations, station_r)
+                if ok:
+                    pose[_U(i), 0] = qx
+                    pose[_U(i), 1] = qy
+            h_ = h_ + w * h_dt
+            if h_ >= math.pi or h_ < -math.pi:
+                h_ -= 2 * math.pi * math.floor((h_ + math.pi) / (2 * math.pi))
+            pose[_U(i), 2] = h_
+        dx = pose[_U(i), 0] - built[_U(n_st + i), 0]
+        dy = pose[_U(i), 1] - built[_U(n_st + i), 1]
+        moved[0] = max(moved[0], math.sqrt(dx * dx + dy * dy))
+
+
+_INF_DRIFT = math.inf

@@ -36,6 +36,7 @@ import numpy as np
 
 from swarmevo._jit import U as _U
 from swarmevo._jit import kernel
+from swarmevo.arena.grid import cell_range
 
 _INF = math.inf
 
@@ -173,3 +174,82 @@ def proximity(px, py, heading, radius, self_idx, width, height, boxes, discs,
     """Proximity values into out[0:n_rays] (docs/spec.md §4.6, inputs 10-12)."""
     _proximity_core(px, py, math.cos(heading), math.sin(heading), radius, self_idx,
                     width, height, boxes, discs, prox_dirs, prox_range, out, 0)
+
+
+@kernel(inline="always")
+def _near_disc(dx, dy, r, radius, reach, ch, sh, prox_dirs, out, off):
+    if dx * dx + dy * dy > (reach + r) * (reach + r):
+        return
+    for k in range(prox_dirs.shape[0]):
+        ux, uy = _ray(ch, sh, prox_dirs, k)
+        d = _ray_to_disc(dx, dy, radius, ux, uy, r)
+        if d < out[_U(off + k)]:
+            out[_U(off + k)] = d
+
+
+@kernel()
+def _proximity_grid_core(px, py, ch, sh, radius, self_idx, width, height, boxes, discs,
+                         prox_dirs, prox_range, out, off, h, nx, ny, r_max, cell_start,
+                         cell_item, box_start, box_item):
+    """:func:`_proximity_core` over the discs and boxes that a grid
+    (:mod:`swarmevo.arena.grid`) puts within reach: the nearest hit is a minimum,
+    so visiting fewer candidates, in another order, some boxes twice, gives the
+    same values."""
+    n_r = prox_dirs.shape[0]
+    far = prox_range * (1.0 + 1e-9)
+    for k in range(n_r):
+        ux, uy = _ray(ch, sh, prox_dirs, k)
+        ox = px + radius * ux
+        oy = py + radius * uy
+        if ox <= 0.0 or ox >= width or oy <= 0.0 or oy >= height:
+            out[_U(off + k)] = 0.0
+            continue
+        if far < ox and far < oy and ox < width - far and oy < height - far:
+            out[_U(off + k)] = _INF
+            continue
+        s = _INF
+        if ux > 0.0:
+            s = (width - ox) / ux
+        elif ux < 0.0:
+            s = -ox / ux
+        if uy > 0.0:
+            s = min(s, (height - oy) / uy)
+        elif uy < 0.0:
+            s = min(s, -oy / uy)
+        out[_U(off + k)] = s
+    reach = radius + prox_range
+    d = reach + r_max
+    i0, i1 = cell_range(px, d, h, nx)
+    j0, j1 = cell_range(py, d, h, ny)
+    for j in range(j0, j1 + 1):
+        for i in range(i0, i1 + 1):
+            c = i + nx * j
+            for q in range(cell_start[_U(c)], cell_start[_U(c + 1)]):
+                row = cell_item[_U(q)]
+                if row == self_idx:
+                    continue
+                _near_disc(discs[_U(row), 0] - px, discs[_U(row), 1] - py, discs[_U(row), 2],
+                           radius, reach, ch, sh, prox_dirs, out, off)
+    i0, i1 = cell_range(px, reach, h, nx)
+    j0, j1 = cell_range(py, reach, h, ny)
+    for j in range(j0, j1 + 1):
+        for i in range(i0, i1 + 1):
+            c = i + nx * j
+            for q in range(box_start[_U(c)], box_start[_U(c + 1)]):
+                b = box_item[_U(q)]
+                x0 = boxes[_U(b), 0]
+                y0 = boxes[_U(b), 1]
+                x1 = boxes[_U(b), 2]
+                y1 = boxes[_U(b), 3]
+                gx = max(x0 - px, 0.0, px - x1)
+                gy = max(y0 - py, 0.0, py - y1)
+                if gx * gx + gy * gy > reach * reach:
+                    continue
+                for k in range(n_r):
+                    ux, uy = _ray(ch, sh, prox_dirs, k)
+                    dd = _ray_to_box(px + radius * ux, py + radius * uy, ux, uy, x0, y0, x1, y1)
+                    if dd < out[_U(off + k)]:
+                        out[_U(off + k)] = dd
+    for k in range(n_r):
+        dd = out[_U(off + k)]
+        out[_U(off + k)] = 1.0 - dd / prox_range if dd < prox_range else 0.0

@@ -35,8 +35,9 @@ from __future__ import annotations
 import math
 
 from swarmevo._jit import kernel
-from swarmevo.arena.proximity import _proximity_core
+from swarmevo.arena.proximity import _proximity_core, _proximity_grid_core
 from swarmevo.arena.vision import _vision_core, vision_scratch_size
+from swarmevo.arena.vision_grid import _vision_grid_core, vision_grid_scratch_size
 
 
 def sensor_scratch_size(n_discs: int, n_boxes: int) -> int:
@@ -50,6 +51,11 @@ def sensor_scratch_size(n_discs: int, n_boxes: int) -> int:
     return int(vision_scratch_size(n_discs, n_boxes))
 
 
+def sensor_grid_scratch_size(n_discs: int, n_boxes: int) -> int:
+    """Scratch length :func:`sensors_grid` needs (docs/spec.md §4.6)."""
+    return int(vision_grid_scratch_size(n_discs, n_boxes))
+
+
 @kernel()
 def sensors(px, py, heading, radius, self_idx, width, height, stripe_len, wall_col,
             boxes, box_col, discs, disc_col, fov, prox_dirs, prox_range, out, scratch):
@@ -60,3 +66,19 @@ def sensors(px, py, heading, radius, self_idx, width, height, stripe_len, wall_c
                  boxes, box_col, discs, disc_col, fov, 3, out, 0, scratch)
     _proximity_core(px, py, ch, sh, radius, self_idx, width, height, boxes, discs,
                     prox_dirs, prox_range, out, 9)
+
+
+@kernel()
+def sensors_grid(px, py, heading, radius, self_idx, width, height, stripe_len, wall_col,
+                 boxes, box_col, discs, disc_col, fov, prox_dirs, prox_range, out, scratch,
+                 h, nx, ny, r_max, cell_start, cell_item, box_start, box_item):
+    """:func:`sensors` from a grid of the discs and boxes (:mod:`swarmevo.arena.grid`,
+    :mod:`swarmevo.arena.vision_grid`); ``scratch``: sensor_grid_scratch_size long."""
+    ch = math.cos(heading)
+    sh = math.sin(heading)
+    _vision_grid_core(px, py, ch, sh, self_idx, width, height, stripe_len, wall_col, boxes,
+                      box_col, discs, disc_col, fov, 3, out, 0, scratch, h, nx, ny, r_max,
+                      cell_start, cell_item, box_start, box_item)
+    _proximity_grid_core(px, py, ch, sh, radius, self_idx, width, height, boxes, discs,
+                         prox_dirs, prox_range, out, 9, h, nx, ny, r_max, cell_start, cell_item,
+                         box_start, box_item)

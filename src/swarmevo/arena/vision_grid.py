@@ -38,8 +38,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
 from swarmevo._jit import U as _U
 from swarmevo._jit import kernel
 from swarmevo.arena.grid import cell_index
@@ -61,9 +59,6 @@ GRID_MIN_OBJECTS = 64
 # per candidate: code, t_lo, t_hi, fx, fy, q, r, g, b (as vision._REC), then the lower
 # and upper bounds of its depth, and its tie key (discs by row, then boxes)
 _REC = 12
-_SECTORS = 64
-_FULL = np.uint64(0xFFFFFFFFFFFFFFFF)
-_ONE = np.uint64(1)
 _STAMP = _HDR - 1  # header slot: views computed with this scratch (box stamps)
 # a lower depth bound is lowered by this fraction so that rounding cannot prune the
 # candidate that the depth test would find nearest
@@ -75,7 +70,7 @@ def vision_grid_scratch_size(n_discs, n_boxes):
     """Scratch length for :func:`vision_grid_bins` (docs/spec.md §4.6)."""
     n_obj = n_discs + n_boxes
     n_ev = 2 * n_obj + _MAX_BINS + 1
-    return _HDR + _REC * n_obj + 7 * n_ev + 5 * n_obj + n_boxes + 1
+    return _HDR + _REC * n_obj + 7 * n_ev + 5 * n_obj + n_boxes + 2 * n_obj + 4
 
 
 @kernel(inline="always", error_model="numpy")
@@ -88,23 +83,91 @@ def _cell_outside(cx, cy, e, ch, sh, lx, ly, rtx, rty):
 
 
 @kernel(inline="always", error_model="numpy")
-def _sector_mask(t_lo, t_hi, big_t):
-    """Bits of the sectors of [-T, T] (64 equal parts in tangent) wholly inside
-    [t_lo, t_hi]."""
-    w = 2.0 * big_t / _SECTORS
-    lo = (t_lo + big_t) / w if t_lo > -big_t else 0.0
-    hi = (t_hi + big_t) / w if t_hi < big_t else float(_SECTORS)
-    k0 = int(math.ceil(lo))
-    k1 = int(math.floor(hi))  # sectors k0 .. k1 - 1
-    if k0 < 0:
-        k0 = 0
-    if k1 > _SECTORS:
-        k1 = _SECTORS
-    if k1 <= k0:
-        return np.uint64(0)
-    n = k1 - k0
-    bits = _FULL if n >= _SECTORS else (_ONE << np.uint64(n)) - _ONE
-    return bits << np.uint64(k0)
+def _cover(scratch, gp, n_g, lo, hi):
+    """Remove [lo, hi] from the sorted, disjoint open gaps ``(a, b)`` at
+    ``scratch[gp:]`` (pairs); returns their number. A gap narrower than
+    vision._MIN_DT is dropped: the sweep gives such an interval no weight."""
+    # first gap ending after lo, last gap starting before hi (binary searches)
+    i0 = 0
+    i1 = n_g
+    while i0 < i1:
+        mid = (i0 + i1) >> 1
+        if scratch[_U(gp + 2 * mid + 1)] > lo:
+            i1 = mid
+        else:
+            i0 = mid + 1
+    j0 = i0
+    j1 = n_g
+    while j0 < j1:
+        mid = (j0 + j1) >> 1
+        if scratch[_U(gp + 2 * mid)] < hi:
+            j0 = mid + 1
+        else:
+            j1 = mid
+    last = j0 - 1  # gaps i0 .. last meet [lo, hi]
+    if last < i0:
+        return n_g
+    n_new = 0
+    a_left = scratch[_U(gp + 2 * i0)]
+    b_right = scratch[_U(gp + 2 * last + 1)]
+    keep_left = lo - a_left >= _MIN_DT
+    keep_right = b_right - hi >= _MIN_DT
+    if keep_left:
+        n_new += 1
+    if keep_right:
+        n_new += 1
+    removed = last - i0 + 1
+    shift = n_new - removed
+    if shift > 0:
+        for g in range(n_g - 1, last, -1):
+            scratch[_U(gp + 2 * (g + shift))] = scratch[_U(gp + 2 * g)]
+            scratch[_U(gp + 2 * (g + shift) + 1)] = scratch[_U(gp + 2 * g + 1)]
+    elif shift < 0:
+        for g in range(last + 1, n_g):
+            scratch[_U(gp + 2 * (g + shift))] = scratch[_U(gp + 2 * g)]
+            scratch[_U(gp + 2 * (g + shift) + 1)] = scratch[_U(gp + 2 * g + 1)]
+    w = i0
+    if keep_left:
+        scratch[_U(gp + 2 * w)] = a_left
+        scratch[_U(gp + 2 * w + 1)] = lo
+        w += 1
+    if keep_right:
+        scratch[_U(gp + 2 * w)] = hi
+        scratch[_U(gp + 2 * w + 1)] = b_right
+    return n_g + shift
+
+
+@kernel(inline="always", error_model="numpy")
+def _hidden(scratch, gp, n_g, lo, hi):
+    """True when no gap meets the open interval (lo, hi): everything there is
+    covered by something nearer than what is found now (module docstring)."""
+    i0 = 0
+    i1 = n_g
+    while i0 < i1:
+        mid = (i0 + i1) >> 1
+        if scratch[_U(gp + 2 * mid + 1)] > lo:
+            i1 = mid
+        else:
+            i0 = mid + 1
+    return i0 >= n_g or scratch[_U(gp + 2 * i0)] >= hi
+
+
+@kernel(inline="always", error_model="numpy")
+def _cell_hidden(scratch, gp, n_g, cx, cy, e, ch, sh):
+    """True when the square of half side e at (cx, cy) (observer at the origin)
+    lies in front of the observer and its tangent interval is wholly covered."""
+    t_lo = _INF
+    t_hi = -_INF
+    for corner in range(4):
+        x = cx + (e if corner & 1 else -e)
+        y = cy + (e if corner & 2 else -e)
+        fx = x * ch + y * sh
+        if fx <= 0.0:
+            return False
+        t = (y * ch - x * sh) / fx
+        t_lo = min(t_lo, t)
+        t_hi = max(t_hi, t)
+    return _hidden(scratch, gp, n_g, t_lo, t_hi)
 
 
 @kernel(inline="always", error_model="numpy")
@@ -138,7 +201,7 @@ def _add_candidate(scratch, n_c, code, key, t_lo, t_hi, fx, fy, q, col, ci, lb, 
 
 @kernel(inline="always", error_model="numpy")
 def _disc_in_view(scratch, i, px, py, ch, sh, self_idx, discs, disc_col, big_t, sec, et, ea, ec,
-                  n_ev, n_c):
+                  n_ev, n_c, gp, n_g):
     """Disc row i as a candidate when it is in the cone (vision._disc_candidates'
     test and tangents); returns (n_ev, n_c)."""
     if i == self_idx:
@@ -169,7 +232,7 @@ def _disc_in_view(scratch, i, px, py, ch, sh, self_idx, discs, disc_col, big_t, 
         d = math.sqrt(fx * fx + fy * fy)
         lb = max(d - r, 0.0)
         ub = d
-    if t_lo >= big_t or t_hi <= -big_t:
+    if t_lo >= big_t or t_hi <= -big_t or _hidden(scratch, gp, n_g, t_lo, t_hi):
         return n_ev, n_c
     n_ev = _add_candidate(scratch, n_c, float(i), float(i), t_lo, t_hi, fx, fy, q, disc_col, i,
                           lb, ub, et, ea, ec, n_ev, big_t)
@@ -178,7 +241,7 @@ def _disc_in_view(scratch, i, px, py, ch, sh, self_idx, discs, disc_col, big_t, 
 
 @kernel(inline="always", error_model="numpy")
 def _box_in_view(scratch, j, n_d, px, py, ch, sh, boxes, box_col, big_t, lx, ly, rtx, rty, et,
-                 ea, ec, n_ev, n_c):
+                 ea, ec, n_ev, n_c, gp, n_g):
     """Box j as a candidate when it is in the cone (vision._box_candidates' test and
     silhouette); returns (n_ev, n_c)."""
     uj = _U(j)
@@ -221,7 +284,7 @@ def _box_in_view(scratch, j, n_d, px, py, ch, sh, boxes, box_col, big_t, lx, ly,
         fx_ = max(abs(x0 - px), abs(x1 - px))
         fy_ = max(abs(y0 - py), abs(y1 - py))
         ub = math.sqrt(fx_ * fx_ + fy_ * fy_)
-    if t_lo >= big_t or t_hi <= -big_t:
+    if t_lo >= big_t or t_hi <= -big_t or _hidden(scratch, gp, n_g, t_lo, t_hi):
         return n_ev, n_c
     n_ev = _add_candidate(scratch, n_c, float(-1 - j), float(n_d + j), t_lo, t_hi, 0.0, 0.0,
                           0.0, box_col, j, lb, ub, et, ea, ec, n_ev, big_t)
@@ -425,7 +488,10 @@ def _vision_grid_core(px, py, ch, sh, self_idx, width, height, stripe_len, wall_
     n_c = 0
     n_p = 0  # pending candidates
     n_seen = 0
-    covered = np.uint64(0)
+    gp = stamp + n_b  # the parts of the view not yet covered, (a, b) pairs
+    scratch[_U(gp)] = -big_t
+    scratch[_U(gp + 1)] = big_t
+    n_g = 1
     for k in range(k_max + 1):
         met = False
         # ring k: rows cj - k and cj + k in full, columns ci - k and ci + k between
@@ -447,22 +513,26 @@ def _vision_grid_core(px, py, ch, sh, self_idx, width, height, stripe_len, wall_
                     i = a
                 else:
                     j = a
-                if _cell_outside((i + 0.5) * h - px, (j + 0.5) * h - py, e, ch, sh, lx, ly,
-                                 rtx, rty):
+                cx = (i + 0.5) * h - px
+                cy = (j + 0.5) * h - py
+                if _cell_outside(cx, cy, e, ch, sh, lx, ly, rtx, rty):
                     continue
                 met = True
+                if k > 1 and _cell_hidden(scratch, gp, n_g, cx, cy, e, ch, sh):
+                    continue
                 c = i + nx * j
                 for q in range(cell_start[_U(c)], cell_start[_U(c + 1)]):
                     n_ev, n_c = _disc_in_view(scratch, cell_item[_U(q)], px, py, ch, sh,
                                               self_idx, discs, disc_col, big_t, sec, et, ea, ec,
-                                              n_ev, n_c)
+                                              n_ev, n_c, gp, n_g)
                 for q in range(box_start[_U(c)], box_start[_U(c + 1)]):
                     b = box_item[_U(q)]
                     if scratch[_U(stamp + b)] == view:
                         continue
                     scratch[_U(stamp + b)] = view
                     n_ev, n_c = _box_in_view(scratch, b, n_d, px, py, ch, sh, boxes, box_col,
-                                             big_t, lx, ly, rtx, rty, et, ea, ec, n_ev, n_c)
+                                             big_t, lx, ly, rtx, rty, et, ea, ec, n_ev, n_c, gp,
+                                             n_g)
         if not met:
             break
         for m in range(n_seen, n_c):  # the new candidates wait for their bound
@@ -476,12 +546,12 @@ def _vision_grid_core(px, py, ch, sh, self_idx, width, height, stripe_len, wall_
             m = int(scratch[_U(pend + w)])
             rc = _HDR + _REC * m
             if scratch[_U(rc + 10)] < reach:
-                covered |= _sector_mask(scratch[_U(rc + 1)], scratch[_U(rc + 2)], big_t)
+                n_g = _cover(scratch, gp, n_g, scratch[_U(rc + 1)], scratch[_U(rc + 2)])
             else:
                 scratch[_U(pend + kept)] = m
                 kept += 1
         n_p = kept
-        if covered == _FULL:
+        if n_g == 0:
             break
     _merge_sort(scratch, et, ea, ec, tt, ta, tc, n_ev)
     _grid_shade(px, py, ch, sh, width, height, stripe_len, wall_col, boxes, fov, n_bins, out,
