@@ -215,6 +215,7 @@ def bench(
     ticks: Annotated[int | None, typer.Option(min=1, help="ticks per full-tick measurement")] = None,
     quick: Annotated[bool, typer.Option("--quick", help="tiny sizes, one repeat: a fast, rough run (tests)")] = False,
     peers: Annotated[bool, typer.Option("--peers", help="also neat-python on the same network (the peers extra); VMAS if importable")] = False,
+    robots: Annotated[int | None, typer.Option(min=1, max=4096, help="one arena of this many robots at the paper's density (scale_to_robots), one thread")] = None,
 ) -> None:
     """Measure robot-ticks per second of the full compiled tick, and where the time goes.
 
@@ -239,11 +240,19 @@ def bench(
     batch robot-ticks/s over VMAS discovery's agent-steps/s) if vmas is importable.
     On Linux, machine_steal_fraction and machine_others_busy_fraction say how
     much of the CPU time others took meanwhile (a warning above 5%).
+
+    --robots N: one arena of N robots at the paper's density (scale_to_robots = N)
+    on one thread instead: robots, us_per_robot_tick (CPU microseconds per
+    robot-tick) and its breakdown (sense_us, physics_stations_us, networks_us);
+    --peers then measures VMAS discovery with n_agents = N if it is importable.
     """
-    from swarmevo.benchmarks.command import format_lines, run_bench
+    from swarmevo.benchmarks.command import format_lines, run_bench, run_swarm_bench
     from swarmevo.benchmarks.machine import warning
 
-    result = run_bench(arenas=arenas, ticks=ticks, quick=quick, peers=peers)
+    if robots is not None:
+        result = run_swarm_bench(robots, ticks=ticks, quick=quick, peers=peers)
+    else:
+        result = run_bench(arenas=arenas, ticks=ticks, quick=quick, peers=peers)
     if as_json:
         typer.echo(json.dumps(result))
         note = warning(result)

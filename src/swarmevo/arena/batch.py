@@ -196,8 +196,13 @@ class ArenaBatch:
                                box_item)
         self._cell_start = np.zeros((n_a, gnx * gny + 1), np.int64)
         self._cell_item = np.zeros((n_a, n_d if self._grid else 1), np.int64)
-        self._near = np.zeros((n_a, n_d + len(boxes) + 1), np.int64)
-        self._moved = np.zeros((n_a, 1))
+        self._near = np.zeros((n_a, 2 * (n_d + len(boxes) + 1)), np.int64)
+        # [0]: how far a robot has moved since the grid was built; [1]: 1 until the
+        # station rules have run in full once (after construction, a restored
+        # snapshot or a relocation: see kernel.arena_ticks)
+        self._moved = np.zeros((n_a, 2))
+        self._moved[:, 1] = 1.0
+        self._held = np.zeros((n_a, R), np.int64)
         # vision's disc list: stations then robots (x, y, r) with their colours
         self._discs = np.zeros((n_a, S + R, 3))
         self._discs[:, :S, :2] = st["stations"]
@@ -275,7 +280,7 @@ class ArenaBatch:
                           rows[order, 2].copy())
 
     def _grid_buffers(self) -> tuple[np.ndarray, ...]:
-        return self._cell_start, self._cell_item, self._near, self._moved
+        return self._cell_start, self._cell_item, self._near, self._moved, self._held
 
     def _parallel(self, n_ticks: int) -> bool:
         # Starting the worker threads costs tens of microseconds (more on a busy

@@ -38,7 +38,7 @@ from swarmevo.arena.grid import build_disc_grid, gather
 from swarmevo.arena.noise import add_sensor_noise
 from swarmevo.arena.physics import move_robots, move_robots_grid
 from swarmevo.arena.sensors import sensors, sensors_grid
-from swarmevo.arena.stations import fill_station_colors, update_stations
+from swarmevo.arena.stations import fill_station_colors, update_stations, update_stations_grid
 from swarmevo.network.packed import group_step
 
 #: Scalar settings. Lengths in m, times in ticks (``dt`` in s), ``fov`` in rad;
@@ -78,7 +78,7 @@ Nets = namedtuple("Nets", [
 #: then vision scratch), ``enc[A, cap, 3]`` (tick, i, j), ``enc_n[A]`` (recorded),
 #: ``enc_lost[A]`` (overflow count).
 Buffers = namedtuple("Buffers", ["inputs", "motors", "scratch", "enc", "enc_n", "enc_lost",
-                                 "cell_start", "cell_item", "near", "moved"])
+                                 "cell_start", "cell_item", "near", "moved", "held"])
 
 NEVER = -(1 << 62)  # last migration tick of a robot that never migrated
 
@@ -262,15 +262,30 @@ def arena_ticks(a, n_ticks, t0, use_networks, actions, p, geo, st, ev, net, buf)
                         st.noise_key[a], t, p.contacts)
             if p.grid:
                 _measure_moved(a, st, buf)
-        st.dispensed[a] += update_stations(
-            st.pose[a], st.stations[a], p.charge_range, st.supply[a], st.occupant[a],
-            st.since[a], st.charge[a], st.recharge[a], st.score[a], t, p.max_supply,
-            p.charge_ticks, p.recharge_ticks, p.single_station, p.recharge_rule)
+        if p.grid and buf.moved[a, 1] == 0.0:
+            st.dispensed[a] += update_stations_grid(
+                st.pose[a], st.stations[a], p.charge_range, st.supply[a], st.occupant[a],
+                st.since[a], st.charge[a], st.recharge[a], st.score[a], t, p.max_supply,
+                p.charge_ticks, p.recharge_ticks, p.single_station, p.recharge_rule, p.grid_h,
+                p.grid_nx, p.grid_ny, buf.cell_start[a], buf.cell_item[a], buf.moved[a, 0],
+                buf.near[a], buf.held[a])
+        else:
+            st.dispensed[a] += update_stations(
+                st.pose[a], st.stations[a], p.charge_range, st.supply[a], st.occupant[a],
+                st.since[a], st.charge[a], st.recharge[a], st.score[a], t, p.max_supply,
+                p.charge_ticks, p.recharge_ticks, p.single_station, p.recharge_rule)
+            buf.moved[a, 1] = 0.0
         if p.grid:
             _encounters_grid(a, t, p, st, buf, geo)
         else:
             _encounters(a, t, p, st, buf)
+        first = st.ev_ptr[a]
         _apply_events(a, t + 1, st, ev)
+        for q in range(first, st.ev_ptr[a]):
+            if ev.mode[q] < 0:
+                # a station moved: the robots in range at the last update stood near
+                # where it stood, so the next update runs in full
+                buf.moved[a, 1] = 1.0
 
 
 @kernel(parallel=True)

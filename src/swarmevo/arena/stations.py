@@ -14,6 +14,7 @@ import numpy as np
 
 from swarmevo._jit import U as _U
 from swarmevo._jit import kernel
+from swarmevo.arena.grid import gather
 
 # Station colours for the kernel and the scene: black, red, blue.
 BLACK, RED, BLUE = 0, 1, 2
@@ -213,3 +214,138 @@ def fill_station_colors(modes, phases, supply, t, blink_period, blink_black, pal
 def palette(config) -> np.ndarray:
     """The BLACK, RED, BLUE rows of ``fill_station_colors`` from an ArenaConfig."""
     return np.array([config.black, config.red, config.blue], dtype=np.float64)
+
+
+# ------------------------------------------------------------------ with a grid
+# In a large arena a station's rules look only at the robots the grid puts near
+# it. A robot not gathered is out of range now and was at the last update (the
+# grid holds the robots where they stood then; ``moved`` widens the query by what
+# they moved since), so its arrival tick is -1 and stays -1: the full rules would
+# change nothing for it. Robots and stations are visited in ascending order, as
+# the full rules visit them: the same bits.
+
+
+@kernel(inline="always")
+def _in_range_near(pose, stations, s, cr2, since, t, near, m, n_st):
+    anyone = False
+    for k in range(m):
+        row = near[_U(k)]
+        if row < n_st:
+            continue
+        r = row - n_st
+        dx = pose[_U(r), 0] - stations[_U(s), 0]
+        dy = pose[_U(r), 1] - stations[_U(s), 1]
+        if dx * dx + dy * dy <= cr2:
+            anyone = True
+            if since[_U(s), _U(r)] < 0:
+                since[_U(s), _U(r)] = t
+        else:
+            since[_U(s), _U(r)] = -1
+    return anyone
+
+
+@kernel(inline="always")
+def _preferred_near(pose, stations, since, occupant, r, cr, h, nx, ny, cell_start, cell_item,
+                    near2):
+    """:func:`_preferred` over the stations within charging range of robot r."""
+    m = gather(pose[_U(r), 0], pose[_U(r), 1], cr, h, nx, ny, cell_start, cell_item, near2,
+               near2.shape[0])
+    best, best_d2 = -1, 0.0
+    n_st = stations.shape[0]
+    for k in range(m):
+        s = near2[_U(k)]
+        if s >= n_st:
+            break  # robots follow the stations
+        if since[_U(s), _U(r)] >= 0 and occupant[_U(s)] < 0:
+            dx = pose[_U(r), 0] - stations[_U(s), 0]
+            dy = pose[_U(r), 1] - stations[_U(s), 1]
+            d2 = dx * dx + dy * dy
+            if best < 0 or d2 < best_d2:
+                best, best_d2 = s, d2
+    return best
+
+
+@kernel(inline="always")
+def _earliest_near(since, s, occupant, pose, stations, single_station, near, m, n_st, held, cr,
+                   h, nx, ny, cell_start, cell_item, near2):
+    best = -1
+    for k in range(m):
+        row = near[_U(k)]
+        if row < n_st:
+            continue
+        r = row - n_st
+        if since[_U(s), _U(r)] < 0 or (best >= 0 and since[_U(s), _U(r)] >= since[_U(s), _U(best)]):
+            continue
+        if single_station and (held[_U(r)] > 0 or _preferred_near(
+                pose, stations, since, occupant, r, cr, h, nx, ny, cell_start, cell_item,
+                near2) != s):
+            continue
+        best = r
+    return best
+
+
+@kernel()
+def update_stations_grid(
+    pose, stations, charge_range, supply, occupant, since, charge_count, recharge_count, score,
+    t, max_supply, charge_ticks, recharge_ticks, single_station, recharge_rule, h, nx, ny,
+    cell_start, cell_item, moved, near, held,
+):
+    """:func:`update_stations` from a grid of the disc list (stations, then robots)
+    built where the robots stood at the last update (see above); ``moved``: how far
+    any robot has moved since; ``near``: int64 work, at least twice the discs;
+    ``held[n_robots]``: int64 work."""
+    cr2 = charge_range * charge_range
+    n_st = stations.shape[0]
+    half = near.shape[0] // 2
+    near1 = near[:half]
+    near2 = near[half:]
+    d = charge_range + moved
+    dispensed = 0
+    if not single_station:
+        for s in range(n_st):
+            m = gather(stations[_U(s), 0], stations[_U(s), 1], d, h, nx, ny, cell_start,
+                       cell_item, near1, half)
+            anyone = _in_range_near(pose, stations, s, cr2, since, t, near1, m, n_st)
+            occ = occupant[_U(s)]
+            if occ >= 0 and since[_U(s), _U(occ)] < 0:
+                occ = -1
+            if occ < 0:
+                occ = _earliest_near(since, s, occupant, pose, stations, False, near1, m, n_st,
+                                     held, charge_range, h, nx, ny, cell_start, cell_item, near2)
+                charge_count[_U(s)] = 0
+            occupant[_U(s)] = occ
+            dispensed += _charge(s, occ, anyone, supply, charge_count, recharge_count, score,
+                                 max_supply, charge_ticks, recharge_ticks, recharge_rule)
+        return dispensed
+    for r in range(pose.shape[0]):
+        held[_U(r)] = 0
+    for s in range(n_st):
+        m = gather(stations[_U(s), 0], stations[_U(s), 1], d, h, nx, ny, cell_start, cell_item,
+                   near1, half)
+        _in_range_near(pose, stations, s, cr2, since, t, near1, m, n_st)
+        occ = occupant[_U(s)]
+        if occ >= 0 and since[_U(s), _U(occ)] < 0:
+            occupant[_U(s)] = -1
+        elif occ >= 0:
+            held[_U(occ)] += 1
+    for s in range(n_st):
+        if occupant[_U(s)] < 0:
+            m = gather(stations[_U(s), 0], stations[_U(s), 1], d, h, nx, ny, cell_start,
+                       cell_item, near1, half)
+            occ = _earliest_near(since, s, occupant, pose, stations, True, near1, m, n_st, held,
+                                 charge_range, h, nx, ny, cell_start, cell_item, near2)
+            occupant[_U(s)] = occ
+            if occ >= 0:
+                held[_U(occ)] += 1
+            charge_count[_U(s)] = 0
+    for s in range(n_st):
+        m = gather(stations[_U(s), 0], stations[_U(s), 1], d, h, nx, ny, cell_start, cell_item,
+                   near1, half)
+        anyone = False
+        for k in range(m):
+            row = near1[_U(k)]
+            if row >= n_st:
+                anyone |= since[_U(s), _U(row - n_st)] >= 0
+        dispensed += _charge(s, occupant[_U(s)], anyone, supply, charge_count, recharge_count,
+                             score, max_supply, charge_ticks, recharge_ticks, recharge_rule)
+    return dispensed

@@ -24,7 +24,7 @@ from typing import Any
 from swarmevo.benchmarks.machine import Quietness, warning
 from swarmevo.errors import UsageError
 
-__all__ = ["format_lines", "run_bench"]
+__all__ = ["format_lines", "run_bench", "run_swarm_bench"]
 
 #: printed under these headings, in this order (the rest go under the first)
 _BREAKDOWN = ("network_us", "network_evolved_us", "network_evolved_arena_us", "vision_us", "proximity_us", "physics_stations_us",
@@ -57,6 +57,21 @@ def run_bench(arenas: int | None = None, ticks: int | None = None, quick: bool =
         result.update(bench_breakdown(quick=quick, seed=seed))
         if peers:
             _peers(result, quick, seed)
+    result.update(quiet.result())
+    return result
+
+
+def run_swarm_bench(robots: int, ticks: int | None = None, quick: bool = False,
+                    peers: bool = False, seed: int = 0) -> dict[str, Any]:
+    """`swarmevo bench --robots N`: one arena of N robots at the paper's density
+    (:func:`swarmevo.benchmarks.swarm.bench_swarm`), with the machine's quietness."""
+    from swarmevo.benchmarks.swarm import bench_swarm, swarm_ticks
+
+    if quick and ticks is None:
+        ticks = max(2, swarm_ticks(robots) // 20)
+    with Quietness() as quiet:
+        result = bench_swarm(robots, ticks=ticks, repeats=1 if quick else 3, seed=seed,
+                             peers=peers)
     result.update(quiet.result())
     return result
 

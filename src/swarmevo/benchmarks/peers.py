@@ -132,14 +132,20 @@ def bench_neat(ticks: int = 2000, seed: int = 0, repeats: int = 3,
 
 
 def bench_vmas(n_envs: int = 400, n_agents: int = 4, steps: int = 100,
-               seed: int = 0) -> dict[str, Any]:
-    """Agent-steps per second of VMAS ``discovery`` on the CPU (needs vmas and torch)."""
+               seed: int = 0, n_targets: int | None = None,
+               threads: int | None = None) -> dict[str, Any]:
+    """Agent-steps per second of VMAS ``discovery`` on the CPU (needs vmas and torch);
+    ``n_targets`` (the scenario's default when None) and ``threads`` (torch's
+    intra-op threads, unchanged when None)."""
     try:
         import torch
         import vmas
 
+        if threads is not None:
+            torch.set_num_threads(threads)
+        extra = {} if n_targets is None else {"n_targets": n_targets}
         env = vmas.make_env("discovery", num_envs=n_envs, device="cpu", continuous_actions=True,
-                            seed=seed, n_agents=n_agents)
+                            seed=seed, n_agents=n_agents, **extra)
         env.reset()
 
         def actions() -> list:
