@@ -69,8 +69,10 @@ def test_impossible_setups_name_the_problem(settings, message):
     ({"max_wheel_speed": 1e308}, "max_wheel_speed must be at most"),
     ({"width": 1e9}, "width must be at most"), ({"width": math.inf}, "width"),
     ({"stripe_length": 1e-9}, "wall stripes"), ({"placement_attempts": 10**9}, "at most"),
-    ({"n_stations": 1000}, "n_stations must be at most"),
-    ({"boxes": [{"x": 0.0, "y": 0.0, "width": 0.01, "height": 0.01}] * 65}, "at most 64 boxes"),
+    ({"n_stations": 20000}, "n_stations must be at most"),
+    ({"n_robots": 5000}, "n_robots must be at most"),
+    ({"boxes": [{"x": 0.0, "y": 0.0, "width": 0.01, "height": 0.01}] * 4097},
+     "at most 4096 boxes"),
     ({"robot_radius": 0.001, "max_wheel_speed": 10.0}, "sub-steps"),
 ])
 def test_wrong_types_and_unbounded_values_are_refused(settings, message):

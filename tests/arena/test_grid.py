@@ -220,3 +220,31 @@ def test_caps_take_large_swarms_and_an_impossible_one_is_one_line():
     with pytest.raises(LayoutError) as err:
         check_feasible(ArenaConfig(n_robots=4000))  # the paper's 2 m arena
     assert "\n" not in str(err.value) and "could not place 4000 robots" in str(err.value)
+
+
+def test_one_arena_on_two_threads_is_the_one_thread_bits():
+    """A large arena alone splits its sensing over the threads: the same bits."""
+    import numba
+
+    from swarmevo.genome import Genome
+
+    if numba.config.NUMBA_NUM_THREADS < 2:
+        pytest.skip("needs two Numba threads")
+    states = []
+    for threads in (2, 1):
+        b = ArenaBatch(ArenaConfig(scale_to_robots=256, migration_grace=50), [5])
+        g = np.random.default_rng(3)
+        b.set_genomes([[Genome.random(g, "H", hidden=5) for _ in range(256)]])
+        previous = numba.get_num_threads()
+        numba.set_num_threads(threads)
+        try:
+            e = b.run(30)
+            if threads == 2:
+                assert b._wide is not None
+        finally:
+            numba.set_num_threads(previous)
+        states.append((b.state_dict()["state"], e.tick.tolist(), e.robot_a.tolist()))
+    (a, ta, ra), (c, tc, rc) = states
+    assert ta == tc and ra == rc
+    for k in a:
+        assert np.array_equal(a[k], c[k]), k

@@ -14,6 +14,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
+import numba
 import numpy as np
 
 from swarmevo.arena import kernel as K
@@ -45,7 +46,8 @@ _NO_ENCOUNTERS = (np.zeros((1, 1, 3), np.int64), np.zeros(1, np.int64), np.zeros
 #: 2: networks with dense weight blocks and links merged and sorted by source.
 _SNAPSHOT_VERSION = 2
 _PARALLEL_WORK = 4096  # robot-ticks per call from which threads pay off
-_MAX_ENCOUNTERS = 1 << 20  # per arena and run() call; more is reported as an error
+_MAX_ENCOUNTERS = 1 << 20
+_WIDE_ROBOTS = 256  # robots per arena from which an arena's sensing is split over threads  # per arena and run() call; more is reported as an error
 
 
 @dataclass(frozen=True)
@@ -203,6 +205,7 @@ class ArenaBatch:
         self._moved = np.zeros((n_a, 2))
         self._moved[:, 1] = 1.0
         self._held = np.zeros((n_a, R), np.int64)
+        self._wide: np.ndarray | None = None
         # vision's disc list: stations then robots (x, y, r) with their colours
         self._discs = np.zeros((n_a, S + R, 3))
         self._discs[:, :S, :2] = st["stations"]
@@ -262,11 +265,21 @@ class ArenaBatch:
         enc = np.zeros((self.n_arenas, cap, 3), np.int64)
         enc_n = np.zeros(self.n_arenas, np.int64)
         enc_lost = np.zeros(self.n_arenas, np.int64)
-        run = K.run_ticks if self._parallel(n_ticks) else K.run_ticks_serial
         buf = K.Buffers(self._inputs, self._motors, self._scratch, enc, enc_n, enc_lost,
                         *self._grid_buffers())
-        run(n_ticks, self._tick, use_networks, actions, self._params, self._geo, self._state,
-            self._events, self._nets, buf)
+        args = (n_ticks, self._tick, use_networks, actions, self._params, self._geo,
+                self._state, self._events, self._nets, buf)
+        threads = numba.get_num_threads()
+        if self._grid and threads > 1 and self.n_arenas < threads and \
+                self.n_robots >= _WIDE_ROBOTS:
+            # fewer arenas than threads: the robots of an arena share them
+            if self._wide is None or self._wide.shape[0] != threads:
+                self._wide = np.zeros((threads, self._scratch.shape[1] - self._params.net_scratch))
+            K.run_ticks_wide(*args, self._wide)
+        elif self._parallel(n_ticks):
+            K.run_ticks(*args)
+        else:
+            K.run_ticks_serial(*args)
         self._tick += n_ticks
         if enc_lost.any():
             raise RuntimeError(

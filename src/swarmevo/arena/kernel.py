@@ -227,6 +227,47 @@ def _encounters_grid(a, t, p, st, buf, geo):
                     buf.enc_lost[a] += 1
 
 
+@kernel(inline="always")
+def _after_sensing(a, t, m, p, geo, st, ev, buf):
+    """Steps 3-6 of a tick of arena a (docs/spec.md §4.8) with motor commands m."""
+    if p.grid and p.contacts == 0:
+        move_robots_grid(st.pose[a], m, p.vmax, p.axle, p.dt, p.substeps, p.robot_r,
+                         p.width, p.height, geo.boxes, st.stations[a], p.station_r,
+                         p.act_noise, st.noise_key[a], t, p.grid_h, p.grid_nx, p.grid_ny,
+                         buf.cell_start[a], buf.cell_item[a], geo.box_start, geo.box_item,
+                         st.discs[a], st.supply.shape[1], buf.near[a], buf.moved[a])
+    else:
+        move_robots(st.pose[a], m, p.vmax, p.axle, p.dt, p.substeps, p.robot_r, p.width,
+                    p.height, geo.boxes, st.stations[a], p.station_r, p.act_noise,
+                    st.noise_key[a], t, p.contacts)
+        if p.grid:
+            _measure_moved(a, st, buf)
+    if p.grid and buf.moved[a, 1] == 0.0:
+        st.dispensed[a] += update_stations_grid(
+            st.pose[a], st.stations[a], p.charge_range, st.supply[a], st.occupant[a],
+            st.since[a], st.charge[a], st.recharge[a], st.score[a], t, p.max_supply,
+            p.charge_ticks, p.recharge_ticks, p.single_station, p.recharge_rule, p.grid_h,
+            p.grid_nx, p.grid_ny, buf.cell_start[a], buf.cell_item[a], buf.moved[a, 0],
+            buf.near[a], buf.held[a])
+    else:
+        st.dispensed[a] += update_stations(
+            st.pose[a], st.stations[a], p.charge_range, st.supply[a], st.occupant[a],
+            st.since[a], st.charge[a], st.recharge[a], st.score[a], t, p.max_supply,
+            p.charge_ticks, p.recharge_ticks, p.single_station, p.recharge_rule)
+        buf.moved[a, 1] = 0.0
+    if p.grid:
+        _encounters_grid(a, t, p, st, buf, geo)
+    else:
+        _encounters(a, t, p, st, buf)
+    first = st.ev_ptr[a]
+    _apply_events(a, t + 1, st, ev)
+    for q in range(first, st.ev_ptr[a]):
+        if ev.mode[q] < 0:
+            # a station moved: the robots in range at the last update stood near
+            # where it stood, so the next update runs in full
+            buf.moved[a, 1] = 1.0
+
+
 @kernel()
 def arena_ticks(a, n_ticks, t0, use_networks, actions, p, geo, st, ev, net, buf):
     """Advance arena ``a`` by ``n_ticks`` ticks starting at tick ``t0``.
@@ -250,42 +291,7 @@ def arena_ticks(a, n_ticks, t0, use_networks, actions, p, geo, st, ev, net, buf)
             if p.grid:
                 _refresh_discs(a, t, p, geo, st)
                 _build_grid(a, p, st, buf)
-        if p.grid and p.contacts == 0:
-            move_robots_grid(st.pose[a], m, p.vmax, p.axle, p.dt, p.substeps, p.robot_r,
-                             p.width, p.height, geo.boxes, st.stations[a], p.station_r,
-                             p.act_noise, st.noise_key[a], t, p.grid_h, p.grid_nx, p.grid_ny,
-                             buf.cell_start[a], buf.cell_item[a], geo.box_start, geo.box_item,
-                             st.discs[a], st.supply.shape[1], buf.near[a], buf.moved[a])
-        else:
-            move_robots(st.pose[a], m, p.vmax, p.axle, p.dt, p.substeps, p.robot_r, p.width,
-                        p.height, geo.boxes, st.stations[a], p.station_r, p.act_noise,
-                        st.noise_key[a], t, p.contacts)
-            if p.grid:
-                _measure_moved(a, st, buf)
-        if p.grid and buf.moved[a, 1] == 0.0:
-            st.dispensed[a] += update_stations_grid(
-                st.pose[a], st.stations[a], p.charge_range, st.supply[a], st.occupant[a],
-                st.since[a], st.charge[a], st.recharge[a], st.score[a], t, p.max_supply,
-                p.charge_ticks, p.recharge_ticks, p.single_station, p.recharge_rule, p.grid_h,
-                p.grid_nx, p.grid_ny, buf.cell_start[a], buf.cell_item[a], buf.moved[a, 0],
-                buf.near[a], buf.held[a])
-        else:
-            st.dispensed[a] += update_stations(
-                st.pose[a], st.stations[a], p.charge_range, st.supply[a], st.occupant[a],
-                st.since[a], st.charge[a], st.recharge[a], st.score[a], t, p.max_supply,
-                p.charge_ticks, p.recharge_ticks, p.single_station, p.recharge_rule)
-            buf.moved[a, 1] = 0.0
-        if p.grid:
-            _encounters_grid(a, t, p, st, buf, geo)
-        else:
-            _encounters(a, t, p, st, buf)
-        first = st.ev_ptr[a]
-        _apply_events(a, t + 1, st, ev)
-        for q in range(first, st.ev_ptr[a]):
-            if ev.mode[q] < 0:
-                # a station moved: the robots in range at the last update stood near
-                # where it stood, so the next update runs in full
-                buf.moved[a, 1] = 1.0
+        _after_sensing(a, t, m, p, geo, st, ev, buf)
 
 
 @kernel(parallel=True)
@@ -321,3 +327,47 @@ def init_events(st: State, ev: Events, t: int) -> None:
     """Apply the events up to tick t for every arena (construction, Python side)."""
     for a in range(st.mode.shape[0]):
         _apply_events(a, t, st, ev)
+
+
+@kernel(parallel=True)
+def _sense_wide(a, t, p, geo, st, buf, wide):
+    """:func:`sense_arena` of a grid arena with its robots split over the threads
+    (``wide[c]``: the vision scratch of chunk c); each view depends only on the
+    state, so the values are those of one thread."""
+    _refresh_discs(a, t, p, geo, st)
+    _build_grid(a, p, st, buf)
+    n_st = st.supply.shape[1]
+    pose, inputs = st.pose, buf.inputs
+    n = pose.shape[1]
+    n_chunks = wide.shape[0]
+    for c in prange(n_chunks):
+        for r in range(n * c // n_chunks, n * (c + 1) // n_chunks):
+            sensors_grid(pose[a, r, 0], pose[a, r, 1], pose[a, r, 2], p.robot_r, n_st + r,
+                         p.width, p.height, p.stripe, geo.wall_col, geo.boxes, geo.box_col,
+                         st.discs[a], st.disc_col[a], p.fov, geo.prox_dirs, p.prox_range,
+                         inputs[a, r], wide[c], p.grid_h, p.grid_nx, p.grid_ny, p.r_max,
+                         buf.cell_start[a], buf.cell_item[a], geo.box_start, geo.box_item)
+            if p.sensor_noise > 0.0:
+                add_sensor_noise(st.noise_key[a], t, r, n, p.sensor_noise, inputs[a, r])
+
+
+@kernel(parallel=True)
+def run_ticks_wide(n_ticks, t0, use_networks, actions, p, geo, st, ev, net, buf, wide):
+    """:func:`run_ticks_serial` for grid arenas, each arena's sensing split over the
+    threads (:func:`_sense_wide`): for fewer arenas than threads, a large swarm
+    being one arena. The same bits as one thread."""
+    for a in range(st.pose.shape[0]):
+        net_scratch = buf.scratch[a, :p.net_scratch]
+        for k in range(n_ticks):
+            t = t0 + k
+            if use_networks:
+                _sense_wide(a, t, p, geo, st, buf, wide)
+                group_step(a, buf.inputs[a], buf.motors[a], net.node_start, net.bias, net.act,
+                           net.w_start, net.w, net.blk_start, net.blk_ptr, net.lane_row,
+                           net.lane_bias, net.lane_src, net.lane_w, net_scratch)
+                m = buf.motors[a]
+            else:
+                m = actions[a]
+                _refresh_discs(a, t, p, geo, st)
+                _build_grid(a, p, st, buf)
+            _after_sensing(a, t, m, p, geo, st, ev, buf)

@@ -69,7 +69,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--robot-ticks", type=int, default=100_000,
                     help="robot-ticks per timing (new code; the old one gets fewer at large N)")
-    ap.add_argument("--old-max-us", type=float, default=3e8,
+    ap.add_argument("--old-max-us", type=float, default=4e6,
                     help="skip the old code at an N where one timing would take longer (us)")
     a = ap.parse_args(argv)
     times: dict[tuple[str, int], list[float]] = {}
@@ -80,9 +80,11 @@ def main(argv: list[str] | None = None) -> None:
                 for name, path in (("old", a.old), ("new", a.new)):
                     t = ticks
                     if name == "old":
+                        # the old cost grew about as N^1.75 from 0.47 us at N = 4
                         prev = times.get(("old", n))
-                        if prev and prev[0] * ticks * n > a.old_max_us:
-                            t = max(2, int(a.old_max_us / (prev[0] * n)))
+                        est = prev[0] if prev else 0.47 * (n / 4) ** 1.75
+                        if est * ticks * n > a.old_max_us:
+                            t = max(2, int(a.old_max_us / (est * n)))
                     us = _measure(path, n, t, a.repeats)
                     times.setdefault((name, n), []).append(us)
                     print(json.dumps({"round": rnd, "code": name, "robots": n, "ticks": t,
