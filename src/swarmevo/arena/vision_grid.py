@@ -55,7 +55,7 @@ from swarmevo.arena.vision import (
 )
 
 #: An arena with at least this many discs and boxes uses the grid (kernel, batch).
-GRID_MIN_OBJECTS = 64
+GRID_MIN_OBJECTS = 128
 # per candidate: code, t_lo, t_hi, fx, fy, q, r, g, b (as vision._REC), then the lower
 # and upper bounds of its depth, and its tie key (discs by row, then boxes)
 _REC = 12
