@@ -152,3 +152,22 @@ def test_the_bench_says_how_quiet_the_machine_was(monkeypatch, tmp_path):
     with machine.Quietness() as q:
         pass
     assert q.result() == {}
+
+
+@pytest.mark.slow  # compiles the grid kernels (or loads their cache)
+def test_bench_robots_json_last_line_has_robots_and_cost_per_robot_tick():
+    res = CliRunner().invoke(app, ["bench", "--robots", "64", "--quick", "--json"])
+    assert res.exit_code == 0, res.output
+    line = [ln for ln in res.stdout.splitlines() if ln.strip()][-1]
+    out = json.loads(line)
+    assert out["robots"] == 64 and out["threads"] == 1 and out["grid"] is True
+    assert out["stations"] == 160 and out["boxes"] == 48 and out["arena_side_m"] == 8.0
+    for key in ("us_per_robot_tick", "sense_us", "physics_stations_us"):
+        assert out[key] > 0, key
+    assert out["networks_us"] >= 0
+
+
+def test_bench_robots_out_of_range_is_refused():
+    for bad in ("0", "5000"):
+        res = CliRunner().invoke(app, ["bench", "--robots", bad])
+        assert res.exit_code == 2 and "Traceback" not in res.output
