@@ -14,10 +14,12 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
+import numba
 import numpy as np
 
 from swarmevo.arena import kernel as K
 from swarmevo.arena.config import ArenaConfig
+from swarmevo.arena.grid import box_grid, grid_shape
 from swarmevo.arena.layout import box_arrays, place_robots, place_stations
 from swarmevo.arena.noise import noise_key
 from swarmevo.arena.physics import CONTACTS, substeps
@@ -29,8 +31,9 @@ from swarmevo.arena.schedule import (
     check_relocations,
     expand,
 )
-from swarmevo.arena.sensors import sensor_scratch_size
+from swarmevo.arena.sensors import sensor_grid_scratch_size, sensor_scratch_size
 from swarmevo.arena.stations import RECHARGE_RULES, palette
+from swarmevo.arena.vision_grid import GRID_MIN_OBJECTS
 from swarmevo.network.packed import group_lanes, group_scratch_size
 
 # Names of the per-arena state arrays, in snapshot order.
@@ -43,7 +46,8 @@ _NO_ENCOUNTERS = (np.zeros((1, 1, 3), np.int64), np.zeros(1, np.int64), np.zeros
 #: 2: networks with dense weight blocks and links merged and sorted by source.
 _SNAPSHOT_VERSION = 2
 _PARALLEL_WORK = 4096  # robot-ticks per call from which threads pay off
-_MAX_ENCOUNTERS = 1 << 20  # per arena and run() call; more is reported as an error
+_MAX_ENCOUNTERS = 1 << 20
+_WIDE_ROBOTS = 256  # robots per arena from which an arena's sensing is split over threads  # per arena and run() call; more is reported as an error
 
 
 @dataclass(frozen=True)
@@ -174,10 +178,34 @@ class ArenaBatch:
             blink_black=c.blink_black_ticks, grace=c.migration_grace, net_scratch=1,
             single_station=bool(c.single_station),
             recharge_rule=RECHARGE_RULES.index(c.recharge_rule),
-            contacts=CONTACTS.index(c.robot_contacts))
+            contacts=CONTACTS.index(c.robot_contacts), grid=False, grid_h=1.0, grid_nx=1,
+            grid_ny=1, r_max=max(c.robot_radius, c.station_radius))
         boxes, box_col = box_arrays(c)
+        # a large arena keeps its discs and boxes in a grid (docs/design.md "Arena")
+        self._grid = S + R + len(boxes) >= GRID_MIN_OBJECTS
+        n_d = S + R
+        if self._grid:
+            reach = max(c.robot_radius + c.proximity_range, c.migration_range,
+                        c.charge_range) + self._params.r_max
+            gh, gnx, gny = grid_shape(c.width, c.height, n_d, self._params.r_max, reach)
+            self._params = self._params._replace(grid=True, grid_h=gh, grid_nx=gnx, grid_ny=gny)
+            box_start, box_item = box_grid(boxes, gh, gnx, gny)
+        else:
+            gnx = gny = 1
+            box_start, box_item = np.zeros(2, np.int64), np.zeros(0, np.int64)
         self._geo = K.Geometry(np.array(c.stripe_colors, dtype=np.float64), boxes, box_col,
-                               palette(c), proximity_dirs(c.proximity_angles))
+                               palette(c), proximity_dirs(c.proximity_angles), box_start,
+                               box_item)
+        self._cell_start = np.zeros((n_a, gnx * gny + 1), np.int64)
+        self._cell_item = np.zeros((n_a, n_d if self._grid else 1), np.int64)
+        self._near = np.zeros((n_a, 2 * (n_d + len(boxes) + 1)), np.int64)
+        # [0]: how far a robot has moved since the grid was built; [1]: 1 until the
+        # station rules have run in full once (after construction, a restored
+        # snapshot or a relocation: see kernel.arena_ticks)
+        self._moved = np.zeros((n_a, 2))
+        self._moved[:, 1] = 1.0
+        self._held = np.zeros((n_a, R), np.int64)
+        self._wide: np.ndarray | None = None
         # vision's disc list: stations then robots (x, y, r) with their colours
         self._discs = np.zeros((n_a, S + R, 3))
         self._discs[:, :S, :2] = st["stations"]
@@ -201,7 +229,8 @@ class ArenaBatch:
                               net["link_src"], net["link_w"], net["bias"], self.n_robots)
         n_net = group_scratch_size(net["node_start"], derived[0])
         self._params = self._params._replace(net_scratch=n_net)
-        n_vis = sensor_scratch_size(self.n_stations + self.n_robots, len(self._geo.boxes))
+        size = sensor_grid_scratch_size if self._grid else sensor_scratch_size
+        n_vis = size(self.n_stations + self.n_robots, len(self._geo.boxes))
         self._scratch = np.zeros((self.n_arenas, n_net + n_vis))
         self._nets = K.Nets(*(net[name] for name in _NET), *derived)
 
@@ -236,10 +265,21 @@ class ArenaBatch:
         enc = np.zeros((self.n_arenas, cap, 3), np.int64)
         enc_n = np.zeros(self.n_arenas, np.int64)
         enc_lost = np.zeros(self.n_arenas, np.int64)
-        run = K.run_ticks if self._parallel(n_ticks) else K.run_ticks_serial
-        buf = K.Buffers(self._inputs, self._motors, self._scratch, enc, enc_n, enc_lost)
-        run(n_ticks, self._tick, use_networks, actions, self._params, self._geo, self._state,
-            self._events, self._nets, buf)
+        buf = K.Buffers(self._inputs, self._motors, self._scratch, enc, enc_n, enc_lost,
+                        *self._grid_buffers())
+        args = (n_ticks, self._tick, use_networks, actions, self._params, self._geo,
+                self._state, self._events, self._nets, buf)
+        threads = numba.get_num_threads()
+        if self._grid and threads > 1 and self.n_arenas < threads and \
+                self.n_robots >= _WIDE_ROBOTS:
+            # fewer arenas than threads: the robots of an arena share them
+            if self._wide is None or self._wide.shape[0] != threads:
+                self._wide = np.zeros((threads, self._scratch.shape[1] - self._params.net_scratch))
+            K.run_ticks_wide(*args, self._wide)
+        elif self._parallel(n_ticks):
+            K.run_ticks(*args)
+        else:
+            K.run_ticks_serial(*args)
         self._tick += n_ticks
         if enc_lost.any():
             raise RuntimeError(
@@ -251,6 +291,9 @@ class ArenaBatch:
         order = np.lexsort((np.arange(len(arena)), arena, rows[:, 0]))
         return Encounters(arena[order], rows[order, 0].copy(), rows[order, 1].copy(),
                           rows[order, 2].copy())
+
+    def _grid_buffers(self) -> tuple[np.ndarray, ...]:
+        return self._cell_start, self._cell_item, self._near, self._moved, self._held
 
     def _parallel(self, n_ticks: int) -> bool:
         # Starting the worker threads costs tens of microseconds (more on a busy
@@ -275,7 +318,8 @@ class ArenaBatch:
     def observations(self) -> np.ndarray:
         """The 12 sensor values of every robot in the current state, ``(A, R, 12)``."""
         sense = K.sense_all if self._parallel(4) else K.sense_all_serial
-        buf = K.Buffers(self._inputs, self._motors, self._scratch, *_NO_ENCOUNTERS)
+        buf = K.Buffers(self._inputs, self._motors, self._scratch, *_NO_ENCOUNTERS,
+                        *self._grid_buffers())
         sense(self._tick, self._params, self._geo, self._state, buf)
         return self._inputs.copy()
 
