@@ -64,7 +64,8 @@ def cases(draw):
         structural=draw(st.booleans()), network=network,
         max_redraws=draw(st.sampled_from([0, 1, 10])),
         link_pairs="parallel" if parallel else "unique",
-        perceptron_links=draw(st.sampled_from(["input_output", "output_output"])))
+        perceptron_links=draw(st.sampled_from(["input_output", "output_output"])),
+        structural_scope=draw(st.sampled_from(["gene", "offspring"])))
     return layout, params, draw(genomes(layout, network, parallel))
 
 

@@ -495,6 +495,10 @@ class MutationParams:
     link_pairs: Literal["unique", "parallel"] = "unique"
     #: network P link sources: inputs only, or inputs and outputs (docs/spec.md §1, §6)
     perceptron_links: Literal["input_output", "output_output"] = "input_output"
+    #: "gene": every gene mutates structurally with probability structural_rate;
+    #: "offspring": with probability structural_rate the offspring gets exactly
+    #: one structural mutation, of one gene drawn uniformly (docs/spec.md §1, §7)
+    structural_scope: Literal["gene", "offspring"] = "gene"
 
     def __post_init__(self) -> None:
         # The one place these rules live (docs/spec.md §1.4, §4.9): experiment
@@ -515,6 +519,8 @@ class MutationParams:
         if self.perceptron_links not in ("input_output", "output_output"):
             raise ValueError(
                 "MutationParams.perceptron_links must be 'input_output' or 'output_output'")
+        if self.structural_scope not in ("gene", "offspring"):
+            raise ValueError("MutationParams.structural_scope must be 'gene' or 'offspring'")
 
     @property
     def parallel_links(self) -> bool:
@@ -571,7 +577,7 @@ def mutate(
         params.network == "P",
         params.network == "P" and params.perceptron_links == "input_output",
         params.parallel_links, 1 + params.max_redraws, layout.id_space, layout.n_ids,
-        layout.n_inputs)
+        layout.n_inputs, params.structural_scope == "offspring")
     return Genome._make(ids, bias, src, dst, weight, sort=False, keys=keys)
 
 
@@ -594,7 +600,11 @@ def mutate_reference(
        structurally if u < structural_rate; then ``rng.random(m)`` for those m
        genes: u < delete_fraction deletes, else adds a new gene of its type. A
        dangling link (an end that is no existing neuron) that mutates
-       structurally is reconnected instead.
+       structurally is reconnected instead. With ``structural_scope =
+       "offspring"`` (docs/spec.md §7) this step is instead one ``rng.random()``:
+       if u < structural_rate and the genome has genes, gene floor(v * n) with
+       ``v = rng.random()`` is the one gene that mutates structurally, then
+       ``rng.random(1)`` decides delete or add as above.
     3. New node ids: ``rng.random((a, 1 + max_redraws))`` for the a adding node
        genes (row = gene in order; columns = a draw and its redraws), id =
        floor(u * id_space). A row takes its first candidate that is no node id
@@ -623,7 +633,7 @@ def mutate_reference(
     bias, weight = values[:n_nodes], values[n_nodes:]
     if not params.structural:
         return Genome._make(ids, bias, src, dst, weight, sort=False, keys=keys)
-    struct = rng.random(n) < params.structural_rate
+    struct = _structural_genes(n, rng, params)
     m = int(np.count_nonzero(struct))
     if m == 0:
         return Genome._make(ids, bias, src, dst, weight, sort=False, keys=keys)
@@ -652,6 +662,16 @@ def mutate_reference(
     elif sort:
         keys = None
     return Genome._make(ids, bias, src, dst, weight, sort=sort, keys=keys)
+
+
+def _structural_genes(n: int, rng: np.random.Generator, params: MutationParams) -> np.ndarray:
+    """Step 2's choice of the genes that mutate structurally (see :func:`mutate_reference`)."""
+    if params.structural_scope == "gene":
+        return rng.random(n) < params.structural_rate
+    struct = np.zeros(n, bool)
+    if rng.random() < params.structural_rate and n:
+        struct[min(int(rng.random() * n), n - 1)] = True
+    return struct
 
 
 def _point_mutations(genome: Genome, rng: np.random.Generator,

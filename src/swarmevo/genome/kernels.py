@@ -62,7 +62,7 @@ def _finish(ids, bias, src, dst, w):
 def mutate_kernel(rng, ids, bias, src, dst, weight, keys, point_rate, point_range,
                   structural, structural_rate, delete_fraction, init_bias_range,
                   init_weight_range, perceptron, inputs_only, parallel, attempts, id_space,
-                  n_ids, n_inputs):
+                  n_ids, n_inputs, offspring_scope):
     """Steps 1-5 of :func:`swarmevo.genome.mutate_reference` with its draws.
 
     Returns ``(ids, bias, src, dst, weight, keys)``: the genes in canonical
@@ -92,7 +92,12 @@ def mutate_kernel(rng, ids, bias, src, dst, weight, keys, point_rate, point_rang
         return (ids.copy(), values[:n_nodes].copy(), src.copy(), dst.copy(),
                 values[n_nodes:].copy(), keys.copy())
     # 2: which genes mutate structurally, and which of those delete
-    us = rng.random(n)
+    if offspring_scope:  # at most one gene of the offspring (structural_scope = "offspring")
+        us = np.ones(n)
+        if rng.random() < structural_rate and n:
+            us[min(np.int64(rng.random() * n), n - 1)] = -1.0
+    else:
+        us = rng.random(n)
     m = 0
     for i in range(n):
         if us[i] < structural_rate:
