@@ -26,11 +26,14 @@ from swarmevo.algorithms.base import (
 from swarmevo.genome import Genome, MutationParams, NeuronLayout, mutate, recombine, similarity
 
 __all__ = ["Emigrant", "FitnessRecord", "Island", "IslandParams", "IslandState", "OffspringInfo",
-           "PendingOffspring", "random_genome", "random_population"]
+           "PendingOffspring", "random_genome", "random_population", "shared_hidden_ids"]
 
 
 #: The largest population an island accepts (docs/spec.md §4.9).
 MAX_MU = 10_000
+#: ``mate_similarity = "per_genome"``: the point mutation of a desired mate
+#: similarity is U(-DESIRED_STEP, DESIRED_STEP) (docs/spec.md §7)
+DESIRED_STEP = 0.05
 
 
 @dataclass(frozen=True)
@@ -48,6 +51,11 @@ class IslandParams:
     #: survivor selection when the offspring's score equals the lowest fitness:
     #: "discard" the offspring or "replace" that member (docs/spec.md §3, §6)
     survivor_ties: str = "discard"
+    #: "window": every parent takes its mates from ``similarity_window``;
+    #: "per_genome": each genome carries a desired mate similarity m, starting at the
+    #: window's centre, and takes its mates from [m - h, m + h], h the window's
+    #: half width (docs/spec.md §7)
+    mate_similarity: str = "window"
 
     def __post_init__(self) -> None:
         if int(self.mu) != self.mu or not 1 <= self.mu <= MAX_MU:
@@ -63,6 +71,19 @@ class IslandParams:
             raise ValueError("IslandParams offspring weights must be >= 0")
         if self.survivor_ties not in ("discard", "replace"):
             raise ValueError("IslandParams.survivor_ties must be 'discard' or 'replace'")
+        if self.mate_similarity not in ("window", "per_genome"):
+            raise ValueError("IslandParams.mate_similarity must be 'window' or 'per_genome'")
+
+    @property
+    def per_genome(self) -> bool:
+        """Whether every member carries its own desired mate similarity."""
+        return self.mate_similarity == "per_genome"
+
+    @property
+    def initial_desired(self) -> float:
+        """A new genome's desired mate similarity: the window's centre (0.74)."""
+        lo, hi = self.similarity_window
+        return (lo + hi) / 2
 
     def to_dict(self) -> dict[str, Any]:
         d = dataclasses.asdict(self)
@@ -90,6 +111,8 @@ class Emigrant:
     record: FitnessRecord
     slot: int
     serial: int
+    #: its desired mate similarity (``mate_similarity = "per_genome"``), else None
+    desired: float | None = None
 
 
 @dataclass(frozen=True)
@@ -98,13 +121,31 @@ class _Pending:
     parent_serials: tuple[int, ...]
     weight: float
     info: OffspringInfo
+    desired: float | None = None
+
+
+def _desired_value(value: float, what: str) -> float:
+    value = finite(value, what)
+    if not 0.0 <= value <= 1.0:
+        raise ValueError(f"{what} must be in [0, 1], got {value!r}")
+    return value
 
 
 def random_population(params: IslandParams, rng: np.random.Generator,
-                      hidden: int = 5) -> list[Genome]:
+                      hidden: int = 5, hidden_ids=None) -> list[Genome]:
     """``mu`` random initial genomes (docs/spec.md §1.5) for ``params``'s network type,
-    drawn one after another from ``rng``."""
-    return [random_genome(params.mutation, params.layout, rng, hidden) for _ in range(params.mu)]
+    drawn one after another from ``rng``; ``hidden_ids``: the ids every H genome
+    uses (``initial_hidden_ids = "shared"``, docs/spec.md §7), else each draws its own."""
+    return [random_genome(params.mutation, params.layout, rng, hidden, hidden_ids)
+            for _ in range(params.mu)]
+
+
+def shared_hidden_ids(params: IslandParams, rng: np.random.Generator,
+                      hidden: int = 5) -> np.ndarray:
+    """One set of ``hidden`` distinct hidden ids for all random genomes of a run
+    (``initial_hidden_ids = "shared"``, docs/spec.md §7): ``rng.choice(id_space,
+    hidden, replace=False)``, the draw :meth:`Genome.random` makes per genome."""
+    return rng.choice(params.layout.id_space, size=hidden, replace=False).astype(np.int64)
 
 
 class Island:
@@ -119,6 +160,11 @@ class Island:
     ``island.report(score)``. Migration: ``ticket = island.emigrant()``, send
     ``ticket.genome`` and ``ticket.record``, then ``island.immigrate(genome,
     record, ticket)`` with what came back.
+
+    With ``params.mate_similarity = "per_genome"`` every member carries a desired
+    mate similarity (``desired``: one per member, default the window's centre;
+    ignored with ``"window"``), inherited by its offspring and sent with it when
+    it migrates (docs/spec.md §7).
     """
 
     def __init__(
@@ -127,6 +173,7 @@ class Island:
         params: IslandParams,
         rng: np.random.Generator | np.random.SeedSequence | int,
         records: Sequence[FitnessRecord] | None = None,
+        desired: Sequence[float] | None = None,
     ) -> None:
         if rng is None or not isinstance(rng, (np.random.Generator, np.random.SeedSequence,
                                                int, np.integer)):
@@ -146,6 +193,14 @@ class Island:
             raise ValueError(f"records must be {params.mu} FitnessRecord values")
         self._genomes = genomes
         self._records = records
+        self._desired: list[float] | None = None
+        if params.per_genome:
+            if desired is None:
+                desired = [params.initial_desired] * params.mu
+            desired = [_desired_value(m, "desired mate similarity") for m in desired]
+            if len(desired) != params.mu:
+                raise ValueError(f"desired must be {params.mu} values")
+            self._desired = desired
         self._serials = list(range(params.mu))
         self._next_serial = params.mu
         self._pending: _Pending | None = None
@@ -176,6 +231,12 @@ class Island:
     @property
     def records(self) -> tuple[FitnessRecord, ...]:
         return tuple(self._records)
+
+    @property
+    def desired(self) -> tuple[float, ...] | None:
+        """Each member's desired mate similarity, aligned with ``population``
+        (``mate_similarity = "per_genome"``), else None."""
+        return None if self._desired is None else tuple(self._desired)
 
     @property
     def fitness(self) -> tuple[float, ...]:
@@ -223,7 +284,10 @@ class Island:
         (``integers(mu)``); if recombination is on and some other member has
         similarity to the parent inside the window, the mate's position among
         those candidates (``integers(n_candidates)``, candidates in index order);
-        the recombination's draws; the mutation's draws.
+        the recombination's draws; the mutation's draws. With ``mate_similarity
+        = "per_genome"`` the window is [m - h, m + h] around the parent's m, and
+        last the offspring's m (the parent's) is point-mutated: ``random()`` <
+        point_rate, then ``uniform(-DESIRED_STEP, DESIRED_STEP)``, clipped to [0, 1].
         """
         if self._pending is not None:
             raise RuntimeError("an offspring is already active: report() its score first")
@@ -233,6 +297,9 @@ class Island:
         mate, mate_sim = None, None
         if p.recombination:
             lo, hi = p.similarity_window
+            if self._desired is not None:
+                half = (hi - lo) / 2
+                lo, hi = self._desired[i] - half, self._desired[i] + half
             cands = [(j, s) for j, g in enumerate(self._genomes) if j != i
                      for s in (similarity(parent, g),) if lo <= s <= hi]
             if cands:
@@ -243,8 +310,13 @@ class Island:
             child = recombine(parent, self._genomes[mate], rng)
             weight, serials = p.recombinant_weight, (self._serials[i], self._serials[mate])
         child = mutate(child, rng, p.mutation, p.layout)
+        desired = None
+        if self._desired is not None:
+            desired = self._desired[i]
+            if rng.random() < p.mutation.point_rate:
+                desired = min(1.0, max(0.0, desired + rng.uniform(-DESIRED_STEP, DESIRED_STEP)))
         info = OffspringInfo(mate is not None, mate_sim, i, mate)
-        self._pending = _Pending(child, serials, weight, info)
+        self._pending = _Pending(child, serials, weight, info, desired)
         return child
 
     def report(self, score: float) -> int | None:
@@ -272,15 +344,18 @@ class Island:
         replaced = None
         if score > lowest or (score == lowest and self._params.survivor_ties == "replace"):
             replaced = fitness.index(lowest)
-            self._put(replaced, pending.genome, FitnessRecord(score))
+            self._put(replaced, pending.genome, FitnessRecord(score), pending.desired)
         self._last = dataclasses.replace(pending.info, score=score, replaced=replaced)
         self._pending = None
         self._evaluations += 1
         return replaced
 
-    def _put(self, slot: int, genome: Genome, record: FitnessRecord) -> None:
+    def _put(self, slot: int, genome: Genome, record: FitnessRecord,
+             desired: float | None = None) -> None:
         self._genomes[slot] = genome
         self._records[slot] = record
+        if self._desired is not None:
+            self._desired[slot] = self._params.initial_desired if desired is None else desired
         self._serials[slot] = self._next_serial
         self._next_serial += 1
 
@@ -292,10 +367,16 @@ class Island:
         completes, simply do not call it. The active genome is never sent.
         """
         slot = int(self._rng.integers(self._params.mu))
-        return Emigrant(self._genomes[slot], self._records[slot], slot, self._serials[slot])
+        return Emigrant(self._genomes[slot], self._records[slot], slot, self._serials[slot],
+                        None if self._desired is None else self._desired[slot])
 
-    def immigrate(self, genome: Genome, record: FitnessRecord, ticket: Emigrant) -> bool:
+    def immigrate(self, genome: Genome, record: FitnessRecord, ticket: Emigrant,
+                  desired: float | None = None) -> bool:
         """Put the received member in the place of the one sent (docs/spec.md §3, migration).
+
+        ``desired``: the immigrant's desired mate similarity (``mate_similarity =
+        "per_genome"``); an immigrant that comes without one (a sender that keeps
+        none) starts at the window's centre, as a new genome does.
 
         Returns True if it took the place. A stale ticket (the sent member was
         replaced since, by survivor selection or another immigration) finds its
@@ -308,7 +389,9 @@ class Island:
             raise ValueError(f"ticket slot {ticket.slot} is not a slot of this island")
         if self._serials[ticket.slot] != ticket.serial:
             return False
-        self._put(ticket.slot, genome, record)
+        if desired is not None:
+            desired = _desired_value(desired, "immigrant's desired mate similarity")
+        self._put(ticket.slot, genome, record, desired)
         self._migrations += 1
         return True
 
@@ -327,15 +410,18 @@ class Island:
             next_serial=self._next_serial,
             generator=self._rng.bit_generator.state,
             pending=None if pending is None else PendingOffspring(
-                pending.genome, pending.parent_serials, pending.weight, pending.info),
-            last=self._last, migrations=self._migrations, evaluations=self._evaluations)
+                pending.genome, pending.parent_serials, pending.weight, pending.info,
+                pending.desired),
+            last=self._last, migrations=self._migrations, evaluations=self._evaluations,
+            desired=self.desired)
 
     @classmethod
     def from_state(cls, state: IslandState) -> Island:
         """Inverse of :meth:`state`; raises ``ValueError``/``TypeError`` for an
         inconsistent state (the codec turns them into its own error)."""
         members = list(state.members)
-        island = cls([m[0] for m in members], state.params, 0, [m[1] for m in members])
+        island = cls([m[0] for m in members], state.params, 0, [m[1] for m in members],
+                     state.desired)
         serials = [count(m[2], "member serial") for m in members]
         next_serial = count(state.next_serial, "next_serial")
         if len(set(serials)) != len(serials) or max(serials) >= next_serial:
@@ -347,9 +433,14 @@ class Island:
         if pend is not None:
             if not isinstance(pend.genome, Genome) or not isinstance(pend.info, OffspringInfo):
                 raise TypeError("pending offspring needs a Genome and an OffspringInfo")
+            desired = pend.desired
+            if island._desired is not None:
+                desired = _desired_value(state.params.initial_desired if desired is None
+                                         else desired, "pending desired mate similarity")
             island._pending = _Pending(pend.genome,
                                        tuple(count(s, "parent serial") for s in pend.parent_serials),
-                                       finite(pend.weight, "pending weight"), pend.info)
+                                       finite(pend.weight, "pending weight"), pend.info,
+                                       desired if island._desired is not None else None)
         if state.last is not None and not isinstance(state.last, OffspringInfo):
             raise TypeError("last offspring is not an OffspringInfo")
         island._last = state.last
@@ -367,12 +458,14 @@ class PendingOffspring:
     parent_serials: tuple[int, ...]
     weight: float
     info: OffspringInfo
+    desired: float | None = None
 
 
 @dataclass(frozen=True)
 class IslandState:
     """An island as plain values (:meth:`Island.state`): ``members`` are
-    ``(genome, record, serial)``; ``generator`` is ``bit_generator.state``."""
+    ``(genome, record, serial)``; ``generator`` is ``bit_generator.state``;
+    ``desired``: the members' desired mate similarities, or None."""
 
     params: IslandParams
     members: tuple[tuple[Genome, FitnessRecord, int], ...]
@@ -382,3 +475,4 @@ class IslandState:
     last: OffspringInfo | None
     migrations: int
     evaluations: int
+    desired: tuple[float, ...] | None = None

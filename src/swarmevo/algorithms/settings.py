@@ -54,6 +54,12 @@ class EASettings(StrictModel):
     perceptron_links: Literal["input_output", "output_output"] = "input_output"
     output_bias: SFloat = Field(default=-0.5, ge=-10.0, le=10.0)
     migration_timing: Literal["encounter", "period_end"] = "encounter"
+    # readings of the paper's text (docs/spec.md §7): structural mutation per gene
+    # or once per offspring, initial hidden ids per genome or one set per run, one
+    # mate-similarity window or a desired similarity carried by each genome
+    structural_scope: Literal["gene", "offspring"] = "gene"
+    initial_hidden_ids: Literal["independent", "shared"] = "independent"
+    mate_similarity: Literal["window", "per_genome"] = "window"
     # the baselines' own settings (docs/spec.md §3.6-§3.7), used by treatments
     # whose algorithm is theirs
     mu1_reevaluation: SFloat = Field(default=0.2, ge=0.0, le=1.0)
@@ -79,7 +85,8 @@ class EASettings(StrictModel):
             structural_rate=self.structural_rate, delete_fraction=self.delete_fraction,
             init_weight_range=self.init_weight_range, init_bias_range=self.init_bias_range,
             structural=structural, network=network, max_redraws=self.max_redraws,
-            link_pairs=self.link_pairs, perceptron_links=self.perceptron_links)
+            link_pairs=self.link_pairs, perceptron_links=self.perceptron_links,
+            structural_scope=self.structural_scope)
 
     def island_params(self, network: str, structural: bool, recombination: bool):
         """The :class:`~swarmevo.algorithms.island.IslandParams` of a treatment with these factors."""
@@ -89,4 +96,5 @@ class EASettings(StrictModel):
         mutation = self.mutation_params(network, structural)
         return IslandParams(mu=self.mu, recombination=recombination,
                             similarity_window=tuple(self.similarity_window), mutation=mutation,
-                            layout=NeuronLayout(), survivor_ties=self.survivor_ties)
+                            layout=NeuronLayout(), survivor_ties=self.survivor_ties,
+                            mate_similarity=self.mate_similarity)

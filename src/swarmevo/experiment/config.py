@@ -44,6 +44,7 @@ MAX_REPLICATES = 10_000
 MAX_TICKS = 10**10
 MAX_SCALE = 1000.0
 MAX_TREATMENTS = 1000
+MAX_PAIRS = 100
 
 #: Where ``swarmevo run prepare`` puts its results by default, and so where
 #: ``prepared:`` populations are looked up unless ``prepared_dir`` says otherwise.
@@ -155,6 +156,10 @@ class Experiment(StrictModel):
     scale: SFloat = Field(default=1.0, gt=0.0, le=MAX_SCALE)
     #: after all runs, keep the best final populations per network type (docs/spec.md §5)
     select_prepared: SBool = False
+    #: with select_prepared: K matched (P, H) pairs, each selected from its own
+    #: ``replicates`` runs (distinct seeds); replicate r of a later experiment starts
+    #: from pair r mod K (docs/spec.md §7 "Several prepared populations")
+    pairs: SInt = Field(default=1, ge=1, le=MAX_PAIRS)
     prepared_dir: SStr = DEFAULT_PREPARED_DIR
     arena: dict[str, Any] = Field(default_factory=dict)
     ea: EASettings = Field(default_factory=EASettings)
@@ -177,6 +182,16 @@ class Experiment(StrictModel):
                     f"analysis.endpoints[{k}].tick {e.tick} is after the end of the run "
                     f"({self.ticks})"
                 )
+        if self.pairs > 1 and not self.select_prepared:
+            raise ValueError("pairs: only an experiment that selects prepared populations "
+                             "(select_prepared = true) prepares several pairs")
+        readings = [k for k, v in (("initial_hidden_ids", "shared"),
+                                   ("mate_similarity", "per_genome"))
+                    if getattr(self.ea, k) == v]
+        others = sorted({t.algorithm for t in self.treatments} - {"paper"})
+        if readings and others:
+            raise ValueError(f"ea.{readings[0]} = {getattr(self.ea, readings[0])!r} is a reading "
+                             f"of the paper's algorithm; treatments use {', '.join(others)}")
         if self.preparation is not None:
             if self.preparation.preparation is not None:
                 raise ValueError("a [preparation] cannot have its own [preparation]")
@@ -199,15 +214,21 @@ class Experiment(StrictModel):
         return ArenaConfig(**self.arena)
 
     @property
+    def runs_per_treatment(self) -> int:
+        """``replicates``, times ``pairs`` when this experiment prepares several pairs:
+        pair g is selected from replicates ``g * replicates .. (g + 1) * replicates - 1``."""
+        return self.replicates * (self.pairs if self.select_prepared else 1)
+
+    @property
     def n_runs(self) -> int:
         """Runs of this experiment, its preparation included."""
-        own = len(self.treatments) * self.replicates
+        own = len(self.treatments) * self.runs_per_treatment
         return own + (self.preparation.n_runs if self.preparation else 0)
 
     @property
     def arena_ticks(self) -> int:
         """Arena-ticks of all runs, preparation included."""
-        own = len(self.treatments) * self.replicates * self.ticks
+        own = len(self.treatments) * self.runs_per_treatment * self.ticks
         return own + (self.preparation.arena_ticks if self.preparation else 0)
 
     def needs_prepared(self) -> bool:
@@ -225,7 +246,12 @@ class Experiment(StrictModel):
 #: Settings added after results folders were first written, with the value the
 #: code before them had: a saved config without one meant that value. Resuming
 #: such a folder (its experiment.toml, its checkpoints) stays possible.
-ADDED_SETTINGS: dict[str, dict[str, Any]] = {"arena": {"robot_contacts": "block"}}
+ADDED_SETTINGS: dict[str, dict[str, Any]] = {
+    "arena": {"robot_contacts": "block"},
+    "ea": {"structural_scope": "gene", "initial_hidden_ids": "independent",
+           "mate_similarity": "window"},
+    "": {"pairs": 1},  # top-level keys
+}
 
 
 #: Settings that came with the baseline algorithms (docs/spec.md §3.6-3.8): a saved
@@ -245,6 +271,13 @@ def _added_settings(resolved: dict[str, Any], fill: bool,
                     added: dict[str, dict[str, Any]] = ADDED_SETTINGS) -> dict[str, Any]:
     out = dict(resolved)
     for section, keys in added.items():
+        if section == "":
+            for key, default in keys.items():
+                if fill:
+                    out.setdefault(key, default)
+                elif out.get(key, default) == default:
+                    out.pop(key, None)
+            continue
         value = out.get(section)
         parts = [value] if isinstance(value, dict) else value if isinstance(value, list) else []
         parts = [dict(p) if isinstance(p, dict) else p for p in parts]

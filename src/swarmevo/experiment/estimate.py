@@ -172,7 +172,7 @@ def estimate(config: Experiment, workers: int | None = None, measure_speed: bool
     n_robots = config.arena_config.n_robots
     stages = []
     for name, exp in _stages(config):
-        runs = len(exp.treatments) * exp.replicates
+        runs = len(exp.treatments) * exp.runs_per_treatment
         stages.append({"stage": name, "experiment": exp.name, "runs": runs,
                        "ticks_per_run": exp.ticks, "arena_ticks": runs * exp.ticks,
                        "robot_ticks": runs * exp.ticks * n_robots,

@@ -25,6 +25,7 @@ STAGES = ("main", "preparation")
 ARENA = 0  # station placement, start poses, phases, gradual orders (the arena's own)
 ISLAND = 1  # one per robot: the island's generator (docs/spec.md §3)
 POPULATION = 2  # one per robot: the random initial population (docs/spec.md §2 "Initial random networks")
+HIDDEN_IDS = 3  # one per run: the shared initial hidden ids (ea.initial_hidden_ids = "shared", §7)
 
 
 def treatment_key(name: str) -> int:
@@ -74,7 +75,8 @@ def plan_runs(exp: Experiment, stage: str = "main") -> list[RunSpec]:
     keys = [treatment_key(t.name) for t in exp.treatments]
     if len(set(keys)) != len(keys):  # 1 in ~10^8 for a handful of names; still, be sure
         raise ConfigError("two treatment names hash to the same seed key; rename one")
-    runs = [RunSpec(stage, t.name, k) for k in range(exp.replicates) for t in exp.treatments]
+    runs = [RunSpec(stage, t.name, k) for k in range(exp.runs_per_treatment)
+            for t in exp.treatments]
     check_run_relocations(exp, runs)
     return runs
 

@@ -6,6 +6,11 @@ island ``i`` being robot ``i``'s. In a later experiment robot ``i`` starts from
 island ``i`` of such a file (docs/spec.md §5.1; a file with fewer islands
 than robots is used round-robin), fitness records included, so the adaptive
 fitness of docs/spec.md §3 carries on from where the preparation left it.
+
+A preparation with ``pairs = K`` (docs/spec.md §7) selects K matched pairs:
+pair 0 in ``prepared/<network>.json`` (where one pair always is), pair g >= 1 in
+``prepared/pair-<g>/<network>.json``, and ``prepared/selection.json`` says K;
+replicate r of a later experiment starts from pair r mod K.
 """
 
 from __future__ import annotations
@@ -49,15 +54,52 @@ def read_populations(path: Path, what: str, parallel_links: bool = False) -> Pop
     return [(pop.genomes(i), pop.records(i)) for i in range(len(pop.islands))]
 
 
-def prepared_path(prepared_root: Path, network: str) -> Path:
-    return Path(prepared_root) / "prepared" / f"{network}.json"
+def read_desired(path: Path, what: str) -> list[list[float] | None]:
+    """Per island of a population file its members' desired mate similarities
+    (written by islands with ``mate_similarity = "per_genome"``), or None where
+    the file has none (docs/spec.md §7)."""
+    from swarmevo.io import GenomeFormatError, desired_from_dict
+
+    try:
+        return desired_from_dict(json.loads(Path(path).read_text("utf-8")),
+                                 f"population file {path}")
+    except (OSError, ValueError) as err:
+        raise ConfigError(f"{what}: cannot read population file {str(path)!r}: {err}") from None
+    except GenomeFormatError as err:
+        raise ConfigError(f"{what}: {err}") from None
+
+
+def prepared_path(prepared_root: Path, network: str, pair: int = 0) -> Path:
+    """Prepared pair ``pair``'s population of ``network`` (see the module docstring)."""
+    sub = Path(prepared_root) / "prepared"
+    return (sub if pair == 0 else sub / f"pair-{pair}") / f"{network}.json"
+
+
+def prepared_pairs(prepared_root: Path) -> int:
+    """How many pairs a preparation selected (its ``selection.json``; 1 without one)."""
+    path = Path(prepared_root) / "prepared" / "selection.json"
+    try:
+        data = json.loads(path.read_text("utf-8"))
+    except FileNotFoundError:
+        return 1
+    except (OSError, ValueError) as err:
+        raise ConfigError(f"cannot read {str(path)!r}: {err}") from None
+    k = data.get("pairs", 1) if isinstance(data, dict) else None
+    if isinstance(k, bool) or not isinstance(k, int) or not 1 <= k <= 100:
+        raise ConfigError(f"{str(path)!r}: pairs must be an integer in [1, 100], got {k!r}")
+    return k
 
 
 def check_prepared(prepared_root: Path, networks: set[str], scale: float,
                    embedded: bool) -> None:
     """A clear error naming the command that makes missing prepared populations."""
-    missing = [n for n in sorted(networks) if not prepared_path(prepared_root, n).is_file()]
-    if not missing or embedded:
+    if embedded:
+        return
+    k = prepared_pairs(prepared_root)
+    missing = [prepared_path(prepared_root, n, g).relative_to(Path(prepared_root) / "prepared")
+               .as_posix() for g in range(k) for n in sorted(networks)
+               if not prepared_path(prepared_root, n, g).is_file()]
+    if not missing:
         return
     scaled = f" --scale {scale:g}" if scale != 1.0 else ""
     root = Path(prepared_root)
@@ -126,8 +168,15 @@ def _choose(by_net: dict[str, list], rule: str) -> tuple[dict[str, tuple], bool,
 
 
 def select_prepared(results: ResultsDir, treatments, order: list[tuple[str, int]],
-                    window_ticks: int | None = None, rule: str = "matched_pair") -> dict:
+                    window_ticks: int | None = None, rule: str = "matched_pair",
+                    pairs: int = 1) -> dict:
     """Choose the prepared populations and write ``prepared/<network>.json`` (docs/spec.md §5).
+
+    ``pairs = K`` (docs/spec.md §7): the runs are K groups of consecutive
+    replicates (``replicate // (runs per treatment / K)``), and each group is
+    selected on its own, as below: group 0 into ``prepared/``, group g into
+    ``prepared/pair-<g>/`` (each with its ``selection.json``); the top
+    ``selection.json`` then says ``pairs`` and lists every pair's choice.
 
     Each run is judged by its mean performance over its last
     :data:`JUDGED_WINDOWS` full windows (with ``window_ticks``, a partial last
@@ -142,8 +191,25 @@ def select_prepared(results: ResultsDir, treatments, order: list[tuple[str, int]
 
     ``selection.json`` records the rule, the chosen runs with their figures,
     whether they are a matched pair, a note, and every candidate's figures.
-    Returns ``{network: chosen run}``.
+    Returns ``{network: chosen run}`` (of pair 0).
     """
+    if pairs == 1:
+        return _select_pair(results, treatments, order, window_ticks, rule, results.prepared)
+    per = -(-(max(r for _, r in order) + 1) // pairs)
+    groups = [[o for o in order if o[1] // per == g] for g in range(pairs)]
+    chosen = [_select_pair(results, treatments, grp, window_ticks, rule,
+                           results.prepared if g == 0 else results.prepared / f"pair-{g}")
+              for g, grp in enumerate(groups)]
+    top = json.loads((results.prepared / "selection.json").read_text("utf-8"))
+    top["pairs"] = pairs
+    top["pair_selections"] = chosen
+    atomic_write_json(results.prepared / "selection.json", top)
+    return chosen[0]
+
+
+def _select_pair(results: ResultsDir, treatments, order: list[tuple[str, int]],
+                 window_ticks: int | None, rule: str, folder: Path) -> dict:
+    """:func:`select_prepared` of one pair, written into ``folder``."""
     network = {t.name: t.network for t in treatments}
     figures = _figures(pd.read_parquet(results.windows), order, window_ticks, JUDGED_WINDOWS)
     by_net: dict[str, list] = {}
@@ -156,12 +222,12 @@ def select_prepared(results: ResultsDir, treatments, order: list[tuple[str, int]
         selected = {"treatment": t, "replicate": r, "figure": fig,
                     "last_window_performance": last}
         data.setdefault("metadata", {})["selected"] = selected
-        atomic_write_json(prepared_path(results.root, net), data, pretty=False)
+        atomic_write_json(folder / f"{net}.json", data, pretty=False)
         chosen[net] = selected
     candidates = [{"network": network[t], "treatment": t, "replicate": r, "figure": fig,
                    "last_window_performance": last}
                   for (t, r), (fig, last) in figures.items()]
-    atomic_write_json(results.prepared / "selection.json",
+    atomic_write_json(folder / "selection.json",
                       {**chosen, "rule": rule, "judged_windows": JUDGED_WINDOWS,
                        "matched": matched, "note": note, "candidates": candidates})
     return chosen

@@ -309,7 +309,7 @@ def _run_stage(st: _Stage, summary: RunSummary, workers: int, scheduler, quiet: 
         results.write_manifest(exp.name, kept, len(order))
     if len(kept) == len(order) and exp.select_prepared:
         summary.prepared.update(select_prepared(results, exp.treatments, order,
-                                                   exp.window_ticks, exp.selection))
+                                                   exp.window_ticks, exp.selection, exp.pairs))
 
 
 def dry_run(config: Experiment, workers: int | None = None, measure_speed: bool = True,

@@ -34,7 +34,7 @@ import numpy as np
 
 from swarmevo.errors import ConfigError, OutputDirError
 from swarmevo.experiment.config import Experiment, Treatment, without_added_defaults
-from swarmevo.experiment.plan import ARENA, ISLAND, POPULATION, BatchSpec, RunSpec
+from swarmevo.experiment.plan import ARENA, HIDDEN_IDS, ISLAND, POPULATION, BatchSpec, RunSpec
 from swarmevo.experiment.populations import Populations, islands_to_dict, read_populations
 from swarmevo.experiment.storage import (
     EVALUATION_DTYPES,
@@ -66,30 +66,54 @@ def arena_schedule(t: Treatment) -> list:
     return list(t.schedule)
 
 
+def _start_path(exp: Experiment, t: Treatment, prepared_root: Path | None, replicate: int,
+                cache: dict) -> Path:
+    if not t.population.startswith("prepared:"):
+        return Path(t.population)
+    from swarmevo.experiment.populations import prepared_pairs, prepared_path
+
+    root = prepared_root or Path(exp.prepared_dir)
+    if ("pairs", root) not in cache:
+        cache[("pairs", root)] = prepared_pairs(root)
+    # replicate r starts from pair r mod K (docs/spec.md §7)
+    return prepared_path(root, t.network, replicate % cache[("pairs", root)])
+
+
 def starting_populations(exp: Experiment, t: Treatment, prepared_root: Path | None,
-                         cache: dict) -> Populations | None:
-    """None for random populations, else the islands to start from (docs/spec.md §5)."""
+                         cache: dict, replicate: int = 0) -> Populations | None:
+    """None for random populations, else the islands replicate ``replicate`` starts
+    from (docs/spec.md §5, §7 several prepared pairs)."""
     if t.population == "random":
         return None
-    if t.population.startswith("prepared:"):
-        from swarmevo.experiment.populations import prepared_path
-
-        path = prepared_path(prepared_root or Path(exp.prepared_dir), t.network)
-    else:
-        path = Path(t.population)
+    path = _start_path(exp, t, prepared_root, replicate, cache)
     if path not in cache:
         cache[path] = read_populations(path, f"treatment {t.name}",
                                        exp.ea.link_pairs == "parallel")
     return cache[path]
 
 
+def starting_desired(exp: Experiment, t: Treatment, prepared_root: Path | None, cache: dict,
+                     replicate: int = 0) -> list | None:
+    """Per island the desired mate similarities of the starting population
+    (``ea.mate_similarity = "per_genome"``, docs/spec.md §7), None where it has none."""
+    if t.population == "random" or not exp.ea.mate_similarity == "per_genome":
+        return None
+    from swarmevo.experiment.populations import read_desired
+
+    path = _start_path(exp, t, prepared_root, replicate, cache)
+    if ("desired", path) not in cache:
+        cache[("desired", path)] = read_desired(path, f"treatment {t.name}")
+    return cache[("desired", path)]
+
+
 def check_populations(exp: Experiment, prepared_root: Path | None) -> None:
     """Read every starting population once and check it fits (before any work starts)."""
     cache: dict = {}
     for t in exp.treatments:
-        start = starting_populations(exp, t, prepared_root, cache)
-        for genomes, _ in start or ():
-            _check_start(exp, t, genomes)
+        for r in range(exp.runs_per_treatment if t.population.startswith("prepared:") else 1):
+            start = starting_populations(exp, t, prepared_root, cache, r)
+            for genomes, _ in start or ():
+                _check_start(exp, t, genomes)
 
 
 def _check_start(exp: Experiment, t: Treatment, genomes: list) -> None:
@@ -102,17 +126,34 @@ def _check_start(exp: Experiment, t: Treatment, genomes: list) -> None:
 
 
 def build_islands(exp: Experiment, t: Treatment, spec: RunSpec, n_robots: int,
-                  start: Populations | None) -> list:
+                  start: Populations | None, desired: list | None = None) -> list:
     """One robot per arena robot, of the treatment's algorithm (swarmevo.algorithms.registry):
-    robot ``r`` starts from island ``r`` of ``start`` (round-robin) or random genomes."""
+    robot ``r`` starts from island ``r`` of ``start`` (round-robin) or random genomes.
+    The paper's readings (docs/spec.md §7): with ``ea.initial_hidden_ids = "shared"``
+    the random H genomes of the run use one set of ids, drawn from the run's own
+    ``HIDDEN_IDS`` stream (the other streams are untouched); ``desired``: per island
+    of ``start`` its members' desired mate similarities (``mate_similarity = "per_genome"``)."""
+    from swarmevo.algorithms.island import Island, random_population, shared_hidden_ids
     from swarmevo.algorithms.registry import make_robot
 
+    ids = None
+    if exp.ea.initial_hidden_ids == "shared" and start is None and t.network == "H":
+        ids = shared_hidden_ids(island_params(exp, t), spec.rng(exp.seed, HIDDEN_IDS),
+                                exp.ea.initial_hidden)
     robots = []
     for r in range(n_robots):
         given = None
         if start is not None:
             given = start[r % len(start)]
             _check_start(exp, t, given[0])
+        if t.algorithm == "paper" and (ids is not None or desired is not None):
+            # the readings are the paper's algorithm's (config refuses them for others)
+            params = island_params(exp, t)
+            genomes, records = given if given is not None else (random_population(
+                params, spec.rng(exp.seed, POPULATION, r), exp.ea.initial_hidden, ids), None)
+            m = None if desired is None else desired[r % len(desired)]
+            robots.append(Island(genomes, params, spec.rng(exp.seed, ISLAND, r), records, m))
+            continue
         robots.append(make_robot(t.algorithm, exp.ea, t.network, t.structural, t.recombination,
                                  spec.rng(exp.seed, POPULATION, r),
                                  spec.rng(exp.seed, ISLAND, r), given))
@@ -275,7 +316,8 @@ class BatchRunner:
         cache: dict = {}
         self.islands = [
             build_islands(exp, t, r, config.n_robots,
-                          starting_populations(exp, t, prepared_root, cache))
+                          starting_populations(exp, t, prepared_root, cache, r.replicate),
+                          starting_desired(exp, t, prepared_root, cache, r.replicate))
             for r, t in zip(runs, self.treatments, strict=True)]
         self.rows = [_Rows() for _ in runs]
         for spec, run, rows in zip(runs, self.islands, self.rows, strict=True):
@@ -411,7 +453,7 @@ class BatchRunner:
                 isl_i, isl_j = self.islands[a][i], self.islands[a][j]
                 ti, tj = isl_i.emigrant(), isl_j.emigrant()
                 for src, dst, isl, sent, ticket in ((j, i, isl_i, tj, ti), (i, j, isl_j, ti, tj)):
-                    ok = isl.immigrate(sent.genome, sent.record, ticket)
+                    ok = isl.immigrate(sent.genome, sent.record, ticket, sent.desired)
                     _record_migration(self.batch.runs[a], self.rows[a], tick, src, dst,
                                       sent.serial, sent.genome, ticket.slot,
                                       isl.serials[ticket.slot] if ok else -1)

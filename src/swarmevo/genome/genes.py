@@ -236,6 +236,7 @@ class Genome:
         weight_range: float = 1.0,
         bias_range: float = 1.0,
         output_links: bool = False,
+        hidden_ids=None,
     ) -> Genome:
         """A random initial genome (docs/spec.md §2 initial networks, §1 initial values).
 
@@ -246,12 +247,21 @@ class Genome:
         every output-to-output link (14 x 2 = 28 by default).
         Draw order: hidden ids, biases U(-bias_range, bias_range), then weights
         U(-weight_range, weight_range) in (src, dst) generation order.
+        ``hidden_ids`` (network H): these ``hidden`` distinct ids instead of drawn
+        ones, so the draws start with the biases (docs/spec.md §7, shared ids).
         """
         layout = _DEFAULT_LAYOUT if layout is None else layout
         inputs = np.array(layout.input_ids, dtype=np.int64)
         outputs = np.array(layout.output_ids, dtype=np.int64)
         if network == "H":
-            ids = rng.choice(layout.id_space, size=hidden, replace=False).astype(np.int64)
+            if hidden_ids is None:
+                ids = rng.choice(layout.id_space, size=hidden, replace=False).astype(np.int64)
+            else:
+                ids = _int_array(hidden_ids, "hidden_ids")
+                if len(ids) != hidden or len(set(ids.tolist())) != hidden \
+                        or (ids >= layout.id_space).any():
+                    raise ValueError(f"hidden_ids must be {hidden} distinct ids in "
+                                     f"[0, {layout.id_space})")
             bias = rng.uniform(-bias_range, bias_range, size=hidden)
             src_pool = np.concatenate((inputs, outputs, ids))
             dst_pool = np.concatenate((outputs, ids))

@@ -20,6 +20,7 @@ from swarmevo.io.genomes import (
     VERSION,
     Member,
     Population,
+    desired_from_dict,
     genome_from_dict,
     genome_to_dict,
     layout_from_dict,

@@ -131,9 +131,36 @@ def _members(island: IslandLike) -> list[tuple[Genome, FitnessRecord]]:
     return [(g, r) for g, r in island]
 
 
+def _member_dicts(island: IslandLike) -> list[dict[str, Any]]:
+    out = [{"genome": genome_to_dict(g), "record": record_to_dict(r)}
+           for g, r in _members(island)]
+    desired = getattr(island, "desired", None) if isinstance(island, Island) else None
+    for d, m in zip(out, desired or (), strict=False):
+        d["desired"] = m  # only islands that keep one (docs/spec.md §7)
+    return out
+
+
+def desired_from_dict(data: Any, where: str = "") -> list[list[float] | None]:
+    """Per island of a population document its members' desired mate similarities,
+    or None for an island whose members carry none (docs/spec.md §7)."""
+    doc = validate(schema.PopulationDoc, data, where)
+    out: list[list[float] | None] = []
+    for i, island in enumerate(doc.islands):
+        values = [m.desired for m in island]
+        if all(v is None for v in values):
+            out.append(None)
+        elif any(v is None for v in values):
+            raise fail(join(where, f"island {i}"), "some members have a desired mate "
+                       "similarity and some have none")
+        else:
+            out.append(values)
+    return out
+
+
 def population_to_dict(islands: Sequence[IslandLike], metadata: dict[str, Any] | None = None,
                        layout: NeuronLayout | None = None) -> dict[str, Any]:
-    """``islands``: Island objects or sequences of (genome, record) pairs."""
+    """``islands``: Island objects or sequences of (genome, record) pairs. Members
+    of an island with per-genome desired mate similarities carry ``desired``."""
     if layout is None:
         found = [i.params.layout for i in islands if isinstance(i, Island)]
         layout = found[0] if found else NeuronLayout()
@@ -142,8 +169,7 @@ def population_to_dict(islands: Sequence[IslandLike], metadata: dict[str, Any] |
         "version": VERSION,
         "layout": layout_to_dict(layout),
         "metadata": dict(metadata or {}),
-        "islands": [[{"genome": genome_to_dict(g), "record": record_to_dict(r)}
-                     for g, r in _members(island)] for island in islands],
+        "islands": [_member_dicts(island) for island in islands],
     }
 
 

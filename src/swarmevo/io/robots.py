@@ -49,12 +49,15 @@ def island_state_to_dict(island: Island) -> dict[str, Any]:
     continues bit-identically (floats round-trip exactly through JSON)."""
     st = island.state()
     pending = st.pending
-    return {
+    members = [{"genome": genome_to_dict(g), "record": record_to_dict(r), "serial": s}
+               for g, r, s in st.members]
+    for d, m in zip(members, st.desired or (), strict=False):
+        d["desired"] = m  # mate_similarity = "per_genome" (docs/spec.md §7)
+    out = {
         "format": ISLAND_FORMAT,
         "version": VERSION,
         "params": st.params.to_dict(),
-        "members": [{"genome": genome_to_dict(g), "record": record_to_dict(r), "serial": s}
-                    for g, r, s in st.members],
+        "members": members,
         "next_serial": st.next_serial,
         "generator": _plain(st.generator),
         "pending": None if pending is None else {
@@ -67,6 +70,9 @@ def island_state_to_dict(island: Island) -> dict[str, Any]:
         "migrations": st.migrations,
         "evaluations": st.evaluations,
     }
+    if pending is not None and pending.desired is not None:
+        out["pending"]["desired"] = pending.desired
+    return out
 
 
 def _info(doc: schema.InfoDoc) -> OffspringInfo:
@@ -100,12 +106,20 @@ def island_state_from_dict(data: Any, where: str = "island") -> Island:
         if doc.pending is not None:
             p, w = doc.pending, join(where, "pending")
             pending = PendingOffspring(genome_value(p.genome, params.layout, w, parallel),
-                                       tuple(p.parent_serials), p.weight, _info(p.info))
+                                       tuple(p.parent_serials), p.weight, _info(p.info),
+                                       p.desired)
+        desired = [m.desired for m in doc.members]
+        if all(v is None for v in desired):
+            desired = None
+        elif any(v is None for v in desired):
+            raise fail(join(where, "members"), "some members have a desired mate similarity "
+                       "and some have none")
         last = None if doc.last is None else _info(doc.last)
         return Island.from_state(IslandState(
             params=params, members=tuple(members), next_serial=doc.next_serial,
             generator=doc.generator, pending=pending, last=last,
-            migrations=doc.migrations, evaluations=doc.evaluations))
+            migrations=doc.migrations, evaluations=doc.evaluations,
+            desired=None if desired is None else tuple(desired)))
     except GenomeFormatError:
         raise
     except (KeyError, TypeError, ValueError, AttributeError, IndexError, OverflowError) as e:

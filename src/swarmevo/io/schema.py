@@ -164,9 +164,14 @@ class LayoutDoc(_Model):
     id_space: Annotated[int, Strict(), Field(ge=1, le=MAX_ID_SPACE)]
 
 
+#: a desired mate similarity (``mate_similarity = "per_genome"``, docs/spec.md §7)
+Desired = Annotated[float, Strict(), Field(ge=0.0, le=1.0, allow_inf_nan=False)]
+
+
 class PopulationMemberDoc(_Model):
     genome: GenomeDoc
     record: RecordDoc
+    desired: Desired | None = None
 
 
 class PopulationDoc(_Model):
@@ -196,6 +201,7 @@ class MemberDoc(_Model):
     genome: GenomeDoc
     record: RecordDoc
     serial: Count
+    desired: Desired | None = None
 
 
 class PendingDoc(_Model):
@@ -203,6 +209,7 @@ class PendingDoc(_Model):
     parent_serials: Annotated[list[Count], Field(max_length=16)]
     weight: Number
     info: InfoDoc
+    desired: Desired | None = None
 
 
 class IslandDoc(_Model):
