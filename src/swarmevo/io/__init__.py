@@ -50,7 +50,7 @@ from swarmevo.io.schema import MAX_ID_SPACE, MAX_INPUTS, MAX_LINKS, MAX_NODES, M
 __all__ = ["GENOME_FORMAT", "ISLAND_FORMAT", "MAX_FILE_BYTES", "MAX_ID_SPACE", "MAX_INPUTS",
            "MAX_LINKS", "MAX_NODES", "MAX_OUTPUTS", "MEDEA_FORMAT", "MU1_FORMAT",
            "POPULATION_FORMAT", "TMP_MARK", "VERSION", "GenomeFormatError", "Member",
-           "Population", "atomic_write_bytes", "genome_from_dict", "genome_to_dict",
+           "Population", "atomic_write_bytes", "desired_from_dict", "genome_from_dict", "genome_to_dict",
            "island_state_from_dict", "island_state_to_dict", "layout_from_dict",
            "layout_to_dict", "load_genome", "load_population", "medea_state_to_dict",
            "mu1_state_to_dict", "parse_json", "population_from_dict", "population_to_dict",
