@@ -15,10 +15,10 @@ from pathlib import Path
 
 import numpy as np
 from numba import njit
+from tools.ab import load_copy
 
 import swarmevo.arena.vision as vision_module
 from swarmevo.arena.vision import vision_bins, vision_scratch_size
-from tools.ab import load_copy
 
 EXPECTED = "6dab9861bd59f2f392a1cd2511a0c83d67c3af9336dff28d6b9ef22f2f2c52d2"
 

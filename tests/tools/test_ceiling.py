@@ -8,12 +8,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-import swarmevo.arena
-from swarmevo.arena.config import ArenaConfig
-from swarmevo.arena.layout import box_arrays
-from swarmevo.arena.proximity import proximity_dirs
-from swarmevo.arena.sensors import sensor_scratch_size, sensors
 from tools.ceiling import (
     VISION_CALL,
     copy_without_vision,
@@ -21,6 +15,12 @@ from tools.ceiling import (
     measure,
     without_vision,
 )
+
+import swarmevo.arena
+from swarmevo.arena.config import ArenaConfig
+from swarmevo.arena.layout import box_arrays
+from swarmevo.arena.proximity import proximity_dirs
+from swarmevo.arena.sensors import sensor_scratch_size, sensors
 
 SENSORS = Path(swarmevo.arena.__file__).parent / "sensors.py"
 

@@ -5,9 +5,9 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+from tools.network_ab import compare, main
 
 import swarmevo.network
-from tools.network_ab import compare, main
 
 PACKED = Path(swarmevo.network.__file__).parent / "packed.py"
 

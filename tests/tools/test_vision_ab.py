@@ -5,9 +5,9 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+from tools.vision_ab import compare, main
 
 import swarmevo.arena
-from tools.vision_ab import compare, main
 
 VISION = Path(swarmevo.arena.__file__).parent / "vision.py"
 
