@@ -12,7 +12,14 @@ Verdict rule, for a test or a model term with a sign (z or estimate) and a p:
   significant with the same sign; *partly* if same sign but not significant;
   *disagrees* if the sign is opposite;
 - the paper found none: *agrees* if ours is not significant either, else
-  *disagrees*.
+  *disagrees*;
+- a tie (our z or estimate exactly 0, no sign at all) where the paper found an
+  effect: *no difference*, neither agreeing in direction nor opposite.
+
+Verdict stability: every claim is also judged at the windows just before and
+just after its endpoint (for 3M with windows of 100,000 ticks: 2.9M and 3.1M,
+where the run has them); ``stable`` says *flips* when a neighbour's verdict
+differs (:func:`stability`).
 
 Endpoints are matched by ``tick / scale`` to the paper's tick (2M; 3M and 5M);
 failing that, by their treatment set and then the latest endpoint, with a note.
@@ -31,6 +38,9 @@ from swarmevo.analysis.model import ModelFit
 from swarmevo.analysis.stats import Kruskal
 
 COLUMNS = ["experiment", "endpoint", "claim", "paper", "ours", "verdict"]
+STABILITY_COLUMNS = ["before", "after", "stable"]
+#: the verdicts that judge a claim (the others: "not tested", "n/a")
+JUDGED = ("agrees", "partly", "no difference", "disagrees")
 
 
 @dataclass
@@ -65,6 +75,8 @@ def verdict(paper_sign: float, paper_p: float, sign: float, p: float) -> str:
         return "not tested"
     ours_sig = p < paper.ALPHA
     if paper_p < paper.ALPHA:
+        if sign == 0:
+            return "no difference"
         if np.sign(sign) != np.sign(paper_sign):
             return "disagrees"
         return "agrees" if ours_sig else "partly"
@@ -203,3 +215,46 @@ def compare(res: Results, eps: list[EndpointResult]) -> tuple[pd.DataFrame, list
                          f"tests have less power, so 'partly' (same sign, not "
                          f"significant) is expected more often")
     return pd.DataFrame(rows, columns=COLUMNS), notes
+
+
+def neighbour(res: Results, ep: Endpoint, step: int) -> Endpoint | None:
+    """The endpoint ``step`` windows after ``ep`` (before, for a negative step), or
+    None where the run has no such window."""
+    window, tick = ep.window + step, ep.tick + step * res.window_ticks
+    if window < 0 or tick > res.ticks or tick <= 0:
+        return None
+    return Endpoint(tick=tick, window=window, treatments=ep.treatments)
+
+
+def stability(comparison: pd.DataFrame, shifted: dict[int, tuple[pd.DataFrame, dict[str, str]]]
+              ) -> pd.DataFrame:
+    """The claims table with each claim's verdict at the neighbouring windows.
+
+    ``shifted[step] = (claims, labels)``: the claims computed at the endpoints
+    moved by ``step`` windows, and for each original endpoint label its moved
+    label. A claim is matched by (experiment, claim) and only at its own moved
+    endpoint; ``before``/``after`` read ``verdict at label`` (empty where the run
+    has no such window); ``stable`` is *flips* when either differs from the
+    claim's verdict, *yes* when both (or the one there is) agree, else *n/a*.
+    """
+    out = comparison.copy()
+    for step, column in ((-1, "before"), (1, "after")):
+        claims, labels = shifted.get(step, (pd.DataFrame(columns=COLUMNS), {}))
+        index = {(r.experiment, r.claim, r.endpoint): r.verdict for r in claims.itertuples()}
+        cells = []
+        for r in comparison.itertuples():
+            moved = labels.get(r.endpoint)
+            v = index.get((r.experiment, r.claim, moved)) if moved else None
+            cells.append("" if v is None else f"{v} at {moved}")
+        out[column] = cells
+
+    def flag(row) -> str:
+        if row["verdict"] not in JUDGED:
+            return "n/a"
+        seen = [c.split(" at ")[0] for c in (row["before"], row["after"]) if c]
+        if not seen:
+            return "n/a"
+        return "flips" if any(v != row["verdict"] for v in seen) else "yes"
+
+    out["stable"] = [flag(row) for _, row in out.iterrows()] if len(out) else []
+    return out

@@ -10,7 +10,7 @@ import math
 
 import pandas as pd
 
-from swarmevo.analysis.compare import EndpointResult
+from swarmevo.analysis.compare import JUDGED, EndpointResult
 from swarmevo.analysis.load import Results
 
 METHODS = """\
@@ -33,8 +33,16 @@ METHODS = """\
   (-2 logLik + 2 (p + 1)); `aic_full` is the model with the three-way term.
 - Verdicts: where the paper found a significant effect, *agrees* = ours
   significant (p < 0.05) with the same sign, *partly* = same sign but not
-  significant, *disagrees* = opposite sign; where the paper found none,
-  *agrees* = ours not significant either.
+  significant, *no difference* = ours exactly 0 (a tie), *disagrees* = opposite
+  sign; where the paper found none, *agrees* = ours not significant either.
+- Verdict stability: each claim is judged again at the windows just before and
+  after its endpoint (`before`, `after`); `stable` = *flips* where either
+  verdict differs, so a verdict that holds in one window only is visible.
+- The paper's own inconsistencies: its text names H-Rec as the next best
+  treatment after H-Rec-Struct, while Fig. 9's caption and Table II's means
+  make it H-Struct (we compare with the figure and the table); Table II prints
+  Rec's t and p swapped (t = 0.872, p = 0.16, while 0.012 / 0.074 = 0.16): we
+  compare only "not significant".
 """
 
 
@@ -112,19 +120,30 @@ def _comparison(comparison: pd.DataFrame, notes: list[str]) -> str:
                 "factors, so there are no published numbers to compare with.\n\n"
                 + "".join(f"- {n}\n" for n in notes) + ("\n" if notes else ""))
     counts = comparison["verdict"].value_counts()
-    judged = comparison[comparison["verdict"].isin(["agrees", "partly", "disagrees"])]
+    judged = comparison[comparison["verdict"].isin(JUDGED)]
     untested = int(counts.get("not tested", 0))
+    ties = int(counts.get("no difference", 0))
     summary = (f"Of {len(judged) + untested} published results, {len(judged)} could be "
                f"checked: {counts.get('agrees', 0)} agree, {counts.get('partly', 0)} agree in "
-               f"direction only (not significant here) and {counts.get('disagrees', 0)} "
-               f"disagree."
+               f"direction only (not significant here)"
+               + (f", {ties} show no difference at all (a tie)" if ties else "")
+               + f" and {counts.get('disagrees', 0)} disagree."
                + (f" {untested} could not be tested here (too few values)." if untested else ""))
+    if "stable" in comparison:
+        flips = comparison[comparison["stable"] == "flips"]
+        summary += (f" {len(flips)} verdict(s) flip between adjacent windows (`stable`)."
+                    if len(flips) else " No verdict flips between adjacent windows.")
     lines = [summary + "\n\n", table(comparison)]
     bad = comparison[comparison["verdict"] == "disagrees"]
     if len(bad):
         lines.append("\nWhere we do not agree with the paper:\n\n")
         lines += [f"- {r.claim} at {r.endpoint}: paper {r.paper}, ours {r.ours}.\n"
                   for r in bad.itertuples()]
+    flips = comparison[comparison["stable"] == "flips"] if "stable" in comparison else []
+    if len(flips):
+        lines.append("\nVerdicts that flip between adjacent windows:\n\n")
+        lines += [f"- {r.claim} at {r.endpoint}: {r.verdict}; {r.before or 'no window before'}"
+                  f", {r.after or 'no window after'}.\n" for r in flips.itertuples()]
     if notes:
         lines.append("\nNotes:\n\n" + "".join(f"- {n}\n" for n in notes))
     return "".join(lines) + "\n"

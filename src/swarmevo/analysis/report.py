@@ -32,6 +32,7 @@ long as there is a config and at least one full window.
 
 from __future__ import annotations
 
+import dataclasses
 import warnings as pywarnings
 from pathlib import Path
 
@@ -39,11 +40,12 @@ import pandas as pd
 
 from swarmevo.analysis import figures, markdown
 from swarmevo.analysis.algorithms import algorithm_section
-from swarmevo.analysis.compare import EndpointResult, compare
+from swarmevo.analysis.compare import EndpointResult, compare, neighbour, stability
 from swarmevo.analysis.curves import evolution_curves, performance_curves
 from swarmevo.analysis.geneflow import gene_flow_section
 from swarmevo.analysis.load import AnalysisWarning, Results, endpoint_values, load_results
 from swarmevo.analysis.model import factorial_cells, fit_table_ii
+from swarmevo.analysis.pairs import pairs_section
 from swarmevo.analysis.recovery import recovery_section
 from swarmevo.analysis.stats import RankSum, endpoint_kruskal, pairwise_rank_sums, summarise
 from swarmevo.errors import UsageError
@@ -51,10 +53,15 @@ from swarmevo.errors import UsageError
 FORMATS = ("png", "svg", "pdf")
 
 
-def analyse_endpoints(res: Results) -> list[EndpointResult]:
-    """Values, summary, rank-sums, Kruskal-Wallis and (for the factorial) Table II."""
+def analyse_endpoints(res: Results, endpoints=None, warnings: list[str] | None = None
+                      ) -> list[EndpointResult]:
+    """Values, summary, rank-sums, Kruskal-Wallis and (for the factorial) Table II, at
+    ``endpoints`` (default the configured ones), warnings into ``warnings`` (default
+    the results' own)."""
     out = []
-    for ep in res.endpoints:
+    if warnings is not None:  # a side analysis: its warnings apart
+        res = dataclasses.replace(res, warnings=warnings)
+    for ep in res.endpoints if endpoints is None else endpoints:
         values = endpoint_values(res, ep)
         order = list(ep.treatments)
         label = ep.label
@@ -68,6 +75,20 @@ def analyse_endpoints(res: Results) -> list[EndpointResult]:
             ranksums=pairwise_rank_sums(values, order, res.warnings, label),
             kruskal=endpoint_kruskal(values, order, res.warnings, label), model=model))
     return out
+
+
+def _shifted_claims(res: Results, eps: list[EndpointResult]) -> dict:
+    """The claims at the endpoints moved one window back and forth (compare.stability)."""
+    shifted = {}
+    for step in (-1, 1):
+        moved = {e.endpoint.label: neighbour(res, e.endpoint, step) for e in eps}
+        moved = {k: v for k, v in moved.items() if v is not None}
+        if not moved:
+            continue
+        side = analyse_endpoints(res, list(moved.values()), warnings=[])
+        claims, _ = compare(res, side)
+        shifted[step] = (claims, {k: v.label for k, v in moved.items()})
+    return shifted
 
 
 def _tables(eps: list[EndpointResult]) -> dict[str, pd.DataFrame]:
@@ -140,7 +161,10 @@ def make_report(results_dir: str | Path, formats: tuple[str, ...] | list[str] = 
                                                     formats)
 
     comparison, notes = compare(res, eps)
+    comparison = stability(comparison, _shifted_claims(res, eps))
     comparison.to_csv(out / "comparison.csv", index=False)
+    several, pair_files = pairs_section(res, eps, out, formats)
+    files.update(pair_files)
 
     flow, flow_files = gene_flow_section(res, style, out, formats)
     files.update(flow_files)
@@ -150,7 +174,7 @@ def make_report(results_dir: str | Path, formats: tuple[str, ...] | list[str] = 
     res.warnings[:] = list(dict.fromkeys(res.warnings))
     text = markdown.render(res, eps, comparison, notes, {k: [p.name for p in v]
                                                           for k, v in files.items()},
-                           extra=side_by_side + coping + flow)
+                           extra=several + side_by_side + coping + flow)
     (out / "report.md").write_text(text, encoding="utf-8")
     for w in res.warnings:
         pywarnings.warn(w, AnalysisWarning, stacklevel=2)

@@ -34,7 +34,7 @@ from swarmevo.analysis.markdown import table
 from swarmevo.analysis.report import analyse_endpoints
 from swarmevo.experiment.storage import ResultsDir
 
-VERDICT_CODE = {"agrees": 3, "partly": 2, "disagrees": 1}
+VERDICT_CODE = {"agrees": 3, "partly": 2, "no difference": 2, "disagrees": 1}
 # Okabe-Ito: bluish green, yellow, vermillion; grey for n/a and not tested
 VERDICT_COLORS = ("#BBBBBB", "#D55E00", "#F0E442", "#009E73")
 
@@ -147,7 +147,7 @@ def plot_robustness(claims: pd.DataFrame, variants: list[str], title: str, stem:
     ax.set_yticks(range(len(rows)), [f"{c} [{e}]" for c, e in rows], fontsize=7)
     ax.set_title(f"{title}: verdict on each published claim", fontsize=9)
     handles = [Patch(color=VERDICT_COLORS[k], label=label)
-               for label, k in (("agrees", 3), ("partly", 2), ("disagrees", 1),
+               for label, k in (("agrees", 3), ("partly / no difference", 2), ("disagrees", 1),
                                 ("not tested / n/a", 0))]
     ax.legend(handles=handles, loc="lower left", bbox_to_anchor=(0.0, 1.06), ncol=2,
               fontsize=7, frameon=False)
