@@ -65,7 +65,9 @@ def cases(draw):
         max_redraws=draw(st.sampled_from([0, 1, 10])),
         link_pairs="parallel" if parallel else "unique",
         perceptron_links=draw(st.sampled_from(["input_output", "output_output"])),
-        structural_scope=draw(st.sampled_from(["gene", "offspring"])))
+        structural_scope=draw(st.sampled_from(["gene", "offspring"])),
+        new_weight_range=draw(st.sampled_from([None, 0.01])),
+        new_bias_range=draw(st.sampled_from([None, 3.0])))
     return layout, params, draw(genomes(layout, network, parallel))
 
 

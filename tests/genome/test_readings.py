@@ -63,3 +63,25 @@ def test_offspring_scope_picks_every_gene_alike():
 def test_scope_is_checked():
     with pytest.raises(ValueError, match="structural_scope"):
         MutationParams(structural_scope="genome")
+
+
+@pytest.mark.parametrize("op", [mutate, mutate_reference])
+def test_new_genes_take_their_own_value_ranges(op):
+    rng = np.random.default_rng(6)
+    parent = Genome.from_arrays([1, 2], [0.0, 0.0], [1000], [1012], [0.5])  # room for links
+    params = MutationParams(point_rate=0.0, structural_rate=1.0, delete_fraction=0.0,
+                            new_weight_range=0.01, new_bias_range=5.0)
+    weights, biases = [], []
+    for _ in range(300):
+        child = op(parent, rng, params)
+        old = set(parent._keys.tolist())
+        weights += [w for k, w in zip(child._keys.tolist(), child.link_weight.tolist(),
+                                      strict=True) if k not in old]
+        biases += [b for i, b in zip(child.hidden_ids, child.node_bias.tolist(), strict=True)
+                   if i not in (1, 2)]
+    assert weights and max(map(abs, weights)) <= 0.01
+    assert biases and max(map(abs, biases)) <= 5.0 and max(map(abs, biases)) > 1.0
+    default = MutationParams()
+    assert (default.weight_range_new, default.bias_range_new) == (1.0, 1.0)
+    with pytest.raises(ValueError, match="new_weight_range"):
+        MutationParams(new_weight_range=-1.0)

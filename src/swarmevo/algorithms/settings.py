@@ -60,6 +60,9 @@ class EASettings(StrictModel):
     structural_scope: Literal["gene", "offspring"] = "gene"
     initial_hidden_ids: Literal["independent", "shared"] = "independent"
     mate_similarity: Literal["window", "per_genome"] = "window"
+    # a new gene's value range: U(-r, r); absent, the initial range (docs/spec.md §1.4)
+    new_weight_range: SFloat | None = None
+    new_bias_range: SFloat | None = None
     # the baselines' own settings (docs/spec.md §3.6-§3.7), used by treatments
     # whose algorithm is theirs
     mu1_reevaluation: SFloat = Field(default=0.2, ge=0.0, le=1.0)
@@ -86,7 +89,8 @@ class EASettings(StrictModel):
             init_weight_range=self.init_weight_range, init_bias_range=self.init_bias_range,
             structural=structural, network=network, max_redraws=self.max_redraws,
             link_pairs=self.link_pairs, perceptron_links=self.perceptron_links,
-            structural_scope=self.structural_scope)
+            structural_scope=self.structural_scope, new_weight_range=self.new_weight_range,
+            new_bias_range=self.new_bias_range)
 
     def island_params(self, network: str, structural: bool, recombination: bool):
         """The :class:`~swarmevo.algorithms.island.IslandParams` of a treatment with these factors."""

@@ -509,6 +509,10 @@ class MutationParams:
     #: "offspring": with probability structural_rate the offspring gets exactly
     #: one structural mutation, of one gene drawn uniformly (docs/spec.md §1, §7)
     structural_scope: Literal["gene", "offspring"] = "gene"
+    #: the ranges of a new link gene's weight and a new node gene's bias, U(-r, r);
+    #: None: the initial ranges (docs/spec.md §1.4, §6.3)
+    new_weight_range: float | None = None
+    new_bias_range: float | None = None
 
     def __post_init__(self) -> None:
         # The one place these rules live (docs/spec.md §1.4, §4.9): experiment
@@ -516,8 +520,12 @@ class MutationParams:
         for name in ("point_rate", "structural_rate", "delete_fraction"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ValueError(f"MutationParams.{name} must be in [0, 1]")
-        for name in ("point_range", "init_weight_range", "init_bias_range"):
-            if not 0.0 <= getattr(self, name) <= MAX_VALUE_RANGE:
+        for name in ("point_range", "init_weight_range", "init_bias_range",
+                     "new_weight_range", "new_bias_range"):
+            value = getattr(self, name)
+            if value is None and name.startswith("new_"):
+                continue
+            if not 0.0 <= value <= MAX_VALUE_RANGE:
                 raise ValueError(f"MutationParams.{name} must be in [0, {MAX_VALUE_RANGE:g}]")
         if self.network not in _NETWORKS:
             raise ValueError(f"MutationParams.network must be 'H' or 'P', got {self.network!r}")
@@ -531,6 +539,16 @@ class MutationParams:
                 "MutationParams.perceptron_links must be 'input_output' or 'output_output'")
         if self.structural_scope not in ("gene", "offspring"):
             raise ValueError("MutationParams.structural_scope must be 'gene' or 'offspring'")
+
+    @property
+    def weight_range_new(self) -> float:
+        """The range of a new link gene's weight (``new_weight_range`` or the initial)."""
+        return self.init_weight_range if self.new_weight_range is None else self.new_weight_range
+
+    @property
+    def bias_range_new(self) -> float:
+        """The range of a new node gene's bias (``new_bias_range`` or the initial)."""
+        return self.init_bias_range if self.new_bias_range is None else self.new_bias_range
 
     @property
     def parallel_links(self) -> bool:
@@ -583,7 +601,7 @@ def mutate(
         rng, genome.node_ids, genome.node_bias, genome.link_src, genome.link_dst,
         genome.link_weight, genome._keys, float(params.point_rate), float(params.point_range),
         bool(params.structural), float(params.structural_rate), float(params.delete_fraction),
-        float(params.init_bias_range), float(params.init_weight_range),
+        float(params.bias_range_new), float(params.weight_range_new),
         params.network == "P",
         params.network == "P" and params.perceptron_links == "input_output",
         params.parallel_links, 1 + params.max_redraws, layout.id_space, layout.n_ids,
@@ -619,7 +637,7 @@ def mutate_reference(
        genes (row = gene in order; columns = a draw and its redraws), id =
        floor(u * id_space). A row takes its first candidate that is no node id
        of ``genome`` (deleted ones included) and not taken by an earlier row;
-       none: skipped. Then ``rng.uniform(-init_bias_range, init_bias_range)``
+       none: skipped. Then ``rng.uniform(-r, r)``, r = ``new_bias_range`` (default the initial range),
        per accepted id. Network P adds no node genes (and draws nothing here).
     4. Link events (reconnections and additions, in link order) the same way:
        ``rng.random((e, 1 + max_redraws, 2))`` picks src = floor(u0 * len(src
@@ -630,7 +648,7 @@ def mutate_reference(
        the missing one(s). A pair must not be a pair of ``genome`` (deleted
        ones included) nor taken by an earlier row; none: skipped (a
        reconnection then leaves the link as it was). With ``link_pairs =
-       "parallel"`` every pair is free, so each row takes its first draw. Then ``rng.uniform(-init_weight_range, init_weight_range)`` per
+       "parallel"`` every pair is free, so each row takes its first draw. Then ``rng.uniform(-r, r)``, r = ``new_weight_range`` (default the initial range), per
        added link.
     5. Deletions are applied; deleting a node keeps its links (they dangle).
        The point mutation of a deleted gene is lost; a reconnected link keeps it.
@@ -654,7 +672,7 @@ def mutate_reference(
                                         layout)
     src, dst, link_delete, add_src, add_dst, relinked = _link_events(
         genome, struct[n_nodes:], link_delete, rng, params, layout)
-    new_weight = rng.uniform(-params.init_weight_range, params.init_weight_range,
+    new_weight = rng.uniform(-params.weight_range_new, params.weight_range_new,
                              size=len(add_src))
 
     # 5: deletions, then assembly.
@@ -704,7 +722,7 @@ def _new_node_genes(ids: np.ndarray, adding: np.ndarray, rng: np.random.Generato
     if n_new:
         cands = (rng.random((n_new, 1 + params.max_redraws)) * layout.id_space).astype(np.int64)
         _, new_ids = _first_free(cands, ~_member(cands.ravel(), ids).reshape(cands.shape))
-    new_bias = rng.uniform(-params.init_bias_range, params.init_bias_range, size=len(new_ids))
+    new_bias = rng.uniform(-params.bias_range_new, params.bias_range_new, size=len(new_ids))
     return new_ids, new_bias
 
 
