@@ -116,3 +116,16 @@ def test_replicate_r_starts_from_pair_r_mod_k(tmp_path):
     assert starts[0] == starts[2] and starts[0] != starts[1]
     again = starting_populations(s, h, prep, {}, 0)
     assert [g for g, _ in again] == [g for g, _ in starts[0]]
+
+
+def test_compaction_keeps_every_prepared_pair(tmp_path):
+    from swarmevo.experiment.compact import _kept
+
+    for sub in ("preparation/prepared", "preparation/prepared/pair-1",
+                "preparation/prepared/pair-2"):
+        (tmp_path / sub).mkdir(parents=True, exist_ok=True)
+        for name in ("selection.json", "P.json", "H.json"):
+            (tmp_path / sub / name).write_text("{}")
+    kept = set(_kept(tmp_path))
+    assert {"preparation/prepared/H.json", "preparation/prepared/pair-1/H.json",
+            "preparation/prepared/pair-2/selection.json"} <= kept

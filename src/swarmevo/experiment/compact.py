@@ -44,6 +44,10 @@ def _kept(folder: Path) -> list[str]:
     prep = folder / "preparation"
     if prep.is_dir():
         names += [f"preparation/{n}" for n in (*KEEP, *KEEP_PREPARED) if (prep / n).is_file()]
+        # the other prepared pairs of a preparation with pairs > 1 (docs/spec.md §5.1)
+        for sub in sorted((prep / "prepared").glob("pair-*")):
+            names += [f"preparation/prepared/{sub.name}/{Path(n).name}" for n in KEEP_PREPARED
+                      if (sub / Path(n).name).is_file()]
     return names
 
 
@@ -99,6 +103,7 @@ def compact(folder: Path) -> int:
                           "`swarmevo sweep --compact`; rerun the variant for them"}
         atomic_write_json(folder / MARKER, record)
     kept |= {MARKER, "preparation", "preparation/prepared"}
+    kept |= {str(Path(n).parent.as_posix()) for n in kept if n.startswith("preparation/prepared/pair-")}
     return _prune(folder, folder, kept)
 
 
