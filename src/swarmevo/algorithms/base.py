@@ -128,7 +128,7 @@ def random_genome(mutation: MutationParams, layout: NeuronLayout, rng: np.random
                   hidden: int = 5, hidden_ids=None) -> Genome:
     """One random initial genome (docs/spec.md §1.5) of ``mutation``'s network type and
     initial ranges: the one place initial genomes of every algorithm are made;
-    ``hidden_ids``: given ids instead of drawn ones (docs/spec.md §7, shared ids)."""
+    ``hidden_ids``: given ids instead of drawn ones (docs/spec.md §6.3, shared ids)."""
     return Genome.random(rng, mutation.network, hidden, layout,
                          weight_range=mutation.init_weight_range,
                          bias_range=mutation.init_bias_range,

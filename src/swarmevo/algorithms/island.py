@@ -32,7 +32,7 @@ __all__ = ["Emigrant", "FitnessRecord", "Island", "IslandParams", "IslandState",
 #: The largest population an island accepts (docs/spec.md §4.9).
 MAX_MU = 10_000
 #: ``mate_similarity = "per_genome"``: the point mutation of a desired mate
-#: similarity is U(-DESIRED_STEP, DESIRED_STEP) (docs/spec.md §7)
+#: similarity is U(-DESIRED_STEP, DESIRED_STEP) (docs/spec.md §6.3)
 DESIRED_STEP = 0.05
 
 
@@ -54,7 +54,7 @@ class IslandParams:
     #: "window": every parent takes its mates from ``similarity_window``;
     #: "per_genome": each genome carries a desired mate similarity m, starting at the
     #: window's centre, and takes its mates from [m - h, m + h], h the window's
-    #: half width (docs/spec.md §7)
+    #: half width (docs/spec.md §6.3)
     mate_similarity: str = "window"
 
     def __post_init__(self) -> None:
@@ -135,7 +135,7 @@ def random_population(params: IslandParams, rng: np.random.Generator,
                       hidden: int = 5, hidden_ids=None) -> list[Genome]:
     """``mu`` random initial genomes (docs/spec.md §1.5) for ``params``'s network type,
     drawn one after another from ``rng``; ``hidden_ids``: the ids every H genome
-    uses (``initial_hidden_ids = "shared"``, docs/spec.md §7), else each draws its own."""
+    uses (``initial_hidden_ids = "shared"``, docs/spec.md §6.3), else each draws its own."""
     return [random_genome(params.mutation, params.layout, rng, hidden, hidden_ids)
             for _ in range(params.mu)]
 
@@ -143,7 +143,7 @@ def random_population(params: IslandParams, rng: np.random.Generator,
 def shared_hidden_ids(params: IslandParams, rng: np.random.Generator,
                       hidden: int = 5) -> np.ndarray:
     """One set of ``hidden`` distinct hidden ids for all random genomes of a run
-    (``initial_hidden_ids = "shared"``, docs/spec.md §7): ``rng.choice(id_space,
+    (``initial_hidden_ids = "shared"``, docs/spec.md §6.3): ``rng.choice(id_space,
     hidden, replace=False)``, the draw :meth:`Genome.random` makes per genome."""
     return rng.choice(params.layout.id_space, size=hidden, replace=False).astype(np.int64)
 
@@ -164,7 +164,7 @@ class Island:
     With ``params.mate_similarity = "per_genome"`` every member carries a desired
     mate similarity (``desired``: one per member, default the window's centre;
     ignored with ``"window"``), inherited by its offspring and sent with it when
-    it migrates (docs/spec.md §7).
+    it migrates (docs/spec.md §6.3).
     """
 
     def __init__(

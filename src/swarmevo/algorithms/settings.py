@@ -54,7 +54,7 @@ class EASettings(StrictModel):
     perceptron_links: Literal["input_output", "output_output"] = "input_output"
     output_bias: SFloat = Field(default=-0.5, ge=-10.0, le=10.0)
     migration_timing: Literal["encounter", "period_end"] = "encounter"
-    # readings of the paper's text (docs/spec.md §7): structural mutation per gene
+    # readings of the paper's text (docs/spec.md §6.3): structural mutation per gene
     # or once per offspring, initial hidden ids per genome or one set per run, one
     # mate-similarity window or a desired similarity carried by each genome
     structural_scope: Literal["gene", "offspring"] = "gene"

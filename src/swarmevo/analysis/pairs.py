@@ -1,4 +1,4 @@
-"""Several prepared populations (docs/spec.md §7): each contrast per prepared pair,
+"""Several prepared populations (docs/spec.md §5.1, §7): each contrast per prepared pair,
 a mixed model with the prepared population as a random effect, a forest plot.
 
 When the preparation selected ``pairs = K`` matched (P, H) pairs, replicate r
@@ -210,7 +210,7 @@ def pairs_section(res: Results, eps, out: Path, formats: tuple[str, ...]
     shown = next((p.name for p in files["forest"] if p.suffix == ".png"), None)
     last = eps[-1].endpoint.label
     lines = [f"## Several prepared populations ({k} pairs)\n\n",
-             f"Replicate r started from prepared pair r mod {k} (docs/spec.md §7). "
+             f"Replicate r started from prepared pair r mod {k} (docs/spec.md §5.1). "
              "Each contrast per pair (difference of mean ln performance, 95% Welch "
              "interval; rank-sum z):\n\n",
              table(con[con["endpoint"] == last], ["a", "b", "pair", "n_a", "n_b", "diff", "lo",

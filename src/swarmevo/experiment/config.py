@@ -158,7 +158,7 @@ class Experiment(StrictModel):
     select_prepared: SBool = False
     #: with select_prepared: K matched (P, H) pairs, each selected from its own
     #: ``replicates`` runs (distinct seeds); replicate r of a later experiment starts
-    #: from pair r mod K (docs/spec.md §7 "Several prepared populations")
+    #: from pair r mod K (docs/spec.md §5.1 "Several prepared populations")
     pairs: SInt = Field(default=1, ge=1, le=MAX_PAIRS)
     prepared_dir: SStr = DEFAULT_PREPARED_DIR
     arena: dict[str, Any] = Field(default_factory=dict)

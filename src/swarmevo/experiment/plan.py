@@ -25,7 +25,7 @@ STAGES = ("main", "preparation")
 ARENA = 0  # station placement, start poses, phases, gradual orders (the arena's own)
 ISLAND = 1  # one per robot: the island's generator (docs/spec.md §3)
 POPULATION = 2  # one per robot: the random initial population (docs/spec.md §2 "Initial random networks")
-HIDDEN_IDS = 3  # one per run: the shared initial hidden ids (ea.initial_hidden_ids = "shared", §7)
+HIDDEN_IDS = 3  # one per run: the shared initial hidden ids (ea.initial_hidden_ids = "shared", docs/spec.md §6.3)
 
 
 def treatment_key(name: str) -> int:

@@ -7,7 +7,7 @@ island ``i`` of such a file (docs/spec.md §5.1; a file with fewer islands
 than robots is used round-robin), fitness records included, so the adaptive
 fitness of docs/spec.md §3 carries on from where the preparation left it.
 
-A preparation with ``pairs = K`` (docs/spec.md §7) selects K matched pairs:
+A preparation with ``pairs = K`` (docs/spec.md §5.1) selects K matched pairs:
 pair 0 in ``prepared/<network>.json`` (where one pair always is), pair g >= 1 in
 ``prepared/pair-<g>/<network>.json``, and ``prepared/selection.json`` says K;
 replicate r of a later experiment starts from pair r mod K.
@@ -57,7 +57,7 @@ def read_populations(path: Path, what: str, parallel_links: bool = False) -> Pop
 def read_desired(path: Path, what: str) -> list[list[float] | None]:
     """Per island of a population file its members' desired mate similarities
     (written by islands with ``mate_similarity = "per_genome"``), or None where
-    the file has none (docs/spec.md §7)."""
+    the file has none (docs/spec.md §6.3)."""
     from swarmevo.io import GenomeFormatError, desired_from_dict
 
     try:
@@ -172,7 +172,7 @@ def select_prepared(results: ResultsDir, treatments, order: list[tuple[str, int]
                     pairs: int = 1) -> dict:
     """Choose the prepared populations and write ``prepared/<network>.json`` (docs/spec.md §5).
 
-    ``pairs = K`` (docs/spec.md §7): the runs are K groups of consecutive
+    ``pairs = K`` (docs/spec.md §5.1): the runs are K groups of consecutive
     replicates (``replicate // (runs per treatment / K)``), and each group is
     selected on its own, as below: group 0 into ``prepared/``, group g into
     ``prepared/pair-<g>/`` (each with its ``selection.json``); the top

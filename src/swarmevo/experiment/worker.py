@@ -75,14 +75,14 @@ def _start_path(exp: Experiment, t: Treatment, prepared_root: Path | None, repli
     root = prepared_root or Path(exp.prepared_dir)
     if ("pairs", root) not in cache:
         cache[("pairs", root)] = prepared_pairs(root)
-    # replicate r starts from pair r mod K (docs/spec.md §7)
+    # replicate r starts from pair r mod K (docs/spec.md §5.1)
     return prepared_path(root, t.network, replicate % cache[("pairs", root)])
 
 
 def starting_populations(exp: Experiment, t: Treatment, prepared_root: Path | None,
                          cache: dict, replicate: int = 0) -> Populations | None:
     """None for random populations, else the islands replicate ``replicate`` starts
-    from (docs/spec.md §5, §7 several prepared pairs)."""
+    from (docs/spec.md §5.1, several prepared pairs)."""
     if t.population == "random":
         return None
     path = _start_path(exp, t, prepared_root, replicate, cache)
@@ -95,7 +95,7 @@ def starting_populations(exp: Experiment, t: Treatment, prepared_root: Path | No
 def starting_desired(exp: Experiment, t: Treatment, prepared_root: Path | None, cache: dict,
                      replicate: int = 0) -> list | None:
     """Per island the desired mate similarities of the starting population
-    (``ea.mate_similarity = "per_genome"``, docs/spec.md §7), None where it has none."""
+    (``ea.mate_similarity = "per_genome"``, docs/spec.md §6.3), None where it has none."""
     if t.population == "random" or not exp.ea.mate_similarity == "per_genome":
         return None
     from swarmevo.experiment.populations import read_desired
@@ -129,7 +129,7 @@ def build_islands(exp: Experiment, t: Treatment, spec: RunSpec, n_robots: int,
                   start: Populations | None, desired: list | None = None) -> list:
     """One robot per arena robot, of the treatment's algorithm (swarmevo.algorithms.registry):
     robot ``r`` starts from island ``r`` of ``start`` (round-robin) or random genomes.
-    The paper's readings (docs/spec.md §7): with ``ea.initial_hidden_ids = "shared"``
+    The paper's readings (docs/spec.md §6.3): with ``ea.initial_hidden_ids = "shared"``
     the random H genomes of the run use one set of ids, drawn from the run's own
     ``HIDDEN_IDS`` stream (the other streams are untouched); ``desired``: per island
     of ``start`` its members' desired mate similarities (``mate_similarity = "per_genome"``)."""

@@ -248,7 +248,7 @@ class Genome:
         Draw order: hidden ids, biases U(-bias_range, bias_range), then weights
         U(-weight_range, weight_range) in (src, dst) generation order.
         ``hidden_ids`` (network H): these ``hidden`` distinct ids instead of drawn
-        ones, so the draws start with the biases (docs/spec.md §7, shared ids).
+        ones, so the draws start with the biases (docs/spec.md §6.3, shared ids).
         """
         layout = _DEFAULT_LAYOUT if layout is None else layout
         inputs = np.array(layout.input_ids, dtype=np.int64)
@@ -507,7 +507,7 @@ class MutationParams:
     perceptron_links: Literal["input_output", "output_output"] = "input_output"
     #: "gene": every gene mutates structurally with probability structural_rate;
     #: "offspring": with probability structural_rate the offspring gets exactly
-    #: one structural mutation, of one gene drawn uniformly (docs/spec.md §1, §7)
+    #: one structural mutation, of one gene drawn uniformly (docs/spec.md §1.4, §6.3)
     structural_scope: Literal["gene", "offspring"] = "gene"
     #: the ranges of a new link gene's weight and a new node gene's bias, U(-r, r);
     #: None: the initial ranges (docs/spec.md §1.4, §6.3)
@@ -629,7 +629,7 @@ def mutate_reference(
        genes: u < delete_fraction deletes, else adds a new gene of its type. A
        dangling link (an end that is no existing neuron) that mutates
        structurally is reconnected instead. With ``structural_scope =
-       "offspring"`` (docs/spec.md §7) this step is instead one ``rng.random()``:
+       "offspring"`` (docs/spec.md §6.3) this step is instead one ``rng.random()``:
        if u < structural_rate and the genome has genes, gene floor(v * n) with
        ``v = rng.random()`` is the one gene that mutates structurally, then
        ``rng.random(1)`` decides delete or add as above.

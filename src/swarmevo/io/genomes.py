@@ -136,13 +136,13 @@ def _member_dicts(island: IslandLike) -> list[dict[str, Any]]:
            for g, r in _members(island)]
     desired = getattr(island, "desired", None) if isinstance(island, Island) else None
     for d, m in zip(out, desired or (), strict=False):
-        d["desired"] = m  # only islands that keep one (docs/spec.md §7)
+        d["desired"] = m  # only islands that keep one (docs/spec.md §6.3)
     return out
 
 
 def desired_from_dict(data: Any, where: str = "") -> list[list[float] | None]:
     """Per island of a population document its members' desired mate similarities,
-    or None for an island whose members carry none (docs/spec.md §7)."""
+    or None for an island whose members carry none (docs/spec.md §6.3)."""
     doc = validate(schema.PopulationDoc, data, where)
     out: list[list[float] | None] = []
     for i, island in enumerate(doc.islands):

@@ -52,7 +52,7 @@ def island_state_to_dict(island: Island) -> dict[str, Any]:
     members = [{"genome": genome_to_dict(g), "record": record_to_dict(r), "serial": s}
                for g, r, s in st.members]
     for d, m in zip(members, st.desired or (), strict=False):
-        d["desired"] = m  # mate_similarity = "per_genome" (docs/spec.md §7)
+        d["desired"] = m  # mate_similarity = "per_genome" (docs/spec.md §6.3)
     out = {
         "format": ISLAND_FORMAT,
         "version": VERSION,

@@ -164,7 +164,7 @@ class LayoutDoc(_Model):
     id_space: Annotated[int, Strict(), Field(ge=1, le=MAX_ID_SPACE)]
 
 
-#: a desired mate similarity (``mate_similarity = "per_genome"``, docs/spec.md §7)
+#: a desired mate similarity (``mate_similarity = "per_genome"``, docs/spec.md §6.3)
 Desired = Annotated[float, Strict(), Field(ge=0.0, le=1.0, allow_inf_nan=False)]
 
 
