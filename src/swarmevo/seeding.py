@@ -13,7 +13,7 @@ The streams:
 
 - an experiment run: ``SeedSequence(seed, spawn_key=(stage, treatment_key(T),
   replicate, purpose, robot))`` (:func:`run_seed`), purposes :data:`ARENA`,
-  :data:`ISLAND`, :data:`POPULATION`;
+  :data:`ISLAND`, :data:`POPULATION` and :data:`HIDDEN_IDS` (robot 0: one per run);
 - inside one arena batch: arena ``a``'s streams are the children ``k`` of its
   seed, ``spawn_key + (k,)``, made without mutating it (:func:`child`);
 - a robot process of ``swarmevo swarm --seed S``: robot ``k``'s seed is 128 bits
@@ -31,7 +31,7 @@ import hashlib
 
 import numpy as np
 
-__all__ = ["ARENA", "ISLAND", "POPULATION", "STAGES", "child", "online_streams",
+__all__ = ["ARENA", "HIDDEN_IDS", "ISLAND", "POPULATION", "STAGES", "child", "online_streams",
            "robot_process_seed", "robot_process_streams", "run_seed", "seed_sequence",
            "treatment_key"]
 
@@ -42,6 +42,7 @@ STAGES = ("main", "preparation")
 ARENA = 0  # station placement, start poses, phases, gradual orders (the arena's own)
 ISLAND = 1  # one per robot: the robot's algorithm's generator (docs/spec.md §3)
 POPULATION = 2  # one per robot: the random initial population (docs/spec.md §2)
+HIDDEN_IDS = 3  # one per run: the shared initial hidden ids (ea.initial_hidden_ids = "shared", §6.3)
 
 
 def seed_sequence(seed: int | np.random.SeedSequence) -> np.random.SeedSequence:

@@ -52,6 +52,10 @@ def _kept(folder: Path) -> list[str]:
     prep = folder / "preparation"
     if prep.is_dir():
         names += [f"preparation/{n}" for n in (*KEEP, *KEEP_PREPARED) if (prep / n).is_file()]
+        # the other prepared pairs of a preparation with pairs > 1 (docs/spec.md §5.1)
+        for sub in sorted((prep / "prepared").glob("pair-*")):
+            names += [f"preparation/prepared/{sub.name}/{Path(n).name}" for n in KEEP_PREPARED
+                      if (sub / Path(n).name).is_file()]
     return names
 
 

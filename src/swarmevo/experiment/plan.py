@@ -16,9 +16,9 @@ import numpy as np
 
 from swarmevo.errors import ConfigError
 from swarmevo.experiment.config import Experiment
-from swarmevo.seeding import ARENA, ISLAND, POPULATION, STAGES, run_seed, treatment_key
+from swarmevo.seeding import ARENA, HIDDEN_IDS, ISLAND, POPULATION, STAGES, run_seed, treatment_key
 
-__all__ = ["ARENA", "ISLAND", "POPULATION", "STAGES", "BatchSpec", "RunSpec",
+__all__ = ["ARENA", "HIDDEN_IDS", "ISLAND", "POPULATION", "STAGES", "BatchSpec", "RunSpec",
            "check_run_relocations", "default_batch_size", "default_batch_sizes", "make_batches",
            "plan_runs", "treatment_key"]
 
@@ -63,7 +63,8 @@ def plan_runs(exp: Experiment, stage: str = "main") -> list[RunSpec]:
     keys = [treatment_key(t.name) for t in exp.treatments]
     if len(set(keys)) != len(keys):  # 1 in ~10^8 for a handful of names; still, be sure
         raise ConfigError("two treatment names hash to the same seed key; rename one")
-    runs = [RunSpec(stage, t.name, k) for k in range(exp.replicates) for t in exp.treatments]
+    runs = [RunSpec(stage, t.name, k) for k in range(exp.runs_per_treatment)
+            for t in exp.treatments]
     check_run_relocations(exp, runs)
     return runs
 

@@ -337,7 +337,7 @@ def _run_stage(st: _Stage, summary: RunSummary, workers: int, scheduler, quiet: 
         results.write_manifest(exp.name, kept, len(order))
     if len(kept) == len(order) and exp.select_prepared:
         summary.prepared.update(select_prepared(results, exp.treatments, order,
-                                                   exp.window_ticks, exp.selection))
+                                                   exp.window_ticks, exp.selection, exp.pairs))
         results.write_manifest(exp.name, kept, len(order))  # with the prepared pair
 
 

@@ -236,6 +236,7 @@ class Genome:
         weight_range: float = 1.0,
         bias_range: float = 1.0,
         output_links: bool = False,
+        hidden_ids=None,
     ) -> Genome:
         """A random initial genome (docs/spec.md §2 initial networks, §1 initial values).
 
@@ -246,12 +247,21 @@ class Genome:
         every output-to-output link (14 x 2 = 28 by default).
         Draw order: hidden ids, biases U(-bias_range, bias_range), then weights
         U(-weight_range, weight_range) in (src, dst) generation order.
+        ``hidden_ids`` (network H): these ``hidden`` distinct ids instead of drawn
+        ones, so the draws start with the biases (docs/spec.md §6.3, shared ids).
         """
         layout = _DEFAULT_LAYOUT if layout is None else layout
         inputs = np.array(layout.input_ids, dtype=np.int64)
         outputs = np.array(layout.output_ids, dtype=np.int64)
         if network == "H":
-            ids = rng.choice(layout.id_space, size=hidden, replace=False).astype(np.int64)
+            if hidden_ids is None:
+                ids = rng.choice(layout.id_space, size=hidden, replace=False).astype(np.int64)
+            else:
+                ids = _int_array(hidden_ids, "hidden_ids")
+                if len(ids) != hidden or len(set(ids.tolist())) != hidden \
+                        or (ids >= layout.id_space).any():
+                    raise ValueError(f"hidden_ids must be {hidden} distinct ids in "
+                                     f"[0, {layout.id_space})")
             bias = rng.uniform(-bias_range, bias_range, size=hidden)
             src_pool = np.concatenate((inputs, outputs, ids))
             dst_pool = np.concatenate((outputs, ids))
@@ -495,6 +505,14 @@ class MutationParams:
     link_pairs: Literal["unique", "parallel"] = "unique"
     #: network P link sources: inputs only, or inputs and outputs (docs/spec.md §1, §6)
     perceptron_links: Literal["input_output", "output_output"] = "input_output"
+    #: "gene": every gene mutates structurally with probability structural_rate;
+    #: "offspring": with probability structural_rate the offspring gets exactly
+    #: one structural mutation, of one gene drawn uniformly (docs/spec.md §1.4, §6.3)
+    structural_scope: Literal["gene", "offspring"] = "gene"
+    #: the ranges of a new link gene's weight and a new node gene's bias, U(-r, r);
+    #: None: the initial ranges (docs/spec.md §1.4, §6.3)
+    new_weight_range: float | None = None
+    new_bias_range: float | None = None
 
     def __post_init__(self) -> None:
         # The one place these rules live (docs/spec.md §1.4, §4.9): experiment
@@ -502,8 +520,12 @@ class MutationParams:
         for name in ("point_rate", "structural_rate", "delete_fraction"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ValueError(f"MutationParams.{name} must be in [0, 1]")
-        for name in ("point_range", "init_weight_range", "init_bias_range"):
-            if not 0.0 <= getattr(self, name) <= MAX_VALUE_RANGE:
+        for name in ("point_range", "init_weight_range", "init_bias_range",
+                     "new_weight_range", "new_bias_range"):
+            value = getattr(self, name)
+            if value is None and name.startswith("new_"):
+                continue
+            if not 0.0 <= value <= MAX_VALUE_RANGE:
                 raise ValueError(f"MutationParams.{name} must be in [0, {MAX_VALUE_RANGE:g}]")
         if self.network not in _NETWORKS:
             raise ValueError(f"MutationParams.network must be 'H' or 'P', got {self.network!r}")
@@ -515,6 +537,18 @@ class MutationParams:
         if self.perceptron_links not in ("input_output", "output_output"):
             raise ValueError(
                 "MutationParams.perceptron_links must be 'input_output' or 'output_output'")
+        if self.structural_scope not in ("gene", "offspring"):
+            raise ValueError("MutationParams.structural_scope must be 'gene' or 'offspring'")
+
+    @property
+    def weight_range_new(self) -> float:
+        """The range of a new link gene's weight (``new_weight_range`` or the initial)."""
+        return self.init_weight_range if self.new_weight_range is None else self.new_weight_range
+
+    @property
+    def bias_range_new(self) -> float:
+        """The range of a new node gene's bias (``new_bias_range`` or the initial)."""
+        return self.init_bias_range if self.new_bias_range is None else self.new_bias_range
 
     @property
     def parallel_links(self) -> bool:
@@ -567,11 +601,11 @@ def mutate(
         rng, genome.node_ids, genome.node_bias, genome.link_src, genome.link_dst,
         genome.link_weight, genome._keys, float(params.point_rate), float(params.point_range),
         bool(params.structural), float(params.structural_rate), float(params.delete_fraction),
-        float(params.init_bias_range), float(params.init_weight_range),
+        float(params.bias_range_new), float(params.weight_range_new),
         params.network == "P",
         params.network == "P" and params.perceptron_links == "input_output",
         params.parallel_links, 1 + params.max_redraws, layout.id_space, layout.n_ids,
-        layout.n_inputs)
+        layout.n_inputs, params.structural_scope == "offspring")
     return Genome._make(ids, bias, src, dst, weight, sort=False, keys=keys)
 
 
@@ -594,12 +628,16 @@ def mutate_reference(
        structurally if u < structural_rate; then ``rng.random(m)`` for those m
        genes: u < delete_fraction deletes, else adds a new gene of its type. A
        dangling link (an end that is no existing neuron) that mutates
-       structurally is reconnected instead.
+       structurally is reconnected instead. With ``structural_scope =
+       "offspring"`` (docs/spec.md §6.3) this step is instead one ``rng.random()``:
+       if u < structural_rate and the genome has genes, gene floor(v * n) with
+       ``v = rng.random()`` is the one gene that mutates structurally, then
+       ``rng.random(1)`` decides delete or add as above.
     3. New node ids: ``rng.random((a, 1 + max_redraws))`` for the a adding node
        genes (row = gene in order; columns = a draw and its redraws), id =
        floor(u * id_space). A row takes its first candidate that is no node id
        of ``genome`` (deleted ones included) and not taken by an earlier row;
-       none: skipped. Then ``rng.uniform(-init_bias_range, init_bias_range)``
+       none: skipped. Then ``rng.uniform(-r, r)``, r = ``new_bias_range`` (default the initial range),
        per accepted id. Network P adds no node genes (and draws nothing here).
     4. Link events (reconnections and additions, in link order) the same way:
        ``rng.random((e, 1 + max_redraws, 2))`` picks src = floor(u0 * len(src
@@ -610,7 +648,7 @@ def mutate_reference(
        the missing one(s). A pair must not be a pair of ``genome`` (deleted
        ones included) nor taken by an earlier row; none: skipped (a
        reconnection then leaves the link as it was). With ``link_pairs =
-       "parallel"`` every pair is free, so each row takes its first draw. Then ``rng.uniform(-init_weight_range, init_weight_range)`` per
+       "parallel"`` every pair is free, so each row takes its first draw. Then ``rng.uniform(-r, r)``, r = ``new_weight_range`` (default the initial range), per
        added link.
     5. Deletions are applied; deleting a node keeps its links (they dangle).
        The point mutation of a deleted gene is lost; a reconnected link keeps it.
@@ -623,7 +661,7 @@ def mutate_reference(
     bias, weight = values[:n_nodes], values[n_nodes:]
     if not params.structural:
         return Genome._make(ids, bias, src, dst, weight, sort=False, keys=keys)
-    struct = rng.random(n) < params.structural_rate
+    struct = _structural_genes(n, rng, params)
     m = int(np.count_nonzero(struct))
     if m == 0:
         return Genome._make(ids, bias, src, dst, weight, sort=False, keys=keys)
@@ -634,7 +672,7 @@ def mutate_reference(
                                         layout)
     src, dst, link_delete, add_src, add_dst, relinked = _link_events(
         genome, struct[n_nodes:], link_delete, rng, params, layout)
-    new_weight = rng.uniform(-params.init_weight_range, params.init_weight_range,
+    new_weight = rng.uniform(-params.weight_range_new, params.weight_range_new,
                              size=len(add_src))
 
     # 5: deletions, then assembly.
@@ -652,6 +690,16 @@ def mutate_reference(
     elif sort:
         keys = None
     return Genome._make(ids, bias, src, dst, weight, sort=sort, keys=keys)
+
+
+def _structural_genes(n: int, rng: np.random.Generator, params: MutationParams) -> np.ndarray:
+    """Step 2's choice of the genes that mutate structurally (see :func:`mutate_reference`)."""
+    if params.structural_scope == "gene":
+        return rng.random(n) < params.structural_rate
+    struct = np.zeros(n, bool)
+    if rng.random() < params.structural_rate and n:
+        struct[min(int(rng.random() * n), n - 1)] = True
+    return struct
 
 
 def _point_mutations(genome: Genome, rng: np.random.Generator,
@@ -674,7 +722,7 @@ def _new_node_genes(ids: np.ndarray, adding: np.ndarray, rng: np.random.Generato
     if n_new:
         cands = (rng.random((n_new, 1 + params.max_redraws)) * layout.id_space).astype(np.int64)
         _, new_ids = _first_free(cands, ~_member(cands.ravel(), ids).reshape(cands.shape))
-    new_bias = rng.uniform(-params.init_bias_range, params.init_bias_range, size=len(new_ids))
+    new_bias = rng.uniform(-params.bias_range_new, params.bias_range_new, size=len(new_ids))
     return new_ids, new_bias
 
 
