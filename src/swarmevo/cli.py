@@ -38,6 +38,8 @@ BUG_EXIT = 1
 # plain ValueError; for them a ValueError stays a usage error until it raises
 # swarmevo.errors.UsageError. Everywhere else a ValueError is a bug.
 _VALUE_ERROR_IS_USAGE = frozenset({"arena_server_cmd", "robot", "swarm", "keys"})
+# Commands that write checkpoints a rerun resumes from.
+_CHECKPOINTING = frozenset({"run", "sweep", "evolve", "robot", "swarm"})
 
 
 def _usage_errors() -> tuple[type[BaseException], ...]:
@@ -70,9 +72,16 @@ def usage_guard(func: Callable[..., Any]) -> Callable[..., Any]:
             return func(*args, **kwargs)
         except typer.Exit:
             raise
-        except KeyboardInterrupt:
-            typer.echo("interrupted; checkpoints are kept, run the same command to resume",
-                       err=True)
+        except KeyboardInterrupt as exc:
+            from swarmevo.errors import ExperimentInterrupted
+
+            if isinstance(exc, ExperimentInterrupted):  # a clean stop: it says what is kept
+                typer.echo(f"swarmevo: {_first_line(exc)}", err=True)
+            elif func.__name__ in _CHECKPOINTING:
+                typer.echo("interrupted at once; what the last checkpoints hold is kept, run "
+                           "the same command to resume", err=True)
+            else:
+                typer.echo("interrupted", err=True)
             raise typer.Exit(130) from None
         except Exception as exc:
             if os.environ.get("SWARMEVO_DEBUG"):  # developers: the whole traceback
@@ -329,12 +338,16 @@ def view(
 @app.command()
 @usage_guard
 def evolve(
-    env: Annotated[str, typer.Option(help="MODULE:FACTORY making a PettingZoo ParallelEnv with Box spaces")],
+    env: Annotated[str, typer.Option(help="MODULE:FACTORY (or file.py:FACTORY) making a PettingZoo ParallelEnv or a Gymnasium Env with Box spaces; a module in the working directory is found")],
     evaluation_steps: Annotated[int, typer.Option(min=1, help="env steps per evaluation period")],
-    evaluations: Annotated[int, typer.Option(min=1, help="evaluation periods to run")],
-    seed: Annotated[int, typer.Option(min=0, help="seed of everything (genomes, islands, env resets)")],
-    out: Annotated[Path, typer.Option(help="folder for evaluations.parquet, populations.json, settings.json")],
+    evaluations: Annotated[int, typer.Option(min=1, help="evaluation periods per run")],
+    seed: Annotated[int, typer.Option(min=0, help="seed of replicate 0 (replicate r: SEED + r)")],
+    out: Annotated[Path, typer.Option(help="results folder (the same command resumes it)")],
+    replicates: Annotated[int, typer.Option(min=1, help="replicates of every arm")] = 1,
+    arms: Annotated[str, typer.Option(help="arms to run, comma separated: evolution and the baselines random, frozen")] = "evolution,random,frozen",
     kwargs: Annotated[str | None, typer.Option(help="JSON object of keyword arguments for FACTORY")] = None,
+    copies: Annotated[int, typer.Option(min=1, help="a Gymnasium env: this many copies, an island each, migrating between them")] = 1,
+    meet_every: Annotated[int | None, typer.Option(min=1, help="with --copies: steps between random pairings of the copies (default: one period)")] = None,
     mu: Annotated[int, typer.Option(min=1, help="population size of each island")] = 10,
     network: Annotated[str, typer.Option(help="network type of random genomes: H or P")] = "H",
     hidden: Annotated[int, typer.Option(min=0, help="hidden neurons of random H genomes")] = 5,
@@ -343,21 +356,25 @@ def evolve(
     encounter: Annotated[str | None, typer.Option(help="MODULE:FUNCTION(env, infos) -> agent pairs that may migrate")] = None,
     grace: Annotated[int | None, typer.Option(min=0, help="steps after a migration before the next (default: one period)")] = None,
     initial_score: Annotated[float | None, typer.Option(help="score of unevaluated initial members (default: evaluate each once)")] = None,
+    checkpoint_seconds: Annotated[float | None, typer.Option(min=1.0, help="seconds of work between checkpoints (default 60)")] = None,
+    log: Annotated[list[str] | None, typer.Option(help="built-in logger: stdout (a line per period) or csv (OUT/logs/*.csv); repeatable")] = None,
     quiet: Annotated[bool, typer.Option("--quiet", help="no progress display")] = False,
 ) -> None:
-    """Online evolution on any PettingZoo ParallelEnv: one island per agent."""
+    """Online evolution on any PettingZoo or Gymnasium env, replicated, against two baselines; resumable."""
     from swarmevo.algorithms.island import IslandParams
-    from swarmevo.envs.online import evolve_to_folder
+    from swarmevo.envs.folder import evolve_experiment
     from swarmevo.genome import MutationParams
 
     if network not in ("H", "P"):
         raise UsageError(f"--network must be H or P, got {network!r}")
     params = IslandParams(mu=mu, recombination=recombination,
                           mutation=MutationParams(network=network, structural=structural))
-    summary = evolve_to_folder(env, out, evaluation_steps=evaluation_steps,
-                               evaluations=evaluations, seed=seed, kwargs=kwargs, params=params,
-                               hidden=hidden, encounter=encounter, grace=grace,
-                               initial_score=initial_score, quiet=quiet)
+    summary = evolve_experiment(
+        env, out, evaluation_steps=evaluation_steps, evaluations=evaluations, seed=seed,
+        replicates=replicates, kwargs=kwargs, params=params, hidden=hidden,
+        encounter=encounter, grace=grace, initial_score=initial_score, copies=copies,
+        meet_every=meet_every, arms=tuple(a.strip() for a in arms.split(",") if a.strip()),
+        checkpoint_seconds=checkpoint_seconds, log=tuple(log or ()), quiet=quiet)
     if not quiet:
         typer.echo(json.dumps(summary))
 

@@ -47,3 +47,24 @@ def test_rich_bar_on_a_terminal_and_quiet():
 def test_formats():
     assert fmt_duration(59) == "59s" and fmt_duration(3600 * 5 + 120) == "5h02m"
     assert fmt_duration(float("inf")) == "?" and fmt_rate(1_250_000) == "1.25M"
+
+
+def test_the_time_left_is_not_guessed_from_start_up(monkeypatch):
+    """Compiling before the first report is not work; no ETA before the warm-up."""
+    import swarmevo.experiment.progress as progress
+
+    clock = [100.0]
+    monkeypatch.setattr(progress.time, "monotonic", lambda: clock[0])
+    out = io.StringIO()
+    p = Progress("demo", 1, 0, {"b0": 1}, 100_000, stream=out, log_seconds=0.0,
+                 warmup_seconds=10.0)
+    clock[0] += 60.0  # a minute of compiling before the first report
+    p.report("b0", 0)
+    clock[0] += 1.0
+    p.report("b0", 100)  # 100 robot-ticks in 1 s: the speed is 100/s, not 100/61 s
+    assert p.speed == 100.0 and fmt_duration(p.left) == "?"
+    assert "? left" in out.getvalue().splitlines()[-1]
+    clock[0] += 9.0
+    p.report("b0", 1000)  # 10 s measured: 1000 robot-ticks at 100/s, 99,000 left
+    assert p.left == 990.0
+    assert "16m30s left" in out.getvalue().splitlines()[-1]

@@ -76,17 +76,31 @@ import numpy as np
 from numba import njit
 
 from swarmevo.algorithms.island import FitnessRecord, Island, IslandParams
+from swarmevo.envs.faults import (
+    EnvFault,
+    call_env,
+    check_observation,
+    check_reset,
+    check_reward,
+    check_step,
+)
 from swarmevo.errors import UsageError
+from swarmevo.experiment.loggers import Hooks
+from swarmevo.experiment.storage import EVALUATION_DTYPES
 from swarmevo.genome import Genome, NeuronLayout
 from swarmevo.network import net_step, pack
 
 __all__ = [
+    "MODES",
+    "EnvFault",
     "EnvSpecError",
+    "Group",
     "OnlineResult",
     "arena_encounter",
+    "as_parallel_env",
     "check_env",
     "evolve",
-    "evolve_to_folder",
+    "frozen_population",
     "load_factory",
     "positions_encounter",
     "random_controllers",
@@ -106,7 +120,9 @@ class OnlineResult:
 
     ``evaluations`` is a DataFrame with the columns and dtypes of
     ``EVALUATION_DTYPES``; ``islands[i]`` is agent ``agents[i]``'s island
-    (empty for :func:`random_controllers`). ``steps`` counts env steps,
+    (empty for :func:`random_controllers` and :func:`frozen_population`);
+    ``layout`` and ``params`` are those of the first group, ``groups`` all of
+    them; ``initial[i]`` agent ``i``'s initial population. ``steps`` counts env steps,
     ``seconds`` the wall time of the loop (env, networks and islands).
     """
 
@@ -118,6 +134,8 @@ class OnlineResult:
     steps: int
     resets: int
     seconds: float
+    groups: list = dataclasses.field(default_factory=list)
+    initial: list = dataclasses.field(default_factory=list)
 
     @property
     def robot_steps_per_second(self) -> float:
@@ -137,40 +155,84 @@ def _box(space: Any, agent: Any, what: str):
     return space
 
 
-def _same_box(a: Any, b: Any) -> bool:
-    return (a.shape == b.shape and a.dtype == b.dtype and np.array_equal(a.low, b.low)
-            and np.array_equal(a.high, b.high))
+def _signature(space: Any) -> tuple:
+    return (tuple(space.shape), str(space.dtype), np.asarray(space.low).tobytes(),
+            np.asarray(space.high).tobytes())
 
 
-def check_env(env: Any) -> tuple[list[str], Any, Any]:
-    """``(agents, observation_space, action_space)`` of an env ``evolve`` can use.
+@dataclass
+class Group:
+    """Agents with the same observation and action spaces (docs/spec.md §3.4): their
+    networks share a neuron layout, and only they migrate to each other."""
 
-    Raises :class:`EnvSpecError` with one line saying what is wrong.
+    members: list[int]  # indices into the env's possible_agents
+    observation_space: Any
+    action_space: Any
+    inputs: Any = None  # _Inputs
+    actions: Any = None  # _Actions
+    layout: NeuronLayout | None = None
+    params: IslandParams | None = None
+
+
+def as_parallel_env(env: Any) -> Any:
+    """A PettingZoo ``ParallelEnv`` as it is; a Gymnasium ``Env`` as a one-agent
+    :class:`~swarmevo.envs.adapters.SingleAgent`; anything else an :class:`EnvSpecError`."""
+    from pettingzoo.utils.env import ParallelEnv
+
+    from swarmevo.envs.adapters import SingleAgent, is_gymnasium_env
+
+    if isinstance(env, ParallelEnv):
+        return env
+    if is_gymnasium_env(env):
+        return SingleAgent(env)
+    if env is None:
+        raise EnvSpecError("the env factory returned None, not an env")
+    raise EnvSpecError(f"the factory returned {type(env).__name__}, neither a PettingZoo "
+                       "ParallelEnv nor a Gymnasium Env (a PettingZoo AEC env can be "
+                       "converted with pettingzoo.utils.conversions.aec_to_parallel)")
+
+
+def check_env(env: Any, transform: Any = None) -> tuple[list[Any], list[Group]]:
+    """``(agents, groups)`` of a ParallelEnv ``evolve`` can use: Box spaces, a
+    floating-point action space, at most ``MAX_INPUTS`` observation dimensions
+    (without a ``transform``) and ``MAX_OUTPUTS`` action dimensions.
+
+    Agents with different spaces form different groups (docs/spec.md §3.4).
+    Raises :class:`EnvSpecError` or :class:`~swarmevo.envs.faults.EnvFault`, one line.
     """
     from pettingzoo.utils.env import ParallelEnv
 
+    from swarmevo.io import MAX_INPUTS, MAX_OUTPUTS
+
     if not isinstance(env, ParallelEnv):
-        raise EnvSpecError(f"the factory returned {type(env).__name__}, not a PettingZoo "
-                           "ParallelEnv (an AEC env can be converted with "
-                           "pettingzoo.utils.conversions.aec_to_parallel)")
+        as_parallel_env(env)  # the error says what it is
     agents = list(getattr(env, "possible_agents", None) or [])
     if not agents:
         raise EnvSpecError(f"{type(env).__name__} has no possible_agents")
-    obs = _box(env.observation_space(agents[0]), agents[0], "observation")
-    act = _box(env.action_space(agents[0]), agents[0], "action")
-    if not np.issubdtype(act.dtype, np.floating):
-        raise EnvSpecError(f"agent {agents[0]!r}: the action space {act} has dtype {act.dtype}; "
-                           "evolve needs a floating-point Box")
-    for a in agents[1:]:
-        o = _box(env.observation_space(a), a, "observation")
-        if not _same_box(o, obs):
-            raise EnvSpecError(f"agents {agents[0]!r} and {a!r} have different observation "
-                               f"spaces ({obs} and {o}); evolve needs one space for all agents")
-        s = _box(env.action_space(a), a, "action")
-        if not _same_box(s, act):
-            raise EnvSpecError(f"agents {agents[0]!r} and {a!r} have different action "
-                               f"spaces ({act} and {s}); evolve needs one space for all agents")
-    return agents, obs, act
+    if len(agents) > 4096:
+        raise EnvSpecError(f"{type(env).__name__} has {len(agents)} agents; evolve takes "
+                           "at most 4096")
+    groups: dict[tuple, Group] = {}
+    for k, a in enumerate(agents):
+        obs = _box(call_env(f"observation_space({a!r})", env.observation_space, a), a,
+                   "observation")
+        act = _box(call_env(f"action_space({a!r})", env.action_space, a), a, "action")
+        if not np.issubdtype(act.dtype, np.floating):
+            raise EnvSpecError(f"agent {a!r}: the action space {act} has dtype {act.dtype}; "
+                               "evolve needs a floating-point Box")
+        n_obs, n_act = int(np.prod(obs.shape)), int(np.prod(act.shape))
+        if transform is None and n_obs > MAX_INPUTS:
+            raise EnvSpecError(f"agent {a!r}: the observation space has {n_obs} dimensions; "
+                               f"a network takes at most {MAX_INPUTS} inputs (reduce them "
+                               "with a transform)")
+        if n_act > MAX_OUTPUTS:
+            raise EnvSpecError(f"agent {a!r}: the action space has {n_act} dimensions; a "
+                               f"network has at most {MAX_OUTPUTS} outputs")
+        key = (_signature(obs), _signature(act))
+        if key not in groups:
+            groups[key] = Group([], obs, act)
+        groups[key].members.append(k)
+    return agents, list(groups.values())
 
 
 class _Inputs:
@@ -261,162 +323,431 @@ def _check_int(value: Any, what: str, low: int) -> int:
     return int(value)
 
 
-def _migrate(islands: list[Island], pairs: list[tuple[int, int]]) -> None:
+def _migrate(islands: list[Island], pairs: list[tuple[int, int, int]]) -> None:
     """Each pair swaps one uniformly chosen member with its record (docs/spec.md §3.4)."""
-    for i, j in pairs:
+    for i, j, _ in pairs:
         ti, tj = islands[i].emigrant(), islands[j].emigrant()
         islands[i].immigrate(tj.genome, tj.record, ti)
         islands[j].immigrate(ti.genome, ti.record, tj)
 
 
-def _run(env_fn: Callable[[], Any], *, evaluation_steps: int, evaluations: int,
-         params: IslandParams | None, seed: int | np.random.SeedSequence | None,
-         encounter: EncounterFn | None, on_evaluation: Callable[[dict], Any] | None,
-         grace: int | None, transform: Callable[[np.ndarray], Any] | None, hidden: int,
-         initial_score: float | None, treatment: str | None, replicate: int,
-         evolving: bool, migration_timing: str = "encounter") -> OnlineResult:
-    import pandas as pd
+MODES = ("evolution", "random", "frozen")
 
-    from swarmevo.experiment.storage import EVALUATION_DTYPES, frame
 
-    steps_per_eval = _check_int(evaluation_steps, "evaluation_steps", 1)
-    n_evals = _check_int(evaluations, "evaluations", 1)
-    hidden = _check_int(hidden, "hidden", 0)
-    grace = steps_per_eval if grace is None else _check_int(grace, "grace", 0)
-    if migration_timing not in ("encounter", "period_end"):
-        raise UsageError(f"migration_timing must be 'encounter' or 'period_end', "
-                         f"got {migration_timing!r}")
-    params = IslandParams() if params is None else params
-    if not isinstance(params, IslandParams):
-        raise UsageError("params must be an IslandParams")
-    if initial_score is not None:
-        initial_score = float(initial_score)
-        if not math.isfinite(initial_score):
-            raise UsageError("initial_score must be a finite number or None")
-    if seed is None:
-        raise UsageError("seed is required: a run is reproducible only from its seed")
-    root = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
-    pop_seq, island_seq, env_seq = root.spawn(3)
-    env_rng = np.random.default_rng(env_seq)
+class _Life:
+    """One run of the loop (the module docstring), resumable at period boundaries.
 
-    env = env_fn()
-    try:
-        agents, obs_space, act_space = check_env(env)
-        n = len(agents)
-        index = {a: i for i, a in enumerate(agents)}
-        to_inputs, to_action = _Inputs(obs_space, transform), _Actions(act_space)
-        name = _env_name(env) if treatment is None else str(treatment)
-        obs, _ = env.reset(seed=_reset_seed(env_rng))
-        resets = 1
-        n_in = to_inputs(obs_space.sample() if not obs else next(iter(obs.values()))).shape[0]
-        if n_in < 1:
-            raise UsageError("the observation transform returned no inputs")
-        layout = NeuronLayout(n_in, to_action.size, params.layout.id_space)
-        params = dataclasses.replace(params, layout=layout)
-        m = params.mutation
+    ``state()`` is the whole run as JSON-able data between two evaluation
+    periods; :meth:`resume` continues from it. The env's own inner state cannot
+    be saved, so a resumed run starts the env where the saved run last reset
+    it: when the period before the checkpoint ended with a reset (``exact``),
+    the env is reset with that reset's seed and the run goes on exactly as it
+    would have; otherwise it is reset with the next seed and the run differs
+    from then on (the checkpoint says so).
+    """
 
-        pop_rngs = [np.random.default_rng(s) for s in pop_seq.spawn(n)]
-        island_seqs = island_seq.spawn(n)
+    def __init__(self, env_fn: Callable[[], Any], *, mode: str, evaluation_steps: int,
+                 params: IslandParams | None, seed: Any, encounter: EncounterFn | None,
+                 hooks: Hooks, grace: int | None, transform: Any, hidden: int,
+                 initial_score: float | None, treatment: str | None, replicate: int,
+                 migration_timing: str) -> None:
+        self.mode = mode
+        self.steps_per_eval = _check_int(evaluation_steps, "evaluation_steps", 1)
+        self.hidden = _check_int(hidden, "hidden", 0)
+        self.grace = self.steps_per_eval if grace is None else _check_int(grace, "grace", 0)
+        if migration_timing not in ("encounter", "period_end"):
+            raise UsageError(f"migration_timing must be 'encounter' or 'period_end', "
+                             f"got {migration_timing!r}")
+        self.migration_timing = migration_timing
+        params = IslandParams() if params is None else params
+        if not isinstance(params, IslandParams):
+            raise UsageError("params must be an IslandParams")
+        if initial_score is not None:
+            initial_score = float(initial_score)
+            if not math.isfinite(initial_score):
+                raise UsageError("initial_score must be a finite number or None")
+        if seed is None:
+            raise UsageError("seed is required: a run is reproducible only from its seed")
+        self.initial_score = initial_score
+        self.encounter = encounter if mode == "evolution" else None
+        self.hooks = hooks
+        self.transform = transform
+        self.replicate = int(replicate)
+        self.treatment = treatment
+        root = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
+        self.pop_seq, self.island_seq, env_seq = root.spawn(3)
+        self.env_rng = np.random.default_rng(env_seq)
+        self.base_params = params
+        self.env_fn = env_fn
+        self.env: Any = None
+        self.islands: list[Island] = []
+        self.initial: list[list[Genome]] = []
+        self.initial_scores: list[list[float]] = []
+        self.rows: dict[str, list] = {k: [] for k in EVALUATION_DTYPES}
+        self.done = 0  # evaluation periods done
+        self.step = 0
+        self.resets = 0
+        self.reset_seed = 0
+        self.boundary_reset = True
+        self.resumed: list[dict] = []
+        self.seconds = 0.0
 
-        def random_genome(rng: np.random.Generator) -> Genome:
-            return Genome.random(rng, m.network, hidden, layout,
-                                 weight_range=m.init_weight_range, bias_range=m.init_bias_range)
+    # -- env -----------------------------------------------------------------
+    def _open(self) -> None:
+        self.env = as_parallel_env(self.env_fn())
+        self.agents, self.groups = check_env(self.env, self.transform)
+        self.n = len(self.agents)
+        self.index = {a: i for i, a in enumerate(self.agents)}
+        self.group_of = np.zeros(self.n, np.int64)
+        for g, grp in enumerate(self.groups):
+            self.group_of[grp.members] = g
+            grp.inputs, grp.actions = _Inputs(grp.observation_space, self.transform), \
+                _Actions(grp.action_space)
+        self.name = _env_name(self.env) if self.treatment is None else str(self.treatment)
+        self.spaces = {a: self.env.observation_space(a) for a in self.agents}
+        self.last_mig = np.full(self.n, _NEVER, np.int64)
 
-        islands: list[Island] = []
-        initial: list[list[Genome]] = []
-        initial_scores: list[list[float]] = [[] for _ in range(n)]
-        if evolving:
-            initial = [[random_genome(r) for _ in range(params.mu)] for r in pop_rngs]
-            if initial_score is not None:
-                islands = [Island(initial[i], params, island_seqs[i],
-                                  [FitnessRecord(initial_score)] * params.mu) for i in range(n)]
-        rows: dict[str, list] = {k: [] for k in EVALUATION_DTYPES}
-        last_mig = np.full(n, _NEVER, np.int64)
-        inputs = np.zeros((n, n_in), np.float64)
-        motors = np.zeros((n, to_action.size), np.float64)
-        step = 0
+    def _reset(self, seed: int) -> dict:
+        self.reset_seed = seed
+        return self._check_obs("reset()", check_reset(call_env("reset()", self.env.reset,
+                                                                 seed=seed)))
+
+    def _check_obs(self, call: str, obs: dict) -> dict:
+        out = {}
+        for a, o in obs.items():
+            if a not in self.index:
+                raise EnvFault(f"env fault in {call}: an observation for {a!r}, which is "
+                               "not in possible_agents")
+            out[a] = check_observation(call, a, o, self.spaces[a])
+        return out
+
+    def _inputs(self, grp: Group, agent: Any, obs: Any) -> np.ndarray:
+        x = grp.inputs(obs) if self.transform is None else \
+            call_env(f"transform() (agent {agent!r})", grp.inputs, obs)
+        if self.transform is not None:
+            if x.shape[0] != grp.layout.n_inputs or not np.isfinite(x).all():
+                raise UsageError(f"the transform (agent {agent!r}) returned "
+                                 f"{x.shape[0]} inputs{' with NaN or inf' if x.shape[0] == grp.layout.n_inputs else ''}"
+                                 f"; it must return {grp.layout.n_inputs} finite numbers")
+        return x
+
+    def _layouts(self, obs: dict) -> None:
+        from swarmevo.io import MAX_INPUTS
+
+        for grp in self.groups:
+            a = self.agents[grp.members[0]]
+            probe = obs[a] if a in obs else grp.observation_space.sample()
+            x = grp.inputs(probe) if self.transform is None else \
+                call_env(f"transform() (agent {a!r})", grp.inputs, probe)
+            n_in = x.shape[0]
+            if n_in < 1:
+                raise UsageError("the observation transform returned no inputs")
+            if n_in > MAX_INPUTS:
+                raise UsageError(f"the transform returned {n_in} inputs; a network takes at "
+                                 f"most {MAX_INPUTS}")
+            grp.layout = NeuronLayout(n_in, grp.actions.size, self.base_params.layout.id_space)
+            grp.params = dataclasses.replace(self.base_params, layout=grp.layout)
+
+    def _random_genome(self, i: int, rng: np.random.Generator) -> Genome:
+        grp = self.groups[self.group_of[i]]
+        m = grp.params.mutation
+        return Genome.random(rng, m.network, self.hidden, grp.layout,
+                             weight_range=m.init_weight_range, bias_range=m.init_bias_range)
+
+    def start(self) -> dict:
+        self._open()
+        obs = self._reset(_reset_seed(self.env_rng))
+        self.resets = 1
+        self._layouts(obs)
+        self.pop_rngs = [np.random.default_rng(s) for s in self.pop_seq.spawn(self.n)]
+        self.island_seqs = self.island_seq.spawn(self.n)
+        self.initial_scores = [[] for _ in range(self.n)]
+        if self.mode != "random":
+            mu = self.base_params.mu
+            self.initial = [[self._random_genome(i, r) for _ in range(mu)]
+                            for i, r in enumerate(self.pop_rngs)]
+            if self.mode == "evolution" and self.initial_score is not None:
+                self.islands = [Island(self.initial[i], self.groups[self.group_of[i]].params,
+                                       self.island_seqs[i],
+                                       [FitnessRecord(self.initial_score)] * mu)
+                                for i in range(self.n)]
+        return obs
+
+    # -- the loop ------------------------------------------------------------
+    def run(self, obs: dict, evaluations: int,
+            after_period: Callable[[_Life], bool] | None = None) -> None:
+        """Periods until ``evaluations`` are done; ``after_period(self)`` returning
+        True stops between two periods (the state is then complete)."""
+        n, agents, index, groups = self.n, self.agents, self.index, self.groups
+        env, steps_per_eval, evolving = self.env, self.steps_per_eval, self.mode == "evolution"
+        params = self.base_params
+        inputs = [np.zeros((len(g.members), g.layout.n_inputs), np.float64) for g in groups]
+        motors = [np.zeros((len(g.members), g.actions.size), np.float64) for g in groups]
+        slot = np.zeros(n, np.int64)
+        for g in groups:
+            slot[g.members] = np.arange(len(g.members))
         started = time.perf_counter()
-        for e in range(n_evals):
-            in_cycle = bool(islands)
-            if not evolving:
-                active = [random_genome(r) for r in pop_rngs]
-            elif in_cycle:
-                active = [isl.next_offspring() for isl in islands]
-            else:
-                active = [initial[i][e] for i in range(n)]
-            nets = pack(active, layout)
-            arrays = nets.arrays()
-            scratch = np.zeros(nets.max_neurons, np.float64)
-            scores = np.zeros(n, np.float64)
-            pairs: list[tuple[int, int]] = []
-            t0 = step
-            for _ in range(steps_per_eval):
-                live = [a for a in agents if a in obs]
-                inputs[:] = 0.0
-                for a in live:
-                    inputs[index[a]] = to_inputs(obs[a])
-                _step_nets(arrays, inputs, motors, scratch)
-                actions = {a: to_action(motors[index[a]]) for a in live}
-                obs, rewards, terms, truncs, infos = env.step(actions)
-                for a, r in rewards.items():
-                    if a in index:
-                        scores[index[a]] += float(r)
-                if encounter is not None and in_cycle:
-                    for pa, pb in encounter(env, infos) or ():
-                        if pa not in index or pb not in index:
-                            raise UsageError(f"encounter returned an unknown agent in "
-                                             f"({pa!r}, {pb!r})")
-                        i, j = index[pa], index[pb]
-                        if i == j or step - last_mig[i] < grace or step - last_mig[j] < grace:
-                            continue
-                        last_mig[i] = last_mig[j] = step
-                        pairs.append((i, j))
-                step += 1
-                if any(terms.values()) or any(truncs.values()) or not getattr(env, "agents", 1):
-                    obs, _ = env.reset(seed=_reset_seed(env_rng))
-                    resets += 1
-            # migrations of the period in step order: before the fitness update
-            # ("encounter", the same as at each encounter's step: an island does
-            # nothing meanwhile) or after survivor selection ("period_end")
-            if migration_timing == "encounter":
-                _migrate(islands, pairs)
-            for i in range(n):
-                genome, score = active[i], float(scores[i])
-                info = islands[i].last_offspring if in_cycle else None
-                if in_cycle:
-                    islands[i].report(score)
-                elif evolving:
-                    initial_scores[i].append(score)
-                sim = None if info is None else info.mate_similarity
-                record = {
-                    "treatment": name, "replicate": int(replicate), "robot": i, "tick": t0,
-                    "score": score, "genome_size": len(genome), "hidden": genome.n_nodes,
-                    "recombinant": bool(info is not None and info.recombinant),
-                    "mate_similarity": math.nan if sim is None else float(sim),
-                    "migrations": islands[i].migrations if in_cycle else 0,
-                }
-                for k, v in record.items():
-                    rows[k].append(v)
-                if on_evaluation is not None:
-                    on_evaluation(record)
-            if migration_timing == "period_end":
-                _migrate(islands, pairs)
-            if evolving and not islands and e + 1 == params.mu:
-                islands = [Island(initial[i], params, island_seqs[i],
-                                  [FitnessRecord(s) for s in initial_scores[i]])
-                           for i in range(n)]
-        seconds = time.perf_counter() - started
-    finally:
-        close = getattr(env, "close", None)
+        hook_eval = self.hooks.wants("evaluation_finished")
+        try:
+            while self.done < evaluations:
+                e = self.done
+                in_cycle = bool(self.islands)
+                if self.mode == "random":
+                    active = [self._random_genome(i, r) for i, r in enumerate(self.pop_rngs)]
+                elif self.mode == "frozen":
+                    active = [self.initial[i][e % params.mu] for i in range(n)]
+                elif in_cycle:
+                    active = [isl.next_offspring() for isl in self.islands]
+                else:
+                    active = [self.initial[i][e] for i in range(n)]
+                nets = []
+                for g in groups:
+                    packed = pack([active[i] for i in g.members], g.layout)
+                    nets.append((packed.arrays(), np.zeros(packed.max_neurons, np.float64)))
+                scores = np.zeros(n, np.float64)
+                pairs: list[tuple[int, int, int]] = []
+                t0 = self.step
+                reset_now = False
+                for _ in range(steps_per_eval):
+                    for g, grp in enumerate(groups):
+                        x = inputs[g]
+                        x[:] = 0.0
+                        for k, i in enumerate(grp.members):
+                            a = agents[i]
+                            if a in obs:
+                                x[k] = self._inputs(grp, a, obs[a])
+                        _step_nets(nets[g][0], x, motors[g], nets[g][1])
+                        if not np.isfinite(motors[g]).all():  # never send NaN to the env
+                            raise RuntimeError("a network produced a non-finite motor output")
+                    actions = {a: groups[self.group_of[index[a]]].actions(
+                        motors[self.group_of[index[a]]][slot[index[a]]])
+                        for a in agents if a in obs}
+                    obs, rewards, terms, truncs, infos = check_step(
+                        call_env("step()", env.step, actions))
+                    obs = self._check_obs("step()", obs)
+                    for a, r in rewards.items():
+                        if a not in index:
+                            raise EnvFault(f"env fault in step(): a reward for {a!r}, which "
+                                           "is not in possible_agents")
+                        scores[index[a]] += check_reward("step()", a, r)
+                    if self.encounter is not None and in_cycle:
+                        met = call_env("encounter()", self.encounter, env, infos)
+                        for pa, pb in met or ():
+                            if pa not in index or pb not in index:
+                                raise UsageError(f"encounter returned an unknown agent in "
+                                                 f"({pa!r}, {pb!r})")
+                            i, j = index[pa], index[pb]
+                            if (i == j or self.group_of[i] != self.group_of[j]
+                                    or self.step - self.last_mig[i] < self.grace
+                                    or self.step - self.last_mig[j] < self.grace):
+                                continue
+                            self.last_mig[i] = self.last_mig[j] = self.step
+                            pairs.append((i, j, self.step))
+                    self.step += 1
+                    reset_now = False
+                    if any(terms.values()) or any(truncs.values()) or \
+                            not getattr(env, "agents", 1):
+                        obs = self._reset(_reset_seed(self.env_rng))
+                        self.resets += 1
+                        reset_now = True
+                self.boundary_reset = reset_now
+                # migrations of the period in step order: before the fitness update
+                # ("encounter", the same as at each encounter's step: an island does
+                # nothing meanwhile) or after survivor selection ("period_end")
+                if self.migration_timing == "encounter":
+                    _migrate(self.islands, pairs)
+                for i in range(n):
+                    genome, score = active[i], float(scores[i])
+                    info = self.islands[i].last_offspring if in_cycle else None
+                    if in_cycle:
+                        self.islands[i].report(score)
+                    elif evolving:
+                        self.initial_scores[i].append(score)
+                    sim = None if info is None else info.mate_similarity
+                    record = {
+                        "treatment": self.name, "replicate": self.replicate, "robot": i,
+                        "tick": t0, "score": score, "genome_size": len(genome),
+                        "hidden": genome.n_nodes,
+                        "recombinant": bool(info is not None and info.recombinant),
+                        "mate_similarity": math.nan if sim is None else float(sim),
+                        "migrations": self.islands[i].migrations if in_cycle else 0,
+                    }
+                    for k, v in record.items():
+                        self.rows[k].append(v)
+                    if hook_eval:
+                        self.hooks.call("evaluation_finished", record)
+                if self.migration_timing == "period_end":
+                    _migrate(self.islands, pairs)
+                for i, j, at in pairs:
+                    self.hooks.call("migration", {"treatment": self.name,
+                                                  "replicate": self.replicate, "tick": at,
+                                                  "origin": i, "destination": j})
+                self.hooks.call("window_finished", {
+                    "treatment": self.name, "replicate": self.replicate, "window": e,
+                    "tick_first": t0, "tick_last": self.step - 1,
+                    "performance": float(scores.mean())})
+                if evolving and not self.islands and e + 1 == params.mu:
+                    self.islands = [Island(self.initial[i], self.groups[self.group_of[i]].params,
+                                           self.island_seqs[i],
+                                           [FitnessRecord(s) for s in self.initial_scores[i]])
+                                    for i in range(n)]
+                self.done += 1
+                if after_period is not None and after_period(self):
+                    break
+        finally:
+            self.seconds += time.perf_counter() - started
+            self._obs = obs
+
+    def close(self) -> None:
+        close = getattr(self.env, "close", None)
         if close is not None:
-            close()
-    if evolving and not islands:  # fewer evaluations than mu: the evaluated part is known
-        islands = [Island(initial[i], params, island_seqs[i],
-                          [FitnessRecord(s) for s in initial_scores[i]]
-                          + [FitnessRecord(0.0)] * (params.mu - len(initial_scores[i])))
-                   for i in range(n)]
-    evals = frame(pd.DataFrame(rows) if rows["robot"] else {}, EVALUATION_DTYPES)
-    return OnlineResult(evals, islands, agents, layout, params, step, resets, seconds)
+            call_env("close()", close)
+
+    def result(self) -> OnlineResult:
+        import pandas as pd
+
+        from swarmevo.experiment.storage import frame
+
+        n, mu = self.n, self.base_params.mu
+        islands = self.islands
+        if self.mode == "evolution" and not islands:  # fewer evaluations than mu
+            islands = [Island(self.initial[i], self.groups[self.group_of[i]].params,
+                              self.island_seqs[i],
+                              [FitnessRecord(s) for s in self.initial_scores[i]]
+                              + [FitnessRecord(0.0)] * (mu - len(self.initial_scores[i])))
+                       for i in range(n)]
+        evals = frame(pd.DataFrame(self.rows) if self.rows["robot"] else {}, EVALUATION_DTYPES)
+        first = self.groups[0]
+        return OnlineResult(evals, islands, self.agents, first.layout, first.params, self.step,
+                            self.resets, self.seconds, self.groups, self.initial)
+
+    # -- checkpoints ---------------------------------------------------------
+    def state(self) -> dict[str, Any]:
+        """The run between two periods as JSON-able data (see the class docstring)."""
+        from swarmevo.io import genome_to_dict, island_state_to_dict
+
+        plain = _plain_generator
+        return {
+            "format": CHECKPOINT_FORMAT, "version": 1, "mode": self.mode,
+            "agents": [str(a) for a in self.agents], "evaluations_done": self.done,
+            "step": self.step, "resets": self.resets, "reset_seed": self.reset_seed,
+            "exact": bool(self.boundary_reset), "env_rng": plain(self.env_rng),
+            "pop_rngs": [plain(r) for r in self.pop_rngs],
+            "islands": [island_state_to_dict(isl) for isl in self.islands],
+            "initial": [[genome_to_dict(g) for g in pop] for pop in self.initial],
+            "initial_scores": self.initial_scores,
+            "last_migration": [int(v) for v in self.last_mig],
+            "rows": {k: [None if isinstance(v, float) and math.isnan(v) else v for v in col]
+                     for k, col in self.rows.items()},
+            "resumed": self.resumed, "seconds": self.seconds,
+        }
+
+    def resume(self, doc: Any, where: str) -> dict:
+        """Continue from ``state()``'s document (validated: a damaged or foreign
+        checkpoint is an :class:`~swarmevo.errors.OutputDirError`); returns the
+        observations to go on with."""
+        from swarmevo.algorithms.base import generator_from_state
+        from swarmevo.errors import GenomeFormatError, OutputDirError
+        from swarmevo.io import genome_from_dict, island_state_from_dict
+
+        self._open()
+        try:
+            if not isinstance(doc, dict) or doc.get("format") != CHECKPOINT_FORMAT or \
+                    doc.get("version") != 1:
+                raise ValueError("not an evolve checkpoint of this version")
+            if doc["mode"] != self.mode or doc["agents"] != [str(a) for a in self.agents]:
+                raise ValueError("written for another run (mode or agents differ)")
+            done = _check_int(doc["evaluations_done"], "evaluations_done", 0)
+            step = _check_int(doc["step"], "step", 0)
+            if step != done * self.steps_per_eval:
+                raise ValueError("step does not match the evaluations done")
+            resets = _check_int(doc["resets"], "resets", 1)
+            reset_seed = _check_int(doc["reset_seed"], "reset_seed", 0)
+            env_rng = generator_from_state(doc["env_rng"])
+            pop_rngs = [generator_from_state(s) for s in doc["pop_rngs"]]
+            last_mig = [int(v) for v in doc["last_migration"]]
+            if len(pop_rngs) != self.n or len(last_mig) != self.n or \
+                    any(v > step or (v < 0 and v != _NEVER) for v in last_mig):
+                raise ValueError("per-agent entries do not match the agents")
+            rows = doc["rows"]
+            if not isinstance(rows, dict) or set(rows) != set(EVALUATION_DTYPES) or \
+                    any(not isinstance(c, list) or len(c) != done * self.n for c in rows.values()):
+                raise ValueError("the evaluation rows do not match the evaluations done")
+        except (KeyError, TypeError, ValueError, AttributeError, OverflowError) as err:
+            raise OutputDirError(f"{where}: unusable checkpoint ({err}); delete it to start "
+                                 "that run again") from None
+        # layouts from the env's first reset, as a fresh start makes them
+        exact = bool(doc.get("exact"))
+        obs = self._reset(reset_seed if exact else _reset_seed(env_rng))
+        self._layouts(obs)
+        try:
+            self.initial = [[genome_from_dict(g, self.groups[self.group_of[i]].layout,
+                                              f"{where}: initial {i}") for g in pop]
+                            for i, pop in enumerate(doc["initial"])]
+            self.islands = [island_state_from_dict(d, f"{where}: island {i}")
+                            for i, d in enumerate(doc["islands"])]
+            for i, isl in enumerate(self.islands):
+                if isl.params != self.groups[self.group_of[i]].params:
+                    raise ValueError(f"island {i} has other settings than this run")
+            scores = [[float(s) for s in col] for col in doc["initial_scores"]]
+            if (self.islands and len(self.islands) != self.n) or \
+                    (self.mode != "random" and len(self.initial) != self.n) or \
+                    len(scores) != self.n:
+                raise ValueError("islands or initial members do not match the agents")
+        except (GenomeFormatError, KeyError, TypeError, ValueError) as err:
+            raise OutputDirError(f"{where}: unusable checkpoint ({err}); delete it to start "
+                                 "that run again") from None
+        self.initial_scores = scores
+        self.island_seqs = self.island_seq.spawn(self.n)
+        self.env_rng, self.pop_rngs = env_rng, pop_rngs
+        self.last_mig = np.asarray(last_mig, np.int64)
+        self.done, self.step, self.resets = done, step, resets + (0 if exact else 1)
+        self.rows = {k: [math.nan if v is None else v for v in rows[k]] for k in EVALUATION_DTYPES}
+        self.resumed = list(doc.get("resumed") or []) + [{"evaluation": done, "exact": exact}]
+        self.seconds = float(doc.get("seconds") or 0.0)
+        return obs
+
+
+CHECKPOINT_FORMAT = "swarmevo-evolve-checkpoint"
+
+
+def _plain_generator(rng: np.random.Generator) -> dict:
+    from swarmevo.io.robots import _plain
+
+    return _plain(rng.bit_generator.state)
+
+
+def _life(env_fn: Callable[[], Any], mode: str, *, evaluation_steps: int, evaluations: int,
+          params: IslandParams | None, seed: Any, encounter: EncounterFn | None,
+          on_evaluation: Callable[[dict], Any] | None, loggers: Any, grace: int | None,
+          transform: Any, hidden: int, initial_score: float | None, treatment: str | None,
+          replicate: int, migration_timing: str = "encounter") -> OnlineResult:
+    n_evals = _check_int(evaluations, "evaluations", 1)
+    hooks = _hooks(loggers, on_evaluation)
+    life = _Life(env_fn, mode=mode, evaluation_steps=evaluation_steps, params=params,
+                 seed=seed, encounter=encounter, hooks=hooks, grace=grace,
+                 transform=transform, hidden=hidden, initial_score=initial_score,
+                 treatment=treatment, replicate=replicate, migration_timing=migration_timing)
+    try:
+        obs = life.start()
+        life.run(obs, n_evals)
+    finally:
+        if life.env is not None:
+            life.close()
+    result = life.result()
+    hooks.call("run_finished", {"treatment": life.name, "replicate": life.replicate,
+                                "evaluations": life.done, "steps": life.step,
+                                "mean_score": float(result.evaluations.score.mean())})
+    return result
+
+
+def _hooks(loggers: Any, on_evaluation: Callable[[dict], Any] | None) -> Hooks:
+    class _OnEvaluation:
+        def __init__(self, fn: Callable[[dict], Any]) -> None:
+            self.evaluation_finished = fn
+
+    extra = [] if on_evaluation is None else [_OnEvaluation(on_evaluation)]
+    return Hooks(list(loggers or ()) + extra)
 
 
 def evolve(env_fn: Callable[[], Any], *, evaluation_steps: int, evaluations: int,
@@ -425,28 +756,31 @@ def evolve(env_fn: Callable[[], Any], *, evaluation_steps: int, evaluations: int
            on_evaluation: Callable[[dict], Any] | None = None, grace: int | None = None,
            transform: Callable[[np.ndarray], Any] | None = None, hidden: int = 5,
            initial_score: float | None = None, treatment: str | None = None,
-           replicate: int = 0, migration_timing: str = "encounter") -> OnlineResult:
+           replicate: int = 0, migration_timing: str = "encounter",
+           loggers: Sequence[Any] | None = None) -> OnlineResult:
     """Online evolution (docs/spec.md §3) of one island per agent of ``env_fn()``.
 
-    ``env_fn`` makes a PettingZoo ``ParallelEnv`` (called once). ``evaluations``
-    evaluation periods of ``evaluation_steps`` steps each are run (all robots
-    evaluate at once). ``params`` are the island's settings (docs/spec.md
-    §3; its layout's ``n_inputs`` / ``n_outputs`` are replaced by the
-    spaces' sizes); ``hidden`` hidden neurons in the initial genomes
-    (docs/spec.md §1.5; ignored for perceptrons). ``encounter(env,
-    infos)`` returns pairs of agent names that may migrate; ``grace`` steps
-    (default ``evaluation_steps``) must pass after a robot's migration before
-    it migrates again; ``migration_timing`` is when a period's migrations are
-    applied: ``"encounter"`` (before the fitness update) or ``"period_end"``
-    (after survivor selection), docs/spec.md §3.4. ``on_evaluation(record)``
-    is called with every row as it is made. See the module docstring for inputs, actions, resets, the initial
+    ``env_fn`` makes a PettingZoo ``ParallelEnv`` or a Gymnasium ``Env`` (one
+    agent; called once). ``evaluations`` evaluation periods of
+    ``evaluation_steps`` steps each are run (all robots evaluate at once).
+    ``params`` are the island's settings (docs/spec.md §3; its layout's
+    ``n_inputs`` / ``n_outputs`` are replaced by the spaces' sizes); ``hidden``
+    hidden neurons in the initial genomes (docs/spec.md §1.5; ignored for
+    perceptrons). ``encounter(env, infos)`` returns pairs of agent names that
+    may migrate; ``grace`` steps (default ``evaluation_steps``) must pass after
+    a robot's migration before it migrates again; ``migration_timing`` is when
+    a period's migrations are applied: ``"encounter"`` (before the fitness
+    update) or ``"period_end"`` (after survivor selection), docs/spec.md §3.4.
+    ``loggers``: objects with the hooks of :mod:`swarmevo.experiment.loggers`;
+    ``on_evaluation(record)`` is called with every row as it is made. See the
+    module docstring for inputs, actions, resets, groups, the initial
     population (``initial_score``) and the result's columns.
     """
-    return _run(env_fn, evaluation_steps=evaluation_steps, evaluations=evaluations,
-                params=params, seed=seed, encounter=encounter, on_evaluation=on_evaluation,
-                grace=grace, transform=transform, hidden=hidden, initial_score=initial_score,
-                treatment=treatment, replicate=replicate, evolving=True,
-                migration_timing=migration_timing)
+    return _life(env_fn, "evolution", evaluation_steps=evaluation_steps,
+                 evaluations=evaluations, params=params, seed=seed, encounter=encounter,
+                 on_evaluation=on_evaluation, loggers=loggers, grace=grace,
+                 transform=transform, hidden=hidden, initial_score=initial_score,
+                 treatment=treatment, replicate=replicate, migration_timing=migration_timing)
 
 
 def random_controllers(env_fn: Callable[[], Any], *, evaluation_steps: int, evaluations: int,
@@ -454,7 +788,8 @@ def random_controllers(env_fn: Callable[[], Any], *, evaluation_steps: int, eval
                        seed: int | np.random.SeedSequence,
                        on_evaluation: Callable[[dict], Any] | None = None,
                        transform: Callable[[np.ndarray], Any] | None = None, hidden: int = 5,
-                       treatment: str | None = None, replicate: int = 0) -> OnlineResult:
+                       treatment: str | None = None, replicate: int = 0,
+                       loggers: Sequence[Any] | None = None) -> OnlineResult:
     """The baseline: every evaluation every robot runs a fresh random network.
 
     The genomes are drawn as ``evolve``'s initial ones are (docs/spec.md
@@ -462,22 +797,84 @@ def random_controllers(env_fn: Callable[[], Any], *, evaluation_steps: int, eval
     value ranges); nothing evolves and nothing migrates. Same loop, same
     columns, same budget as :func:`evolve`.
     """
-    return _run(env_fn, evaluation_steps=evaluation_steps, evaluations=evaluations,
-                params=params, seed=seed, encounter=None, on_evaluation=on_evaluation,
-                grace=None, transform=transform, hidden=hidden, initial_score=None,
-                treatment=treatment, replicate=replicate, evolving=False)
+    return _life(env_fn, "random", evaluation_steps=evaluation_steps, evaluations=evaluations,
+                 params=params, seed=seed, encounter=None, on_evaluation=on_evaluation,
+                 loggers=loggers, grace=None, transform=transform, hidden=hidden,
+                 initial_score=None, treatment=treatment, replicate=replicate)
+
+
+def frozen_population(env_fn: Callable[[], Any], *, evaluation_steps: int, evaluations: int,
+                      params: IslandParams | None = None,
+                      seed: int | np.random.SeedSequence,
+                      on_evaluation: Callable[[dict], Any] | None = None,
+                      transform: Callable[[np.ndarray], Any] | None = None, hidden: int = 5,
+                      treatment: str | None = None, replicate: int = 0,
+                      loggers: Sequence[Any] | None = None) -> OnlineResult:
+    """The baseline without evolution: every robot cycles through the initial
+    population :func:`evolve` starts from with the same ``seed`` (member
+    ``e mod mu`` in evaluation ``e``), never selecting, mutating, recombining
+    or migrating. Same loop, same columns, same budget as :func:`evolve`.
+    """
+    return _life(env_fn, "frozen", evaluation_steps=evaluation_steps, evaluations=evaluations,
+                 params=params, seed=seed, encounter=None, on_evaluation=on_evaluation,
+                 loggers=loggers, grace=None, transform=transform, hidden=hidden,
+                 initial_score=None, treatment=treatment, replicate=replicate)
+
+
+def _import(module_name: str) -> Any:
+    """The module; a ``.py`` path is loaded from that file, a name is looked up on
+    ``sys.path`` and then in the working directory (as ``python -m`` would find it)."""
+    import importlib
+    import importlib.util
+    import os
+    import sys
+
+    if module_name.endswith(".py"):
+        path = Path(module_name)
+        if not path.is_file():
+            raise UsageError(f"cannot import {module_name!r}: no such file")
+        name = f"_swarmevo_env_{path.stem}"
+        if name in sys.modules:
+            return sys.modules[name]
+        spec = importlib.util.spec_from_file_location(name, path)
+        module = importlib.util.module_from_spec(spec)  # type: ignore[arg-type]
+        sys.modules[name] = module
+        try:
+            spec.loader.exec_module(module)  # type: ignore[union-attr]
+        except BaseException:
+            del sys.modules[name]
+            raise
+        return module
+    try:
+        return importlib.import_module(module_name)
+    except ModuleNotFoundError as err:
+        top = module_name.split(".")[0]
+        cwd = os.getcwd()
+        if err.name != top or cwd in sys.path or "" in sys.path:
+            raise
+    sys.path.append(cwd)  # after everything installed: a local file never shadows one
+    try:
+        return importlib.import_module(module_name)
+    except ModuleNotFoundError as err:
+        if err.name == top:
+            raise ModuleNotFoundError(f"no module named {top!r} on sys.path or in the "
+                                      f"working directory {cwd}", name=top) from None
+        raise
 
 
 def load_factory(spec: str) -> Callable[..., Any]:
-    """``"package.module:function"`` -> the function (a usage error if it is not there)."""
-    import importlib
-
-    module_name, sep, attr = str(spec).partition(":")
+    """``"package.module:function"`` (or ``"path/to/file.py:function"``) -> the
+    function; a module in the working directory is found without ``PYTHONPATH``.
+    A usage error if it is not there; whatever importing it raises is one line."""
+    module_name, sep, attr = str(spec).rpartition(":") if str(spec).count(":") > 1 \
+        else str(spec).partition(":")
     if not sep or not module_name or not attr:
         raise UsageError(f"{spec!r} is not MODULE:NAME (e.g. mpe2.simple_spread_v4:parallel_env)")
     try:
-        module = importlib.import_module(module_name)
-    except Exception as err:  # noqa: BLE001 - a broken module too: one line, not a traceback
+        module = _import(module_name)
+    except UsageError:
+        raise
+    except (Exception, SystemExit) as err:  # noqa: BLE001 - a broken module too: one line
         text = str(err).strip().splitlines()
         raise UsageError(f"cannot import module {module_name!r}: {type(err).__name__}: "
                          f"{text[0] if text else ''}") from None
@@ -518,99 +915,3 @@ def arena_encounter(env: Any, infos: dict) -> list[tuple[str, str]]:
     base = getattr(env, "unwrapped", env)
     pose = base._batch.array("pose")[0]  # the env exposes no positions publicly
     return positions_encounter(lambda _env: pose[:, :2], base.config.migration_range)(env, infos)
-
-
-# ------------------------------------------------------------------ the command
-
-def evolve_to_folder(env: str, out: str | Path, *, evaluation_steps: int, evaluations: int,
-                     seed: int, kwargs: str | None = None, params: IslandParams | None = None,
-                     hidden: int = 5, encounter: str | None = None, grace: int | None = None,
-                     initial_score: float | None = None, quiet: bool = False,
-                     stream: Any = None) -> dict[str, Any]:
-    """``swarmevo evolve``: run :func:`evolve` and write the results folder.
-
-    ``env`` is ``MODULE:FACTORY``, called with the JSON object ``kwargs``;
-    ``encounter`` an optional ``MODULE:FUNCTION``. Writes, each atomically:
-    ``evaluations.parquet`` (the runner's columns), ``populations.json`` (the
-    final islands, a ``swarmevo-population`` file of :mod:`swarmevo.io`; island
-    ``i`` = agent ``i`` of ``metadata.agents``) and ``settings.json`` (what was
-    asked for). Progress: a rich bar on a terminal, plain lines otherwise.
-    Returns a summary. Bad input raises :class:`UsageError` (one line).
-    """
-    import json
-
-    from swarmevo.experiment.progress import Progress
-    from swarmevo.experiment.storage import atomic_write_json, atomic_write_parquet
-    from swarmevo.io import population_to_dict
-
-    try:
-        kw = {} if kwargs is None else json.loads(kwargs)
-    except json.JSONDecodeError as err:
-        raise UsageError(f"--kwargs is not valid JSON: {err}") from None
-    if not isinstance(kw, dict):
-        raise UsageError(f"--kwargs must be a JSON object, got {type(kw).__name__}")
-    factory = load_factory(env)
-    meet = None if encounter is None else load_factory(encounter)
-    out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise UsageError(f"{out} exists and is not a folder")
-    _check_int(evaluation_steps, "--evaluation-steps", 1)
-    _check_int(evaluations, "--evaluations", 1)
-    state: dict[str, Any] = {}
-
-    def make() -> Any:
-        try:
-            made = factory(**kw)
-        except Exception as err:  # noqa: BLE001 - whatever the factory raises, one line
-            text = str(err).strip().splitlines()
-            raise UsageError(f"{env}(**kwargs) failed: {type(err).__name__}: "
-                             f"{text[0] if text else ''}") from None
-        n = len(check_env(made)[0])
-        state["n"] = n
-        state["progress"] = Progress(
-            f"evolve {env}", 1, 0, {"evolve": n}, evaluations * evaluation_steps * n,
-            quiet=quiet, stream=stream, log_seconds=10.0)
-        state["progress"].report("evolve", 0)
-        return made
-
-    def progress(record: dict) -> None:
-        if record["robot"] == state["n"] - 1:
-            state["progress"].report("evolve", record["tick"] + evaluation_steps)
-
-    try:
-        result = evolve(make, evaluation_steps=evaluation_steps, evaluations=evaluations,
-                        params=params, seed=seed, encounter=meet, on_evaluation=progress,
-                        grace=grace, hidden=hidden, initial_score=initial_score)
-    except BaseException:
-        if "progress" in state:
-            state["progress"].close()
-        raise
-    state["progress"].runs_finished(1)
-    ev = result.evaluations
-    n_last = min(len(ev), 10 * len(result.agents))
-    summary = {
-        "env": env, "agents": len(result.agents), "evaluations": evaluations,
-        "steps": result.steps, "resets": result.resets,
-        "mean_score_first": float(ev.score.iloc[:n_last].mean()),
-        "mean_score_last": float(ev.score.iloc[-n_last:].mean()),
-        "robot_steps_per_second": round(result.robot_steps_per_second, 1),
-        "out": str(out),
-    }
-    from swarmevo import __version__
-
-    settings = {"format": "swarmevo-evolve-settings", "version": 1, "env": env, "kwargs": kw,
-                "evaluation_steps": evaluation_steps, "evaluations": evaluations,
-                "seed": seed, "hidden": hidden, "encounter": encounter,
-                "grace": evaluation_steps if grace is None else grace,
-                "initial_score": initial_score, "params": result.params.to_dict(),
-                "swarmevo": __version__}
-    metadata = {"env": env, "kwargs": kw, "seed": seed, "agents": result.agents,
-                "evaluations": evaluations, "evaluation_steps": evaluation_steps,
-                "steps": result.steps}
-    atomic_write_parquet(out / "evaluations.parquet", ev)
-    atomic_write_json(out / "populations.json",
-                      population_to_dict(result.islands, metadata, result.layout), pretty=False)
-    atomic_write_json(out / "settings.json", settings)
-    state["progress"].close(f"wrote {out} ({len(ev)} evaluations, "
-                            f"{summary['robot_steps_per_second']:,.0f} robot-steps/s)")
-    return summary

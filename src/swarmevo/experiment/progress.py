@@ -5,6 +5,11 @@ every ``log_seconds``; nothing with ``quiet``. Workers report
 ``(batch_id, tick)``: the tick a batch has reached. The first report of a
 batch (its start, or where its checkpoint left it) only sets a baseline, so a
 resumed run's speed is not inflated by work done before.
+
+The speed is measured from the first report on (start-up, compiling and
+reading checkpoints are not work), and the time left is shown only once
+``warmup_seconds`` of work have been measured: before that it is "?", never
+a guess from the first second.
 """
 
 from __future__ import annotations
@@ -40,7 +45,8 @@ class Progress:
 
     def __init__(self, label: str, total_runs: int, done_runs: int, robot_ticks_per_tick: dict,
                  total_robot_ticks: int, done_robot_ticks: int = 0, quiet: bool = False,
-                 stream: TextIO | None = None, log_seconds: float = 30.0) -> None:
+                 stream: TextIO | None = None, log_seconds: float = 30.0,
+                 warmup_seconds: float = 10.0) -> None:
         self.label = label
         self.total_runs, self.done_runs = total_runs, done_runs
         self.scale = robot_ticks_per_tick  # batch_id -> robot-ticks per batch tick
@@ -49,7 +55,9 @@ class Progress:
         self.stream = stream or sys.stderr
         self.log_seconds = log_seconds
         self._seen: dict[str, int] = {}
+        self.warmup_seconds = warmup_seconds
         self._start = time.monotonic()
+        self._first: float | None = None  # the first report: where measuring starts
         self._measured = 0  # robot-ticks done in this session (for the speed)
         self._last_log = self._start
         self._bar = None
@@ -75,17 +83,27 @@ class Progress:
     def _runs(self) -> str:
         return f"{self.done_runs}/{self.total_runs}"
 
+    def _measuring(self) -> float:
+        return 0.0 if self._first is None else time.monotonic() - self._first
+
     @property
     def speed(self) -> float:
-        dt = time.monotonic() - self._start
+        dt = self._measuring()
         return self._measured / dt if dt > 0 else 0.0
 
     @property
     def left(self) -> float:
+        """Seconds left; ``inf`` (shown "?") until ``warmup_seconds`` were measured."""
+        if self.done >= self.total:
+            return 0.0
         v = self.speed
-        return (self.total - self.done) / v if v > 0 else float("inf")
+        if v <= 0 or self._measuring() < self.warmup_seconds:
+            return float("inf")
+        return (self.total - self.done) / v
 
     def report(self, batch_id: str, tick: int) -> None:
+        if self._first is None:
+            self._first = time.monotonic()
         prev = self._seen.get(batch_id)
         self._seen[batch_id] = tick
         if prev is None:  # a baseline: done before this session, not speed
