@@ -196,18 +196,23 @@ def sweep(
 @app.command()
 @usage_guard
 def report(
-    results: Annotated[Path, typer.Argument(help="results folder written by `swarmevo run` (or a sweep folder of `swarmevo sweep`)")],
+    results: Annotated[Path, typer.Argument(help="results folder written by `swarmevo run` (or a sweep folder of `swarmevo sweep`, or an `swarmevo evolve` folder)")],
     format: Annotated[str, typer.Option("--format", help="picture formats, comma separated (png,svg,pdf)")] = "png,svg",
     out: Annotated[Path | None, typer.Option(help="report folder (default RESULTS/report)")] = None,
 ) -> None:
     """Make the paper's figures and statistics from a results folder."""
     from swarmevo.analysis.report import make_report
     from swarmevo.analysis.sweep import is_sweep, make_sweep_report
+    from swarmevo.envs.folder import is_evolve_folder
 
     formats = tuple(f.strip().lower() for f in format.split(",") if f.strip())
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        if is_sweep(results):  # a sweep folder: the robustness table
+        if is_evolve_folder(results):  # curves against the baselines
+            from swarmevo.analysis.evolve import make_evolve_report
+
+            folder = make_evolve_report(results, formats=formats, out_dir=out)
+        elif is_sweep(results):  # a sweep folder: the robustness table
             folder = make_sweep_report(results, formats=formats, out_dir=out)
         else:
             folder = make_report(results, formats=formats, out_dir=out)

@@ -64,7 +64,7 @@ def _factory(env: str, kwargs: dict, copies: int, meet_every: int) -> Any:
     factory = load_factory(env)
 
     def make_one() -> Any:
-        return call_env(f"{env}(**kwargs)", factory, **kwargs)
+        return call_env(f"the env factory {env}(**kwargs)", factory, **kwargs)
 
     def make() -> Any:
         first = make_one()

@@ -394,7 +394,7 @@ class _Life:
 
     # -- env -----------------------------------------------------------------
     def _open(self) -> None:
-        self.env = as_parallel_env(self.env_fn())
+        self.env = as_parallel_env(call_env("the env factory", self.env_fn))
         self.agents, self.groups = check_env(self.env, self.transform)
         self.n = len(self.agents)
         self.index = {a: i for i, a in enumerate(self.agents)}
