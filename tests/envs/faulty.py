@@ -46,7 +46,7 @@ class Good(ParallelEnv):
         return {a: self.observe(a) for a in self.agents}, {a: {} for a in self.agents}
 
     def step(self, actions):
-        for a, act in actions.items():
+        for act in actions.values():
             assert np.all(np.isfinite(act)) and self._act.contains(act), act
         self.t += 1
         obs = {a: self.observe(a) for a in self.agents}

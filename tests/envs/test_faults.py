@@ -69,7 +69,9 @@ def test_spaces_are_checked_with_their_own_contains(monkeypatch):
 
 
 def _cli(*args, cwd):
-    return subprocess.run([sys.executable, "-m", "swarmevo.cli", *args], capture_output=True,
+    # the installed script: its sys.path holds no working directory (``-m`` and ``-c`` would)
+    script = Path(sys.executable).parent / "swarmevo"
+    return subprocess.run([sys.executable, str(script), *args], capture_output=True,
                           text=True, timeout=300, cwd=cwd)
 
 
@@ -95,8 +97,8 @@ def test_cli_env_faults_exit_2_with_one_line(tmp_path, factory, words):
 def test_a_local_module_is_found_from_the_working_directory_and_a_missing_one_says_where(
         tmp_path):
     (tmp_path / "my_task.py").write_text(
-        "import sys\nsys.path.insert(0, %r)\nfrom faulty import Good\n"
-        "def make():\n    return Good()\n" % str(TESTS))
+        f"import sys\nsys.path.insert(0, {str(TESTS)!r})\nfrom faulty import Good\n"
+        "def make():\n    return Good()\n")
     result = _cli("evolve", "--env", "my_task:make", "--evaluation-steps", "2",
                   "--evaluations", "2", "--seed", "0", "--mu", "2", "--network", "P",
                   "--arms", "evolution", "--quiet", "--out", str(tmp_path / "out"),

@@ -16,13 +16,13 @@ from pettingzoo import ParallelEnv
 
 from swarmevo.algorithms.island import IslandParams
 from swarmevo.envs.online import (
-    EnvSpecError,
     _Actions,
     _Inputs,
     evolve,
     positions_encounter,
     random_controllers,
 )
+from swarmevo.errors import UsageError
 from swarmevo.experiment.storage import EVALUATION_DTYPES
 from swarmevo.genome import MutationParams
 
@@ -312,11 +312,12 @@ class _NotParallel:
 
 
 @pytest.mark.parametrize(("env", "words"), [
-    (_Discrete, "Discrete"), (_Mismatched, "different observation spaces"),
+    (_Discrete, "Discrete"), (_Mismatched, "env fault in reset() (agent 'agent_1')"),
     (_NotParallel, "not a PettingZoo ParallelEnv")])
 def test_envs_that_cannot_be_evolved_get_one_clear_error(env, words):
-    with pytest.raises(EnvSpecError, match=words) as info:
+    with pytest.raises(UsageError) as info:
         evolve(env, evaluation_steps=5, evaluations=2, seed=0)
+    assert words in str(info.value)
     assert "\n" not in str(info.value)
 
 
@@ -342,28 +343,29 @@ def test_cli_evolve_writes_the_evaluations_and_the_populations(tmp_path):
     out = tmp_path / "run"
     result = _cli("evolve", "--env", "test_online:Target", "--kwargs", '{"max_steps": 5}',
                   "--evaluation-steps", "6", "--evaluations", "12", "--seed", "3",
-                  "--mu", "4", "--out", str(out))
+                  "--mu", "4", "--arms", "evolution", "--out", str(out))
     assert result.returncode == 0, result.stderr
     ev = pd.read_parquet(out / "evaluations.parquet")
     assert list(ev.columns) == list(EVALUATION_DTYPES) and len(ev) == 24
     from swarmevo.io import load_population
 
-    pop = load_population(out / "populations.json")
+    pop = load_population(out / "populations" / "0.json")
     assert len(pop.islands) == 2 and all(len(i) == 4 for i in pop.islands)
     assert pop.layout.n_inputs == 2 and pop.layout.n_outputs == 1
     assert pop.metadata["env"] == "test_online:Target" and pop.metadata["seed"] == 3
-    settings = json.loads((out / "settings.json").read_text())
+    settings = json.loads((out / "evolve.json").read_text())
     assert settings["kwargs"] == {"max_steps": 5} and settings["params"]["mu"] == 4
+    assert settings["seeds"] == [3] and settings["arms"] == ["evolution"]
     assert ev.migrations.sum() == 0
     assert "[swarmevo]" in result.stderr  # plain progress lines off a terminal
-    again = tmp_path / "again"
-    _cli("evolve", "--env", "test_online:Target", "--kwargs", '{"max_steps": 5}',
-         "--evaluation-steps", "6", "--evaluations", "12", "--seed", "3", "--mu", "4",
-         "--out", str(again), "--quiet")
-    pd.testing.assert_frame_equal(ev, pd.read_parquet(again / "evaluations.parquet"))
+    # the library's evolve with the same seed gives the same rows
+    direct = evolve(lambda: Target(max_steps=5), evaluation_steps=6, evaluations=12,
+                    params=IslandParams(mu=4), seed=3, treatment="evolution").evaluations
+    pd.testing.assert_frame_equal(ev.astype({"treatment": object}), direct)
     met = tmp_path / "met"
     result = _cli("evolve", "--env", "test_online:Target", "--evaluation-steps", "6",
                   "--evaluations", "6", "--seed", "3", "--mu", "2", "--network", "P",
+                  "--arms", "evolution",
                   "--encounter", "test_online:always_meet", "--quiet", "--out", str(met))
     assert result.returncode == 0, result.stderr
     ev = pd.read_parquet(met / "evaluations.parquet")
@@ -376,7 +378,7 @@ def test_cli_evolve_writes_the_evaluations_and_the_populations(tmp_path):
     (["--env", "test_online:nothing_here"], "has no attribute"),
     (["--env", "test_online:_NotParallel"], "not a PettingZoo ParallelEnv"),
     (["--env", "test_online:_Discrete"], "Discrete"),
-    (["--env", "test_online:_Mismatched"], "different observation spaces"),
+    (["--env", "test_online:_Mismatched"], "env fault in reset() (agent 'agent_1')"),
     (["--env", "test_online:Target", "--kwargs", "{oops"], "--kwargs"),
     (["--env", "test_online:Target", "--kwargs", "[1]"], "--kwargs"),
     (["--env", "test_online:Target", "--kwargs", '{"nope": 1}'], "nope"),

@@ -31,15 +31,21 @@ folder and not empty is refused. Every file is written atomically.
 from __future__ import annotations
 
 import json
-import math
 import time
 from pathlib import Path
 from typing import Any
 
 from swarmevo.algorithms.island import IslandParams
-from swarmevo.envs.faults import EnvFault, call_env
-from swarmevo.envs.online import MODES, _check_int, _hooks, _Life, as_parallel_env, check_env, \
-    load_factory
+from swarmevo.envs.faults import call_env
+from swarmevo.envs.online import (
+    MODES,
+    _check_int,
+    _hooks,
+    _Life,
+    as_parallel_env,
+    check_env,
+    load_factory,
+)
 from swarmevo.errors import ExperimentInterrupted, OutputDirError, UsageError
 
 __all__ = ["SETTINGS_FORMAT", "evolve_experiment", "is_evolve_folder", "read_evolve_folder"]
@@ -178,7 +184,6 @@ def evolve_experiment(env: str, out: str | Path, *, evaluation_steps: int, evalu
     at fault or an unusable folder raise :class:`UsageError` (one line).
     """
     from swarmevo import __version__
-    from swarmevo.experiment.local import StopFlag
     from swarmevo.experiment.runner import _exclusive
 
     if isinstance(kwargs, dict):
@@ -252,8 +257,8 @@ def evolve_experiment(env: str, out: str | Path, *, evaluation_steps: int, evalu
 def _run_all(out: Path, settings: dict, order: list, make: Any, meet_fn: Any,
              params: IslandParams, loggers: Any, log: tuple, quiet: bool, stream: Any,
              should_stop: Any, n_agents: int, ckpt: float) -> dict[str, Any]:
-    from swarmevo.experiment.loggers import CSVLogger, StdoutLogger
     from swarmevo.experiment.local import StopFlag
+    from swarmevo.experiment.loggers import CSVLogger, StdoutLogger
     from swarmevo.experiment.progress import Progress
     from swarmevo.experiment.storage import atomic_write_json, atomic_write_parquet
     from swarmevo.io import population_to_dict, read_document
@@ -397,5 +402,3 @@ def read_evolve_folder(path: str | Path) -> tuple[dict, Any]:
         raise OutputDirError(f"{table}: unreadable ({type(err).__name__})") from None
     return settings, ev
 
-
-_ = (math, EnvFault)  # re-exported names used by callers

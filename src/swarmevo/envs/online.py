@@ -845,21 +845,23 @@ def _import(module_name: str) -> Any:
             del sys.modules[name]
             raise
         return module
+    top = module_name.split(".")[0]
+    cwd = os.getcwd()
     try:
         return importlib.import_module(module_name)
     except ModuleNotFoundError as err:
-        top = module_name.split(".")[0]
-        cwd = os.getcwd()
-        if err.name != top or cwd in sys.path or "" in sys.path:
+        if err.name != top:  # the module is there; something it imports is not
             raise
-    sys.path.append(cwd)  # after everything installed: a local file never shadows one
-    try:
-        return importlib.import_module(module_name)
-    except ModuleNotFoundError as err:
-        if err.name == top:
-            raise ModuleNotFoundError(f"no module named {top!r} on sys.path or in the "
-                                      f"working directory {cwd}", name=top) from None
-        raise
+    if cwd not in sys.path and "" not in sys.path:
+        sys.path.append(cwd)  # after everything installed: a local file never shadows one
+        try:
+            return importlib.import_module(module_name)
+        except ModuleNotFoundError as err:
+            if err.name != top:
+                raise
+    raise UsageError(f"cannot import module {module_name!r}: no module named {top!r} is "
+                     f"installed or in the working directory {cwd} (a file there: "
+                     f"{top}.py)")
 
 
 def load_factory(spec: str) -> Callable[..., Any]:
