@@ -69,6 +69,8 @@ class Logger:
 
 
 def _plain(value: Any) -> Any:
+    if hasattr(value, "tolist") and getattr(value, "ndim", 0) > 0:
+        return value.tolist()
     if hasattr(value, "item") and not isinstance(value, (list, dict, str)):
         try:
             return value.item()

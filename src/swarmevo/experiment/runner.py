@@ -145,14 +145,16 @@ class _Stage:
 
 def run_experiment(config: Experiment, out_dir: str | Path, workers: int | None = None,
                    scheduler=None, quiet: bool = False, checkpoint_seconds: float | None = None,
-                   batch_size: int | None = None) -> RunSummary:
+                   batch_size: int | None = None, loggers=None) -> RunSummary:
     """Run or resume ``config`` into ``out_dir``; see the module docstring.
 
     ``workers``: local processes (default: all cores; 1 runs in this process).
     ``scheduler``: a Dask scheduler address (or a ``distributed`` Client or
     cluster object) to run the batches on instead. ``checkpoint_seconds``:
     work between checkpoints (default 180 s). ``batch_size``: runs per compiled
-    batch, fixed when the folder is first used.
+    batch, fixed when the folder is first used. ``loggers``: objects with the
+    hooks of :mod:`swarmevo.experiment.loggers`, called here as each batch's
+    runs are written (from their files, in plan order).
     Raises :class:`UsageError` subclasses for user errors and
     :class:`ExperimentInterrupted` after a clean Ctrl-C stop.
     """
@@ -160,6 +162,9 @@ def run_experiment(config: Experiment, out_dir: str | Path, workers: int | None 
         raise UsageError("run_experiment needs an Experiment (see load_experiment)")
     if workers is not None and int(workers) < 1:
         raise UsageError(f"--workers must be at least 1, got {workers}")
+    from swarmevo.experiment.loggers import Hooks
+
+    hooks = Hooks(loggers)
     if workers:
         workers = int(workers)
     elif scheduler is not None:
@@ -189,7 +194,7 @@ def run_experiment(config: Experiment, out_dir: str | Path, workers: int | None 
     with _exclusive(out):
         claim_output(main, config)
         return _run_stages(config, out, main, stages, workers, scheduler, quiet, ckpt,
-                           batch_size)
+                           batch_size, hooks)
 
 
 @contextmanager
@@ -212,7 +217,8 @@ def _exclusive(out: Path):
 
 
 def _run_stages(config: Experiment, out: Path, main: ResultsDir, stages: list, workers: int,
-                scheduler, quiet: bool, ckpt: float, batch_size: int | None) -> RunSummary:
+                scheduler, quiet: bool, ckpt: float, batch_size: int | None,
+                hooks=None) -> RunSummary:
     start = time.monotonic()
     summary = RunSummary(config.name, out, config.n_runs, 0, 0, 0.0, 0)
     with StopFlag(quiet) as stop:
@@ -220,7 +226,7 @@ def _run_stages(config: Experiment, out: Path, main: ResultsDir, stages: list, w
             if st.results is not main:
                 claim_output(st.results, st.exp)
             clean_temporaries(st.results.root)
-            _run_stage(st, summary, workers, scheduler, quiet, ckpt, batch_size, stop)
+            _run_stage(st, summary, workers, scheduler, quiet, ckpt, batch_size, stop, hooks)
             if stop.is_set():
                 break
     summary.seconds = time.monotonic() - start
@@ -246,8 +252,21 @@ def _intact_finished(results: ResultsDir, order: list) -> tuple[set, bool]:
     return intact, damaged or intact != listed
 
 
+def _tell_loggers(hooks, results: ResultsDir, runs: list, stage: str) -> None:
+    """The hooks of every finished run of a batch, read back from its parts."""
+    import pandas as pd
+
+    for t, r in runs:
+        for hook, what in (("evaluation_finished", "evaluations"),
+                           ("window_finished", "windows"), ("migration", "migrations")):
+            if hooks.wants(hook):
+                for rec in pd.read_parquet(results.part(t, r, what)).to_dict("records"):
+                    hooks.call(hook, rec)
+        hooks.call("run_finished", {"treatment": t, "replicate": r, "stage": stage})
+
+
 def _run_stage(st: _Stage, summary: RunSummary, workers: int, scheduler, quiet: bool,
-               ckpt: float, batch_size: int | None, stop: StopFlag) -> None:
+               ckpt: float, batch_size: int | None, stop: StopFlag, hooks=None) -> None:
     exp, results = st.exp, st.results
     check_populations(exp, st.prepared_root)  # a clear error now, not in a worker later
     runs = plan_runs(exp, st.stage)
@@ -280,6 +299,8 @@ def _run_stage(st: _Stage, summary: RunSummary, workers: int, scheduler, quiet: 
         results.combine(kept)
         results.write_manifest(exp.name, kept, len(order))
         results.checkpoint(batch.batch_id).unlink(missing_ok=True)
+        if hooks:
+            _tell_loggers(hooks, results, [o for o in order if o in set(new)], st.stage)
         summary.finished += len(new)
         summary.ran_now += len(new)
         summary.robot_ticks += len(new) * exp.ticks * n_robots
