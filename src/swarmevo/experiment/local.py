@@ -126,9 +126,60 @@ def _pool_job(job: dict) -> tuple[str, bool]:
             os._exit(0)  # nobody is left to take the result
 
 
+SPAWN_GUARD_HINT = ("worker processes are started with spawn, which imports the main script "
+                    "again in each of them: put the code that starts the run under "
+                    "`if __name__ == \"__main__\":` (or pass workers=1)")
+
+
+def _has_main_guard(source: str) -> bool:
+    import ast
+
+    try:
+        tree = ast.parse(source)
+    except (SyntaxError, ValueError):
+        return True  # cannot tell: let spawn say so
+    for node in tree.body:
+        if isinstance(node, ast.If) and isinstance(node.test, ast.Compare):
+            names = [node.test.left, *node.test.comparators]
+            if any(isinstance(n, ast.Name) and n.id == "__name__" for n in names) and \
+                    any(isinstance(n, ast.Constant) and n.value == "__main__" for n in names):
+                return True
+    return False
+
+
+def check_spawn_guard() -> None:
+    """A clear error where spawned workers would fail (docs/design.md "Workers").
+
+    In a worker being started (the main script imported again as
+    ``__mp_main__``) starting a run means the script has no guard; in the
+    parent, a main script whose top level has no ``if __name__ == "__main__":``
+    would start the run again in every worker. A notebook or ``python -c``
+    has no main file and needs no guard.
+    """
+    import sys
+
+    from swarmevo.errors import UsageError
+
+    main = sys.modules.get("__main__")
+    if mp.parent_process() is not None and getattr(main, "__name__", "") == "__mp_main__":
+        raise UsageError(f"a worker process started a run: {SPAWN_GUARD_HINT}")
+    path = getattr(main, "__file__", None)
+    if not path or not str(path).endswith(".py") or getattr(main, "__spec__", None) is not None:
+        return  # no script (notebook, -c) or a module run with -m (its own guard)
+    try:
+        source = Path(path).read_text("utf-8")
+    except (OSError, UnicodeDecodeError):
+        return
+    if not _has_main_guard(source):
+        raise UsageError(f"{Path(path).name} has no `if __name__ == \"__main__\":`; "
+                         f"{SPAWN_GUARD_HINT}")
+
+
 def execute_pool(jobs: list[dict], workers: int, stop: StopFlag, on_done: DoneFn,
                  progress: ProgressFn | None) -> None:
-    """Run the jobs on ``workers`` spawned processes, sharing the cores between them."""
+    """Run the jobs on ``workers`` spawned processes, sharing the cores between them
+    (:func:`check_spawn_guard` first)."""
+    check_spawn_guard()
     ctx = mp.get_context("spawn")
     stop_event, q = ctx.Event(), ctx.Queue()
     n = max(1, min(workers, len(jobs)))
