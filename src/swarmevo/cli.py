@@ -123,11 +123,15 @@ def list_cmd() -> None:
     typer.echo(f"built-in sweeps (swarmevo sweep NAME): {', '.join(builtin_sweeps())}")
 
 
+PAPER = "paper"
+PAPER_STAGES = ("prepare", "structural", "incremental")
+
+
 @app.command()
 @usage_guard
 def run(
-    experiment: Annotated[str, typer.Argument(help="built-in experiment name or TOML file")],
-    out: Annotated[Path | None, typer.Option(help="results folder (default runs/NAME)")] = None,
+    experiment: Annotated[str, typer.Argument(help="built-in experiment name or TOML file; paper: prepare, structural and incremental in one command")],
+    out: Annotated[Path | None, typer.Option(help="results folder (default runs/NAME; paper: the folder of its three, default runs)")] = None,
     replicates: Annotated[int | None, typer.Option(min=1, help="replicates per treatment")] = None,
     scale: Annotated[float | None, typer.Option(min=0.0, help="shrink run lengths, schedule times and windows by F")] = None,
     workers: Annotated[int | None, typer.Option(min=1, help="local worker processes (default: all cores)")] = None,
@@ -139,11 +143,34 @@ def run(
     defaults: Annotated[str | None, typer.Option(help="preset of defaults: v2 (current) or v1 (reproduces the first release)")] = None,
     batch_size: Annotated[int | None, typer.Option(min=1, help="runs per compiled batch (fixed when the folder is first used; small batches finish runs sooner)")] = None,
 ) -> None:
-    """Run (or resume) an experiment; results go to --out."""
+    """Run (or resume) an experiment; results go to --out. `paper`: the whole paper
+    (prepare, structural, incremental) into OUT/prepare, OUT/structural, OUT/incremental."""
     from swarmevo.experiment.registry import load_experiment
     from swarmevo.experiment.runner import dry_run as estimate
     from swarmevo.experiment.runner import run_experiment
 
+    if experiment == PAPER and not Path(experiment).exists():
+        root = out if out is not None else Path("runs")
+        prepared = (root / "prepare").resolve()
+        for name in PAPER_STAGES:  # each stage resumes like its own `swarmevo run NAME`
+            config = load_experiment(name, scale=scale, replicates=replicates, seed=seed,
+                                     defaults=defaults)
+            if config.needs_prepared():
+                config = config.model_copy(update={"prepared_dir": str(prepared)})
+            if dry_run:
+                result = estimate(config, workers=workers)
+                typer.echo(result if isinstance(result, str) else json.dumps(result, indent=2))
+                continue
+            summary = run_experiment(config, root / name, workers=workers,
+                                     scheduler=scheduler, quiet=quiet,
+                                     checkpoint_seconds=checkpoint_seconds,
+                                     batch_size=batch_size)
+            if not quiet and summary is not None:
+                typer.echo(str(summary))
+        if not dry_run and not quiet:
+            typer.echo(f"the paper: `swarmevo report {root / 'structural'}` and "
+                       f"`swarmevo report {root / 'incremental'}` write its figures")
+        return
     config = load_experiment(experiment, scale=scale, replicates=replicates, seed=seed,
                              defaults=defaults)
     if dry_run:

@@ -178,7 +178,7 @@ def estimate(config: Experiment, workers: int | None = None, measure_speed: bool
                        "robot_ticks": runs * exp.ticks * n_robots,
                        "evaluations": runs * n_robots * (exp.ticks // exp.ea.evaluation_ticks)})
     out = {"name": config.name, "scale": config.scale, "workers": workers,
-           "cores": os.cpu_count(), "stages": stages,
+           "cores": os.cpu_count(), "stages": stages, "missing": _missing_preparation(config),
            "runs": sum(s["runs"] for s in stages),
            "arena_ticks": sum(s["arena_ticks"] for s in stages),
            "robot_ticks": sum(s["robot_ticks"] for s in stages)}
@@ -191,6 +191,22 @@ def estimate(config: Experiment, workers: int | None = None, measure_speed: bool
             s["expected_seconds"] = busiest * exp.ticks * n_robots / per_run
         out["expected_seconds"] = sum(s["expected_seconds"] for s in stages)
     return out
+
+
+def _missing_preparation(config: Experiment) -> str | None:
+    """The stage a run would refuse to start without (prepared populations not made
+    yet), as the run's own error says it; None when nothing is missing."""
+    from swarmevo.errors import MissingPreparedError
+    from swarmevo.experiment.populations import check_prepared
+
+    if config.preparation is not None or not config.needs_prepared():
+        return None
+    networks = {t.network for t in config.treatments if t.population.startswith("prepared:")}
+    try:
+        check_prepared(Path(config.prepared_dir), networks, config.scale, False)
+    except MissingPreparedError as err:
+        return str(err)
+    return None
 
 
 def format_estimate(est: dict) -> str:
@@ -215,6 +231,8 @@ def format_estimate(est: dict) -> str:
             f"process ({m['threads']} thread(s)){together}: a batch of {m['batch_arenas']} "
             f"arenas for {m['ticks']:,} ticks in {m['seconds']:.1f} s, evolution included; "
             f"in all {fmt_rate(m['robot_ticks_per_s'])} robot-ticks/s")
+    if est.get("missing"):
+        lines.append(f"missing stage, not counted above: {est['missing']}")
     return "\n".join(lines)
 
 
