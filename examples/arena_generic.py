@@ -38,9 +38,9 @@ MODE = "red_shining"
 
 
 def generic(seed: int, evaluations: int) -> tuple[pd.DataFrame, float]:
+    from swarmevo.algorithms.island import IslandParams
     from swarmevo.arena.schedule import Change
     from swarmevo.envs import parallel_env
-    from swarmevo.algorithms.island import IslandParams
     from swarmevo.envs.online import arena_encounter, evolve
 
     def make():

@@ -18,7 +18,9 @@ bounds); the five motor outputs in [-1, 1] are scaled to the action box
 The baseline is random controllers at the same budget: every evaluation every
 agent runs a fresh random network drawn as evolution's initial ones are
 (swarmevo.envs.online.random_controllers). The script writes the learning curve to
-``docs/online-simple-spread.png`` and prints a Markdown table (the README's).
+``--figure`` (default: ``online-simple-spread.png`` in the system's temporary
+folder, never into the repository; the README's figure is made with
+``--figure docs/online-simple-spread.png``) and prints a Markdown table (the README's).
 A reference line shows agents that never move (all actions 0.5): on this task
 standing still is a strong policy that random networks, and within this budget
 evolution too, do not reach.
@@ -28,6 +30,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import tempfile
 import time
 from pathlib import Path
 
@@ -35,8 +38,6 @@ import numpy as np
 
 from swarmevo.algorithms.island import IslandParams
 from swarmevo.envs.online import evolve, random_controllers
-
-ROOT = Path(__file__).resolve().parents[1]
 
 
 def make_env():
@@ -78,7 +79,8 @@ def main() -> None:
     ap.add_argument("--evaluation-steps", type=int, default=50)
     ap.add_argument("--block", type=int, default=50, help="evaluations per table row")
     ap.add_argument("--smooth", type=int, default=25, help="running mean of the figure")
-    ap.add_argument("--figure", type=Path, default=ROOT / "docs" / "online-simple-spread.png")
+    ap.add_argument("--figure", type=Path,
+                    default=Path(tempfile.gettempdir()) / "online-simple-spread.png")
     ap.add_argument("--json", type=Path, default=None, help="also write the curves here")
     args = ap.parse_args()
 
