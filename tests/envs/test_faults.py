@@ -108,3 +108,45 @@ def test_a_local_module_is_found_from_the_working_directory_and_a_missing_one_sa
                   "--evaluations", "2", "--seed", "0", "--out", str(tmp_path / "o2"),
                   cwd=tmp_path)
     assert result.returncode == 2 and "working directory" in result.stderr, result.stderr
+
+
+# ------------------------------------------------------------------ property tests
+
+from hypothesis import given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+_values = st.one_of(
+    st.none(), st.booleans(), st.integers(-10**30, 10**30), st.floats(allow_nan=True),
+    st.text(max_size=5), st.binary(max_size=5), st.dictionaries(st.text(max_size=2), st.integers()),
+    st.lists(st.floats(allow_nan=True, width=32), max_size=4),
+    st.lists(st.lists(st.integers(-3, 3), max_size=2), max_size=3))
+
+
+@settings(max_examples=300, deadline=None)
+@given(_values)
+def test_any_reward_is_a_finite_float_or_an_env_fault(value):
+    from swarmevo.envs.faults import check_reward
+
+    try:
+        r = check_reward("step()", "a", value)
+    except EnvFault as err:
+        assert "\n" not in str(err) and "env fault in step() (agent 'a')" in str(err)
+    else:
+        assert isinstance(r, float) and np.isfinite(r)
+
+
+@settings(max_examples=300, deadline=None)
+@given(_values)
+def test_any_observation_is_in_its_space_or_an_env_fault(value):
+    from gymnasium import spaces
+
+    from swarmevo.envs.faults import check_observation
+
+    space = spaces.Box(-1.0, 1.0, (2,), np.float32)
+    try:
+        x = check_observation("reset()", "a", value, space)
+    except EnvFault as err:
+        assert "\n" not in str(err) and "env fault in reset() (agent 'a')" in str(err)
+    else:
+        assert x.shape == (2,) and not np.isnan(x.astype(float)).any()
+        assert space.contains(np.asarray(x, np.float32))

@@ -1,8 +1,20 @@
-"""Online evolution on any PettingZoo task: one island per agent (docs/spec.md §2, §3).
+"""Online evolution on any PettingZoo or Gymnasium task: one island per agent (docs/spec.md §2, §3).
 
 ``evolve(env_fn, evaluation_steps=..., evaluations=..., seed=...)`` runs the
-paper's algorithm on any PettingZoo ``ParallelEnv`` whose agents all have the
-same ``Box`` observation space and the same ``Box`` action space:
+paper's algorithm on any PettingZoo ``ParallelEnv`` (or a Gymnasium ``Env``:
+one agent, :class:`~swarmevo.envs.adapters.SingleAgent`) with ``Box``
+observation and action spaces:
+
+- **groups**: agents with the same observation and action spaces are a group;
+  a group's networks share a neuron layout, and a pair of agents of different
+  groups never migrates (their genomes fit different layouts). One group when
+  all agents share their spaces (padding every agent to the largest space, as
+  SuperSuit does, is the choice we did not make: it feeds networks inputs that
+  mean nothing);
+- **faults**: every call into the env is checked (:mod:`swarmevo.envs.faults`):
+  a fault is one line naming the call and the agent; no NaN reaches a network
+  or the env; spaces of more than ``MAX_INPUTS`` observations (without a
+  ``transform``) or ``MAX_OUTPUTS`` actions are refused;
 
 - every agent is a robot with its own :class:`~swarmevo.algorithms.island.Island`; the
   neuron layout comes from the spaces (inputs = observation size, outputs =
@@ -59,7 +71,10 @@ resets included) at which the evaluation began.
 
 :func:`random_controllers` runs the same loop with a fresh random genome
 (docs/spec.md §1.5, initial genomes) for every evaluation and no
-evolution: the baseline at the same budget.
+evolution; :func:`frozen_population` cycles through the initial population
+``evolve`` starts from with the same seed, never changing it: the two
+baselines at the same budget. Hooks (:mod:`swarmevo.experiment.loggers`) see
+every evaluation, period, migration and the run's end.
 """
 
 from __future__ import annotations
