@@ -313,7 +313,7 @@ class _NotParallel:
 
 @pytest.mark.parametrize(("env", "words"), [
     (_Discrete, "Discrete"), (_Mismatched, "env fault in reset() (agent 'agent_1')"),
-    (_NotParallel, "not a PettingZoo ParallelEnv")])
+    (_NotParallel, "neither a PettingZoo ParallelEnv nor a Gymnasium Env")])
 def test_envs_that_cannot_be_evolved_get_one_clear_error(env, words):
     with pytest.raises(UsageError) as info:
         evolve(env, evaluation_steps=5, evaluations=2, seed=0)
@@ -376,7 +376,7 @@ def test_cli_evolve_writes_the_evaluations_and_the_populations(tmp_path):
     (["--env", "no_such_module_xyz:make"], "cannot import module"),
     (["--env", "test_online"], "MODULE:NAME"),
     (["--env", "test_online:nothing_here"], "has no attribute"),
-    (["--env", "test_online:_NotParallel"], "not a PettingZoo ParallelEnv"),
+    (["--env", "test_online:_NotParallel"], "neither a PettingZoo ParallelEnv nor a Gymnasium Env"),
     (["--env", "test_online:_Discrete"], "Discrete"),
     (["--env", "test_online:_Mismatched"], "env fault in reset() (agent 'agent_1')"),
     (["--env", "test_online:Target", "--kwargs", "{oops"], "--kwargs"),

@@ -36,7 +36,7 @@ from pathlib import Path
 from typing import Any
 
 from swarmevo.algorithms.island import IslandParams
-from swarmevo.envs.faults import call_env
+from swarmevo.envs.faults import EnvFault, call_env, check_observation, check_reset
 from swarmevo.envs.online import (
     MODES,
     _check_int,
@@ -229,6 +229,12 @@ def evolve_experiment(env: str, out: str | Path, *, evaluation_steps: int, evalu
     probe = as_parallel_env(make())
     try:
         agents, groups = check_env(probe)
+        first = check_reset(call_env("reset()", probe.reset, seed=seed))
+        for a, o in first.items():
+            if a not in agents:
+                raise EnvFault(f"env fault in reset(): an observation for {a!r}, which is "
+                               "not in possible_agents")
+            check_observation("reset()", a, o, probe.observation_space(a))
     finally:
         close = getattr(probe, "close", None)
         if close is not None:
