@@ -21,5 +21,6 @@ def test_the_notebook_script_runs_an_island_and_a_small_arena_experiment(tmp_pat
     assert "4/4 runs finished" in result.stdout
     report = tmp_path / "nb" / "small" / "report"
     assert (report / "report.md").is_file() and (report / "performance.png").is_file()
-    assert len(list((tmp_path / "nb" / "logs").glob("*.csv"))) == 4
+    logs = tmp_path / "nb" / "logs"
+    assert (logs / "windows.csv").is_file() and (logs / "runs.csv").is_file()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["nb"]  # nothing elsewhere
