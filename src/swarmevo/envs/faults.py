@@ -63,7 +63,10 @@ def _kind(value: Any) -> str:
 
 
 def check_observation(call: str, agent: Any, value: Any, space: Any) -> np.ndarray:
-    """``value`` as an array of ``space``'s shape, or an :class:`EnvFault`."""
+    """``value`` as an array of ``space``'s shape, or an :class:`EnvFault`.
+
+    The space's own ``contains`` decides (NaN is never contained); when it says
+    no, the message says why (shape, NaN, bounds)."""
     where = _where(call, agent)
     if value is None or isinstance(value, (str, bytes, dict)):
         raise EnvFault(f"{where}: the observation is {_kind(value)}, not an array")
@@ -73,24 +76,30 @@ def check_observation(call: str, agent: Any, value: Any, space: Any) -> np.ndarr
         raise EnvFault(f"{where}: the observation is not an array ({_text(err)})") from None
     if x.dtype.kind not in "biuf":
         raise EnvFault(f"{where}: the observation has dtype {x.dtype}, not numbers")
+    try:
+        if x.dtype == space.dtype:
+            inside = bool(space.contains(x))
+        else:
+            with np.errstate(over="ignore", invalid="ignore"):  # too large: inf, not inside
+                inside = bool(space.contains(np.asarray(x, dtype=space.dtype)))
+    except (ValueError, TypeError, OverflowError):
+        inside = False
+    if inside:
+        return x
     if x.shape != tuple(space.shape):
         raise EnvFault(f"{where}: the observation has shape {x.shape}, its space "
                        f"{tuple(space.shape)}")
     if x.dtype.kind == "f" and np.isnan(x).any():
         raise EnvFault(f"{where}: the observation holds NaN at index "
                        f"{int(np.flatnonzero(np.isnan(x.reshape(-1)))[0])}")
-    try:
-        inside = bool(space.contains(np.asarray(x, dtype=space.dtype)))
-    except (ValueError, TypeError, OverflowError):
-        inside = False
-    if not inside:
-        raise EnvFault(f"{where}: the observation is outside its space {space} "
-                       f"(min {float(np.min(x)):.6g}, max {float(np.max(x)):.6g})")
-    return x
+    raise EnvFault(f"{where}: the observation is outside its space {space} "
+                   f"(min {float(np.min(x)):.6g}, max {float(np.max(x)):.6g})")
 
 
 def check_reward(call: str, agent: Any, value: Any) -> float:
     """A finite real reward as a float, or an :class:`EnvFault`."""
+    if type(value) is float and value - value == 0.0:  # the common case: finite float
+        return value
     if isinstance(value, np.ndarray) and value.shape == ():
         value = value[()]
     if not isinstance(value, numbers.Real):
