@@ -35,6 +35,9 @@ app = typer.Typer(
 USAGE_EXIT = 2
 BUG_EXIT = 1
 
+# Commands that write checkpoints a rerun resumes from.
+_CHECKPOINTING = frozenset({"run", "sweep", "evolve", "robot", "swarm"})
+
 def _usage_errors() -> tuple[type[BaseException], ...]:
     """Exception types that mean 'the input is at fault': :class:`UsageError`
     (config, output-folder, viz and online errors subclass it) and
@@ -63,9 +66,16 @@ def usage_guard(func: Callable[..., Any]) -> Callable[..., Any]:
             return func(*args, **kwargs)
         except typer.Exit:
             raise
-        except KeyboardInterrupt:
-            typer.echo("interrupted; checkpoints are kept, run the same command to resume",
-                       err=True)
+        except KeyboardInterrupt as exc:
+            from swarmevo.errors import ExperimentInterrupted
+
+            if isinstance(exc, ExperimentInterrupted):  # a clean stop: it says what is kept
+                typer.echo(f"swarmevo: {_first_line(exc)}", err=True)
+            elif func.__name__ in _CHECKPOINTING:
+                typer.echo("interrupted at once; what the last checkpoints hold is kept, run "
+                           "the same command to resume", err=True)
+            else:
+                typer.echo("interrupted", err=True)
             raise typer.Exit(130) from None
         except Exception as exc:
             if os.environ.get("SWARMEVO_DEBUG"):  # developers: the whole traceback
@@ -110,11 +120,15 @@ def list_cmd() -> None:
     typer.echo(f"built-in sweeps (swarmevo sweep NAME): {', '.join(builtin_sweeps())}")
 
 
+PAPER = "paper"
+PAPER_STAGES = ("prepare", "structural", "incremental")
+
+
 @app.command()
 @usage_guard
 def run(
-    experiment: Annotated[str, typer.Argument(help="built-in experiment name or TOML file")],
-    out: Annotated[Path | None, typer.Option(help="results folder (default runs/NAME)")] = None,
+    experiment: Annotated[str, typer.Argument(help="built-in experiment name or TOML file; paper: prepare, structural and incremental in one command")],
+    out: Annotated[Path | None, typer.Option(help="results folder (default runs/NAME; paper: the folder of its three, default runs)")] = None,
     replicates: Annotated[int | None, typer.Option(min=1, help="replicates per treatment")] = None,
     scale: Annotated[float | None, typer.Option(min=0.0, help="shrink run lengths, schedule times and windows by F")] = None,
     workers: Annotated[int | None, typer.Option(min=1, help="local worker processes (default: all cores)")] = None,
@@ -126,11 +140,34 @@ def run(
     defaults: Annotated[str | None, typer.Option(help="preset of defaults: v2 (current) or v1 (reproduces the first release)")] = None,
     batch_size: Annotated[int | None, typer.Option(min=1, help="runs per compiled batch (fixed when the folder is first used; small batches finish runs sooner)")] = None,
 ) -> None:
-    """Run (or resume) an experiment; results go to --out."""
+    """Run (or resume) an experiment; results go to --out. `paper`: the whole paper
+    (prepare, structural, incremental) into OUT/prepare, OUT/structural, OUT/incremental."""
     from swarmevo.experiment.registry import load_experiment
     from swarmevo.experiment.runner import dry_run as estimate
     from swarmevo.experiment.runner import run_experiment
 
+    if experiment == PAPER and not Path(experiment).exists():
+        root = out if out is not None else Path("runs")
+        prepared = (root / "prepare").resolve()
+        for name in PAPER_STAGES:  # each stage resumes like its own `swarmevo run NAME`
+            config = load_experiment(name, scale=scale, replicates=replicates, seed=seed,
+                                     defaults=defaults)
+            if config.needs_prepared():
+                config = config.model_copy(update={"prepared_dir": str(prepared)})
+            if dry_run:
+                result = estimate(config, workers=workers)
+                typer.echo(result if isinstance(result, str) else json.dumps(result, indent=2))
+                continue
+            summary = run_experiment(config, root / name, workers=workers,
+                                     scheduler=scheduler, quiet=quiet,
+                                     checkpoint_seconds=checkpoint_seconds,
+                                     batch_size=batch_size)
+            if not quiet and summary is not None:
+                typer.echo(str(summary))
+        if not dry_run and not quiet:
+            typer.echo(f"the paper: `swarmevo report {root / 'structural'}` and "
+                       f"`swarmevo report {root / 'incremental'}` write its figures")
+        return
     config = load_experiment(experiment, scale=scale, replicates=replicates, seed=seed,
                              defaults=defaults)
     if dry_run:
@@ -183,18 +220,23 @@ def sweep(
 @app.command()
 @usage_guard
 def report(
-    results: Annotated[Path, typer.Argument(help="results folder written by `swarmevo run` (or a sweep folder of `swarmevo sweep`)")],
+    results: Annotated[Path, typer.Argument(help="results folder written by `swarmevo run` (or a sweep folder of `swarmevo sweep`, or an `swarmevo evolve` folder)")],
     format: Annotated[str, typer.Option("--format", help="picture formats, comma separated (png,svg,pdf)")] = "png,svg",
     out: Annotated[Path | None, typer.Option(help="report folder (default RESULTS/report)")] = None,
 ) -> None:
     """Make the paper's figures and statistics from a results folder."""
     from swarmevo.analysis.report import make_report
     from swarmevo.analysis.sweep import is_sweep, make_sweep_report
+    from swarmevo.envs.folder import is_evolve_folder
 
     formats = tuple(f.strip().lower() for f in format.split(",") if f.strip())
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        if is_sweep(results):  # a sweep folder: the robustness table
+        if is_evolve_folder(results):  # curves against the baselines
+            from swarmevo.analysis.evolve import make_evolve_report
+
+            folder = make_evolve_report(results, formats=formats, out_dir=out)
+        elif is_sweep(results):  # a sweep folder: the robustness table
             folder = make_sweep_report(results, formats=formats, out_dir=out)
         else:
             folder = make_report(results, formats=formats, out_dir=out)
@@ -334,12 +376,16 @@ def view(
 @app.command()
 @usage_guard
 def evolve(
-    env: Annotated[str, typer.Option(help="MODULE:FACTORY making a PettingZoo ParallelEnv with Box spaces")],
+    env: Annotated[str, typer.Option(help="MODULE:FACTORY (or file.py:FACTORY) making a PettingZoo ParallelEnv or a Gymnasium Env with Box spaces; a module in the working directory is found")],
     evaluation_steps: Annotated[int, typer.Option(min=1, help="env steps per evaluation period")],
-    evaluations: Annotated[int, typer.Option(min=1, help="evaluation periods to run")],
-    seed: Annotated[int, typer.Option(min=0, help="seed of everything (genomes, islands, env resets)")],
-    out: Annotated[Path, typer.Option(help="folder for evaluations.parquet, populations.json, settings.json")],
+    evaluations: Annotated[int, typer.Option(min=1, help="evaluation periods per run")],
+    seed: Annotated[int, typer.Option(min=0, help="seed of replicate 0 (replicate r: SEED + r)")],
+    out: Annotated[Path, typer.Option(help="results folder (the same command resumes it)")],
+    replicates: Annotated[int, typer.Option(min=1, help="replicates of every arm")] = 1,
+    arms: Annotated[str, typer.Option(help="arms to run, comma separated: evolution and the baselines random, frozen")] = "evolution,random,frozen",
     kwargs: Annotated[str | None, typer.Option(help="JSON object of keyword arguments for FACTORY")] = None,
+    copies: Annotated[int, typer.Option(min=1, help="a Gymnasium env: this many copies, an island each, migrating between them")] = 1,
+    meet_every: Annotated[int | None, typer.Option(min=1, help="with --copies: steps between random pairings of the copies (default: one period)")] = None,
     mu: Annotated[int, typer.Option(min=1, help="population size of each island")] = 10,
     network: Annotated[str, typer.Option(help="network type of random genomes: H or P")] = "H",
     hidden: Annotated[int, typer.Option(min=0, help="hidden neurons of random H genomes")] = 5,
@@ -348,21 +394,25 @@ def evolve(
     encounter: Annotated[str | None, typer.Option(help="MODULE:FUNCTION(env, infos) -> agent pairs that may migrate")] = None,
     grace: Annotated[int | None, typer.Option(min=0, help="steps after a migration before the next (default: one period)")] = None,
     initial_score: Annotated[float | None, typer.Option(help="score of unevaluated initial members (default: evaluate each once)")] = None,
+    checkpoint_seconds: Annotated[float | None, typer.Option(min=1.0, help="seconds of work between checkpoints (default 60)")] = None,
+    log: Annotated[list[str] | None, typer.Option(help="built-in logger: stdout (a line per period) or csv (OUT/logs/*.csv); repeatable")] = None,
     quiet: Annotated[bool, typer.Option("--quiet", help="no progress display")] = False,
 ) -> None:
-    """Online evolution on any PettingZoo ParallelEnv: one island per agent."""
+    """Online evolution on any PettingZoo or Gymnasium env, replicated, against two baselines; resumable."""
     from swarmevo.algorithms.island import IslandParams
-    from swarmevo.envs.online import evolve_to_folder
+    from swarmevo.envs.folder import evolve_experiment
     from swarmevo.genome import MutationParams
 
     if network not in ("H", "P"):
         raise UsageError(f"--network must be H or P, got {network!r}")
     params = IslandParams(mu=mu, recombination=recombination,
                           mutation=MutationParams(network=network, structural=structural))
-    summary = evolve_to_folder(env, out, evaluation_steps=evaluation_steps,
-                               evaluations=evaluations, seed=seed, kwargs=kwargs, params=params,
-                               hidden=hidden, encounter=encounter, grace=grace,
-                               initial_score=initial_score, quiet=quiet)
+    summary = evolve_experiment(
+        env, out, evaluation_steps=evaluation_steps, evaluations=evaluations, seed=seed,
+        replicates=replicates, kwargs=kwargs, params=params, hidden=hidden,
+        encounter=encounter, grace=grace, initial_score=initial_score, copies=copies,
+        meet_every=meet_every, arms=tuple(a.strip() for a in arms.split(",") if a.strip()),
+        checkpoint_seconds=checkpoint_seconds, log=tuple(log or ()), quiet=quiet)
     if not quiet:
         typer.echo(json.dumps(summary))
 
