@@ -3,6 +3,7 @@
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -171,3 +172,21 @@ def test_no_import_cycles_among(group):
 
     for m in group:
         walk(m, [])
+
+
+def test_the_kernel_cache_is_keyed_by_the_compiled_code_only(tmp_path, monkeypatch):
+    """An edit to the compiled packages starts a fresh kernel cache; an edit to a
+    module that compiles nothing (the command line) keeps it."""
+    import shutil
+
+    from swarmevo import _jit
+
+    copy = tmp_path / "swarmevo"
+    shutil.copytree(Path(_jit.__file__).parent, copy,
+                    ignore=shutil.ignore_patterns("__pycache__"))
+    monkeypatch.setattr(_jit, "_ROOT", copy)
+    before = _jit.cache_dir()
+    (copy / "cli.py").write_text((copy / "cli.py").read_text() + "\n# a comment\n")
+    assert _jit.cache_dir() == before
+    (copy / "genome" / "keys.py").write_text((copy / "genome" / "keys.py").read_text() + "\n#\n")
+    assert _jit.cache_dir() != before

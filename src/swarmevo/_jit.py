@@ -32,24 +32,32 @@ from numba import njit
 __all__ = ["U", "cache_dir", "kernel", "njit"]
 
 _ROOT = Path(__file__).resolve().parent
+#: the packages whose code (constants included) is compiled, and this module
+_COMPILED = frozenset({"genome", "network", "arena", "_jit.py"})
 
 
 def cache_dir() -> Path:
-    """Where our compiled kernels are cached: a folder keyed by a hash of this
-    package's source.
+    """Where our compiled kernels are cached: a folder keyed by a hash of the
+    source of every module that compiles code.
 
     Numba checks only the timestamp of the file that defines a cached
     function, not of the files its callees live in, so an edit to (say) the
     vision sensor would leave the cached arena kernel running the old code.
-    Keying the cache by the package's source makes any edit start a fresh
-    cache. Hashing the source files takes about a millisecond.
+    Keying the cache by the source of the compiled packages (genome,
+    network, arena: their constants are compiled in too) and of every other
+    module that uses Numba makes any edit there start a fresh cache, and an
+    edit anywhere else (the command line, the reports) keep it. Hashing those
+    files takes about a millisecond.
     """
     from swarmevo import __version__
 
     digest = hashlib.sha256(__version__.encode())
     for path in sorted(_ROOT.rglob("*.py")):
-        digest.update(path.relative_to(_ROOT).as_posix().encode())
-        digest.update(path.read_bytes())
+        text = path.read_bytes()
+        part = path.relative_to(_ROOT).parts[0]
+        if part in _COMPILED or b"numba" in text or b"swarmevo._jit" in text:
+            digest.update(path.relative_to(_ROOT).as_posix().encode())
+            digest.update(text)
     base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
     return base / "swarmevo" / f"numba-{digest.hexdigest()[:16]}"
 

@@ -600,11 +600,30 @@ def keys(
 
 
 def main() -> None:
-    """Entry point of the ``swarmevo`` script."""
+    """Entry point of the ``swarmevo`` script. A command line click cannot parse
+    (an unknown option, ``--seed 1e23``) is one line and exit 2, like every other
+    usage error; ``--help`` and a bare ``swarmevo`` still print the help."""
+    try:  # typer >= 0.24 carries its own click; older ones use click's
+        from typer._click import exceptions as cx
+    except ImportError:
+        from click import exceptions as cx
+
+    command = typer.main.get_command(app)
     try:
-        app()
-    except SystemExit as exc:  # typer/click usage errors already use exit code 2
-        sys.exit(exc.code)
+        code = command.main(standalone_mode=False)
+    except cx.NoArgsIsHelpError as exc:  # a bare command: its help
+        typer.echo(exc.ctx.get_help() if exc.ctx else str(exc), err=True)
+        sys.exit(USAGE_EXIT)
+    except cx.UsageError as exc:
+        where = f"{exc.ctx.command_path}: " if exc.ctx else ""
+        message = exc.format_message().strip().splitlines() or [type(exc).__name__]
+        typer.echo(f"swarmevo: error: {where}{message[0]}", err=True)
+        sys.exit(USAGE_EXIT)
+    except cx.Abort:  # Ctrl-C at a prompt
+        sys.exit(130)
+    except (cx.Exit, typer.Exit) as exc:
+        sys.exit(getattr(exc, "exit_code", 0))
+    sys.exit(code if isinstance(code, int) else 0)
 
 
 if __name__ == "__main__":

@@ -75,6 +75,12 @@ def test_key_and_role_mistakes_are_one_line_errors(tmp_path, keys):
     with pytest.raises(ValueError, match="not a robot"):
         resolve_security(key=made["keys"]["server"], swarm=made["swarm"], insecure=False,
                          role="robot", addresses={})
+    # robot-0's key under robot-1's name: its key is listed, but not under that name
+    renamed = KeyPair.load(made["keys"]["robot-0"])
+    impostor = KeyPair("robot-1", renamed.public, renamed.secret).save(tmp_path / "r.key")
+    with pytest.raises(ValueError, match="calls itself 'robot-1'.*lists its key as 'robot-0'"):
+        resolve_security(key=impostor, swarm=made["swarm"], insecure=False, role="robot",
+                         addresses={})
     bad = tmp_path / "bad.key"
     bad.write_text('{"format": "swarmevo-key", "v": 1, "name": "x", "public": "a", "secret": "b"}')
     with pytest.raises(ValueError, match="not a CURVE key"):

@@ -314,4 +314,10 @@ def resolve_security(*, key: str | Path | None, swarm: str | Path | None, insecu
             raise SwarmError(f"{key} is not the server key listed in {swarm}")
     elif pair.public not in robots:
         raise SwarmError(f"{key} ({pair.name}) is not a robot of {swarm}")
+    elif members.robots.get(pair.name) != pair.public:
+        # the name a key file gives itself is what its logs and the server's say;
+        # it must be the name the swarm file lists that key under
+        listed = next(n for n, k in members.robots.items() if k == pair.public)
+        raise SwarmError(f"{key} calls itself {pair.name!r}, but {swarm} lists its key as "
+                         f"{listed!r}")
     return Security(pair, members.server, robots)
