@@ -1,8 +1,8 @@
 """How fast the batched tick could be with a free vision sensor (a developer's tool).
 
-Issue 12 asks for a batched tick at least 35 times VMAS ``discovery``. On a
-machine where CPU torch is fast, that bound can lie beyond what any exact
-vision sensor allows; this tool measures the bound instead of arguing it. It
+How far the batched tick can get ahead of VMAS ``discovery`` depends on vision: on a
+machine where CPU torch is fast, a ratio asked of the tick can lie beyond what any
+exact vision sensor allows; this tool measures the bound instead of arguing it. It
 copies the package it runs from (a checkout on ``PYTHONPATH``, else the installed
 one) to a temporary folder, replaces the vision call
 in ``swarmevo/arena/sensors.py`` by nine zeros (proximity, networks, motion,
