@@ -76,11 +76,12 @@ def test_the_same_bits_as_the_islands_for_the_paper():
 
 
 def test_robot_processes_refuse_odneat_with_one_line():
-    from swarmevo.distributed.api import island_params, starting_robot
+    from swarmevo.distributed.api import treatment_settings
+    from swarmevo.errors import UsageError
 
-    with pytest.raises(ValueError, match="--algorithm must be one of paper, mu1-online, "
+    with pytest.raises(UsageError, match="--algorithm must be one of paper, mu1-online, "
                                          "medea, monee, got 'odneat'"):
-        starting_robot("odneat", None, 0, island_params(), 0)
+        treatment_settings(EA, "odneat", "H", True, True)
 
 
 def test_the_registry_module_names_every_algorithm_once():

@@ -74,9 +74,9 @@ def test_a_round_trip_that_loses_the_generator_fails():
 class SerialReusingIsland(Island):
     """A member that enters takes the serial of the one it replaces."""
 
-    def _put(self, slot, genome, record):
+    def _put(self, slot, genome, record, desired=None):
         serial = self._serials[slot]
-        super()._put(slot, genome, record)
+        super()._put(slot, genome, record, desired)
         self._serials[slot] = serial
         self._next_serial -= 1
 

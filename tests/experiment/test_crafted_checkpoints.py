@@ -16,7 +16,7 @@ import sys
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, example, given, settings
+from hypothesis import HealthCheck, assume, example, given, settings
 from hypothesis import strategies as st
 
 from swarmevo.errors import UsageError
@@ -298,6 +298,11 @@ def test_fuzz_a_crafted_checkpoint_is_refused_or_changes_nothing(fuzzed, tmp_pat
     @example([(leaves[0], 0, 7)])  # rewritten as it was: it resumes
     @given(st.lists(_perturbation(leaves), min_size=1, max_size=2))
     def check(perturbations):
+        # a gene value inside what mutation can reach is a state the run could have
+        # produced: undetectable by design (docs/spec.md §5.6), so not drawn
+        assume(not any("genome" in p[0][0] and p[2] % 8 != 7
+                       and abs(HOSTILE_FLOATS[p[2] % len(HOSTILE_FLOATS)]) < 1e3
+                       for p in perturbations if p[0][1] in ("float", "array")))
         doc = read_checkpoint(s["ck"], s["fps"])  # the good one, untouched on disk
         for p in perturbations:
             _apply(doc, p)

@@ -498,6 +498,8 @@ def check_rows(tables: dict, spec, exp, algorithm: str, lim: Limits, n_robots: i
         raise _fail("result rows evaluations.recombinant: mEDEA/MONEE never recombine")
     _rows_within(sim[~np.isnan(sim)], 0.0, 1.0, "evaluations.mate_similarity")
     lin, mig = tables["lineage"], tables["migrations"]
+    # an odNEAT robot's internal population may grow to population_size (spec §3.9)
+    slots = exp.ea.odneat.population_size if algorithm == "odneat" else mu
     events = np.concatenate([_col(lin, "event"), _col(mig, "event")]).astype(np.int64)
     _exact(np.sort(events), np.arange(events.size, dtype=np.int64), "event numbers")
     nxt = np.asarray(next_serials, np.int64)
@@ -508,7 +510,7 @@ def check_rows(tables: dict, spec, exp, algorithm: str, lim: Limits, n_robots: i
         if any(t != spec.treatment for t in rows["treatment"]):
             raise _fail(f"result rows {name}.treatment are not the run's")
         _rows_within(_col(rows, "tick"), 0, tick - 1, f"{name}.tick")
-        _rows_within(_col(rows, "slot"), -1, max(mu, 1) - 1, f"{name}.slot")
+        _rows_within(_col(rows, "slot"), -1, max(slots, 1) - 1, f"{name}.slot")
         for ids in rows["hidden_ids"]:
             if len(ids) > MAX_NODES or any(not 0 <= i < id_space for i in ids):
                 raise _fail(f"result rows {name}.hidden_ids are not node ids")
