@@ -44,6 +44,8 @@ def _every_centre(rng, n, margin, config, box_gap, others, other_gap, self_gap):
     {}, {"n_stations": 30}, {"n_robots": 40, "n_stations": 20},
     {"start_outside_charge_range": False}, {"scale_to_robots": 64},
     {"n_robots": 60, "robot_start_clearance": 0.0, "station_min_spacing": 0.0},
+    {"scale_to_robots": 400},  # 300 boxes: hashed by cells too
+    {"scale_to_robots": 400, "station_clearance": 0.0, "robot_start_clearance": 0.0},
 ])
 def test_hashed_placement_is_the_placement_against_every_centre(monkeypatch, settings):
     config = ArenaConfig(**settings)

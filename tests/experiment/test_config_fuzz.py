@@ -57,12 +57,9 @@ def test_any_single_hostile_value_is_a_one_line_error_or_valid(case):
         assert text.startswith("fuzz.toml: ") and "\n" not in text and len(text) < 2000
     else:
         assert exp.n_runs >= 1 and exp.arena_ticks >= 1
-    # Placing a valid arena of more than 1,024 robots tests every station and robot
-    # candidate against every box (O(N x boxes), tens of seconds at 3,000 robots on
-    # a loaded machine): valid input, slow, not a hang; every other value is quick.
-    big = section == "arena" and key == "scale_to_robots" and isinstance(value, int) \
-        and not isinstance(value, bool) and value > 1024
-    assert time.monotonic() - t0 < (120 if big else 10)
+    # placement tests a candidate only against the boxes and centres near it, so
+    # even the largest valid arena (4,096 robots) is placed in well under a second
+    assert time.monotonic() - t0 < 10
 
 
 @pytest.mark.parametrize("toml", [

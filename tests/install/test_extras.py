@@ -83,8 +83,30 @@ def test_the_algorithms_import_without_extras(tmp_path):
     assert out.returncode == 0 and out.stdout.split() == ["ok", "True"], out.stderr
 
 
+# What the server and a robot process compile, in one process: the arena's observations
+# and step, a network's step. The robot timeouts below measure the protocol, so the
+# kernels are compiled first, one at a time, not by three processes at once (which on
+# a loaded machine with a cold cache can take longer than any such timeout).
+_WARM = textwrap.dedent("""
+    import numpy as np
+    from swarmevo.arena.batch import ArenaBatch
+    from swarmevo.arena.config import ArenaConfig
+    from swarmevo.genome import Genome
+    from swarmevo.network import Network
+
+    b = ArenaBatch(ArenaConfig(n_robots=2, migration_range=3.0, migration_grace=100), [1])
+    obs = b.observations()[0]
+    b.step_actions(np.zeros((1, 2, 2)))
+    net = Network(Genome.random(np.random.default_rng(0), "H", hidden=5))
+    net.step(obs[0])
+    print("warm")
+""")
+
+
 @pytest.mark.slow  # three processes, a short lockstep run
 def test_a_robot_process_runs_without_extras(tmp_path):
+    warm = _run(tmp_path, _WARM, timeout=1800)
+    assert warm.returncode == 0 and warm.stdout.split() == ["warm"], warm.stderr[-3000:]
     out = _run(tmp_path, textwrap.dedent(f"""
         from pathlib import Path
         from swarmevo.distributed.launcher import Swarm

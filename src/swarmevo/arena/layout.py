@@ -9,6 +9,7 @@ instead of looping.
 
 from __future__ import annotations
 
+import math
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -22,6 +23,8 @@ if TYPE_CHECKING:
 # draws up to ``config.placement_attempts`` candidates per item.
 _RESTARTS = 20
 _CANDIDATES_PER_DRAW = 64
+# above this many boxes placement hashes them by cells (:class:`_Boxes`)
+_HASHED_BOXES = 16
 
 
 class LayoutError(UsageError):
@@ -111,6 +114,9 @@ def _place_discs(
     # hash of cells of the largest gap), which decides exactly what testing every
     # centre would: a centre farther than a cell away keeps any gap.
     near = _Near(max(other_gap, self_gap))
+    # Many boxes (a large arena) are hashed too: the distance to every box per
+    # candidate made placement O(N x boxes), 44 s at 2,933 robots.
+    boxes = _Boxes(rects, box_gap) if len(rects) > _HASHED_BOXES else None
     for x, y in np.asarray(others, dtype=np.float64).reshape(-1, 2):
         near.add(float(x), float(y), other_gap)
     placed = np.empty((n, 2))
@@ -122,10 +128,13 @@ def _place_discs(
             tried += m
             cx = rng.uniform(lo_x, hi_x, m)
             cy = rng.uniform(lo_y, hi_y, m)
-            clear = _box_distance(cx, cy, rects) >= box_gap
-            for k in np.flatnonzero(clear):
+            if boxes is None:
+                candidates = np.flatnonzero(_box_distance(cx, cy, rects) >= box_gap)
+            else:  # tested lazily, in the same order: the first that keeps every gap
+                candidates = range(m)
+            for k in candidates:
                 x, y = float(cx[k]), float(cy[k])
-                if near.keeps_gaps(x, y):
+                if (boxes is None or boxes.clear(x, y)) and near.keeps_gaps(x, y):
                     placed[i] = (cx[k], cy[k])
                     near.add(x, y, self_gap)
                     found = True
@@ -133,6 +142,34 @@ def _place_discs(
         if not found:
             return None
     return placed
+
+
+class _Boxes:
+    """Boxes hashed by cells: each box is listed in every cell that its rectangle
+    grown by ``gap`` overlaps. A point closer than ``gap`` to a box lies in that
+    grown rectangle, so testing the boxes of the point's cell decides exactly what
+    :func:`_box_distance` over every box does, with the same arithmetic per box."""
+
+    def __init__(self, rects: np.ndarray, gap: float) -> None:
+        self.gap = gap
+        self.rects = [tuple(float(v) for v in r) for r in rects]
+        side = float(np.median(np.maximum(rects[:, 2] - rects[:, 0], rects[:, 3] - rects[:, 1])))
+        self.cell = max(side + 2.0 * gap, 1e-3)
+        self.cells: dict[tuple[int, int], list[int]] = {}
+        for b, (x0, y0, x1, y1) in enumerate(self.rects):
+            for i in range(int((x0 - gap) // self.cell), int((x1 + gap) // self.cell) + 1):
+                for j in range(int((y0 - gap) // self.cell), int((y1 + gap) // self.cell) + 1):
+                    self.cells.setdefault((i, j), []).append(b)
+
+    def clear(self, x: float, y: float) -> bool:
+        """The point is at least ``gap`` from every box."""
+        for b in self.cells.get((int(x // self.cell), int(y // self.cell)), ()):
+            x0, y0, x1, y1 = self.rects[b]
+            dx = max(max(x0 - x, 0.0), x - x1)
+            dy = max(max(y0 - y, 0.0), y - y1)
+            if not math.sqrt(dx * dx + dy * dy) >= self.gap:
+                return False
+        return True
 
 
 class _Near:
