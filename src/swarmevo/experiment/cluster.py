@@ -77,8 +77,9 @@ def cluster_threads(scheduler) -> int:
 
 def execute_dask(jobs: list[dict], scheduler, stop, on_done: Callable[[dict, bool], None],
                  progress: Callable[[str, int], None] | None = None,
-                 retries: int = 3) -> None:
-    """Submit every job, hand each result to ``on_done`` as it arrives."""
+                 retries: int = 3, idle: Callable[[], None] | None = None) -> None:
+    """Submit every job, hand each result to ``on_done`` as it arrives (``idle``
+    is called while none does)."""
     from distributed import Event, as_completed
 
     client, own = _client(scheduler)
@@ -98,6 +99,8 @@ def execute_dask(jobs: list[dict], scheduler, stop, on_done: Callable[[dict, boo
                 signalled = True
             batch = pending.next_batch(block=False)
             if not batch:
+                if idle is not None:
+                    idle()
                 time.sleep(0.25)
                 continue
             for fut in batch:

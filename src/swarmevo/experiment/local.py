@@ -176,9 +176,9 @@ def check_spawn_guard() -> None:
 
 
 def execute_pool(jobs: list[dict], workers: int, stop: StopFlag, on_done: DoneFn,
-                 progress: ProgressFn | None) -> None:
+                 progress: ProgressFn | None, idle: Callable[[], None] | None = None) -> None:
     """Run the jobs on ``workers`` spawned processes, sharing the cores between them
-    (:func:`check_spawn_guard` first)."""
+    (:func:`check_spawn_guard` first); ``idle`` is called between waits."""
     check_spawn_guard()
     ctx = mp.get_context("spawn")
     stop_event, q = ctx.Event(), ctx.Queue()
@@ -188,7 +188,7 @@ def execute_pool(jobs: list[dict], workers: int, stop: StopFlag, on_done: DoneFn
     pool = ProcessPoolExecutor(n, mp_context=ctx, initializer=_init_worker,
                                initargs=(stop_event, q, threads, os.getpid()))
     try:
-        _supervise(pool, jobs, by_id, stop, stop_event, q, on_done, progress)
+        _supervise(pool, jobs, by_id, stop, stop_event, q, on_done, progress, idle)
     except KeyboardInterrupt:
         # The second Ctrl-C: abort now. Killed workers lose only the work since
         # their last checkpoint, exactly like kill -9.
@@ -199,7 +199,7 @@ def execute_pool(jobs: list[dict], workers: int, stop: StopFlag, on_done: DoneFn
     pool.shutdown(wait=True)
 
 
-def _supervise(pool, jobs, by_id, stop, stop_event, q, on_done, progress) -> None:
+def _supervise(pool, jobs, by_id, stop, stop_event, q, on_done, progress, idle=None) -> None:
     """Submit the jobs, pass progress on, hand results over, relay a stop request."""
     error: BaseException | None = None
     pending = {pool.submit(_pool_job, job) for job in jobs}
@@ -221,6 +221,8 @@ def _supervise(pool, jobs, by_id, stop, stop_event, q, on_done, progress) -> Non
         if stop_event.is_set():
             for fut in pending:
                 fut.cancel()  # not yet started: nothing to checkpoint
+        if idle is not None:
+            idle()
     _drain(q, progress)
     if error is not None:
         raise error

@@ -4,9 +4,11 @@ Stages: an embedded ``[preparation]`` first (into ``OUT/preparation``, its best
 populations selected as docs/spec.md §5 says), then the experiment itself. Each stage's
 runs are cut into batches once (kept in ``plan.json``, so a resume with other
 ``--workers`` finds its checkpoints); finished runs are skipped, unfinished
-batches continue from their checkpoints. After every finished batch the
-manifest and the combined Parquet files are rewritten in plan order, so the
-files never depend on which worker finished first.
+batches continue from their checkpoints. As batches finish, the combined
+Parquet files and then the manifest are rewritten in plan order (so the files
+never depend on which worker finished first), at most as often as keeps that
+rewriting within ``COMBINE_SHARE`` of the time, and always at the end
+(:class:`_Merge`; docs/design.md "Results").
 """
 
 from __future__ import annotations
@@ -37,6 +39,12 @@ from swarmevo.experiment.storage import (
 from swarmevo.experiment.worker import check_checkpoints, check_populations
 
 DEFAULT_CHECKPOINT_SECONDS = 180.0  # "a few minutes of work"
+# The share of a stage's time that rewriting the combined tables and the
+# manifest may take: after a rewrite that took c seconds the next waits
+# c * (1 / COMBINE_SHARE - 1) seconds, so the rewrites of a long experiment
+# (each one longer than the last) cost a bounded share instead of growing with
+# the square of its runs.
+COMBINE_SHARE = 0.1
 
 
 @dataclass
@@ -273,16 +281,82 @@ def _verify_prepared(root: Path, networks: set[str]) -> None:
 
 
 def _tell_loggers(hooks, results: ResultsDir, runs: list, stage: str) -> None:
-    """The hooks of every finished run of a batch, read back from its parts."""
-    import pandas as pd
-
+    """The hooks of every finished run of a batch, from its parts' rows."""
     for t, r in runs:
         for hook, what in (("evaluation_finished", "evaluations"),
                            ("window_finished", "windows"), ("migration", "migrations")):
             if hooks.wants(hook):
-                for rec in pd.read_parquet(results.part(t, r, what)).to_dict("records"):
+                for rec in results.run_rows(t, r, what).to_dict("records"):
                     hooks.call(hook, rec)
         hooks.call("run_finished", {"treatment": t, "replicate": r, "stage": stage})
+
+
+class _Merge:
+    """Finished batches into the combined tables and the manifest (docs/design.md
+    "Results"), amortised.
+
+    ``finished`` holds every finished run (the stage's set, updated here). A
+    batch that finishes joins ``pending``; :meth:`write` combines the tables of
+    all finished runs (plan order), then writes the manifest listing them, then
+    deletes the pending batches' checkpoints and tells the loggers. So the
+    manifest never lists a run the combined tables lack, and a finished batch
+    keeps its checkpoint until it is listed: a kill before that leaves it
+    unlisted, and a resume runs it again from its checkpoint (the same rows).
+    A write is due at once when every run has finished, else when the time
+    since the last write is ``1 / COMBINE_SHARE - 1`` times what that write
+    took (:data:`COMBINE_SHARE`); :meth:`poll` is called between batches too."""
+
+    def __init__(self, st: _Stage, order: list, finished: set, hooks,
+                 clock=time.monotonic) -> None:
+        self.results, self.name, self.stage = st.results, st.exp.name, st.stage
+        self.order, self.finished, self.hooks, self.clock = order, finished, hooks, clock
+        self.pending: list[BatchSpec] = []
+        self.cost = 0.0  # seconds the last write took
+        self.since = clock()  # when it ended
+        self.wrote = False  # a write has made the tables and manifest current
+        self.broken = False  # a write raised: nothing more is written
+
+    def add(self, batch: BatchSpec) -> None:
+        self.finished.update((r.treatment, r.replicate) for r in batch.runs)
+        self.pending.append(batch)
+        self.poll()
+
+    def due(self) -> bool:
+        if not self.pending or self.broken:
+            return False
+        if len(self.finished) == len(self.order):
+            return True
+        return self.clock() - self.since >= self.cost * (1.0 / COMBINE_SHARE - 1.0)
+
+    def poll(self) -> None:
+        if self.due():
+            self.write()
+
+    def close(self) -> None:
+        """Write what is pending (the end of the stage, a stop, an error)."""
+        if self.pending and not self.broken:
+            self.write()
+
+    def write(self) -> None:
+        start = self.clock()
+        self.broken = True
+        kept = [o for o in self.order if o in self.finished]
+        # Combined files first, manifest second: a kill in between leaves the
+        # pending batches unlisted (redone from their checkpoints), never
+        # listed as finished while the combined files lack their runs.
+        self.results.combine(kept)
+        self.results.write_manifest(self.name, kept, len(self.order))
+        batches, self.pending = self.pending, []
+        for b in batches:
+            self.results.checkpoint(b.batch_id).unlink(missing_ok=True)
+        self.broken, self.wrote = False, True
+        self.cost = self.clock() - start
+        if self.hooks:
+            for b in batches:
+                new = {(r.treatment, r.replicate) for r in b.runs}
+                _tell_loggers(self.hooks, self.results, [o for o in self.order if o in new],
+                              self.stage)
+        self.since = self.clock()
 
 
 def _run_stage(st: _Stage, summary: RunSummary, workers: int, scheduler, quiet: bool,
@@ -310,25 +384,22 @@ def _run_stage(st: _Stage, summary: RunSummary, workers: int, scheduler, quiet: 
         done_robot_ticks=len(finished) * exp.ticks * n_robots, quiet=quiet)
     summary.finished += len(finished)
 
+    merge = _Merge(st, order, finished, hooks)
+
     def on_done(job: dict, done: bool) -> None:
         if not done:
             return
         batch: BatchSpec = job["batch"]
-        new = [(r.treatment, r.replicate) for r in batch.runs]
-        finished.update(new)
-        kept = [o for o in order if o in finished]
-        # Combined files first, manifest second: a kill in between leaves the
-        # batch unlisted (it is redone from its checkpoint), never listed as
-        # finished while the combined files lack its runs.
-        results.combine(kept)
-        results.write_manifest(exp.name, kept, len(order))
-        results.checkpoint(batch.batch_id).unlink(missing_ok=True)
-        if hooks:
-            _tell_loggers(hooks, results, [o for o in order if o in set(new)], st.stage)
-        summary.finished += len(new)
-        summary.ran_now += len(new)
-        summary.robot_ticks += len(new) * exp.ticks * n_robots
-        progress.runs_finished(len(new))
+        n = len(batch.runs)
+        summary.finished += n
+        summary.ran_now += n
+        summary.robot_ticks += n * exp.ticks * n_robots
+        progress.runs_finished(n)
+        merge.add(batch)
+
+    def report(batch_id: str, tick: int) -> None:
+        progress.report(batch_id, tick)
+        merge.poll()
 
     jobs = [{"exp": exp, "batch": b, "root": str(results.root),
              "prepared_root": str(st.prepared_root) if st.prepared_root else None,
@@ -339,13 +410,17 @@ def _run_stage(st: _Stage, summary: RunSummary, workers: int, scheduler, quiet: 
         elif scheduler is not None:
             from swarmevo.experiment.cluster import execute_dask
 
-            execute_dask(jobs, scheduler, stop, on_done, progress.report)
+            execute_dask(jobs, scheduler, stop, on_done, report, idle=merge.poll)
         elif workers == 1 or len(jobs) == 1:
-            execute_in_process(jobs, stop, on_done, progress.report)
+            execute_in_process(jobs, stop, on_done, report)
         else:
-            execute_pool(jobs, workers, stop, on_done, progress.report)
+            execute_pool(jobs, workers, stop, on_done, report, idle=merge.poll)
     finally:
-        progress.close()
+        try:
+            merge.close()  # what finished stays finished, also on a stop or an error
+        finally:
+            progress.close()
+    repair = repair and not merge.wrote
     kept = [o for o in order if o in finished]
     # Rebuilt from the parts when missing, damaged (a cut windows.parquet) or
     # out of date; the manifest too when it was damaged or listed lost runs.

@@ -375,6 +375,9 @@ class ResultsDir:
     def __init__(self, root: Path) -> None:
         self.root = Path(root)
         self._known: dict[str, str] = {}  # digests of finished runs' files (never rewritten)
+        # Finished runs' rows, per (treatment, replicate, table): read once, so
+        # combining after every batch costs no reread of the earlier runs.
+        self._rows: dict[tuple[str, int, str], pd.DataFrame] = {}
 
     config = property(lambda self: self.root / "experiment.toml")
     manifest = property(lambda self: self.root / "manifest.json")
@@ -544,18 +547,37 @@ class ResultsDir:
         if set(tables) != set(TABLES):
             raise ValueError(f"write_run needs the tables {sorted(TABLES)}")
         for what, dtypes in TABLES.items():
+            self._rows.pop((treatment, replicate, what), None)
             atomic_write_parquet(self.part(treatment, replicate, what), tables[what], dtypes)
         atomic_write_json(self.population(treatment, replicate), population, pretty=False)
+
+    def run_rows(self, treatment: str, replicate: int, what: str) -> pd.DataFrame:
+        """A finished run's rows of table ``what`` (its part, as :func:`frame`
+        gives it), read from the file once per ``ResultsDir``: a finished run's
+        parts are never rewritten (:meth:`write_run` forgets the rows it
+        replaces). Callers do not modify the frame."""
+        key = (treatment, replicate, what)
+        rows = self._rows.get(key)
+        if rows is None:
+            rows = frame(pd.read_parquet(self.part(treatment, replicate, what)), TABLES[what])
+            self._rows[key] = rows
+        return rows
 
     def combine(self, order: list[tuple[str, int]]) -> tuple[int, int]:
         """Rewrite every combined table (``TABLES``) from the parts of the runs in
         ``order`` (the plan's order, so the files do not depend on which run
-        finished first). Returns the row counts of windows and evaluations."""
+        finished first). Returns the row counts of windows and evaluations.
+
+        The bytes are those of ``frame(concat(parts))`` written with
+        :func:`atomic_write_parquet`; each part is read once (:meth:`run_rows`)
+        and, already framed, concatenated as it is (framing is row by row, so
+        framing the parts is framing their concatenation)."""
         counts = []
         for what, dtypes in TABLES.items():
-            parts = [pd.read_parquet(self.part(t, r, what)) for t, r in order]
+            parts = [self.run_rows(t, r, what) for t, r in order]
             df = pd.concat(parts, ignore_index=True) if parts else frame({}, dtypes)
-            df = frame(df, dtypes)
+            if any(str(df[c].dtype) != ("object" if t == LIST else t) for c, t in dtypes.items()):
+                df = frame(df, dtypes)  # (concat changed a column's type)
             atomic_write_parquet(self.table(what), df, dtypes)
             counts.append(len(df))
         return counts[0], counts[1]
