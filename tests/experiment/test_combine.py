@@ -26,10 +26,13 @@ FIRST_AND_LAST = 1e-9  # ... at which only the first and the last batch are
 
 @pytest.fixture(scope="module")
 def tiny(tmp_path_factory):
-    """Six runs of two evaluation periods each (a checkpoint between them) and
-    their reference results (one batch, one process)."""
+    """Six runs of two short evaluation periods each (a checkpoint between them)
+    and their reference results (one batch, one process)."""
     folder = tmp_path_factory.mktemp("combine")
-    exp = load_experiment(write_tiny(folder, ticks=5000))
+    path = write_tiny(folder, ticks=1000, window=250)
+    path.write_text(path.read_text().replace("[ea]\n", "[ea]\nevaluation_ticks = 500\n", 1))
+    exp = load_experiment(path)
+    assert exp.ea.evaluation_ticks == 500
     ref = folder / "ref"
     run_experiment(exp, ref, workers=1, quiet=True, batch_size=6)
     return exp, ref
@@ -192,8 +195,18 @@ def test_kill_while_writing_then_resume(tiny, tmp_path, monkeypatch, point):
     else:  # the tables already hold every run; the manifest still lists one
         assert combined(out) == full_combine(out, order, tmp_path / "all")
     monkeypatch.setattr(runner_module, "COMBINE_SHARE", 0.1)
+    reads, real_read = [], pd.read_parquet
+
+    def read_parquet(path, *args, **kw):
+        if "parts" in Path(path).parts:
+            reads.append(Path(path))
+        return real_read(path, *args, **kw)
+
+    monkeypatch.setattr(pd, "read_parquet", read_parquet)
     summary = run_experiment(exp, out, workers=1, quiet=True)
+    monkeypatch.setattr(pd, "read_parquet", real_read)
     assert summary.ran_now == 5
+    assert len(reads) == len(set(reads)) <= 6 * len(TABLES)  # the listed run's too, once
     assert listed(out) == order
     assert_consistent(out, order, tmp_path / "full")
     assert combined(out) == combined(ref)
