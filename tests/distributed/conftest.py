@@ -21,6 +21,27 @@ EA = {"mu": 6, "similarity_window": (0.1, 1.0)}
 EVAL = 100
 
 
+@pytest.fixture(scope="session", autouse=True)
+def compiled_kernels():
+    """Compile, once and in this process, what the server and the robot processes
+    compile: the arena's observations and step, and each algorithm's offspring
+    operators (the cache on disk is shared with the processes the tests start).
+    The tests' timeouts (20 s) measure the protocol; with a cold cache on a loaded
+    machine the first compile in a process can take longer than that."""
+    from swarmevo.algorithms.registry import ALGORITHMS
+
+    batch = ArenaBatch(ArenaConfig(**ARENA), [1])
+    batch.observations()
+    batch.step_actions(np.zeros((1, ARENA["n_robots"], 2)))
+    for name in ALGORITHMS:
+        if name in ("frozen", "random"):  # the floors: no robot process runs them
+            continue
+        robot = make_robot(name, seed=1)
+        for _ in range(3):
+            robot.next_offspring()
+            robot.report(1.0)
+
+
 def robot_kwargs(**over):
     """Keyword arguments of ``api.robot`` for the test swarms; ``ea`` keys among
     ``over`` (``mu=4``) go into its ``[ea]`` table."""
