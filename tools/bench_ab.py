@@ -12,9 +12,9 @@ how much of the CPU others took meanwhile. Only figures measured this way, in
 one run, compare: on a shared machine they move by 10-30% from one minute to
 the next.
 
-Expected run time: one ``bench --json`` takes about 1-2 minutes on a quiet
-2-core machine (the first of each checkout compiles its kernels), so 3 rounds
-take about 10 minutes.
+Expected run time: 3 rounds took 4 minutes on a quiet 2-core machine with both
+checkouts' kernels already cached (a first run compiles them: a minute or two
+more per checkout).
 """
 
 from __future__ import annotations
