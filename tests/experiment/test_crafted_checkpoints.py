@@ -74,6 +74,21 @@ def _island(d, run=0, robot=0):
     return d["islands"][run][robot]
 
 
+def _version_2(edit=None):
+    """The arena as version 2 held it (an arrival tick per station and robot, which
+    a checkpoint written before the slot tables holds), then ``edit`` of that."""
+    from swarmevo.arena.ranges import to_dense
+
+    def convert(d):
+        arena = d["arena"]
+        st = arena["state"]
+        st["since"] = to_dense(st.pop("in_range"), st["since"], st["supply"].shape[1])
+        arena["version"] = 2
+        if edit is not None:
+            edit(st)
+    return convert
+
+
 def _set_tick(t):
     def edit(d):
         d["tick"] = t
@@ -113,6 +128,19 @@ CASES = [
     ("charge count -1", lambda d: _state(d, "charge").__setitem__((0, 0), -1), "charge holds -1"),
     ("since after the tick", lambda d: _state(d, "since").__setitem__((0, 0, 0), 10**6),
      "since holds 1000000"),
+    ("slot station 10^6", lambda d: _state(d, "in_range").__setitem__((0, 0, 0), 10**6),
+     "in_range holds 1000000"),
+    ("slot of another station", lambda d: _state(d, "in_range").__setitem__(
+        (0, 0, 0), (_state(d, "in_range")[0, 0, 0] + 1) % 10), "since disagrees"),
+    ("version 2: since after the tick", _version_2(lambda st: st["since"].__setitem__(
+        (0, 0, 0), 10**6)),
+     "since holds 1000000"),
+    ("version 2: since -5", _version_2(lambda st: st["since"].__setitem__((1, 3, 2), -5)),
+     "since holds -5"),
+    ("version 2: in range of three stations", _version_2(lambda st: st["since"][0, :3, 0]
+     .__setitem__(slice(None), 7)), "more than 2 stations"),
+    ("version 2: since of another shape", _version_2(lambda st: st.__setitem__(
+        "since", st["since"][:, :-1])), "since (version 2) has another shape"),
     ("score not reset", lambda d: _state(d, "score").__setitem__((0, 0), 5), "score (0 after"),
     ("last_mig -3", lambda d: _state(d, "last_mig").__setitem__((0, 0), -3), "last_mig holds -3"),
     ("blink phase", lambda d: _state(d, "phase").__setitem__((0, 0), 10**6),
@@ -171,6 +199,24 @@ def test_intact_checkpoint_resumes_to_the_same_results(setup, tmp_path):
     shutil.copytree(s["out"], out)
     run_experiment(s["exp"], out, workers=1, quiet=True)
     assert_same_runs(out, s["ref"], [r for b in [s["batch"]] for r in b.runs])
+
+
+def test_a_checkpoint_of_version_2_resumes_to_the_same_results(setup, tmp_path):
+    """A checkpoint written before the slot tables (one arrival tick per station and
+    robot) is converted at load and resumes to the uninterrupted run's bits."""
+    s = setup
+    out = tmp_path / "resumed"
+    shutil.copytree(s["out"], out)
+    from swarmevo.experiment.storage import ResultsDir
+
+    ck = ResultsDir(out).checkpoint(s["batch"].batch_id)
+    doc = read_checkpoint(ck, s["fps"])
+    assert (doc["arena"]["state"]["in_range"] >= 0).any()  # robots in range at the cut
+    _version_2()(doc)
+    assert doc["arena"]["state"]["since"].ndim == 3 and "in_range" not in doc["arena"]["state"]
+    write_checkpoint(ck, doc, s["fps"])
+    run_experiment(s["exp"], out, workers=1, quiet=True)
+    assert_same_runs(out, s["ref"], s["batch"].runs)
 
 
 def test_a_crafted_checkpoint_stops_the_run_before_any_batch_runs(setup, tmp_path):

@@ -18,9 +18,10 @@ import numba
 import numpy as np
 
 from swarmevo.arena import kernel as K
+from swarmevo.arena import ranges
 from swarmevo.arena.config import ArenaConfig
 from swarmevo.arena.grid import box_grid, grid_shape
-from swarmevo.arena.layout import box_arrays, place_robots, place_stations
+from swarmevo.arena.layout import box_arrays, place_robots, place_stations, station_gaps
 from swarmevo.arena.noise import noise_key
 from swarmevo.arena.physics import CONTACTS, substeps
 from swarmevo.arena.proximity import proximity_dirs
@@ -37,15 +38,17 @@ from swarmevo.arena.vision_grid import GRID_MIN_OBJECTS
 from swarmevo.network.packed import group_lanes, group_scratch_size
 
 # Names of the per-arena state arrays, in snapshot order.
-_STATE = ("stations", "pose", "supply", "occupant", "since", "charge", "recharge", "mode",
-          "phase", "score", "dispensed", "last_mig", "ev_ptr", "noise_key")
+_STATE = ("stations", "pose", "supply", "occupant", "in_range", "since", "charge", "recharge",
+          "mode", "phase", "score", "dispensed", "last_mig", "ev_ptr", "noise_key")
 _EVENTS = ("ev_start", "ev_tick", "ev_station", "ev_mode", "ev_x", "ev_y")
 _NET = ("node_start", "bias", "act", "w_start", "w", "row_start", "link_src", "link_w")
 # sensing records no encounters: empty buffers of the kernel's types
 _NO_ENCOUNTERS = (np.zeros((1, 1, 3), np.int64), np.zeros(1, np.int64), np.zeros(1, np.int64))
 _NO_CONTACTS = (np.zeros((1, 1, 1), np.uint64), np.zeros(1))
-#: 2: networks with dense weight blocks and links merged and sorted by source.
-_SNAPSHOT_VERSION = 2
+#: 2: networks with dense weight blocks and links merged and sorted by source; 3: the
+#: arrival ticks in each robot's slot table (swarmevo.arena.ranges), where 2 held one
+#: per station and robot (``since[A, S, R]``, still read).
+_SNAPSHOT_VERSION = 3
 _PARALLEL_WORK = 4096  # robot-ticks per call from which threads pay off
 _MAX_ENCOUNTERS = 1 << 20
 _WIDE_ROBOTS = 256  # robots per arena from which an arena's sensing is split over threads  # per arena and run() call; more is reported as an error
@@ -90,6 +93,44 @@ def _still_networks(n_nets: int, n_in: int = 12, n_out: int = 2) -> dict[str, np
             "act": np.zeros(n_nets * n), "w_start": np.zeros(n_nets + 1, np.int64),
             "w": np.zeros(0), "row_start": np.zeros(n_nets * n + 1, np.int64),
             "link_src": np.zeros(0, np.int32), "link_w": np.zeros(0)}
+
+
+def _slot_tables(config: ArenaConfig, st: dict, state: dict, version: int
+                 ) -> dict[str, np.ndarray]:
+    """``in_range`` and ``since`` of a snapshot's state, repacked (a robot's stations
+    ascending): from its slot tables, or from version 2's arrival tick per station
+    and robot. A snapshot whose stations stand closer than their spacing (put there
+    by hand) gets the slots its layout may need (:func:`ranges.layout_slots`)."""
+    n_a, S, R = st["supply"].shape[0], config.n_stations, config.n_robots
+    if version == 2:
+        dense = np.array(state["since"], dtype=np.int64)
+        if dense.shape != (n_a, S, R):
+            raise ValueError(f"a version 2 snapshot's since must have shape {(n_a, S, R)}, "
+                             f"got {dense.shape}")
+        a, s, r = np.nonzero(dense >= 0)
+        row, station, tick = a * R + r, s, dense[a, s, r]
+    else:
+        in_range = np.array(state["in_range"], dtype=np.int64)
+        since = np.array(state["since"], dtype=np.int64)
+        if in_range.ndim != 3 or in_range.shape[:2] != (n_a, R) or since.shape != in_range.shape:
+            raise ValueError(f"a snapshot's in_range and since must have shape {(n_a, R)} + "
+                             f"(slots,), got {in_range.shape} and {since.shape}")
+        a, r, k = np.nonzero((in_range >= 0) & (since >= 0))
+        row, station, tick = a * R + r, in_range[a, r, k], since[a, r, k]
+        if (station >= S).any():
+            raise ValueError(f"a snapshot's in_range names a station beyond the {S} stations")
+        pair = row * S + station
+        if np.unique(pair).size != pair.size:
+            raise ValueError("a snapshot's in_range names a station twice in one robot's slots")
+    k = ranges.slots(config)
+    _, spacing = station_gaps(config)
+    for stations in st["stations"]:
+        if not ranges.keeps_spacing(stations, spacing):
+            k = max(k, min(S, ranges.layout_slots(stations, config.charge_range)))
+    counts = np.bincount(row, minlength=1)
+    k = max(k, int(counts.max()))
+    in_range, since = ranges.pack(row, station, tick, n_a * R, k)
+    return {"in_range": in_range.reshape(n_a, R, k), "since": since.reshape(n_a, R, k)}
 
 
 def _is_entry_list(x: Any) -> bool:
@@ -141,7 +182,10 @@ class ArenaBatch:
             st["noise_key"][a] = noise_key(_child(ss, 3))
         st["supply"] = np.full((n_a, S), c.max_supply, np.int64)
         st["occupant"] = np.full((n_a, S), -1, np.int64)
-        st["since"] = np.full((n_a, S, R), -1, np.int64)
+        # placed stations keep their spacing: the geometry's bound holds
+        k = ranges.slots(c)
+        st["in_range"] = np.full((n_a, R, k), -1, np.int64)
+        st["since"] = np.full((n_a, R, k), -1, np.int64)
         for name in ("charge", "recharge", "mode"):
             st[name] = np.zeros((n_a, S), np.int64)
         st["score"] = np.zeros((n_a, R), np.int64)
@@ -206,6 +250,9 @@ class ArenaBatch:
         self._moved = np.zeros((n_a, 2))
         self._moved[:, 1] = 1.0
         self._held = np.zeros((n_a, R), np.int64)
+        self._anyone = np.zeros((n_a, S), np.bool_)
+        self._range_lost = np.zeros(n_a, np.int64)
+        self.n_slots = int(st["in_range"].shape[2])
         # the broadcast contacts (docs/spec.md §3.8): one bit per pair of robots
         self._heard = np.zeros((n_a, R, (R + 63) // 64), np.uint64)
         self._contact_range = np.zeros(n_a)
@@ -285,6 +332,14 @@ class ArenaBatch:
         else:
             K.run_ticks_serial(*args)
         self._tick += n_ticks
+        if self._range_lost.any():
+            a = int(np.flatnonzero(self._range_lost)[0])
+            self._range_lost[:] = 0
+            raise RuntimeError(
+                f"arena {a}: a robot came within charging range of more stations than its "
+                f"{self.n_slots} slots hold; its stations stand closer than the spacing the "
+                "placement and the relocations keep (moved in a snapshot?): this batch "
+                "cannot continue")
         if enc_lost.any():
             raise RuntimeError(
                 f"encounter buffer overflow: {int(enc_lost.sum())} encounters lost; "
@@ -297,7 +352,9 @@ class ArenaBatch:
                           rows[order, 2].copy())
 
     def _grid_buffers(self) -> tuple[np.ndarray, ...]:
-        return self._cell_start, self._cell_item, self._near, self._moved, self._held
+        """The grid's and the station rules' work arrays, in Buffers order."""
+        return (self._cell_start, self._cell_item, self._near, self._moved, self._held,
+                self._anyone, self._range_lost)
 
     def _parallel(self, n_ticks: int) -> bool:
         # Starting the worker threads costs tens of microseconds (more on a busy
@@ -390,10 +447,11 @@ class ArenaBatch:
         """Rebuild a batch from :meth:`state_dict`; it continues bit-identically."""
         if d.get("format") != "swarmevo-arena-batch":
             raise ValueError("not a swarmevo-arena-batch snapshot")
-        if d.get("version") != _SNAPSHOT_VERSION:
+        version = d.get("version")
+        if version not in (2, _SNAPSHOT_VERSION):
             raise ValueError(
-                f"a swarmevo-arena-batch snapshot of version {d.get('version')!r}: this "
-                f"swarmevo reads version {_SNAPSHOT_VERSION} (version 1 packed its networks "
+                f"a swarmevo-arena-batch snapshot of version {version!r}: this swarmevo "
+                f"reads versions 2 and {_SNAPSHOT_VERSION} (version 1 packed its networks "
                 "in the summation order before docs/spec.md §2's present one)")
         self = cls.__new__(cls)
         config = ArenaConfig.model_validate(d["config"])
@@ -401,9 +459,11 @@ class ArenaBatch:
         floats = {"stations", "pose", "bias", "act", "w", "link_w"}
         state = dict(d["state"])
         state.setdefault("noise_key", np.zeros(len(state["pose"]), np.uint64))  # older snapshots
+        tables = ("in_range", "since")
         st = {k: np.array(state[k], dtype=np.float64 if k in floats else
                           (np.uint64 if k == "noise_key" else np.int64))
-              for k in _STATE}
+              for k in _STATE if k not in tables}
+        st.update(_slot_tables(config, st, state, version))
         events = dict(d["events"])
         for k in ("ev_x", "ev_y"):  # older snapshots had mode events only
             events.setdefault(k, np.full(len(events["ev_tick"]), np.nan))

@@ -40,7 +40,11 @@ from swarmevo.arena.grid import build_disc_grid, gather
 from swarmevo.arena.noise import add_sensor_noise
 from swarmevo.arena.physics import move_robots, move_robots_grid
 from swarmevo.arena.sensors import sensors, sensors_grid
-from swarmevo.arena.stations import fill_station_colors, update_stations, update_stations_grid
+from swarmevo.arena.stations import (
+    apply_station_rules,
+    fill_station_colors,
+    update_stations_grid,
+)
 from swarmevo.network.packed import group_step
 
 #: Scalar settings. Lengths in m, times in ticks (``dt`` in s), ``fov`` in rad;
@@ -60,10 +64,12 @@ Geometry = namedtuple("Geometry", ["wall_col", "boxes", "box_col", "palette", "p
 #: ``stations[A, S, 2]``, ``pose[A, R, 3]`` (x, y, heading), ``discs[A, S+R, 3]``
 #: (stations then robots, x, y, r: the vision's disc list), ``disc_col[A, S+R, 3]``,
 #: ``supply``, ``occupant``, ``charge``, ``recharge``, ``mode``, ``phase`` ``[A, S]``,
-#: ``since[A, S, R]``, ``score[A, R]``, ``dispensed[A]``, ``last_mig[A, R]``,
+#: ``in_range``, ``since`` ``[A, R, K]`` (each robot's slot table: the stations it
+#: is within charging range of and its arrival ticks, swarmevo.arena.ranges),
+#: ``score[A, R]``, ``dispensed[A]``, ``last_mig[A, R]``,
 #: ``ev_ptr[A]``, ``noise_key[A]`` (uint64).
 State = namedtuple("State", [
-    "stations", "pose", "discs", "disc_col", "supply", "occupant", "since", "charge",
+    "stations", "pose", "discs", "disc_col", "supply", "occupant", "in_range", "since", "charge",
     "recharge", "mode", "phase", "score", "dispensed", "last_mig", "ev_ptr", "noise_key"])
 #: ``start[A + 1]`` (arena a's events are ``start[a]:start[a + 1]``), ``tick``,
 #: ``station``, ``mode`` (a code of schedule.MODES, or schedule.RELOCATE: move the
@@ -81,10 +87,12 @@ Nets = namedtuple("Nets", [
 #: ``enc_lost[A]`` (overflow count); the broadcast contacts (docs/spec.md §3.8):
 #: ``heard[A, R, ceil(R / 64)]`` (uint64; bit ``j % 64`` of word ``j // 64`` of row
 #: ``i``: robots i and j were within ``contact_range[a]`` at some tick, ungated),
-#: ``contact_range[A]`` (m; 0: arena a records none).
+#: ``contact_range[A]`` (m; 0: arena a records none); ``anyone[A, S]`` (bool work: a
+#: robot within range of the station); ``range_lost[A]``: arrivals a full slot table
+#: had no slot for (the batch stops with an error).
 Buffers = namedtuple("Buffers", ["inputs", "motors", "scratch", "enc", "enc_n", "enc_lost",
                                  "cell_start", "cell_item", "near", "moved", "held",
-                                 "heard", "contact_range"])
+                                 "anyone", "range_lost", "heard", "contact_range"])
 
 NEVER = -(1 << 62)  # last migration tick of a robot that never migrated
 
@@ -298,15 +306,16 @@ def _after_sensing(a, t, m, p, geo, st, ev, buf):
     if p.grid and buf.moved[a, 1] == 0.0:
         st.dispensed[a] += update_stations_grid(
             st.pose[a], st.stations[a], p.charge_range, st.supply[a], st.occupant[a],
-            st.since[a], st.charge[a], st.recharge[a], st.score[a], t, p.max_supply,
-            p.charge_ticks, p.recharge_ticks, p.single_station, p.recharge_rule, p.grid_h,
-            p.grid_nx, p.grid_ny, buf.cell_start[a], buf.cell_item[a], buf.moved[a, 0],
-            buf.near[a], buf.held[a])
+            st.in_range[a], st.since[a], st.charge[a], st.recharge[a], st.score[a], t,
+            p.max_supply, p.charge_ticks, p.recharge_ticks, p.single_station, p.recharge_rule,
+            buf.anyone[a], buf.range_lost[a:a + 1], p.grid_h, p.grid_nx, p.grid_ny,
+            buf.cell_start[a], buf.cell_item[a], buf.moved[a, 0], buf.near[a], buf.held[a])
     else:
-        st.dispensed[a] += update_stations(
+        st.dispensed[a] += apply_station_rules(
             st.pose[a], st.stations[a], p.charge_range, st.supply[a], st.occupant[a],
-            st.since[a], st.charge[a], st.recharge[a], st.score[a], t, p.max_supply,
-            p.charge_ticks, p.recharge_ticks, p.single_station, p.recharge_rule)
+            st.in_range[a], st.since[a], st.charge[a], st.recharge[a], st.score[a], t,
+            p.max_supply, p.charge_ticks, p.recharge_ticks, p.single_station, p.recharge_rule,
+            buf.anyone[a], buf.range_lost[a:a + 1])
         buf.moved[a, 1] = 0.0
     if p.grid:
         _encounters_grid(a, t, p, st, buf, geo)

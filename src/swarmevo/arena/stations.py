@@ -1,11 +1,13 @@
 """Power-station rules, compiled (docs/spec.md §4.4).
 
 Per station the state is: ``supply`` (int, starts at ``max_supply``),
-``occupant`` (robot index or -1), ``since[s, r]`` (the tick robot r came within
-range of station s, -1 while out of range), ``charge_count`` (ticks of the
-current occupant's continuous charging with supply > 0) and ``recharge_count``
-(ticks with nobody in range). All functions work on the arrays of one arena and
-allocate nothing.
+``occupant`` (robot index or -1), ``charge_count`` (ticks of the current
+occupant's continuous charging with supply > 0) and ``recharge_count`` (ticks
+with nobody in range). Per robot, the stations it is within range of and the
+tick it came within range of each: its slot table ``in_range[r, k]``,
+``since[r, k]`` (:mod:`swarmevo.arena.ranges`; a robot absent from a station's
+slots is out of its range). All compiled functions work on the arrays of one
+arena and allocate nothing.
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ import numpy as np
 from swarmevo._jit import U as _U
 from swarmevo._jit import kernel
 from swarmevo.arena.grid import gather
+from swarmevo.arena.ranges import from_dense, to_dense
 
 # Station colours for the kernel and the scene: black, red, blue.
 BLACK, RED, BLUE = 0, 1, 2
@@ -26,18 +29,68 @@ RECHARGE_RULES = ("nobody_in_range", "nobody_charging")
 
 
 @kernel(inline="always")
-def _in_range(pose, stations, s, cr2, since, t):
-    """Update the arrival ticks of station s; True when any robot is in range."""
+def arrival(in_range, since, r, s):
+    """The tick robot r came within range of station s, or -1 (out of range)."""
+    for k in range(in_range.shape[1]):
+        v = in_range[_U(r), _U(k)]
+        if v == s:
+            return since[_U(r), _U(k)]
+        if v < 0 or v > s:
+            break
+    return -1
+
+
+@kernel(inline="always")
+def _enter(in_range, since, r, s, t, lost):
+    """Robot r is within range of station s: it keeps its arrival tick, or arrives
+    at t in the slot that keeps its stations ascending. A full table drops nothing
+    unnoticed: ``lost[0]`` counts the arrival."""
+    n = in_range.shape[1]
+    k = 0
+    while k < n and in_range[_U(r), _U(k)] >= 0 and in_range[_U(r), _U(k)] < s:
+        k += 1
+    if k < n and in_range[_U(r), _U(k)] == s:
+        return
+    if in_range[_U(r), _U(n - 1)] >= 0:
+        lost[0] += 1
+        return
+    for j in range(n - 1, k, -1):
+        in_range[_U(r), _U(j)] = in_range[_U(r), _U(j - 1)]
+        since[_U(r), _U(j)] = since[_U(r), _U(j - 1)]
+    in_range[_U(r), _U(k)] = s
+    since[_U(r), _U(k)] = t
+
+
+@kernel(inline="always")
+def _leave(in_range, since, r, s):
+    """Robot r is out of range of station s: its slot (if any) is emptied, the
+    later ones move up."""
+    n = in_range.shape[1]
+    k = 0
+    while k < n and in_range[_U(r), _U(k)] >= 0 and in_range[_U(r), _U(k)] < s:
+        k += 1
+    if k >= n or in_range[_U(r), _U(k)] != s:
+        return
+    while k + 1 < n and in_range[_U(r), _U(k + 1)] >= 0:
+        in_range[_U(r), _U(k)] = in_range[_U(r), _U(k + 1)]
+        since[_U(r), _U(k)] = since[_U(r), _U(k + 1)]
+        k += 1
+    in_range[_U(r), _U(k)] = -1
+    since[_U(r), _U(k)] = -1
+
+
+@kernel(inline="always")
+def _in_range(pose, stations, s, cr2, in_range, since, t, lost):
+    """Update the arrival ticks at station s; True when any robot is in range."""
     anyone = False
     for r in range(pose.shape[0]):
         dx = pose[_U(r), 0] - stations[_U(s), 0]
         dy = pose[_U(r), 1] - stations[_U(s), 1]
         if dx * dx + dy * dy <= cr2:
             anyone = True
-            if since[_U(s), _U(r)] < 0:
-                since[_U(s), _U(r)] = t
+            _enter(in_range, since, r, s, t, lost)
         else:
-            since[_U(s), _U(r)] = -1
+            _leave(in_range, since, r, s)
     return anyone
 
 
@@ -76,11 +129,15 @@ def _occupies_any(occupant, r):
 
 
 @kernel(inline="always")
-def _preferred(pose, stations, since, occupant, r):
-    """The nearest free station that has robot r in range (ties: lowest index), or -1."""
+def _preferred(pose, stations, in_range, occupant, r):
+    """The nearest free station that has robot r in range (ties: lowest index), or -1:
+    robot r's slots hold exactly those stations, ascending."""
     best, best_d2 = -1, 0.0
-    for s in range(stations.shape[0]):
-        if since[_U(s), _U(r)] >= 0 and occupant[_U(s)] < 0:
+    for k in range(in_range.shape[1]):
+        s = in_range[_U(r), _U(k)]
+        if s < 0:
+            break
+        if occupant[_U(s)] < 0:
             dx = pose[_U(r), 0] - stations[_U(s), 0]
             dy = pose[_U(r), 1] - stations[_U(s), 1]
             d2 = dx * dx + dy * dy
@@ -90,10 +147,10 @@ def _preferred(pose, stations, since, occupant, r):
 
 
 @kernel()
-def update_stations(
-    pose, stations, charge_range, supply, occupant, since, charge_count,
-    recharge_count, score, t, max_supply, charge_ticks, recharge_ticks,
-    single_station=False, recharge_rule=RECHARGE_NOBODY_IN_RANGE,
+def apply_station_rules(
+    pose, stations, charge_range, supply, occupant, in_range, since, charge_count,
+    recharge_count, score, t, max_supply, charge_ticks, recharge_ticks, single_station,
+    recharge_rule, anyone, lost,
 ):
     """Apply one tick of the station rules after motion; return points dispensed.
 
@@ -111,53 +168,78 @@ def update_stations(
     occupy no station and for which it is the nearest free station in range
     (a robot that loses its nearest one to an earlier arrival tries again the
     next tick). Without it (the v1 rule) a robot can occupy several stations.
+
+    The arrival ticks are the robots' slot tables ``in_range``, ``since``
+    ``[n_robots, K]`` (:mod:`swarmevo.arena.ranges`); ``anyone[n_stations]``
+    (bool) is work; ``lost[0]`` counts arrivals a full table had no slot for.
     """
     cr2 = charge_range * charge_range
     dispensed = 0
     if not single_station:
         for s in range(stations.shape[0]):
-            anyone = _in_range(pose, stations, s, cr2, since, t)
+            here = _in_range(pose, stations, s, cr2, in_range, since, t, lost)
             occ = occupant[_U(s)]
-            if occ >= 0 and since[_U(s), _U(occ)] < 0:
+            if occ >= 0 and arrival(in_range, since, occ, s) < 0:
                 occ = -1  # the occupant left range
             if occ < 0:
-                occ = _earliest(since, s, occupant, pose, stations, False)
+                occ = _earliest(in_range, since, s, occupant, pose, stations, False) \
+                    if here else -1
                 charge_count[_U(s)] = 0  # a new occupant (or none) starts from zero
             occupant[_U(s)] = occ
-            dispensed += _charge(s, occ, anyone, supply, charge_count, recharge_count, score,
+            dispensed += _charge(s, occ, here, supply, charge_count, recharge_count, score,
                                  max_supply, charge_ticks, recharge_ticks, recharge_rule)
         return dispensed
     for s in range(stations.shape[0]):
-        _in_range(pose, stations, s, cr2, since, t)
+        anyone[_U(s)] = _in_range(pose, stations, s, cr2, in_range, since, t, lost)
         occ = occupant[_U(s)]
-        if occ >= 0 and since[_U(s), _U(occ)] < 0:
+        if occ >= 0 and arrival(in_range, since, occ, s) < 0:
             occupant[_U(s)] = -1
     for s in range(stations.shape[0]):
         if occupant[_U(s)] < 0:
-            occupant[_U(s)] = _earliest(since, s, occupant, pose, stations, True)
+            occupant[_U(s)] = _earliest(in_range, since, s, occupant, pose, stations, True) \
+                if anyone[_U(s)] else -1
             charge_count[_U(s)] = 0
     for s in range(stations.shape[0]):
-        anyone = False
-        for r in range(pose.shape[0]):
-            anyone |= since[_U(s), _U(r)] >= 0
-        dispensed += _charge(s, occupant[_U(s)], anyone, supply, charge_count, recharge_count,
-                             score, max_supply, charge_ticks, recharge_ticks, recharge_rule)
+        dispensed += _charge(s, occupant[_U(s)], anyone[_U(s)], supply, charge_count,
+                             recharge_count, score, max_supply, charge_ticks, recharge_ticks,
+                             recharge_rule)
     return dispensed
 
 
 @kernel(inline="always")
-def _earliest(since, s, occupant, pose, stations, single_station):
+def _earliest(in_range, since, s, occupant, pose, stations, single_station):
     """The in-range robot that arrived first at station s (ties: lowest index), or -1;
-    with ``single_station`` only robots free to take s (see update_stations)."""
-    best = -1
-    for r in range(since.shape[1]):
-        if since[_U(s), _U(r)] < 0 or (best >= 0 and since[_U(s), _U(r)] >= since[_U(s), _U(best)]):
+    with ``single_station`` only robots free to take s (see apply_station_rules)."""
+    best, best_t = -1, 0
+    for r in range(pose.shape[0]):
+        tr = arrival(in_range, since, r, s)
+        if tr < 0 or (best >= 0 and tr >= best_t):
             continue
         if single_station and (_occupies_any(occupant, r)
-                               or _preferred(pose, stations, since, occupant, r) != s):
+                               or _preferred(pose, stations, in_range, occupant, r) != s):
             continue
-        best = r
+        best, best_t = r, tr
     return best
+
+
+def update_stations(
+    pose, stations, charge_range, supply, occupant, since, charge_count, recharge_count,
+    score, t, max_supply, charge_ticks, recharge_ticks, single_station=False,
+    recharge_rule=RECHARGE_NOBODY_IN_RANGE,
+):
+    """:func:`apply_station_rules` on arrival ticks ``since[n_stations, n_robots]``
+    (-1 while out of range), updated in place: the layout of one arrival tick per
+    station and robot, for a few stations and robots (tests, small studies). Not
+    compiled: it converts to the slot tables and back on every call."""
+    n_st = since.shape[0]
+    in_range, arrived = from_dense(since[None], since[None] >= 0, max(1, n_st))
+    lost = np.zeros(1, np.int64)
+    dispensed = apply_station_rules(
+        pose, stations, charge_range, supply, occupant, in_range[0], arrived[0], charge_count,
+        recharge_count, score, t, max_supply, charge_ticks, recharge_ticks,
+        bool(single_station), recharge_rule, np.zeros(n_st, np.bool_), lost)
+    since[...] = to_dense(in_range, arrived, n_st)[0]
+    return dispensed
 
 
 @kernel(inline="always")
@@ -220,13 +302,13 @@ def palette(config) -> np.ndarray:
 # In a large arena a station's rules look only at the robots the grid puts near
 # it. A robot not gathered is out of range now and was at the last update (the
 # grid holds the robots where they stood then; ``moved`` widens the query by what
-# they moved since), so its arrival tick is -1 and stays -1: the full rules would
-# change nothing for it. Robots and stations are visited in ascending order, as
-# the full rules visit them: the same bits.
+# they moved since), so it has no slot for the station and gets none: the full
+# rules would change nothing for it. Robots and stations are visited in
+# ascending order, as the full rules visit them: the same bits.
 
 
 @kernel(inline="always")
-def _in_range_near(pose, stations, s, cr2, since, t, near, m, n_st):
+def _in_range_near(pose, stations, s, cr2, in_range, since, t, near, m, n_st, lost):
     anyone = False
     for k in range(m):
         row = near[_U(k)]
@@ -237,115 +319,91 @@ def _in_range_near(pose, stations, s, cr2, since, t, near, m, n_st):
         dy = pose[_U(r), 1] - stations[_U(s), 1]
         if dx * dx + dy * dy <= cr2:
             anyone = True
-            if since[_U(s), _U(r)] < 0:
-                since[_U(s), _U(r)] = t
+            _enter(in_range, since, r, s, t, lost)
         else:
-            since[_U(s), _U(r)] = -1
+            _leave(in_range, since, r, s)
     return anyone
 
 
 @kernel(inline="always")
-def _preferred_near(pose, stations, since, occupant, r, cr, h, nx, ny, cell_start, cell_item,
-                    near2):
-    """:func:`_preferred` over the stations within charging range of robot r."""
-    m = gather(pose[_U(r), 0], pose[_U(r), 1], cr, h, nx, ny, cell_start, cell_item, near2,
-               near2.shape[0])
-    best, best_d2 = -1, 0.0
-    n_st = stations.shape[0]
-    for k in range(m):
-        s = near2[_U(k)]
-        if s >= n_st:
-            break  # robots follow the stations
-        if since[_U(s), _U(r)] >= 0 and occupant[_U(s)] < 0:
-            dx = pose[_U(r), 0] - stations[_U(s), 0]
-            dy = pose[_U(r), 1] - stations[_U(s), 1]
-            d2 = dx * dx + dy * dy
-            if best < 0 or d2 < best_d2:
-                best, best_d2 = s, d2
-    return best
-
-
-@kernel(inline="always")
-def _earliest_near(since, s, occupant, pose, stations, single_station, near, m, n_st, held, cr,
-                   h, nx, ny, cell_start, cell_item, near2):
-    best = -1
+def _earliest_near(in_range, since, s, occupant, pose, stations, single_station, near, m,
+                   n_st, held):
+    best, best_t = -1, 0
     for k in range(m):
         row = near[_U(k)]
         if row < n_st:
             continue
         r = row - n_st
-        if since[_U(s), _U(r)] < 0 or (best >= 0 and since[_U(s), _U(r)] >= since[_U(s), _U(best)]):
+        tr = arrival(in_range, since, r, s)
+        if tr < 0 or (best >= 0 and tr >= best_t):
             continue
-        if single_station and (held[_U(r)] > 0 or _preferred_near(
-                pose, stations, since, occupant, r, cr, h, nx, ny, cell_start, cell_item,
-                near2) != s):
+        if single_station and (held[_U(r)] > 0
+                               or _preferred(pose, stations, in_range, occupant, r) != s):
             continue
-        best = r
+        best, best_t = r, tr
     return best
 
 
 @kernel()
 def update_stations_grid(
-    pose, stations, charge_range, supply, occupant, since, charge_count, recharge_count, score,
-    t, max_supply, charge_ticks, recharge_ticks, single_station, recharge_rule, h, nx, ny,
-    cell_start, cell_item, moved, near, held,
+    pose, stations, charge_range, supply, occupant, in_range, since, charge_count,
+    recharge_count, score, t, max_supply, charge_ticks, recharge_ticks, single_station,
+    recharge_rule, anyone, lost, h, nx, ny, cell_start, cell_item, moved, near, held,
 ):
-    """:func:`update_stations` from a grid of the disc list (stations, then robots)
-    built where the robots stood at the last update (see above); ``moved``: how far
-    any robot has moved since; ``near``: int64 work, at least twice the discs;
+    """:func:`apply_station_rules` from a grid of the disc list (stations, then
+    robots) built where the robots stood at the last update (see above); ``moved``:
+    how far any robot has moved since; ``near``: int64 work, at least the discs;
     ``held[n_robots]``: int64 work."""
     cr2 = charge_range * charge_range
     n_st = stations.shape[0]
-    half = near.shape[0] // 2
-    near1 = near[:half]
-    near2 = near[half:]
+    n_near = near.shape[0]
     d = charge_range + moved
     dispensed = 0
     if not single_station:
         for s in range(n_st):
             m = gather(stations[_U(s), 0], stations[_U(s), 1], d, h, nx, ny, cell_start,
-                       cell_item, near1, half)
-            anyone = _in_range_near(pose, stations, s, cr2, since, t, near1, m, n_st)
+                       cell_item, near, n_near)
+            here = _in_range_near(pose, stations, s, cr2, in_range, since, t, near, m, n_st,
+                                  lost)
             occ = occupant[_U(s)]
-            if occ >= 0 and since[_U(s), _U(occ)] < 0:
+            if occ >= 0 and arrival(in_range, since, occ, s) < 0:
                 occ = -1
             if occ < 0:
-                occ = _earliest_near(since, s, occupant, pose, stations, False, near1, m, n_st,
-                                     held, charge_range, h, nx, ny, cell_start, cell_item, near2)
+                occ = -1
+                if here:
+                    occ = _earliest_near(in_range, since, s, occupant, pose, stations, False,
+                                         near, m, n_st, held)
                 charge_count[_U(s)] = 0
             occupant[_U(s)] = occ
-            dispensed += _charge(s, occ, anyone, supply, charge_count, recharge_count, score,
+            dispensed += _charge(s, occ, here, supply, charge_count, recharge_count, score,
                                  max_supply, charge_ticks, recharge_ticks, recharge_rule)
         return dispensed
     for r in range(pose.shape[0]):
         held[_U(r)] = 0
     for s in range(n_st):
         m = gather(stations[_U(s), 0], stations[_U(s), 1], d, h, nx, ny, cell_start, cell_item,
-                   near1, half)
-        _in_range_near(pose, stations, s, cr2, since, t, near1, m, n_st)
+                   near, n_near)
+        anyone[_U(s)] = _in_range_near(pose, stations, s, cr2, in_range, since, t, near, m,
+                                       n_st, lost)
         occ = occupant[_U(s)]
-        if occ >= 0 and since[_U(s), _U(occ)] < 0:
+        if occ >= 0 and arrival(in_range, since, occ, s) < 0:
             occupant[_U(s)] = -1
         elif occ >= 0:
             held[_U(occ)] += 1
     for s in range(n_st):
         if occupant[_U(s)] < 0:
-            m = gather(stations[_U(s), 0], stations[_U(s), 1], d, h, nx, ny, cell_start,
-                       cell_item, near1, half)
-            occ = _earliest_near(since, s, occupant, pose, stations, True, near1, m, n_st, held,
-                                 charge_range, h, nx, ny, cell_start, cell_item, near2)
+            occ = -1
+            if anyone[_U(s)]:  # with nobody in range nobody takes it
+                m = gather(stations[_U(s), 0], stations[_U(s), 1], d, h, nx, ny, cell_start,
+                           cell_item, near, n_near)
+                occ = _earliest_near(in_range, since, s, occupant, pose, stations, True, near,
+                                     m, n_st, held)
             occupant[_U(s)] = occ
             if occ >= 0:
                 held[_U(occ)] += 1
             charge_count[_U(s)] = 0
     for s in range(n_st):
-        m = gather(stations[_U(s), 0], stations[_U(s), 1], d, h, nx, ny, cell_start, cell_item,
-                   near1, half)
-        anyone = False
-        for k in range(m):
-            row = near1[_U(k)]
-            if row >= n_st:
-                anyone |= since[_U(s), _U(row - n_st)] >= 0
-        dispensed += _charge(s, occupant[_U(s)], anyone, supply, charge_count, recharge_count,
-                             score, max_supply, charge_ticks, recharge_ticks, recharge_rule)
+        dispensed += _charge(s, occupant[_U(s)], anyone[_U(s)], supply, charge_count,
+                             recharge_count, score, max_supply, charge_ticks, recharge_ticks,
+                             recharge_rule)
     return dispensed

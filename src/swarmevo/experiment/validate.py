@@ -200,14 +200,61 @@ def _events_applied(fresh: dict, tick: int) -> tuple[np.ndarray, np.ndarray, np.
     return ptr, stations, mode
 
 
-def check_arena(raw: Any, fresh: dict, exp, tick: int, limits: Sequence[Limits]) -> None:
+def _upgraded(raw: dict, fresh: dict) -> dict:
+    """A version 2 snapshot (one arrival tick per station and robot, ``since[A, S,
+    R]``) in the present layout, each robot's slot table (swarmevo.arena.ranges):
+    every entry but -1 becomes a slot, so what the checks refuse in one layout they
+    refuse in the other."""
+    from swarmevo.arena.ranges import SlotError, from_dense
+
+    state = raw.get("state")
+    if not (isinstance(state, dict) and "since" in state and "in_range" not in state):
+        return raw  # the checks below name what is wrong
+    ref = fresh["state"]["since"]
+    n_a, n_r, k = ref.shape
+    dense = state["since"]
+    shape = (n_a, fresh["state"]["supply"].shape[1], n_r)
+    if not isinstance(dense, np.ndarray) or dense.shape != shape or dense.dtype != ref.dtype:
+        raise _fail(f"arena since (version 2) has another shape or type than this batch's "
+                    f"({shape} {ref.dtype})")
+    try:
+        in_range, since = from_dense(dense, dense != -1, k)
+    except SlotError:
+        raise _fail(f"arena since (version 2) has a robot within charging range of more than "
+                    f"{k} stations") from None
+    return {**raw, "version": fresh["version"],
+            "state": {**state, "in_range": in_range, "since": since}}
+
+
+def _slot_tables(pose: np.ndarray, stations: np.ndarray, cr: float, k: int
+                 ) -> np.ndarray:
+    """``in_range[A, R, k]`` of robots at ``pose`` and stations at ``stations``: each
+    robot's stations within charging range, ascending, then -1."""
+    from swarmevo.arena.ranges import SlotError, pack, pairs_within
+
+    n_a, n_r = pose.shape[:2]
+    out = np.empty((n_a, n_r, k), np.int64)
+    for a in range(n_a):
+        r, s = pairs_within(pose[a, :, :2], stations[a], cr)
+        try:
+            out[a] = pack(r, s, s, n_r, k)[0]
+        except SlotError:  # the stations keep their spacing: cannot happen
+            raise _fail(f"arena {a}: a robot is within charging range of more than {k} "
+                        "stations") from None
+    return out
+
+
+def check_arena(raw: Any, fresh: dict, exp, tick: int, limits: Sequence[Limits]) -> dict:
     """A snapshot (:meth:`ArenaBatch.state_dict` as read from a checkpoint) that the
     compiled kernel may read: ``fresh`` is the state dict of a freshly built
-    arena of the same batch, ``limits`` one :class:`Limits` per arena."""
+    arena of the same batch, ``limits`` one :class:`Limits` per arena. Returns the
+    snapshot in the present layout (one of version 2 converted, :func:`_upgraded`)."""
     from swarmevo.arena.kernel import NEVER
 
     if not isinstance(raw, dict):
         raise _fail("no arena state")
+    if raw.get("version") == 2:
+        raw = _upgraded(raw, fresh)
     for key in ("format", "version", "config"):
         if raw.get(key) != fresh[key]:
             raise _fail(f"arena {key} differs from this batch's")
@@ -241,42 +288,51 @@ def check_arena(raw: Any, fresh: dict, exp, tick: int, limits: Sequence[Limits])
     _within(st["occupant"], -1, R - 1, "occupant")
     _within(st["charge"], 0, c.charge_ticks - 1, "charge")
     _within(st["recharge"], 0, c.recharge_ticks - 1, "recharge")
-    since = st["since"]
+    in_range, since = st["in_range"], st["since"]
     _within(np.where(since == -1, 0, since), 0, tick - 1, "since")
+    _within(in_range, -1, n_s - 1, "in_range")
     last = st["last_mig"]
     _within(np.where(last == NEVER, 0, last), 0, tick - 1, "last_mig")
     # arrival ticks are set exactly for the robots within charging range of the
     # centres of the last station update (before the events of the new tick)
     _, before, _ = _events_applied(fresh, tick - 1)
-    cr = c.charge_range
-    cr2 = cr * cr
-    dx = pose[:, None, :, 0] - before[:, :, None, 0]
-    dy = pose[:, None, :, 1] - before[:, :, None, 1]
-    if not np.array_equal(dx * dx + dy * dy <= cr2, since >= 0):
+    # (each robot's stations ascending, then empty slots: one table per state)
+    expected = _slot_tables(pose, before, c.charge_range, in_range.shape[2])
+    if not (np.array_equal(in_range, expected) and np.array_equal(since >= 0, in_range >= 0)):
         raise _fail("arena since disagrees with the robots within charging range")
     occ = st["occupant"]
     a_i, s_i = np.nonzero(occ >= 0)
-    if (since[a_i, s_i, occ[a_i, s_i]] < 0).any():
+    if not (in_range[a_i, occ[a_i, s_i]] == s_i[:, None]).any(axis=1).all():
         raise _fail("arena occupant is not within charging range of its station")
+    # every (arena, robot, slot) in use: the station and the arrival tick
+    e_a, e_r, e_k = np.nonzero(in_range >= 0)
+    e_s, e_t = in_range[e_a, e_r, e_k], since[e_a, e_r, e_k]
+    in_reach = np.zeros((n_a, n_s), bool)
+    in_reach[e_a, e_s] = True
     if c.single_station:
         for a in range(n_a):
             held = occ[a][occ[a] >= 0]
             if np.unique(held).size != held.size:
                 raise _fail("arena occupant: a robot occupies two stations")
     else:  # the occupant is the earliest arrival in range (ties: the lowest index)
-        key = np.where(since >= 0, since, np.iinfo(np.int64).max)
-        earliest = np.where((since >= 0).any(axis=2), key.argmin(axis=2), -1)
-        _same(occ, earliest, "occupant")
+        order = np.lexsort((e_r, e_t, e_s, e_a))
+        station = e_a[order] * n_s + e_s[order]
+        first = np.ones(station.size, bool)
+        first[1:] = station[1:] != station[:-1]
+        earliest = np.full(n_a * n_s, -1, np.int64)
+        earliest[station[first]] = e_r[order][first]
+        _same(occ, earliest.reshape(n_a, n_s), "occupant")
     if ((st["charge"] > 0) & ((occ < 0) | (st["supply"] <= 0))).any():
         raise _fail("arena charge counts a station nobody charges at")
     # a station recharges only while nobody is in range (or nobody charges), below
     # max_supply; a robot charges only while the station has supply
-    busy = (since >= 0).any(axis=2) if c.recharge_rule == "nobody_in_range" else (
+    busy = in_reach if c.recharge_rule == "nobody_in_range" else (
         (occ >= 0) & (st["supply"] > 0))
     if ((st["recharge"] > 0) & (busy | (st["supply"] >= c.max_supply))).any():
         raise _fail("arena recharge counts a station that cannot recharge")
     _within(st["dispensed"], 0, points_in(tick, c.charge_ticks, n_s), "dispensed")
     check_networks(raw["networks"], n_a * R, exp, limits, R)
+    return raw
 
 
 _NET_FLOATS = ("bias", "act", "w", "link_w")

@@ -333,8 +333,8 @@ class BatchRunner:
                   for t, start in zip(self.treatments, starts, strict=True)]
         fresh = ArenaBatch(exp.arena_config, [r.seed(exp.seed, ARENA) for r in runs],
                            [arena_schedule(t) for t in self.treatments]).state_dict()
-        V.check_arena(ck["arena"], fresh, exp, tick, limits)
-        self.arena = ArenaBatch.from_state_dict(ck["arena"])
+        self.arena = ArenaBatch.from_state_dict(V.check_arena(ck["arena"], fresh, exp, tick,
+                                                              limits))
         self.islands = []
         for a, (spec, t, start, run) in enumerate(zip(runs, self.treatments, starts, islands,
                                                       strict=True)):
