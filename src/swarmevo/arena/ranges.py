@@ -5,9 +5,8 @@ Per robot r of an arena, slot k < K holds ``in_range[r, k]`` (a station) and
 ``since[r, k]`` (the tick r came within charging range of it): the stations r
 is within range of in ascending order, then empty slots (-1, -1). The table is
 a function of the arrival ticks alone, so one history gives one table whatever
-visited the stations. Its size is O(robots), where an arrival tick per station
-and robot was O(robots x stations): 20 MiB of the 27 MiB of an arena of 1,024
-robots.
+visited the stations. Its size is O(robots); an arrival tick per station and
+robot would be O(robots x stations), 20 MiB in an arena of 1,024 robots.
 
 ``K`` comes from the geometry (:func:`charge_slots`): the stations keep their
 spacing wherever they stand (the placement and every relocation check it,
@@ -23,6 +22,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
+
+from swarmevo.arena.layout import station_gaps
 
 #: Relative margin on the distances of the bounds: the kernel's test ``dx*dx + dy*dy
 #: <= r*r`` and the placement's spacing test are exact to a few units in the last
@@ -70,8 +71,6 @@ def charge_slots(charge_range: float, spacing: float) -> int:
 def slots(config) -> int:
     """``K`` of an arena of ``config`` whose stations keep their spacing: the bound
     of :func:`charge_slots`, no more than the stations, at least 1."""
-    from swarmevo.arena.layout import station_gaps
-
     _, spacing = station_gaps(config)
     return max(1, min(config.n_stations, charge_slots(config.charge_range, spacing)))
 
