@@ -317,15 +317,19 @@ def test_stations_put_closer_by_hand_get_the_slots_their_layout_needs():
 
 
 def test_a_station_moved_closer_than_the_slots_allow_stops_the_batch():
-    """A snapshot whose relocation events were edited past the spacing: the arrival
-    that has no slot stops the batch with one clear error, never dropped."""
+    """A snapshot with a relocation event past the spacing (written by hand): the
+    arrival that has no slot stops the batch with one clear error, never dropped."""
+    from swarmevo.arena.schedule import RELOCATE
+
     c = _cfg()
-    d = ArenaBatch(c, [1], [Relocate(tick=3, station=2, x=1.6, y=1.6)]).state_dict()
+    d = ArenaBatch(c, [1]).state_dict()
     d["state"]["pose"][0] = [[1.0, 1.0, 0.0]]
     # two within range, 0.201 m apart: the spacing kept
     d["state"]["stations"][0] = [[1.1, 1.0], [0.899, 1.0], [1.5, 1.5]]
-    d["events"]["ev_x"][:] = 1.0
-    d["events"]["ev_y"][:] = 1.09  # within range too, 0.13 m from the others
+    # at tick 3 station 2 moves within range too, 0.13 m from the others
+    d["events"] = {"ev_start": np.array([0, 1]), "ev_tick": np.array([3]),
+                   "ev_station": np.array([2]), "ev_mode": np.array([RELOCATE]),
+                   "ev_x": np.array([1.0]), "ev_y": np.array([1.09])}
     b = ArenaBatch.from_state_dict(d)
     assert b.n_slots == 2
     b.step_actions(np.zeros((1, 1, 2)))

@@ -1,11 +1,12 @@
 """Which stations each robot is within charging range of (docs/spec.md §4.4), kept
-in a table of a few slots per robot (docs/design.md "Arena").
+in a table of a few slots per robot (docs/design.md "Arrival ticks: a slot table
+per robot").
 
 Per robot r of an arena, slot k < K holds ``in_range[r, k]`` (a station) and
 ``since[r, k]`` (the tick r came within charging range of it): the stations r
 is within range of in ascending order, then empty slots (-1, -1). The table is
-a function of the arrival ticks alone, so one history gives one table whatever
-visited the stations. Its size is O(robots); an arrival tick per station and
+a function of the arrival ticks alone: the grid's rules and the full loops leave
+the same one, and a checkpoint's can be checked against the geometry. Its size is O(robots); an arrival tick per station and
 robot would be O(robots x stations), 20 MiB in an arena of 1,024 robots.
 
 ``K`` comes from the geometry (:func:`charge_slots`): the stations keep their
