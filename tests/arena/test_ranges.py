@@ -9,7 +9,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import given, reject, settings
 from hypothesis import strategies as st
 
 from swarmevo.arena import batch as batch_module
@@ -252,11 +252,11 @@ def test_paper_arena_with_relocations_is_the_dense_rules(single_station, recharg
 def test_crowded_stations_fill_many_slots_as_the_dense_rules():
     """Stations so close for their range that a robot is within range of several:
     slots taken and emptied in the middle of a table."""
-    c = ArenaConfig(boxes=(), n_stations=40, n_robots=8, station_radius=0.02,
-                    station_min_spacing=0.06, charge_range_extra=0.02, charge_ticks=2,
-                    recharge_ticks=3, single_station=True)
+    c = ArenaConfig(boxes=(), n_stations=60, n_robots=8, station_radius=0.02,
+                    station_min_spacing=0.1, charge_range_extra=0.1, charge_ticks=2,
+                    recharge_ticks=3, single_station=True, start_outside_charge_range=False)
     b = ArenaBatch(c, [2])
-    assert b.n_slots == ranges.charge_slots(0.07, 0.06) == 11
+    assert b.n_slots == ranges.charge_slots(0.15, 0.1) == 16
     seen = _against_reference(b, 1500, seed=3)
     assert seen["most_in_range"] >= 3 and seen["points"] > 0
 
@@ -280,7 +280,7 @@ def test_any_geometry_keeps_every_arrival_as_the_dense_rules(station_radius, spa
     try:
         b = ArenaBatch(c, [seed])
     except LayoutError:
-        return
+        reject()  # too many stations for their spacing: no arena
     _against_reference(b, 200, seed=seed, forward=0.3)
 
 
