@@ -203,7 +203,8 @@ def test_intact_checkpoint_resumes_to_the_same_results(setup, tmp_path):
 
 def test_a_checkpoint_of_version_2_resumes_to_the_same_results(setup, tmp_path):
     """A checkpoint written before the slot tables (one arrival tick per station and
-    robot) is converted at load and resumes to the uninterrupted run's bits."""
+    robot) is converted at load and resumes to the uninterrupted run's bits (with
+    robots in range at the cut: tests/arena/test_ranges.py)."""
     s = setup
     out = tmp_path / "resumed"
     shutil.copytree(s["out"], out)
@@ -211,7 +212,6 @@ def test_a_checkpoint_of_version_2_resumes_to_the_same_results(setup, tmp_path):
 
     ck = ResultsDir(out).checkpoint(s["batch"].batch_id)
     doc = read_checkpoint(ck, s["fps"])
-    assert (doc["arena"]["state"]["in_range"] >= 0).any()  # robots in range at the cut
     _version_2()(doc)
     assert doc["arena"]["state"]["since"].ndim == 3 and "in_range" not in doc["arena"]["state"]
     write_checkpoint(ck, doc, s["fps"])
