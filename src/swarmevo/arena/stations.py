@@ -80,18 +80,57 @@ def _leave(in_range, since, r, s):
 
 
 @kernel(inline="always")
-def _in_range(pose, stations, s, cr2, in_range, since, t, lost):
-    """Update the arrival ticks at station s; True when any robot is in range."""
-    anyone = False
+def _arrivals(pose, stations, cr2, in_range, since, t, anyone, lost):
+    """Update every robot's slot table from where the robots stand now, robot by
+    robot: first the slots of stations now out of range are emptied (the later ones
+    move up), then the stations, ascending, are merged with what is left, a station
+    in range that has no slot arriving at t. Each pair of a robot and a station is
+    tested once, as the station by station loop tests it; ``anyone[s]``: a robot is
+    within range of station s."""
+    n_st = stations.shape[0]
+    n = in_range.shape[1]
+    for s in range(n_st):
+        anyone[_U(s)] = False
     for r in range(pose.shape[0]):
-        dx = pose[_U(r), 0] - stations[_U(s), 0]
-        dy = pose[_U(r), 1] - stations[_U(s), 1]
-        if dx * dx + dy * dy <= cr2:
-            anyone = True
-            _enter(in_range, since, r, s, t, lost)
-        else:
-            _leave(in_range, since, r, s)
-    return anyone
+        x = pose[_U(r), 0]
+        y = pose[_U(r), 1]
+        w = 0
+        for k in range(n):
+            s = in_range[_U(r), _U(k)]
+            if s < 0:
+                break
+            dx = x - stations[_U(s), 0]
+            dy = y - stations[_U(s), 1]
+            if dx * dx + dy * dy <= cr2:
+                in_range[_U(r), _U(w)] = s
+                since[_U(r), _U(w)] = since[_U(r), _U(k)]
+                w += 1
+        for k in range(w, n):
+            if in_range[_U(r), _U(k)] < 0:
+                break
+            in_range[_U(r), _U(k)] = -1
+            since[_U(r), _U(k)] = -1
+        k = 0  # the next kept slot
+        for s in range(n_st):
+            if k < w and in_range[_U(r), _U(k)] == s:
+                anyone[_U(s)] = True
+                k += 1
+                continue
+            dx = x - stations[_U(s), 0]
+            dy = y - stations[_U(s), 1]
+            if dx * dx + dy * dy > cr2:
+                continue
+            anyone[_U(s)] = True
+            if w == n:
+                lost[0] += 1
+                continue
+            for j in range(w, k, -1):
+                in_range[_U(r), _U(j)] = in_range[_U(r), _U(j - 1)]
+                since[_U(r), _U(j)] = since[_U(r), _U(j - 1)]
+            in_range[_U(r), _U(k)] = s
+            since[_U(r), _U(k)] = t
+            k += 1
+            w += 1
 
 
 @kernel(inline="always")
@@ -176,8 +215,9 @@ def apply_station_rules(
     cr2 = charge_range * charge_range
     dispensed = 0
     if not single_station:
+        _arrivals(pose, stations, cr2, in_range, since, t, anyone, lost)
         for s in range(stations.shape[0]):
-            here = _in_range(pose, stations, s, cr2, in_range, since, t, lost)
+            here = anyone[_U(s)]
             occ = occupant[_U(s)]
             if occ >= 0 and arrival(in_range, since, occ, s) < 0:
                 occ = -1  # the occupant left range
@@ -189,8 +229,8 @@ def apply_station_rules(
             dispensed += _charge(s, occ, here, supply, charge_count, recharge_count, score,
                                  max_supply, charge_ticks, recharge_ticks, recharge_rule)
         return dispensed
+    _arrivals(pose, stations, cr2, in_range, since, t, anyone, lost)
     for s in range(stations.shape[0]):
-        anyone[_U(s)] = _in_range(pose, stations, s, cr2, in_range, since, t, lost)
         occ = occupant[_U(s)]
         if occ >= 0 and arrival(in_range, since, occ, s) < 0:
             occupant[_U(s)] = -1
