@@ -119,6 +119,77 @@ def test_a_stop_keeps_a_checkpoint_and_the_rerun_resumes_it(tmp_path, max_steps,
         assert len(a) == len(b)
 
 
+class _Killed(BaseException):
+    pass
+
+
+def test_the_table_is_written_amortised_each_part_read_once(tmp_path, monkeypatch):
+    """With writes due only at the first run and at the end (a share near 0), the
+    table and the manifest are written twice, each part is read from its file
+    once, and the folder holds the bytes of a write after every run."""
+    from swarmevo.envs import folder
+    from swarmevo.experiment import runner
+
+    every = tmp_path / "every"
+    _run(every)
+    monkeypatch.setattr(runner, "COMBINE_SHARE", 1e-12)
+    writes, reads = [], []
+    real_manifest, real_read = folder._write_manifest, pd.read_parquet
+
+    def write_manifest(out, order, finished, resumed):
+        writes.append(len(finished))
+        return real_manifest(out, order, finished, resumed)
+
+    def read_parquet(path, *args, **kw):
+        if "parts" in Path(path).parts:
+            reads.append(Path(path))
+        return real_read(path, *args, **kw)
+
+    monkeypatch.setattr(folder, "_write_manifest", write_manifest)
+    monkeypatch.setattr(pd, "read_parquet", read_parquet)
+    out = tmp_path / "amortised"
+    _run(out)
+    assert writes == [1, 6]
+    assert len(reads) == 6 and len(set(reads)) == 6
+    for name in ("evaluations.parquet", "manifest.json"):
+        assert (out / name).read_bytes() == (every / name).read_bytes()
+
+
+def test_a_kill_before_the_last_write_leaves_runs_unlisted_and_the_rerun_redoes_them(
+        tmp_path, monkeypatch):
+    """Finished but unlisted runs keep their checkpoints; a kill as the last write
+    starts leaves the manifest listing the first run only, and the same command
+    then ends with the bytes of an uninterrupted folder."""
+    from swarmevo.envs import folder
+    from swarmevo.experiment import runner
+
+    kw = dict(checkpoint_seconds=1e-9)
+    whole = tmp_path / "whole"
+    _run(whole, **kw)
+    monkeypatch.setattr(runner, "COMBINE_SHARE", 1e-12)
+    real_manifest = folder._write_manifest
+
+    def write_manifest(out, order, finished, resumed):
+        if len(finished) == len(order):
+            raise _Killed
+        return real_manifest(out, order, finished, resumed)
+
+    monkeypatch.setattr(folder, "_write_manifest", write_manifest)
+    out = tmp_path / "cut"
+    with pytest.raises(_Killed):
+        _run(out, **kw)
+    assert json.loads((out / "manifest.json").read_text())["finished"] == [["evolution", 0]]
+    assert sorted(p.name for p in (out / "checkpoints").iterdir()) == sorted(
+        f"{a}-{r}.json" for r in range(2) for a in ("evolution", "random", "frozen")
+        if (a, r) != ("evolution", 0))
+    monkeypatch.setattr(folder, "_write_manifest", real_manifest)
+    again = _run(out, **kw)
+    assert again["ran_now"] == 5
+    assert not any((out / "checkpoints").iterdir())
+    _same(pd.read_parquet(out / "evaluations.parquet"),
+          pd.read_parquet(whole / "evaluations.parquet"))
+
+
 def test_a_damaged_checkpoint_is_one_line(tmp_path):
     out = tmp_path / "run"
     kw = dict(replicates=1, arms=("evolution",), checkpoint_seconds=1e-9)

@@ -141,15 +141,66 @@ def _write_manifest(out: Path, order: list, finished: set, resumed: dict) -> Non
         "finished": [list(o) for o in order if o in finished], "resumed": resumed})
 
 
-def _combine(out: Path, order: list, finished: set) -> int:
+def _combine(out: Path, order: list, finished: set, rows: dict | None = None) -> int:
+    """Rewrite ``evaluations.parquet`` from the parts of the finished runs, plan
+    order; ``rows`` caches each part's frame (a finished part is never rewritten
+    while the folder is locked), so each part is read once."""
     import pandas as pd
 
     from swarmevo.experiment.storage import EVALUATION_DTYPES, atomic_write_parquet, frame
 
-    parts = [pd.read_parquet(_part(out, a, r)) for a, r in order if (a, r) in finished]
+    rows = {} if rows is None else rows
+    parts = []
+    for o in order:
+        if o in finished:
+            if o not in rows:
+                rows[o] = frame(pd.read_parquet(_part(out, *o)), EVALUATION_DTYPES)
+            parts.append(rows[o])
     df = frame(pd.concat(parts, ignore_index=True) if parts else {}, EVALUATION_DTYPES)
     atomic_write_parquet(out / "evaluations.parquet", df)
     return len(df)
+
+
+class _Listing:
+    """Finished runs into the combined table and the manifest, amortised as the
+    runner's (experiment.runner.COMBINE_SHARE): a write when every run has
+    finished, at a stop, or once the time since the last write is ``1 / share - 1``
+    times what it took. Table first, manifest second, then the listed runs'
+    checkpoints go: a kill before leaves a finished run unlisted with its
+    checkpoint, and the rerun redoes it from there (the same rows)."""
+
+    def __init__(self, out: Path, order: list, finished: set, resumed: dict,
+                 clock: Any = time.monotonic) -> None:
+        self.out, self.order, self.finished, self.resumed = out, order, finished, resumed
+        self.clock = clock
+        self.rows: dict = {}
+        self.pending: list[Path] = []
+        self.cost, self.since = 0.0, clock()
+        self.broken = False  # a write raised: nothing more is written
+
+    def add(self, arm: str, replicate: int, checkpoint: Path) -> None:
+        from swarmevo.experiment import runner
+
+        self.finished.add((arm, replicate))
+        self.pending.append(checkpoint)
+        if len(self.finished) == len(self.order) or \
+                self.clock() - self.since >= self.cost * (1.0 / runner.COMBINE_SHARE - 1.0):
+            self.write()
+
+    def close(self) -> None:
+        if self.pending and not self.broken:
+            self.write()
+
+    def write(self) -> None:
+        start = self.clock()
+        self.broken = True
+        _combine(self.out, self.order, self.finished, self.rows)
+        _write_manifest(self.out, self.order, self.finished, self.resumed)
+        for path in self.pending:
+            path.unlink(missing_ok=True)  # listed now: its run is finished
+        self.pending, self.broken = [], False
+        self.since = self.clock()
+        self.cost = self.since - start
 
 
 def _part(out: Path, arm: str, replicate: int) -> Path:
@@ -298,6 +349,7 @@ def _run_all(out: Path, settings: dict, order: list, make: Any, meet_fn: Any,
     started = time.monotonic()
     ran_now = 0
     stopped: str | None = None
+    listing = _Listing(out, order, finished, resumed)
     try:
         with StopFlag(quiet) as flag:
             stop = should_stop if should_stop is not None else flag.is_set
@@ -347,12 +399,7 @@ def _run_all(out: Path, settings: dict, order: list, make: Any, meet_fn: Any,
                     _write_populations(out, r, result, settings, population_to_dict)
                 if life.resumed:
                     resumed[key] = life.resumed
-                finished.add((arm, r))
-                # the combined table first, the manifest second: a kill between
-                # leaves the run unlisted, its part is rewritten identically
-                _combine(out, order, finished)
-                _write_manifest(out, order, finished, resumed)
-                path.unlink(missing_ok=True)  # this run's own checkpoint, now finished
+                listing.add(arm, r, path)
                 ran_now += 1
                 progress.runs_finished(1)
                 hooks.call("run_finished", {
@@ -364,6 +411,7 @@ def _run_all(out: Path, settings: dict, order: list, make: Any, meet_fn: Any,
                         stopped = f"after {arm} #{r}"
                     break
     finally:
+        listing.close()
         progress.close()
         if csv_logger is not None:
             csv_logger.close()
