@@ -240,7 +240,7 @@ def test_one_arena_on_two_threads_is_the_one_thread_bits():
         try:
             e = b.run(30)
             if threads == 2:
-                assert b._wide is not None
+                assert b._wide is not None and b._params.net_group == 16
         finally:
             numba.set_num_threads(previous)
         states.append((b.state_dict()["state"], e.tick.tolist(), e.robot_a.tolist()))
@@ -248,6 +248,54 @@ def test_one_arena_on_two_threads_is_the_one_thread_bits():
     assert ta == tc and ra == rc
     for k in a:
         assert np.array_equal(a[k], c[k]), k
+
+
+@pytest.mark.parametrize("n_robots", [4, 16, 255, 256, 257, 300, 1024, 4096])
+def test_net_groups_divide_the_robots_and_only_a_large_grid_arena_has_several(n_robots):
+    for grid in (False, True):
+        g = batch_module.net_group(n_robots, grid)
+        assert n_robots % g == 0
+        if not grid or n_robots < batch_module._WIDE_ROBOTS:
+            assert g == n_robots
+        elif g < n_robots:
+            assert batch_module._MIN_NET_GROUP <= g <= n_robots // batch_module._NET_GROUPS
+    assert batch_module.net_group(1024, True) == 64
+    assert batch_module.net_group(257, True) == 257  # a prime: one group
+
+
+def test_networks_stepped_in_groups_are_the_bits_of_one_group_per_arena(monkeypatch):
+    """Two arenas of 320 robots (groups of 20) run the bits they run with every
+    arena's networks in one group, serially and with the groups over two threads."""
+    import numba
+
+    from swarmevo.genome import Genome
+
+    def run(threads, one_group):
+        if one_group:
+            monkeypatch.setattr(batch_module, "net_group", lambda n, grid: n)
+        else:
+            monkeypatch.undo()
+        b = ArenaBatch(ArenaConfig(scale_to_robots=320, migration_grace=50), [5, 6])
+        assert b._params.net_group == (320 if one_group else 20)
+        g = np.random.default_rng(4)
+        b.set_genomes([[Genome.random(g, "H", hidden=5) for _ in range(320)]
+                       for _ in range(2)])
+        previous = numba.get_num_threads()
+        numba.set_num_threads(threads)
+        try:
+            e = b.run(20)
+        finally:
+            numba.set_num_threads(previous)
+        return b.state_dict()["state"], e.tick.tolist(), e.robot_a.tolist()
+
+    runs = [run(1, True), run(1, False)]
+    if numba.config.NUMBA_NUM_THREADS >= 2:
+        runs.append(run(2, False))
+    first = runs[0]
+    for other in runs[1:]:
+        assert first[1:] == other[1:]
+        for k in first[0]:
+            assert np.array_equal(first[0][k], other[0][k]), k
 
 
 def test_bucket_sort_is_a_stable_sort_of_the_events():

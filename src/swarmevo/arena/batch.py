@@ -49,9 +49,11 @@ _NO_CONTACTS = (np.zeros((1, 1, 1), np.uint64), np.zeros(1))
 #: arrival ticks in each robot's slot table (swarmevo.arena.ranges), where 2 held one
 #: per station and robot (``since[A, S, R]``, still read).
 _SNAPSHOT_VERSION = 3
+_NET_GROUPS = 16  # groups of networks in an arena whose threads share its work
+_MIN_NET_GROUP = 16  # fewer networks per group share too few vector blocks
 _PARALLEL_WORK = 4096  # robot-ticks per call from which threads pay off
-_MAX_ENCOUNTERS = 1 << 20
-_WIDE_ROBOTS = 256  # robots per arena from which an arena's sensing is split over threads  # per arena and run() call; more is reported as an error
+_MAX_ENCOUNTERS = 1 << 20  # per arena and run() call; more is reported as an error
+_WIDE_ROBOTS = 256  # robots per arena from which an arena's work is split over threads
 
 
 @dataclass(frozen=True)
@@ -131,6 +133,21 @@ def _slot_tables(config: ArenaConfig, st: dict, state: dict, version: int
     k = max(k, int(counts.max()))
     in_range, since = ranges.pack(row, station, tick, n_a * R, k)
     return {"in_range": in_range.reshape(n_a, R, k), "since": since.reshape(n_a, R, k)}
+
+
+def net_group(n_robots: int, grid: bool) -> int:
+    """Networks per group (kernel.Params.net_group): an arena's robots together, or,
+    in an arena that may split its work over threads (a grid arena of at least
+    ``_WIDE_ROBOTS`` robots), the largest divisor of them that leaves at least
+    ``_NET_GROUPS`` groups, if it is at least ``_MIN_NET_GROUP``."""
+    if not grid or n_robots < _WIDE_ROBOTS:
+        return n_robots
+    best = n_robots
+    for g in range(n_robots // _NET_GROUPS, _MIN_NET_GROUP - 1, -1):
+        if n_robots % g == 0:
+            best = g
+            break
+    return best
 
 
 def _is_entry_list(x: Any) -> bool:
@@ -221,6 +238,7 @@ class ArenaBatch:
             max_supply=c.max_supply, charge_ticks=c.charge_ticks,
             recharge_ticks=c.recharge_ticks, blink_period=c.blink_period,
             blink_black=c.blink_black_ticks, grace=c.migration_grace, net_scratch=1,
+            net_group=R,
             single_station=bool(c.single_station),
             recharge_rule=RECHARGE_RULES.index(c.recharge_rule),
             contacts=CONTACTS.index(c.robot_contacts), grid=False, grid_h=1.0, grid_nx=1,
@@ -275,11 +293,13 @@ class ArenaBatch:
     def _set_net(self, net: dict) -> None:
         self._net = net
         # what the sparse steps read: derived (and checked), never read from a snapshot;
-        # one group of networks per arena, stepped together (network.packed.group_step)
+        # the networks of an arena stepped together (network.packed.group_step), in
+        # groups a large swarm's threads can share
+        group = net_group(self.n_robots, self._grid)
         derived = group_lanes(net["node_start"], net["w_start"], net["row_start"],
-                              net["link_src"], net["link_w"], net["bias"], self.n_robots)
+                              net["link_src"], net["link_w"], net["bias"], group)
         n_net = group_scratch_size(net["node_start"], derived[0])
-        self._params = self._params._replace(net_scratch=n_net)
+        self._params = self._params._replace(net_scratch=n_net, net_group=group)
         size = sensor_grid_scratch_size if self._grid else sensor_scratch_size
         n_vis = size(self.n_stations + self.n_robots, len(self._geo.boxes))
         self._scratch = np.zeros((self.n_arenas, n_net + n_vis))
@@ -325,7 +345,8 @@ class ArenaBatch:
                 self.n_robots >= _WIDE_ROBOTS:
             # fewer arenas than threads: the robots of an arena share them
             if self._wide is None or self._wide.shape[0] != threads:
-                self._wide = np.zeros((threads, self._scratch.shape[1] - self._params.net_scratch))
+                vis = self._scratch.shape[1] - self._params.net_scratch
+                self._wide = np.zeros((threads, max(vis, self._params.net_scratch)))
             K.run_ticks_wide(*args, self._wide)
         elif self._parallel(n_ticks):
             K.run_ticks(*args)

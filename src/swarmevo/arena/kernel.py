@@ -48,14 +48,16 @@ from swarmevo.arena.stations import (
 from swarmevo.network.packed import group_step
 
 #: Scalar settings. Lengths in m, times in ticks (``dt`` in s), ``fov`` in rad;
-#: ``net_scratch``: the network part of each arena's scratch row;
+#: ``net_scratch``: the network part of each arena's scratch row; ``net_group``: the
+#: networks stepped together (a divisor of the robots per arena: the arena's
+#: ``n_robots // net_group`` groups, network.packed.group_step);
 #: ``single_station``: bool; ``recharge_rule``: a code of stations.RECHARGE_RULES;
 #: ``contacts``: a code of physics.CONTACTS.
 Params = namedtuple("Params", [
     "width", "height", "stripe", "robot_r", "station_r", "vmax", "axle", "dt",
     "charge_range", "fov", "prox_range", "mig_range", "act_noise", "sensor_noise",
     "substeps", "max_supply", "charge_ticks", "recharge_ticks", "blink_period",
-    "blink_black", "grace", "net_scratch", "single_station", "recharge_rule", "contacts",
+    "blink_black", "grace", "net_scratch", "net_group", "single_station", "recharge_rule", "contacts",
     "grid", "grid_h", "grid_nx", "grid_ny", "r_max"])
 #: ``wall_col[n_col, 3]``, ``boxes[n_b, 4]`` (x0, y0, x1, y1), ``box_col[n_b, 3]``,
 #: ``palette[3, 3]`` (black, red, blue), ``prox_dirs[3, 2]``.
@@ -335,6 +337,43 @@ def _after_sensing(a, t, m, p, geo, st, ev, buf):
             buf.moved[a, 1] = 1.0
 
 
+@kernel(inline="always")
+def _networks(a, p, net, buf, scratch):
+    """One tick of arena a's networks (steps 1-2), group by group: a group's live
+    rows share vector blocks; the bits are those of each network alone."""
+    n = buf.inputs.shape[1]
+    if p.net_group == n:
+        group_step(a, buf.inputs[a], buf.motors[a], net.node_start, net.bias, net.act,
+                   net.w_start, net.w, net.blk_start, net.blk_ptr, net.lane_row,
+                   net.lane_bias, net.lane_src, net.lane_w, scratch)
+        return
+    m = n // p.net_group
+    for j in range(m):
+        r0 = j * p.net_group
+        group_step(a * m + j, buf.inputs[a, r0:r0 + p.net_group],
+                   buf.motors[a, r0:r0 + p.net_group], net.node_start, net.bias, net.act,
+                   net.w_start, net.w, net.blk_start, net.blk_ptr, net.lane_row,
+                   net.lane_bias, net.lane_src, net.lane_w, scratch)
+
+
+@kernel(parallel=True)
+def _networks_wide(a, p, net, buf, wide):
+    """:func:`_networks` with arena a's groups split over the threads (``wide[c]``:
+    the scratch of chunk c); each network reads only its own inputs and state, so
+    the values are those of one thread."""
+    n = buf.inputs.shape[1]
+    m = n // p.net_group
+    n_chunks = min(wide.shape[0], m)
+    for c in prange(n_chunks):
+        scratch = wide[c, :p.net_scratch]
+        for j in range(m * c // n_chunks, m * (c + 1) // n_chunks):
+            r0 = j * p.net_group
+            group_step(a * m + j, buf.inputs[a, r0:r0 + p.net_group],
+                       buf.motors[a, r0:r0 + p.net_group], net.node_start, net.bias, net.act,
+                       net.w_start, net.w, net.blk_start, net.blk_ptr, net.lane_row,
+                       net.lane_bias, net.lane_src, net.lane_w, scratch)
+
+
 @kernel()
 def arena_ticks(a, n_ticks, t0, use_networks, actions, p, geo, st, ev, net, buf):
     """Advance arena ``a`` by ``n_ticks`` ticks starting at tick ``t0``.
@@ -348,10 +387,7 @@ def arena_ticks(a, n_ticks, t0, use_networks, actions, p, geo, st, ev, net, buf)
         t = t0 + k
         if use_networks:
             sense_arena(a, t, p, geo, st, buf)
-            # the arena's networks together: its robots' live rows share vector blocks
-            group_step(a, buf.inputs[a], buf.motors[a], net.node_start, net.bias, net.act,
-                       net.w_start, net.w, net.blk_start, net.blk_ptr, net.lane_row,
-                       net.lane_bias, net.lane_src, net.lane_w, net_scratch)
+            _networks(a, p, net, buf, net_scratch)
             m = buf.motors[a]
         else:
             m = actions[a]
@@ -426,14 +462,11 @@ def run_ticks_wide(n_ticks, t0, use_networks, actions, p, geo, st, ev, net, buf,
     follow each other, and only the parallel loop inside each tick's sensing starts
     the threads."""
     for a in range(st.pose.shape[0]):
-        net_scratch = buf.scratch[a, :p.net_scratch]
         for k in range(n_ticks):
             t = t0 + k
             if use_networks:
                 _sense_wide(a, t, p, geo, st, buf, wide)
-                group_step(a, buf.inputs[a], buf.motors[a], net.node_start, net.bias, net.act,
-                           net.w_start, net.w, net.blk_start, net.blk_ptr, net.lane_row,
-                           net.lane_bias, net.lane_src, net.lane_w, net_scratch)
+                _networks_wide(a, p, net, buf, wide)
                 m = buf.motors[a]
             else:
                 m = actions[a]
