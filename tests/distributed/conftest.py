@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import json
+import os
 import re
+import time
 from pathlib import Path
 
 import numpy as np
@@ -19,6 +21,32 @@ from swarmevo.io import load_population
 ARENA = {"n_robots": 4, "migration_range": 3.0, "migration_grace": 100}
 EA = {"mu": 6, "similarity_window": (0.1, 1.0)}
 EVAL = 100
+
+
+def load_factor() -> float:
+    """How many times slower than alone a process runs now, about: the one-minute
+    load average per core, from 1 to 8 (``SWARMEVO_TEST_PATIENCE`` overrides it)."""
+    forced = os.environ.get("SWARMEVO_TEST_PATIENCE")
+    if forced:
+        return max(1.0, float(forced))
+    try:
+        per_core = os.getloadavg()[0] / (os.cpu_count() or 1)
+    except OSError:
+        return 1.0
+    return min(8.0, max(1.0, per_core))
+
+
+def wait_for(cond, timeout: float, what: str, poll: float = 0.05) -> None:
+    """Wait until ``cond()``, at most ``timeout`` seconds of an unloaded machine:
+    the deadline stretches with :func:`load_factor`, so that a liveness test ("the
+    world goes on", "a welcome comes") does not turn into a speed test beside
+    other CPU-bound work. A condition that never holds still fails."""
+    start = time.monotonic()
+    while not cond():
+        waited = time.monotonic() - start
+        assert waited < timeout * load_factor(), \
+            f"timed out waiting for {what} ({waited:.0f} s, load factor {load_factor():.1f})"
+        time.sleep(poll)
 
 
 @pytest.fixture(scope="session", autouse=True)

@@ -22,6 +22,7 @@ from tests.distributed.conftest import (
     migration_address,
     read_jsonl,
     robot_kwargs,
+    wait_for,
 )
 
 DIE_AFTER_ANSWER = """\
@@ -40,13 +41,6 @@ exchange.Endpoint._send = send_then_die
 from swarmevo.distributed.__main__ import main
 sys.exit(main(sys.argv[1:]))
 """
-
-
-def wait_for(cond, timeout: float, what: str) -> None:
-    deadline = time.monotonic() + timeout
-    while not cond():
-        assert time.monotonic() < deadline, f"timed out waiting for {what}"
-        time.sleep(0.1)
 
 
 def log_has(path: Path, text: str) -> bool:

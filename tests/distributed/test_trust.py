@@ -24,16 +24,9 @@ from swarmevo.distributed.launcher import swarm, swarm_keys
 from swarmevo.distributed.security import Security, make_keys, resolve_security
 from swarmevo.distributed.wire import Message, encode
 from swarmevo.genome import Genome
-from tests.distributed.conftest import ARENA, migration_address, read_jsonl, robot_kwargs
+from tests.distributed.conftest import ARENA, migration_address, read_jsonl, robot_kwargs, wait_for
 
 pytestmark = pytest.mark.slow
-
-
-def wait_for(cond, timeout: float, what: str) -> None:
-    deadline = time.monotonic() + timeout
-    while not cond():
-        assert time.monotonic() < deadline, f"timed out waiting for {what}"
-        time.sleep(0.05)
 
 
 def text(path: Path) -> str:
