@@ -13,11 +13,13 @@ held in a :mod:`swarmevo.arena.grid`:
    bound on its depth anywhere over that interval (a disc: the distance of its
    centre; a box: of its farthest corner) and a lower bound (the distance of its
    nearest point). After ring k, nothing not yet found is nearer than
-   ``k h - r_max``; a candidate whose upper bound is below that marks the 64
-   equal sectors (in tangent space) of the view that its interval wholly
-   covers. Once every sector is marked, nothing farther can show anywhere in
-   the view, and the search stops (occlusion culling). It also stops when a ring
-   has no cell in the cone inside the arena.
+   ``k h - r_max``; a candidate whose upper bound is below that is removed from
+   the uncovered gaps of the view (sorted open intervals in tangent space,
+   :func:`_cover`). A candidate or a whole cell whose interval meets no gap is
+   hidden and dropped (:func:`_hidden`, :func:`_cell_hidden`); once no gap is
+   left, nothing farther can show anywhere in the view, and the search stops
+   (occlusion culling). It also stops when a ring has no cell in the cone inside
+   the arena.
 2. **Sort.** The events (bin edges, candidate tangents) are bucket-sorted by
    tangent, stable (:func:`_bucket_sort`): O(c) for c candidates spread over the
    view.
