@@ -128,11 +128,11 @@ def test_the_table_is_written_amortised_each_part_read_once(tmp_path, monkeypatc
     table and the manifest are written twice, each part is read from its file
     once, and the folder holds the bytes of a write after every run."""
     from swarmevo.envs import folder
-    from swarmevo.experiment import runner
+    from swarmevo.experiment import storage
 
     every = tmp_path / "every"
     _run(every)
-    monkeypatch.setattr(runner, "COMBINE_SHARE", 1e-12)
+    monkeypatch.setattr(storage, "COMBINE_SHARE", 1e-12)
     writes, reads = [], []
     real_manifest, real_read = folder._write_manifest, pd.read_parquet
 
@@ -161,12 +161,12 @@ def test_a_kill_before_the_last_write_leaves_runs_unlisted_and_the_rerun_redoes_
     starts leaves the manifest listing the first run only, and the same command
     then ends with the bytes of an uninterrupted folder."""
     from swarmevo.envs import folder
-    from swarmevo.experiment import runner
+    from swarmevo.experiment import storage
 
     kw = dict(checkpoint_seconds=1e-9)
     whole = tmp_path / "whole"
     _run(whole, **kw)
-    monkeypatch.setattr(runner, "COMBINE_SHARE", 1e-12)
+    monkeypatch.setattr(storage, "COMBINE_SHARE", 1e-12)
     real_manifest = folder._write_manifest
 
     def write_manifest(out, order, finished, resumed):

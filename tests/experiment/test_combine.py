@@ -12,7 +12,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from swarmevo.experiment import load_experiment, run_experiment
+from swarmevo.experiment import load_experiment, run_experiment, storage
 from swarmevo.experiment import runner as runner_module
 from swarmevo.experiment.loggers import Hooks
 from swarmevo.experiment.plan import make_batches, plan_runs
@@ -77,7 +77,7 @@ def assert_consistent(root: Path, order: list, scratch: Path) -> None:
 @pytest.mark.parametrize(("workers", "share"), [(1, EVERY_BATCH), (1, FIRST_AND_LAST), (2, 0.1)])
 def test_tables_are_one_full_combine(tiny, tmp_path, monkeypatch, workers, share):
     exp, ref = tiny
-    monkeypatch.setattr(runner_module, "COMBINE_SHARE", share)
+    monkeypatch.setattr(storage, "COMBINE_SHARE", share)
     out = tmp_path / "out"
     summary = run_experiment(exp, out, workers=workers, quiet=True, batch_size=1)
     assert summary.finished == summary.ran_now == 6
@@ -109,7 +109,7 @@ def test_each_part_is_read_once(tiny, tmp_path, monkeypatch):
     """Every batch written at once (the most writes): each part is read from its
     file once, by the writes and the loggers together, not once per write."""
     exp, _ = tiny
-    monkeypatch.setattr(runner_module, "COMBINE_SHARE", EVERY_BATCH)
+    monkeypatch.setattr(storage, "COMBINE_SHARE", EVERY_BATCH)
     reads, writes = [], []
     real_read, real_combine = pd.read_parquet, ResultsDir.combine
 
@@ -170,7 +170,7 @@ def test_kill_while_writing_then_resume(tiny, tmp_path, monkeypatch, point):
     their checkpoints and ends with the bytes of one full combine."""
     exp, ref = tiny
     order = _order(exp)
-    monkeypatch.setattr(runner_module, "COMBINE_SHARE", FIRST_AND_LAST)
+    monkeypatch.setattr(storage, "COMBINE_SHARE", FIRST_AND_LAST)
     real = getattr(ResultsDir, point)
     calls = []
 
@@ -194,7 +194,7 @@ def test_kill_while_writing_then_resume(tiny, tmp_path, monkeypatch, point):
         assert_consistent(out, order, tmp_path / "listed")
     else:  # the tables already hold every run; the manifest still lists one
         assert combined(out) == full_combine(out, order, tmp_path / "all")
-    monkeypatch.setattr(runner_module, "COMBINE_SHARE", 0.1)
+    monkeypatch.setattr(storage, "COMBINE_SHARE", 0.1)
     reads, real_read = [], pd.read_parquet
 
     def read_parquet(path, *args, **kw):
@@ -216,7 +216,7 @@ def test_kill_while_writing_then_resume(tiny, tmp_path, monkeypatch, point):
 
 def test_writes_are_amortised_and_consistent(tiny, tmp_path, monkeypatch):
     """The rule of runner._Merge on a clock the test moves: a write that took
-    c seconds makes the next wait c * (1 / COMBINE_SHARE - 1); the last batch
+    c seconds makes the next wait c * (1 / storage.COMBINE_SHARE - 1); the last batch
     is written at once; between writes the manifest lists only what the
     tables hold, and unlisted batches keep their checkpoints."""
     exp, ref = tiny
@@ -240,7 +240,7 @@ def test_writes_are_amortised_and_consistent(tiny, tmp_path, monkeypatch):
         return real(self, kept)
 
     monkeypatch.setattr(ResultsDir, "combine", combine)
-    monkeypatch.setattr(runner_module, "COMBINE_SHARE", 0.2)  # wait 4x a write
+    monkeypatch.setattr(storage, "COMBINE_SHARE", 0.2)  # wait 4x a write
     st = runner_module._Stage(exp, results, "main", None)
     merge = runner_module._Merge(st, order, set(), Hooks(None), clock=lambda: now[0])
 

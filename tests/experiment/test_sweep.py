@@ -224,7 +224,8 @@ def test_compacted_variants_keep_what_the_report_reads_and_resume_as_finished(tm
     shutil.rmtree(out / "ea.survivor_ties=replace")  # the dry run counts what is left
     r = runner.invoke(app, [*args[:-1], "--dry-run"])
     assert r.exit_code == 0, r.output
-    est = json.loads(r.output)
+    assert "measuring this machine's speed" in r.stderr  # not silent while it measures
+    est = json.loads(r.stdout)
     assert est["sweeps"][0]["finished"] == ["base"]
     assert est["robot_ticks_left"] * 2 == est["robot_ticks"]
     assert est["expected_seconds"] > 0

@@ -47,6 +47,7 @@ from swarmevo.envs.online import (
     load_factory,
 )
 from swarmevo.errors import ExperimentInterrupted, OutputDirError, UsageError
+from swarmevo.experiment.storage import AmortisedWrites
 
 __all__ = ["SETTINGS_FORMAT", "evolve_experiment", "is_evolve_folder", "read_evolve_folder"]
 
@@ -161,46 +162,31 @@ def _combine(out: Path, order: list, finished: set, rows: dict | None = None) ->
     return len(df)
 
 
-class _Listing:
+class _Listing(AmortisedWrites):
     """Finished runs into the combined table and the manifest, amortised as the
-    runner's (experiment.runner.COMBINE_SHARE): a write when every run has
-    finished, at a stop, or once the time since the last write is ``1 / share - 1``
-    times what it took. Table first, manifest second, then the listed runs'
-    checkpoints go: a kill before leaves a finished run unlisted with its
-    checkpoint, and the rerun redoes it from there (the same rows)."""
+    runner's (:class:`~swarmevo.experiment.storage.AmortisedWrites`). Table
+    first, manifest second, then the listed runs' checkpoints go: a kill before
+    leaves a finished run unlisted with its checkpoint, and the rerun redoes it
+    from there (the same rows)."""
 
     def __init__(self, out: Path, order: list, finished: set, resumed: dict,
                  clock: Any = time.monotonic) -> None:
+        super().__init__(clock)
         self.out, self.order, self.finished, self.resumed = out, order, finished, resumed
-        self.clock = clock
         self.rows: dict = {}
-        self.pending: list[Path] = []
-        self.cost, self.since = 0.0, clock()
-        self.broken = False  # a write raised: nothing more is written
 
     def add(self, arm: str, replicate: int, checkpoint: Path) -> None:
-        from swarmevo.experiment import runner
-
         self.finished.add((arm, replicate))
-        self.pending.append(checkpoint)
-        if len(self.finished) == len(self.order) or \
-                self.clock() - self.since >= self.cost * (1.0 / runner.COMBINE_SHARE - 1.0):
-            self.write()
+        super().add(checkpoint)
 
-    def close(self) -> None:
-        if self.pending and not self.broken:
-            self.write()
+    def all_done(self) -> bool:
+        return len(self.finished) == len(self.order)
 
-    def write(self) -> None:
-        start = self.clock()
-        self.broken = True
+    def write_now(self, checkpoints: list) -> None:
         _combine(self.out, self.order, self.finished, self.rows)
         _write_manifest(self.out, self.order, self.finished, self.resumed)
-        for path in self.pending:
+        for path in checkpoints:
             path.unlink(missing_ok=True)  # listed now: its run is finished
-        self.pending, self.broken = [], False
-        self.since = self.clock()
-        self.cost = self.since - start
 
 
 def _part(out: Path, arm: str, replicate: int) -> Path:

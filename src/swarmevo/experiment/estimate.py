@@ -132,8 +132,12 @@ def measure(exp: Experiment, workers: int, periods: int = 3, repeats: int = 2) -
     a common start, since processes that share the cores (and their caches and
     memory bandwidth) run slower together than one alone; the rate is the sum
     of theirs. Building the batch, compiling and writing results are left out:
-    at full length they are a negligible part of a run.
+    at full length they are a negligible part of a run. A line on stderr says
+    it has begun: the first measurement after the kernels changed compiles
+    them in every process first, which takes minutes.
     """
+    import sys
+
     import numba
 
     runs = plan_runs(exp, "main")
@@ -141,6 +145,9 @@ def measure(exp: Experiment, workers: int, periods: int = 3, repeats: int = 2) -
     size = min(len(same), default_batch_size(len(runs), workers))
     procs = max(1, min(workers, -(-len(runs) // size)))
     threads = max(1, min(numba.config.NUMBA_NUM_THREADS, (os.cpu_count() or 1) // procs))
+    print(f"measuring this machine's speed: {procs} process(es) x {size} arena(s) for "
+          f"{periods * E:,} ticks (minutes if the kernels must be compiled first) ...",
+          file=sys.stderr, flush=True)
     if procs == 1:
         seconds_each = [_probe(exp, size, periods, repeats, threads)]
     else:

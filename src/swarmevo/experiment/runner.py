@@ -7,7 +7,7 @@ runs are cut into batches once (kept in ``plan.json``, so a resume with other
 batches continue from their checkpoints. As batches finish, the combined
 Parquet files and then the manifest are rewritten in plan order (so the files
 never depend on which worker finished first), at most as often as keeps that
-rewriting within ``COMBINE_SHARE`` of the time, and always at the end
+rewriting within ``storage.COMBINE_SHARE`` of the time, and always at the end
 (:class:`_Merge`; docs/design.md "Results").
 """
 
@@ -30,6 +30,7 @@ from swarmevo.experiment.plan import BatchSpec, default_batch_sizes, make_batche
 from swarmevo.experiment.populations import check_prepared, select_prepared
 from swarmevo.experiment.progress import Progress, fmt_duration, fmt_rate
 from swarmevo.experiment.storage import (
+    AmortisedWrites,
     DamagedFileError,
     ResultsDir,
     atomic_write_json,
@@ -39,12 +40,6 @@ from swarmevo.experiment.storage import (
 from swarmevo.experiment.worker import check_checkpoints, check_populations
 
 DEFAULT_CHECKPOINT_SECONDS = 180.0  # "a few minutes of work"
-# The share of a stage's time that rewriting the combined tables and the
-# manifest may take: after a rewrite that took c seconds the next waits
-# c * (1 / COMBINE_SHARE - 1) seconds, so the rewrites of a long experiment
-# (each one longer than the last) cost a bounded share instead of growing with
-# the square of its runs.
-COMBINE_SHARE = 0.1
 
 
 @dataclass
@@ -291,72 +286,47 @@ def _tell_loggers(hooks, results: ResultsDir, runs: list, stage: str) -> None:
         hooks.call("run_finished", {"treatment": t, "replicate": r, "stage": stage})
 
 
-class _Merge:
+class _Merge(AmortisedWrites):
     """Finished batches into the combined tables and the manifest (docs/design.md
-    "Results"), amortised.
+    "Results"), amortised (:class:`~swarmevo.experiment.storage.AmortisedWrites`).
 
     ``finished`` holds every finished run (the stage's set, updated here). A
-    batch that finishes joins ``pending``; :meth:`write` combines the tables of
-    all finished runs (plan order), then writes the manifest listing them, then
-    deletes the pending batches' checkpoints and tells the loggers. So the
-    manifest never lists a run the combined tables lack, and a finished batch
-    keeps its checkpoint until it is listed: a kill before that leaves it
-    unlisted, and a resume runs it again from its checkpoint (the same rows).
-    A write is due at once when every run has finished, else when the time
-    since the last write is ``1 / COMBINE_SHARE - 1`` times what that write
-    took (:data:`COMBINE_SHARE`); :meth:`poll` is called between batches too."""
+    write combines the tables of all finished runs (plan order), then writes
+    the manifest listing them, then deletes the pending batches' checkpoints;
+    the loggers are told after. So the manifest never lists a run the combined
+    tables lack, and a finished batch keeps its checkpoint until it is listed:
+    a kill before that leaves it unlisted, and a resume runs it again from its
+    checkpoint (the same rows)."""
 
     def __init__(self, st: _Stage, order: list, finished: set, hooks,
                  clock=time.monotonic) -> None:
+        super().__init__(clock)
         self.results, self.name, self.stage = st.results, st.exp.name, st.stage
-        self.order, self.finished, self.hooks, self.clock = order, finished, hooks, clock
-        self.pending: list[BatchSpec] = []
-        self.cost = 0.0  # seconds the last write took
-        self.since = clock()  # when it ended
-        self.wrote = False  # a write has made the tables and manifest current
-        self.broken = False  # a write raised: nothing more is written
+        self.order, self.finished, self.hooks = order, finished, hooks
 
     def add(self, batch: BatchSpec) -> None:
         self.finished.update((r.treatment, r.replicate) for r in batch.runs)
-        self.pending.append(batch)
-        self.poll()
+        super().add(batch)
 
-    def due(self) -> bool:
-        if not self.pending or self.broken:
-            return False
-        if len(self.finished) == len(self.order):
-            return True
-        return self.clock() - self.since >= self.cost * (1.0 / COMBINE_SHARE - 1.0)
+    def all_done(self) -> bool:
+        return len(self.finished) == len(self.order)
 
-    def poll(self) -> None:
-        if self.due():
-            self.write()
-
-    def close(self) -> None:
-        """Write what is pending (the end of the stage, a stop, an error)."""
-        if self.pending and not self.broken:
-            self.write()
-
-    def write(self) -> None:
-        start = self.clock()
-        self.broken = True
+    def write_now(self, batches: list) -> None:
         kept = [o for o in self.order if o in self.finished]
         # Combined files first, manifest second: a kill in between leaves the
         # pending batches unlisted (redone from their checkpoints), never
         # listed as finished while the combined files lack their runs.
         self.results.combine(kept)
         self.results.write_manifest(self.name, kept, len(self.order))
-        batches, self.pending = self.pending, []
         for b in batches:
             self.results.checkpoint(b.batch_id).unlink(missing_ok=True)
-        self.broken, self.wrote = False, True
-        self.cost = self.clock() - start
+
+    def after_write(self, batches: list) -> None:
         if self.hooks:
             for b in batches:
                 new = {(r.treatment, r.replicate) for r in b.runs}
                 _tell_loggers(self.hooks, self.results, [o for o in self.order if o in new],
                               self.stage)
-        self.since = self.clock()
 
 
 def _run_stage(st: _Stage, summary: RunSummary, workers: int, scheduler, quiet: bool,

@@ -87,6 +87,78 @@ TABLES = {"windows": WINDOW_DTYPES, "evaluations": EVALUATION_DTYPES,
           "lineage": LINEAGE_DTYPES, "migrations": MIGRATION_DTYPES}
 
 
+# The share of a folder's time that rewriting its combined tables and manifest
+# may take: after a rewrite that took c seconds the next waits
+# c * (1 / COMBINE_SHARE - 1) seconds, so the rewrites of a long experiment
+# (each one longer than the last) cost a bounded share instead of growing with
+# the square of its runs.
+COMBINE_SHARE = 0.1
+
+
+class AmortisedWrites:
+    """Finished work listed in amortised writes (docs/design.md "Results").
+
+    :meth:`add` queues a finished item and writes when due: at once when
+    ``all_done()``, else once the time since the last write is
+    ``1 / COMBINE_SHARE - 1`` times what it took; :meth:`poll` checks between
+    items, :meth:`close` writes what is left (the end, a stop, an error).
+    :meth:`write_now` writes the listing of everything finished and then lets
+    go of the pending items (their checkpoints), so a kill before it ends
+    leaves them unlisted and redone from their checkpoints. A write that
+    raised marks the lister broken: nothing more is written by it.
+    :meth:`after_write` runs outside the timed part (the loggers)."""
+
+    def __init__(self, clock: Any) -> None:
+        self.clock = clock
+        self.pending: list = []
+        self.cost = 0.0  # seconds the last write took
+        self.since = clock()  # when it ended
+        self.wrote = False  # a write has made the listing current
+        self.broken = False
+
+    def all_done(self) -> bool:
+        raise NotImplementedError
+
+    def write_now(self, pending: list) -> None:
+        raise NotImplementedError
+
+    def after_write(self, pending: list) -> None:
+        pass
+
+    def add(self, item: Any) -> None:
+        self.pending.append(item)
+        self.poll()
+
+    def due(self) -> bool:
+        if not self.pending or self.broken:
+            return False
+        if self.all_done():
+            return True
+        return self.clock() - self.since >= self.cost * (1.0 / COMBINE_SHARE - 1.0)
+
+    def poll(self) -> None:
+        if self.due():
+            self.write()
+
+    def close(self) -> None:
+        if self.pending and not self.broken:
+            self.write()
+
+    def write(self) -> None:
+        start = self.clock()
+        self.broken = True
+        pending, self.pending = self.pending, []
+        try:
+            self.write_now(pending)
+        except BaseException:
+            self.pending = pending + self.pending
+            raise
+        self.broken, self.wrote = False, True
+        self.cost = self.clock() - start
+        self.after_write(pending)
+        self.since = self.clock()
+
+
 def atomic_write_text(path: Path, text: str) -> None:
     atomic_write_bytes(path, text.encode("utf-8"))
 
