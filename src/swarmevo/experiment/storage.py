@@ -147,12 +147,8 @@ class AmortisedWrites:
     def write(self) -> None:
         start = self.clock()
         self.broken = True
+        self.write_now(self.pending)
         pending, self.pending = self.pending, []
-        try:
-            self.write_now(pending)
-        except BaseException:
-            self.pending = pending + self.pending
-            raise
         self.broken, self.wrote = False, True
         self.cost = self.clock() - start
         self.after_write(pending)
