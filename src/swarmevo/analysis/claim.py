@@ -200,19 +200,44 @@ def composition_curves(variants: list[tuple[str, str, Path]]) -> pd.DataFrame:
 
 def plot_composition(comp: pd.DataFrame, stem: Path, formats: tuple[str, ...] = ("png",)
                      ) -> list[Path]:
-    """Genome size (genes) and hidden neurons over time, per setting, structural treatments."""
-    fig = Figure(figsize=(10, 4))
-    ax1, ax2 = fig.subplots(1, 2)
-    struct = comp[comp["treatment"].isin(["H-Struct", BEST])]
-    for (sweep, name, t), g in struct.groupby(["sweep", "variant", "treatment"], sort=False):
-        ls = "-" if t == BEST else "--"
-        ax1.plot(g["tick"], g["genome_size"], ls=ls, lw=0.9, label=f"{sweep}: {name} {t}")
-        ax2.plot(g["tick"], g["hidden"], ls=ls, lw=0.9)
-    ax1.set_ylabel("genes (median over evaluations)")
-    ax2.set_ylabel("hidden neurons (median)")
-    for ax in (ax1, ax2):
-        ax.set_xlabel("tick")
-    ax1.legend(fontsize=5, ncol=2)
+    """Genome size and hidden neurons over time: one panel per setting (as the
+    setting curves), the two structural treatments in their colours; genes solid
+    on the left axis, hidden neurons dotted on the right (both shared by all panels)."""
+    colours = {"H-Struct": "#56B4E9", BEST: "#D55E00"}
+    struct = comp[comp["treatment"].isin(list(colours))]
+    keys = list(dict.fromkeys(zip(struct["sweep"], struct["variant"], strict=True)))
+    n = max(1, len(keys))
+    cols = min(4, n)
+    rows = -(-n // cols)
+    fig = Figure(figsize=(3.6 * cols, 2.8 * rows))
+    axes = np.atleast_1d(fig.subplots(rows, cols, sharex=True, sharey=True, squeeze=False)).ravel()
+    hid_max = float(struct["hidden"].max()) if len(struct) else 1.0
+    twins = []
+    for ax, (sweep, name) in zip(axes, keys, strict=False):
+        g = struct[(struct["sweep"] == sweep) & (struct["variant"] == name)]
+        tw = ax.twinx()
+        twins.append(tw)
+        for t, c in colours.items():
+            h = g[g["treatment"] == t]
+            ax.plot(h["tick"], h["genome_size"], color=c, lw=1.2, label=f"{t}: genes")
+            tw.plot(h["tick"], h["hidden"], color=c, lw=1.0, ls=":", label=f"{t}: hidden neurons")
+        tw.set_ylim(0, 1.1 * hid_max)
+        ax.set_title(f"{sweep}: {name}", fontsize=7)
+    for tw in twins[1:]:
+        tw.sharey(twins[0])
+    for i, tw in enumerate(twins):
+        if i % cols != cols - 1 and i != len(twins) - 1:
+            tw.tick_params(labelright=False)
+    for ax in axes[len(keys):]:
+        ax.set_visible(False)
+    if twins:
+        h1, l1 = axes[0].get_legend_handles_labels()
+        h2, l2 = twins[0].get_legend_handles_labels()
+        axes[0].legend(h1 + h2, l1 + l2, fontsize=6, loc="center right")
+    fig.supxlabel("tick")
+    fig.supylabel("genes (solid; median over evaluations)")
+    fig.text(1.0, 0.5, "hidden neurons (dotted; median)", rotation=90, va="center",
+             ha="left", fontsize=10)
     return _save(fig, stem, formats)
 
 
