@@ -87,3 +87,30 @@ def test_the_section_writes_the_claim_map_and_the_curves(tmp_path):
     for f in ("claim-map.png", "setting-curves.png", "claim_map.csv", "composition.png"):
         assert (out / f).is_file(), f
     assert "swarmevo mutational-load" in text  # no load measured yet: says how
+
+
+def test_two_sweeps_of_one_name_are_told_apart_by_their_folders(tmp_path):
+    # a claim study's rate and readings sweeps both carry the experiment's name
+    # and both hold a variant "base": every row, label and report file stays apart
+    study = tmp_path / "study"
+    study.mkdir()
+    for sub in ("rate", "readings"):
+        sw = _sweep(tmp_path / sub, names=("base",))
+        record = json.loads((sw / "sweep.json").read_text())
+        record["name"] = "structural-h"
+        (sw / "sweep.json").write_text(json.dumps(record))
+        sw.rename(study / sub)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        variants = study_variants(study)
+        rows = claim_rows(variants)
+    assert [(s, v) for s, v, _ in variants] == [("rate", "base"), ("readings", "base")]
+    assert set(rows["sweep"]) == {"readings", "rate"}
+    # one sweep alone keeps its recorded name
+    assert [s for s, _, _ in study_variants(study / "rate")] == ["structural-h"]
+    from swarmevo.analysis.sweep import make_sweep_report
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        out = make_sweep_report(study, formats=("png",))
+    assert (out / "rate-claims.csv").is_file() and (out / "readings-claims.csv").is_file()

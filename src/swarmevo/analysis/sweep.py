@@ -75,15 +75,25 @@ def _read_record(folder: Path) -> dict:
 
 
 
+def _labelled(sweeps: list[Path]) -> list[tuple[str, dict, Path]]:
+    """(label, record, folder) per sweep: the sweep's name, or its folder's name
+    where two sweeps of the folder carry the same name (two sweeps of one
+    experiment), so no two sweeps' figures, files or rows share a label."""
+    records = [_read_record(sw) for sw in sweeps]
+    names = [r.get("name", sw.name) for r, sw in zip(records, sweeps, strict=True)]
+    if len(set(names)) < len(names):
+        names = [sw.name for sw in sweeps]
+    return list(zip(names, records, sweeps, strict=True))
+
+
 def finished_variants(folder: Path) -> list[tuple[str, str, Path]]:
-    """(sweep name, variant, folder) of every finished variant under ``folder`` (a
+    """(sweep label, variant, folder) of every finished variant under ``folder`` (a
     sweep or a folder of sweeps), in the sweeps' order."""
     out = []
-    for sw in sweep_folders(Path(folder)):
-        record = _read_record(sw)
+    for label, record, sw in _labelled(sweep_folders(Path(folder))):
         for v in record.get("variants", []):
             if ResultsDir(sw / v["name"]).complete():
-                out.append((record.get("name", sw.name), v["name"], sw / v["name"]))
+                out.append((label, v["name"], sw / v["name"]))
     return out
 
 
@@ -199,9 +209,8 @@ def make_sweep_report(folder: str | Path, formats: tuple[str, ...] = ("png", "sv
              "figure. Verdicts: *agrees* (significant, same sign, or not significant where "
              "the paper found nothing), *partly* (same sign, not significant), *disagrees*.",
              ""]
-    for sw in sweeps:
+    for name, _, sw in _labelled(sweeps):
         record, claims, treatments, notes = analyse_sweep(sw)
-        name = record.get("name", sw.name)
         prefix = "" if len(sweeps) == 1 else f"{name}-"
         variants = [v["name"] for v in record.get("variants", [])]
         wide = robustness_table(claims, variants)
