@@ -105,6 +105,13 @@ def _labels(table: pd.DataFrame) -> list[str]:
     return seen
 
 
+def _short(label: str, wrap: bool = False) -> str:
+    """A setting's label for a figure: the keys without their "ea." section, one
+    setting per line where ``wrap`` (a panel title); the files keep the full names."""
+    text = label.replace("ea.", "")
+    return text.replace("+", "\n+") if wrap else text.replace("+", " + ")
+
+
 def _save(fig: Figure, stem: Path, formats: tuple[str, ...]) -> list[Path]:
     paths = []
     for fmt in formats:
@@ -139,7 +146,8 @@ def plot_claim_map(table: pd.DataFrame, stem: Path, formats: tuple[str, ...] = (
         ax.set_ylabel(f"z: {BEST} vs {other}")
         ax.legend(fontsize=7, loc="best")
     axes[-1].set_xticks(range(len(labels)))
-    axes[-1].set_xticklabels(labels, rotation=60, ha="right", fontsize=7)
+    axes[-1].set_xticklabels([_short(lab) for lab in labels], rotation=60, ha="right",
+                             fontsize=7)
     fig.suptitle("The paper's central claim under each reading (Wilcoxon z at the endpoint; "
                  "z > 0: H-Rec-Struct ranks higher)", fontsize=9)
     return _save(fig, stem, formats)
@@ -152,7 +160,7 @@ def plot_setting_curves(variants: list[tuple[str, str, Path]], stem: Path,
     n = len(variants)
     cols = min(4, max(1, n))
     rows = -(-n // cols)
-    fig = Figure(figsize=(3.6 * cols, 2.8 * rows))
+    fig = Figure(figsize=(3.6 * cols, 3.2 * rows), layout="constrained")
     axes = np.atleast_1d(fig.subplots(rows, cols, sharex=True, sharey=True, squeeze=False)).ravel()
     for ax, (sweep, name, vdir) in zip(axes, variants, strict=False):
         with pywarnings.catch_warnings():
@@ -166,7 +174,7 @@ def plot_setting_curves(variants: list[tuple[str, str, Path]], stem: Path,
             c = colours.get(t, None)
             ax.plot(tick, q[0.5], color=c, lw=1.2, label=t)
             ax.fill_between(tick, q[0.25], q[0.75], color=c, alpha=0.15, lw=0)
-        ax.set_title(f"{sweep}: {name}", fontsize=7)
+        ax.set_title(_short(f"{sweep}: {name}", wrap=True), fontsize=7)
     for ax in axes[n:]:
         ax.set_visible(False)
     axes[0].legend(fontsize=6)
@@ -209,7 +217,7 @@ def plot_composition(comp: pd.DataFrame, stem: Path, formats: tuple[str, ...] = 
     n = max(1, len(keys))
     cols = min(4, n)
     rows = -(-n // cols)
-    fig = Figure(figsize=(3.6 * cols, 2.8 * rows))
+    fig = Figure(figsize=(3.6 * cols, 3.2 * rows), layout="constrained")
     axes = np.atleast_1d(fig.subplots(rows, cols, sharex=True, sharey=True, squeeze=False)).ravel()
     hid_max = float(struct["hidden"].max()) if len(struct) else 1.0
     twins = []
@@ -222,7 +230,7 @@ def plot_composition(comp: pd.DataFrame, stem: Path, formats: tuple[str, ...] = 
             ax.plot(h["tick"], h["genome_size"], color=c, lw=1.2, label=f"{t}: genes")
             tw.plot(h["tick"], h["hidden"], color=c, lw=1.0, ls=":", label=f"{t}: hidden neurons")
         tw.set_ylim(0, 1.1 * hid_max)
-        ax.set_title(f"{sweep}: {name}", fontsize=7)
+        ax.set_title(_short(f"{sweep}: {name}", wrap=True), fontsize=7)
     for tw in twins[1:]:
         tw.sharey(twins[0])
     for i, tw in enumerate(twins):

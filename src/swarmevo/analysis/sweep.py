@@ -177,7 +177,9 @@ def plot_robustness(claims: pd.DataFrame, variants: list[str], title: str, stem:
     fig = Figure(figsize=(4.0 + 0.3 * max(len(cols), 1), 2.4 + 0.28 * max(len(rows), 1)))
     ax = fig.add_subplot()
     ax.imshow(grid, cmap=ListedColormap(VERDICT_COLORS), vmin=-0.5, vmax=3.5, aspect="auto")
-    ax.set_xticks(range(len(cols)), cols, rotation=60, ha="right", fontsize=7)
+    # the keys without their "ea." section: the labels of long combined variants fit
+    ax.set_xticks(range(len(cols)), [c.replace("ea.", "").replace("+", " + ") for c in cols],
+                  rotation=60, ha="right", fontsize=7)
     ax.set_yticks(range(len(rows)), [f"{c} [{e}]" for c, e in rows], fontsize=7)
     ax.set_title(f"{title}: verdict on each published claim", fontsize=9)
     handles = [Patch(color=VERDICT_COLORS[k], label=label)
@@ -185,7 +187,6 @@ def plot_robustness(claims: pd.DataFrame, variants: list[str], title: str, stem:
                                 ("not tested / n/a", 0))]
     ax.legend(handles=handles, loc="lower left", bbox_to_anchor=(0.0, 1.06), ncol=2,
               fontsize=7, frameon=False)
-    fig.tight_layout()
     paths = []
     for fmt in formats:
         p = stem.with_suffix(f".{fmt}")
@@ -217,8 +218,10 @@ def make_sweep_report(folder: str | Path, formats: tuple[str, ...] = ("png", "sv
         claims.to_csv(out / f"{prefix}claims.csv", index=False)
         wide.to_csv(out / f"{prefix}robustness.csv", index=False)
         treatments.to_csv(out / f"{prefix}treatments.csv", index=False)
-        lines += [f"## {name}: {record.get('experiment')} (design {record.get('design')}, "
-                  f"scale {record.get('scale')}, replicates {record.get('replicates')})", ""]
+        # scale and replicates are recorded only where the sweep set them
+        given = ", ".join(f"{k} {record[k]}" for k in ("design", "scale", "replicates")
+                          if record.get(k) is not None)
+        lines += [f"## {name}: {record.get('experiment')} ({given})", ""]
         if not claims.empty:
             files = plot_robustness(claims, variants, name, out / f"{prefix}robustness",
                                     formats)
