@@ -40,6 +40,7 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
+from swarmevo.analysis.figures import short_label as _short
 from swarmevo.analysis.load import load_results
 from swarmevo.analysis.pairs import prepared_pairs
 from swarmevo.analysis.stats import rank_sum
@@ -103,13 +104,6 @@ def _labels(table: pd.DataFrame) -> list[str]:
         if label not in seen:
             seen.append(label)
     return seen
-
-
-def _short(label: str, wrap: bool = False) -> str:
-    """A setting's label for a figure: the keys without their "ea." section, one
-    setting per line where ``wrap`` (a panel title); the files keep the full names."""
-    text = label.replace("ea.", "")
-    return text.replace("+", "\n+") if wrap else text.replace("+", " + ")
 
 
 def _save(fig: Figure, stem: Path, formats: tuple[str, ...]) -> list[Path]:

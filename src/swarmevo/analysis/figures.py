@@ -267,3 +267,10 @@ def plot_residuals(residuals: np.ndarray, stem: Path, formats: tuple[str, ...]) 
     ax.set_ylabel("residuals of log performance")
     ax.set_title("Table II model: Q-Q plot", fontsize=9)
     return _save(fig, stem, formats)
+
+
+def short_label(label: str, wrap: bool = False) -> str:
+    """A variant's label for a figure: the keys without their "ea." section, one
+    setting per line where ``wrap`` (a panel title); files keep the full names."""
+    text = label.replace("ea.", "")
+    return text.replace("+", "\n+") if wrap else text.replace("+", " + ")

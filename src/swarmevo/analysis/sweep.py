@@ -29,6 +29,7 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Patch
 
 from swarmevo.analysis.compare import compare
+from swarmevo.analysis.figures import short_label
 from swarmevo.analysis.load import ResultsError, load_results
 from swarmevo.analysis.markdown import table
 from swarmevo.analysis.report import analyse_endpoints
@@ -177,9 +178,8 @@ def plot_robustness(claims: pd.DataFrame, variants: list[str], title: str, stem:
     fig = Figure(figsize=(4.0 + 0.3 * max(len(cols), 1), 2.4 + 0.28 * max(len(rows), 1)))
     ax = fig.add_subplot()
     ax.imshow(grid, cmap=ListedColormap(VERDICT_COLORS), vmin=-0.5, vmax=3.5, aspect="auto")
-    # the keys without their "ea." section: the labels of long combined variants fit
-    ax.set_xticks(range(len(cols)), [c.replace("ea.", "").replace("+", " + ") for c in cols],
-                  rotation=60, ha="right", fontsize=7)
+    ax.set_xticks(range(len(cols)), [short_label(c) for c in cols], rotation=60, ha="right",
+                  fontsize=7)
     ax.set_yticks(range(len(rows)), [f"{c} [{e}]" for c, e in rows], fontsize=7)
     ax.set_title(f"{title}: verdict on each published claim", fontsize=9)
     handles = [Patch(color=VERDICT_COLORS[k], label=label)
