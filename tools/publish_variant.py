@@ -29,11 +29,11 @@ from swarmevo.io import atomic_write_bytes
 _ABSOLUTE_PREPARED = re.compile(r'^prepared_dir = "(/|~)[^"]*"$', re.M)
 
 
-def _rewrite(folder: Path) -> list[Path]:
+def _rewrite(folder: Path, prepared: str = "runs/prepare") -> list[Path]:
     changed = []
     for path in sorted(folder.rglob("*.toml")):
         text = path.read_text("utf-8")
-        new = _ABSOLUTE_PREPARED.sub('prepared_dir = "runs/prepare"', text)
+        new = _ABSOLUTE_PREPARED.sub(f'prepared_dir = "{prepared}"', text)
         if new != text:
             atomic_write_bytes(path, new.encode("utf-8"))
             changed.append(path)
@@ -61,12 +61,14 @@ def _check(folder: Path) -> None:
         rd.verify(sorted(digests), digests)
 
 
-def publish(source: Path, target: Path) -> int:
+def publish(source: Path, target: Path, prepared: str = "runs/prepare") -> int:
+    """Publish ``source`` into the new folder ``target``; an absolute ``prepared_dir``
+    becomes ``prepared`` (relative: where the command that made it writes it)."""
     if target.exists():
         raise SystemExit(f"{target} exists: publish into a new folder")
     _check(source)
     shutil.copytree(source, target, ignore=shutil.ignore_patterns(".lock"))  # a run's lock
-    _redigest(target, _rewrite(target))
+    _redigest(target, _rewrite(target, prepared))
     _check(target)
     return compact(target)
 

@@ -129,3 +129,17 @@ def test_compaction_keeps_every_prepared_pair(tmp_path):
     kept = set(_kept(tmp_path))
     assert {"preparation/prepared/H.json", "preparation/prepared/pair-1/H.json",
             "preparation/prepared/pair-2/selection.json"} <= kept
+
+
+def test_compaction_of_a_preparation_folder_keeps_its_own_pairs(tmp_path):
+    from swarmevo.experiment.compact import _kept
+
+    for sub in ("prepared", "prepared/pair-1"):
+        (tmp_path / sub).mkdir(parents=True, exist_ok=True)
+        for name in ("selection.json", "P.json", "H.json"):
+            (tmp_path / sub / name).write_text("{}")
+    (tmp_path / "windows.parquet").write_bytes(b"w")
+    kept = set(_kept(tmp_path))
+    assert kept == {"windows.parquet", "prepared/selection.json", "prepared/P.json",
+                    "prepared/H.json", "prepared/pair-1/selection.json",
+                    "prepared/pair-1/P.json", "prepared/pair-1/H.json"}

@@ -47,15 +47,22 @@ KEEP = ("experiment.toml", "manifest.json", "windows.parquet")
 KEEP_PREPARED = ("prepared/selection.json", "prepared/P.json", "prepared/H.json")
 
 
+def _prepared(folder: Path, prefix: str) -> list[str]:
+    """The prepared pairs of the preparation in ``folder`` (pairs > 1: docs/spec.md §5.1)."""
+    names = [prefix + n for n in KEEP_PREPARED if (folder / n).is_file()]
+    for sub in sorted((folder / "prepared").glob("pair-*")):
+        names += [f"{prefix}prepared/{sub.name}/{Path(n).name}" for n in KEEP_PREPARED
+                  if (sub / Path(n).name).is_file()]
+    return names
+
+
 def _kept(folder: Path) -> list[str]:
-    names = [n for n in KEEP if (folder / n).is_file()]
+    # a preparation experiment's own folder (a benchmark's prepare/) keeps its pairs too
+    names = [n for n in KEEP if (folder / n).is_file()] + _prepared(folder, "")
     prep = folder / "preparation"
     if prep.is_dir():
-        names += [f"preparation/{n}" for n in (*KEEP, *KEEP_PREPARED) if (prep / n).is_file()]
-        # the other prepared pairs of a preparation with pairs > 1 (docs/spec.md §5.1)
-        for sub in sorted((prep / "prepared").glob("pair-*")):
-            names += [f"preparation/prepared/{sub.name}/{Path(n).name}" for n in KEEP_PREPARED
-                      if (sub / Path(n).name).is_file()]
+        names += [f"preparation/{n}" for n in KEEP if (prep / n).is_file()]
+        names += _prepared(prep, "preparation/")
     return names
 
 
