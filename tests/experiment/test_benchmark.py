@@ -134,6 +134,15 @@ def test_no_tuning_seed_reaches_the_plan_of_the_evaluation(tmp_path):
 
 # -- the experiments of the plan ---------------------------------------------------
 
+def test_the_evaluation_runs_size_by_size_the_smallest_first(tmp_path):
+    d = load_definition("benchmark")
+    d = d.model_copy(update={"sizes": [16, 4]})
+    plan = make_plan(d, tmp_path, algorithms=["paper", "odneat", "frozen"])
+    order = [(j.size, j.algorithm) for j in evaluation_jobs(plan, tmp_path, None)]
+    assert order == [(4, "paper"), (4, "odneat"), (4, "frozen"),
+                     (16, "paper"), (16, "odneat"), (16, "frozen")]
+
+
 def test_the_plan_grows_the_arena_at_constant_density_and_tiles_the_relocations(tmp_path):
     d = load_definition("benchmark")
     plan = make_plan(d, tmp_path, algorithms=["paper", "mu1-online", "odneat"])

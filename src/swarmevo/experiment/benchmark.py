@@ -410,18 +410,20 @@ def make_plan(d: Definition, out: Path, scale: float | None = None,
 
 def evaluation_jobs(plan: Plan, out: Path, choice: dict[str, Any] | None) -> list[Job]:
     """The evaluation's experiments: each algorithm's chosen settings (``choice``;
-    None: its first configuration, for the estimate), floors with their defaults."""
+    None: its first configuration, for the estimate), floors with their defaults.
+    Size by size, the smallest first: a benchmark cut short has whole sizes, every
+    algorithm and floor, to report."""
     d = plan.definition
     base = _base(d)
     out = Path(out).resolve()
     jobs = []
-    for a in plan.algorithms + plan.floors:
-        if a in plan.algorithms:
-            settings = (choice["chosen"][a]["settings"] if choice is not None
-                        else configurations(d.algorithm[a])[0][1])
-        else:
-            settings = {}
-        for n in d.sizes:
+    for n in sorted(d.sizes):
+        for a in plan.algorithms + plan.floors:
+            if a in plan.algorithms:
+                settings = (choice["chosen"][a]["settings"] if choice is not None
+                            else configurations(d.algorithm[a])[0][1])
+            else:
+                settings = {}
             exp = _experiment(d, base, a, n, settings, plan.seeds["evaluation"], plan.replicates,
                               out / "prepare", f"{a}-n{n}", plan.scale, plan.stand_ins)
             jobs.append(Job("evaluation", f"evaluation/{a}-n{n}", a, n, None, settings, exp))
