@@ -206,22 +206,26 @@ def test_baselines_resume_bit_identically(tmp_path, finished):
     ref, _ = finished
     exp = experiment(tmp_path)
     out = tmp_path / "out"
-    run_experiment(exp, out, workers=1, quiet=True, batch_size=8)  # plan + config
+    run_experiment(exp, out, workers=1, quiet=True, batch_size=10)  # plan + config
     (out / "manifest.json").unlink()
     for name in ("windows", "evaluations", "lineage", "migrations"):
         (out / f"{name}.parquet").unlink()
     shutil.rmtree(out / "parts")
     shutil.rmtree(out / "populations")
     results = ResultsDir(out)
-    batch = make_batches(plan_runs(exp), 8, "main")[0]
+    batch = make_batches(plan_runs(exp), 10, "main")[0]
     periods = iter(range(100))
-    assert not BatchRunner(exp, batch, results).run(should_stop=lambda: next(periods) == 3)
+    assert not BatchRunner(exp, batch, results).run(should_stop=lambda: next(periods) == 8)
     assert results.checkpoint(batch.batch_id).exists()
     # the restored batch holds robots of every algorithm, from their own documents
     restored = BatchRunner(exp, batch, results)
     kinds = {type(run[0]).__name__ for run in restored.islands}
     assert kinds == {"Island", "Mu1Online", "MedeaRobot", "OdneatRobot"}
-    run_experiment(exp, out, workers=1, quiet=True, batch_size=8)
+    # and odNEAT's recombinants so far, rows with the parents' similarity
+    od = [rows.tables()["evaluations"] for t, rows in zip(restored.treatments, restored.rows,
+                                                           strict=True) if t.name == "odneat"]
+    assert any(any(ev["recombinant"]) for ev in od)
+    run_experiment(exp, out, workers=1, quiet=True, batch_size=10)
     assert_same_results(ref, out)
 
 

@@ -180,6 +180,8 @@ CASES = [
      .__setitem__(0, 13256), "windows.performance"),
     ("evaluation score", lambda d: d["rows"][0]["evals"]["score"].__setitem__(0, 1e300),
      "evaluations.score"),
+    ("a clone with a mate", lambda d: d["rows"][0]["evals"]["recombinant"].__setitem__(
+        0, not d["rows"][0]["evals"]["recombinant"][0]), "mate_similarity disagree"),
     ("lineage serial", lambda d: d["rows"][0]["lineage"]["serial"].__setitem__(0, 10**6),
      "lineage.serial"),
     ("lineage robot", lambda d: d["rows"][0]["lineage"]["robot"].__setitem__(0, 10**6),

@@ -572,10 +572,11 @@ def check_rows(tables: dict, spec, exp, algorithm: str, lim: Limits, n_robots: i
                  "evaluations.migrations")
     sim = _col(ev, "mate_similarity").astype(np.float64)
     rec = _col(ev, "recombinant").astype(bool)
-    # the paper's island has a mate's similarity exactly for a recombinant; the
-    # baselines never have one (docs/spec.md §3.6, §3.7)
-    paper = algorithm == "paper"
-    if sim.size and ((np.isnan(sim) == rec).any() if paper else not np.isnan(sim).all()):
+    # the paper's island and odNEAT have a mate's similarity exactly for a
+    # recombinant (§3.9: the parents' similarity); the others never have one
+    # (docs/spec.md §3.6-§3.8)
+    mated = algorithm in ("paper", "odneat")
+    if sim.size and ((np.isnan(sim) == rec).any() if mated else not np.isnan(sim).all()):
         raise _fail("result rows evaluations.mate_similarity disagree with recombinant")
     if algorithm in ("medea", "monee") and rec.any():
         raise _fail("result rows evaluations.recombinant: mEDEA/MONEE never recombine")
