@@ -4,6 +4,8 @@ known outcomes: species, the tabu list, energy and maturation, exchange."""
 from __future__ import annotations
 
 import pytest
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
 
 from swarmevo.algorithms.odneat import OdneatParams, OdneatRobot, value_distance
 from swarmevo.algorithms.registry import exchange
@@ -161,6 +163,38 @@ def test_a_controller_is_not_replaced_before_its_maturation():
     assert slot == 1 and robot.fitness[slot] == pytest.approx(16.0)
     assert robot.last_offspring.score == pytest.approx(16.0)
     assert robot.last_offspring.replaced == 1
+
+
+def test_the_effective_maturation_is_exact():
+    # energy 100, 50 a period of 100 ticks: no controller can end before 200 ticks
+    assert params().earliest_end() == 200
+    assert [params(maturation=m).effective_maturation() for m in (0, 150, 200, 201, 400)] \
+        == [200, 200, 200, 300, 400]
+    assert params(initial_energy=120.0).earliest_end() == 300
+    assert params(energy_cost=0.0).effective_maturation() is None
+    # the benchmark's defaults: 100 energy, 0.02 x 2,500 a period: 2,500 and 5,000 are one
+    d = OdneatParams()
+    assert {OdneatParams(maturation=m).effective_maturation() for m in (0, 2500, 5000)} == {5000}
+    assert d.effective_maturation() == 5000
+    assert OdneatParams(maturation=10_000).effective_maturation() == 10_000
+
+
+@settings(max_examples=60, deadline=None)
+@given(maturation=st.integers(0, 1000), initial=st.floats(1.0, 150.0),
+       cost=st.floats(0.05, 2.0), period=st.integers(1, 200))
+def test_a_pointless_controller_ends_at_the_effective_maturation(maturation, initial, cost,
+                                                                 period):
+    p = params(maturation=maturation, initial_energy=initial, energy_cost=cost,
+               period_ticks=period)
+    end = p.effective_maturation()
+    assume(end // period <= 2000)
+    robot = OdneatRobot([A], p, 0)
+    robot.next_offspring()
+    age = 0
+    while not robot.lifetime_ended:  # brute force: report no points until it ends
+        robot.report(0.0)
+        age += period
+    assert age == end
 
 
 def test_a_lifetime_ends_by_survivor_selection_into_the_population():

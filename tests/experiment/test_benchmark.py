@@ -303,6 +303,15 @@ def test_a_finished_benchmark_resumes_as_finished_and_refuses_another(mini_run, 
     assert len(steps) == 1 + 4 + 4 and all(line.endswith("(finished)") for line in steps)
     with pytest.raises(OutputDirError, match="another benchmark"):
         run_benchmark(d, out, scale=0.003, workers=1, quiet=True, say=lambda s: None)
+    # a finished folder that holds another experiment than the plan's is refused
+    config = out / "evaluation" / "paper-n4" / "experiment.toml"
+    text = config.read_text()
+    try:
+        config.write_text(text.replace(f"seed = {d_seed(out)}", "seed = 1", 1))
+        with pytest.raises(OutputDirError, match="different experiment .'seed' differs"):
+            run_benchmark(d, out, workers=1, quiet=True, say=lambda s: None)
+    finally:
+        config.write_text(text)
     # a damaged choice is refused, not silently replaced
     path = out / "tuning" / "choice.json"
     saved = path.read_text()
@@ -312,6 +321,27 @@ def test_a_finished_benchmark_resumes_as_finished_and_refuses_another(mini_run, 
             run_benchmark(d, out, workers=1, quiet=True, say=lambda s: None)
     finally:
         path.write_text(saved)
+
+
+def d_seed(out: Path) -> int:
+    return json.loads((out / "benchmark.json").read_text())["seeds"]["evaluation"]
+
+
+def test_a_grid_of_configurations_that_run_the_same_is_refused(tmp_path):
+    text = write_mini(tmp_path).read_text().replace(
+        '[algorithm.mu1-online]', '[algorithm.odneat]\npopulation = "prepared"\n'
+        'grid = { "ea.odneat.maturation" = [0, 2500] }\n'
+        'reasons = { "ea.odneat.maturation" = "a test grid" }\n[algorithm.mu1-online]'
+    ).replace('algorithms = ["paper", "mu1-online"]',
+              'algorithms = ["paper", "mu1-online", "odneat"]')
+    path = tmp_path / "same.toml"
+    path.write_text(text)
+    d = load_definition(str(path))
+    # at 2,500 ticks a period and 0.02 energy a tick a lifetime ends at 5,000 at the earliest
+    with pytest.raises(ConfigError, match=r"odneat's configurations .*maturation=0 and "
+                                          r".*maturation=2500 make the same runs"):
+        make_plan(d, tmp_path / "b")
+    make_plan(d, tmp_path / "c", algorithms=["paper", "mu1-online"])  # without odNEAT: made
 
 
 def test_the_report_has_every_table_and_the_grid_figure(mini_run):

@@ -101,6 +101,31 @@ class OdneatParams:
         if not isinstance(self.recombination, bool):
             raise ValueError("OdneatParams.recombination must be a bool")
 
+    def earliest_end(self) -> int | None:
+        """The fewest ticks after which a controller's energy can be 0 (no point in
+        any period); None when it never falls (``energy_cost`` 0)."""
+        step = self.energy_cost * self.period_ticks
+        if step <= 0.0:
+            return None
+        periods = math.ceil(self.initial_energy / step)
+        if periods <= 100_000:  # the report's own arithmetic, period by period
+            energy, periods = self.initial_energy, 0
+            while energy > 0.0:
+                energy = min(max(energy + self.energy_per_point * 0.0 - step, 0.0),
+                             self.max_energy)
+                periods += 1
+        return periods * self.period_ticks
+
+    def effective_maturation(self) -> int | None:
+        """The age from which a lifetime may end: ``maturation`` rounded up to whole
+        periods (the energy is checked once a period) and no earlier than
+        :meth:`earliest_end`; two settings with the same value run the same
+        lifetimes. None: no lifetime ever ends."""
+        end = self.earliest_end()
+        if end is None:
+            return None
+        return max(-(-self.maturation // self.period_ticks) * self.period_ticks, end)
+
 
 @dataclass(frozen=True)
 class OdneatMember:

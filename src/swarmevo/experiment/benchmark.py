@@ -404,8 +404,37 @@ def make_plan(d: Definition, out: Path, scale: float | None = None,
                               out / "prepare", f"tune-{a}", scale, stand_ins)
             tuning.append(Job("tuning", f"tuning/{a}/{cname}", a, d.tuning.size, cname,
                               settings, exp))
+    _distinct(d, tuning)
     return Plan(d, scale, reps, t_reps, tuned, floors, seeds, preparation, tuple(tuning),
                 stand_ins)
+
+
+def _effect(exp: Experiment) -> str:
+    """What decides an experiment's runs: its resolved settings, with odNEAT's
+    maturation as its effective value (docs/spec.md §3.9: below the earliest end
+    of a lifetime every maturation runs the same lifetimes)."""
+    data = exp.resolved()
+    data.pop("name", None)
+    data.pop("description", None)
+    if any(t.algorithm == "odneat" for t in exp.treatments):
+        data["ea"]["odneat"]["maturation"] = exp.ea.odneat_params(
+            "H", True, True).effective_maturation()
+    return json.dumps(data, sort_keys=True)
+
+
+def _distinct(d: Definition, tuning: list[Job]) -> None:
+    """Refuse a grid two of whose configurations make the same runs: each
+    algorithm's tuning budget is its number of configurations."""
+    seen: dict[tuple[str | None, str], str | None] = {}
+    for job in tuning:
+        key = (job.algorithm, _effect(job.experiment))
+        if key in seen:
+            why = (" (a maturation below the earliest end of a lifetime is that end, "
+                   "docs/spec.md §3.9)" if job.algorithm == "odneat" else "")
+            raise ConfigError(
+                f"benchmark {d.name}: {job.algorithm}'s configurations {seen[key]} and "
+                f"{job.config} make the same runs{why}: declare values that differ in effect")
+        seen[key] = job.config
 
 
 def evaluation_jobs(plan: Plan, out: Path, choice: dict[str, Any] | None) -> list[Job]:
@@ -567,7 +596,7 @@ def run_benchmark(d: Definition, out: Path, scale: float | None = None,
                   checkpoint_seconds: float | None = None,
                   say: Callable[[str], None] = print) -> Path:
     """Run (or resume) the benchmark into ``out``: prepare, tune, choose, evaluate."""
-    from swarmevo.experiment.runner import run_experiment
+    from swarmevo.experiment.runner import claim_output, run_experiment
     from swarmevo.experiment.storage import ResultsDir
 
     out = Path(out)
@@ -586,6 +615,8 @@ def run_benchmark(d: Definition, out: Path, scale: float | None = None,
         done = ResultsDir(folder).complete() if folder.exists() else False
         what = f"{job.algorithm} at {job.size} robots" if job.algorithm else "preparation"
         extra = f", {job.config}" if job.config else ""
+        if done:  # finished, and of this very experiment (a changed grid or choice is not)
+            claim_output(ResultsDir(folder), job.experiment)
         say(f"benchmark {d.name}: {step}/{total} {job.stage}: {what}{extra}"
             + (" (finished)" if done else ""))
         if not done:
