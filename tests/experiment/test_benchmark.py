@@ -344,6 +344,22 @@ def test_a_grid_of_configurations_that_run_the_same_is_refused(tmp_path):
     make_plan(d, tmp_path / "c", algorithms=["paper", "mu1-online"])  # without odNEAT: made
 
 
+def test_an_unfinished_evaluation_is_left_out_of_the_report_and_named(mini_run, tmp_path):
+    import shutil
+
+    from swarmevo.analysis.benchmark import make_benchmark_report
+
+    out = tmp_path / "b"
+    shutil.copytree(mini_run[0], out)
+    manifest = out / "evaluation" / "paper-n16" / "manifest.json"
+    manifest.write_text(manifest.read_text().replace('"complete": true', '"complete": false'))
+    rep = make_benchmark_report(out, formats=("png",), out_dir=tmp_path / "r")
+    perf = pd.read_csv(rep / "performance.csv")
+    assert not ((perf["algorithm"] == "paper") & (perf["size"] == 16)).any()
+    assert ((perf["algorithm"] == "paper") & (perf["size"] == 4)).any()
+    assert "paper at 16 robots (unfinished)" in (rep / "report.md").read_text()
+
+
 def test_the_report_has_every_table_and_the_grid_figure(mini_run):
     from swarmevo.analysis.benchmark import make_benchmark_report
 

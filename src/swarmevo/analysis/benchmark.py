@@ -68,13 +68,18 @@ def _record(folder: Path) -> dict:
 
 
 def _load(folder: Path, rec: dict) -> tuple[dict[tuple[str, int], Results], list[str]]:
-    """The evaluation folders that have results, by (algorithm, size); what is missing."""
+    """The finished evaluation folders, by (algorithm, size); what is missing."""
+    from swarmevo.experiment.storage import ResultsDir
+
     found, missing = {}, []
     for a in list(rec.get("algorithms", [])) + list(rec.get("floors", [])):
         for n in rec.get("sizes", []):
             d = Path(folder) / "evaluation" / f"{a}-n{n}"
             if not (d / "experiment.toml").is_file():
                 missing.append(f"{a} at {n} robots")
+                continue
+            if not ResultsDir(d).complete():  # a cell of a few runs would rank as a whole one
+                missing.append(f"{a} at {n} robots (unfinished)")
                 continue
             try:
                 found[(a, int(n))] = load_results(d)
