@@ -398,6 +398,22 @@ def test_the_floor_test_is_one_sided_and_holm_corrected():
     assert (t["p_holm"] >= t["p"]).all()
 
 
+def test_gene_flow_counts_each_robots_transfers_once():
+    from types import SimpleNamespace
+
+    from swarmevo.analysis.benchmark import gene_flow_table
+
+    # two robots, three periods: a running count per robot (0, 1, 3) and (2, 2, 2),
+    # so 5 transfers in a run of 1,000 ticks; a second run of 1 (robot 0 only)
+    ev = pd.DataFrame({"treatment": "t", "replicate": [0] * 6 + [1] * 2,
+                       "robot": [0, 1, 0, 1, 0, 1, 0, 1], "tick": [0, 0, 1, 1, 2, 2, 0, 1],
+                       "migrations": [0, 2, 1, 2, 3, 2, 1, 0]})
+    res = SimpleNamespace(evaluations=ev, treatments=[SimpleNamespace(name="t")], ticks=1000)
+    t = gene_flow_table({("medea", 2): res})
+    # (5 + 1) transfers / (2 runs x 2 robots x 1,000 ticks) x 10,000
+    assert t["transfers_per_robot_10k_ticks"].tolist() == [15.0]
+
+
 # -- the command line --------------------------------------------------------------
 
 def test_the_cli_runs_a_benchmark_and_says_bad_input_in_one_line(tmp_path, monkeypatch):

@@ -251,8 +251,9 @@ def gene_flow_table(found: dict[tuple[str, int], Results]) -> pd.DataFrame:
             if ev is not None and not ev.empty:
                 mine = ev[ev["treatment"] == t.name]
                 runs = mine["replicate"].nunique()
-                if runs:
-                    rate = float(mine["migrations"].sum()) / (runs * n * res.ticks) * 10_000
+                if runs:  # a robot's ``migrations`` is its running count: its last is its total
+                    total = mine.groupby(["replicate", "robot"])["migrations"].max().sum()
+                    rate = float(total) / (runs * n * res.ticks) * 10_000
             rows.append({"algorithm": a, "size": n, "condition": t.name,
                          "transfers_per_robot_10k_ticks": rate,
                          "final_foreign_share": foreign.get(t.name, math.nan)})
