@@ -118,6 +118,31 @@ def test_replicate_r_starts_from_pair_r_mod_k(tmp_path):
     assert [g for g, _ in again] == [g for g, _ in starts[0]]
 
 
+def test_a_restored_batch_checks_each_run_against_its_own_pair(tmp_path, monkeypatch):
+    from swarmevo.experiment import validate as V
+    from swarmevo.experiment.worker import BatchRunner
+    from tests.experiment.helpers import stop_after_one_evaluation
+
+    prep = tmp_path / "prep"
+    exp0 = load_experiment("prepare", scale=0.001, replicates=2)
+    run_experiment(exp0.model_copy(update={"pairs": 2, "ticks": 2500, "window_ticks": 500}),
+                   prep, workers=1, quiet=True)
+    s = load_experiment("structural", scale=0.0025, replicates=2)
+    h = next(t for t in s.treatments if t.name == "H-Rec-Struct")
+    exp = s.model_copy(update={"prepared_dir": str(prep), "treatments": [h]})
+    run_experiment(exp, tmp_path / "ref", workers=1, quiet=True, batch_size=2)
+    results, batches = stop_after_one_evaluation(exp, tmp_path / "ref", tmp_path / "out", 2)
+    seen, real = [], V.run_limits
+    monkeypatch.setattr(V, "run_limits",
+                        lambda e, t, start, tick: seen.append(start) or real(e, t, start, tick))
+    BatchRunner(exp, batches[0], results)  # restores the checkpoint
+    # replicate 1 is checked against pair 1's records, not pair 0's (their score sums
+    # bound what a member's can be)
+    assert [r.replicate for r in batches[0].runs] == [0, 1]
+    assert seen == [starting_populations(exp, h, prep, {}, r) for r in (0, 1)]
+    assert seen[0] != seen[1]
+
+
 def test_compaction_keeps_every_prepared_pair(tmp_path):
     from swarmevo.experiment.compact import _kept
 

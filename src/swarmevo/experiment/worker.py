@@ -328,7 +328,9 @@ class BatchRunner:
                 and len(islands) == len(rows) == n):
             raise CheckpointError(f"does not hold {n} runs")
         cache: dict = {}
-        starts = [starting_populations(exp, t, prepared_root, cache) for t in self.treatments]
+        # each run against its own start: replicate r starts from pair r mod pairs
+        starts = [starting_populations(exp, t, prepared_root, cache, r.replicate)
+                  for r, t in zip(runs, self.treatments, strict=True)]
         limits = [V.run_limits(exp, t, start, tick)
                   for t, start in zip(self.treatments, starts, strict=True)]
         fresh = ArenaBatch(exp.arena_config, [r.seed(exp.seed, ARENA) for r in runs],
@@ -344,8 +346,9 @@ class BatchRunner:
             restored = [robot_state_from_dict(d, f"run {a} island {r}")
                         for r, d in enumerate(run)]
             serials = [V.robot_next_serial(x) for x in restored]
-            for r, (robot, ref) in enumerate(zip(restored, build_islands(exp, t, spec, R, start),
-                                                 strict=True)):
+            desired = starting_desired(exp, t, prepared_root, cache, spec.replicate)
+            for r, (robot, ref) in enumerate(zip(
+                    restored, build_islands(exp, t, spec, R, start, desired), strict=True)):
                 V.check_robot(robot, ref, limits[a], serials, r, f"run {a} island {r}")
             self.islands.append(restored)
         dispensed = self.arena.dispensed
