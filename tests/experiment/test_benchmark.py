@@ -366,7 +366,8 @@ def test_the_report_has_every_table_and_the_grid_figure(mini_run):
     out, _, _, _ = mini_run
     rep = make_benchmark_report(out, formats=("png",))
     for f in ("performance.csv", "ranking.csv", "ranking_by_population.csv", "floors.csv",
-              "recovery_summary.csv", "gene_flow.csv", "tuning.csv", "benchmark.png"):
+              "recovery_summary.csv", "gene_flow.csv", "tuning.csv", "benchmark.png",
+              "floors_random.csv"):
         assert (rep / f).is_file(), f
     perf = pd.read_csv(rep / "performance.csv")
     assert len(perf) == 2 * 2 * 4 and (perf["n"] == 2).all()
@@ -382,6 +383,7 @@ def test_the_report_has_every_table_and_the_grid_figure(mini_run):
                     "## Tuning"):
         assert section in text
     assert "No frozen floor in these results" in text
+    assert "No random floor in these results" in text
 
 
 def test_the_floor_test_is_one_sided_and_holm_corrected():

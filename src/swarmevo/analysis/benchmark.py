@@ -26,7 +26,8 @@ performance of its last full window. Then:
 - ``floors.csv``: per algorithm, condition and size the one-sided rank-sum test
   (Mann-Whitney U) of its run means against the frozen floor's, Holm-corrected
   over the algorithm's cells; an algorithm *beats the frozen floor* where the
-  corrected p < 0.05;
+  corrected p < 0.05; ``floors_random.csv``: the same against the random floor
+  (the floor of an algorithm that starts from random genomes);
 - ``benchmark.png``: median performance per window over time, one line per
   algorithm, one panel per condition (rows) and swarm size (columns);
 - ``tuning.csv``: every tuning configuration's score and the choice.
@@ -50,6 +51,7 @@ BOOTSTRAP = 2000
 RANK_BOOTSTRAP = 1000
 ALPHA = 0.05
 FLOOR = "frozen"
+RANDOM_FLOOR = "random"
 
 
 def is_benchmark_folder(folder: Path) -> bool:
@@ -336,6 +338,23 @@ def _md_table(df: pd.DataFrame, cols: list[str], fmt: dict[str, str] | None = No
     return "\n".join(lines) + "\n"
 
 
+def _floor_section(tests: pd.DataFrame, floor: str, what: str, table: bool) -> list[str]:
+    lines = [f"## Beats the {floor} floor ({what}; one-sided rank-sum of run means, Holm "
+             "over each algorithm's cells, p < 0.05)", ""]
+    if tests.empty:
+        return lines + [f"No {floor} floor in these results.", ""]
+    for a, g in tests.groupby("algorithm", sort=False):
+        wins = g[g["beats_floor"]]
+        where = ", ".join(f"{c} at {n}" for c, n in zip(wins["condition"], wins["size"],
+                                                       strict=True))
+        lines.append(f"- {a}: {'beats it in ' + where if where else 'never beats it'}")
+    lines.append("")
+    if table:
+        lines.append(_md_table(tests, ["algorithm", "size", "condition", "median",
+                                       "median_floor", "p_holm", "beats_floor"]))
+    return lines
+
+
 def make_benchmark_report(folder: str | Path, formats: tuple[str, ...] = ("png", "svg"),
                           out_dir: str | Path | None = None) -> Path:
     """Write the benchmark's report into ``out_dir`` (default FOLDER/report)."""
@@ -367,6 +386,8 @@ def make_benchmark_report(folder: str | Path, formats: tuple[str, ...] = ("png",
     by_pop.to_csv(out / "ranking_by_population.csv", index=False)
     floors = floor_tests(runs)
     floors.to_csv(out / "floors.csv", index=False)
+    randoms = floor_tests(runs, RANDOM_FLOOR)
+    randoms.to_csv(out / "floors_random.csv", index=False)
     rec_table, rec_summary = recovery_tables(found)
     rec_table.to_csv(out / "recovery.csv", index=False)
     rec_summary.to_csv(out / "recovery_summary.csv", index=False)
@@ -404,18 +425,8 @@ def make_benchmark_report(folder: str | Path, formats: tuple[str, ...] = ("png",
     if not by_pop.empty:
         tops = by_pop.loc[by_pop.groupby("population")["mean_rank"].idxmin()]
         text += [f"Best per population: {', '.join(f'{p}: {a}' for p, a in zip(tops['population'], tops['algorithm'], strict=True))}.", ""]
-    text += ["## Beats the frozen floor (one-sided rank-sum of run means, Holm over each "
-             "algorithm's cells, p < 0.05)", ""]
-    if floors.empty:
-        text += ["No frozen floor in these results.", ""]
-    else:
-        for a, g in floors.groupby("algorithm", sort=False):
-            wins = g[g["beats_floor"]]
-            where = ", ".join(f"{c} at {n}" for c, n in zip(wins["condition"], wins["size"],
-                                                           strict=True))
-            text.append(f"- {a}: {'beats it in ' + where if where else 'never beats it'}")
-        text += ["", _md_table(floors, ["algorithm", "size", "condition", "median",
-                                        "median_floor", "p_holm", "beats_floor"])]
+    text += _floor_section(floors, "frozen", "the starting genomes, unchanged", True)
+    text += _floor_section(randoms, "random", "a fresh random genome each period", False)
     text += ["## Median run mean (95% bootstrap interval of the median)", "",
              _md_table(perf, ["algorithm", "size", "condition", "n", "median_run_mean",
                               "ci_low", "ci_high", "median_last_window", "zero_share"]),
