@@ -108,12 +108,10 @@ class OdneatParams:
         if step <= 0.0:
             return None
         periods = math.ceil(self.initial_energy / step)
-        if periods <= 100_000:  # the report's own arithmetic, period by period
+        if periods <= 100_000:  # report()'s float arithmetic with no points, period by period
             energy, periods = self.initial_energy, 0
             while energy > 0.0:
-                energy = min(max(energy + self.energy_per_point * 0.0 - step, 0.0),
-                             self.max_energy)
-                periods += 1
+                energy, periods = max(energy - step, 0.0), periods + 1
         return periods * self.period_ticks
 
     def effective_maturation(self) -> int | None:
