@@ -61,13 +61,19 @@ def _check(folder: Path) -> None:
         rd.verify(sorted(digests), digests)
 
 
-def publish(source: Path, target: Path, prepared: str = "runs/prepare") -> int:
+def publish(source: Path, target: Path, prepared: str = "runs/prepare",
+            extra: dict[str, bytes] | None = None) -> int:
     """Publish ``source`` into the new folder ``target``; an absolute ``prepared_dir``
-    becomes ``prepared`` (relative: where the command that made it writes it)."""
+    becomes ``prepared`` (relative: where the command that made it writes it).
+    ``extra``: files (relative name: bytes) written into the copy before it is
+    compacted, kept where the compaction keeps them (a report's summary of records
+    it prunes)."""
     if target.exists():
         raise SystemExit(f"{target} exists: publish into a new folder")
     _check(source)
     shutil.copytree(source, target, ignore=shutil.ignore_patterns(".lock"))  # a run's lock
+    for name, data in (extra or {}).items():
+        atomic_write_bytes(target / name, data)
     _redigest(target, _rewrite(target, prepared))
     _check(target)
     return compact(target)

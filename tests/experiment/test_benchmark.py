@@ -8,6 +8,7 @@ import math
 import tomllib
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 from hypothesis import given
@@ -323,6 +324,14 @@ def test_a_finished_benchmark_resumes_as_finished_and_refuses_another(mini_run, 
         path.write_text(saved)
 
 
+def test_a_benchmark_resumes_from_another_working_directory(mini_run, tmp_path, monkeypatch):
+    out, _, _, d = mini_run
+    monkeypatch.chdir(tmp_path)  # no path of the plan may hang on the working directory
+    lines: list[str] = []
+    run_benchmark(d, out, workers=1, quiet=True, say=lines.append)
+    assert all(line.endswith("(finished)") for line in lines if "chosen for" not in line)
+
+
 def d_seed(out: Path) -> int:
     return json.loads((out / "benchmark.json").read_text())["seeds"]["evaluation"]
 
@@ -367,7 +376,7 @@ def test_the_report_has_every_table_and_the_grid_figure(mini_run):
     rep = make_benchmark_report(out, formats=("png",))
     for f in ("performance.csv", "ranking.csv", "ranking_by_population.csv", "floors.csv",
               "recovery_summary.csv", "gene_flow.csv", "tuning.csv", "benchmark.png",
-              "floors_random.csv"):
+              "floors_random.csv", "coping.csv"):
         assert (rep / f).is_file(), f
     perf = pd.read_csv(rep / "performance.csv")
     assert len(perf) == 2 * 2 * 4 and (perf["n"] == 2).all()
@@ -379,11 +388,26 @@ def test_the_report_has_every_table_and_the_grid_figure(mini_run):
     rec = pd.read_csv(rep / "recovery_summary.csv")
     assert {"median_level", "median_drop", "median_recovery_ticks", "recovered"} <= set(rec)
     text = (rep / "report.md").read_text()
-    for section in ("## Ranking", "## Beats the frozen floor", "## Recovery", "## Gene flow",
-                    "## Tuning"):
+    assert len(pd.read_csv(rep / "coping.csv")) == 2 * 4  # sizes x conditions
+    for section in ("## Ranking", "## Who copes best", "## Beats the frozen floor",
+                    "## Recovery", "## Gene flow", "## Tuning"):
         assert section in text
     assert "No frozen floor in these results" in text
     assert "No random floor in these results" in text
+
+
+def test_a_cells_interval_does_not_move_when_other_cells_are_added():
+    from swarmevo.analysis.benchmark import performance_table
+
+    rng = np.random.default_rng(3)
+    rows = [{"algorithm": a, "size": 4, "condition": c, "run_mean": float(v),
+             "last_window": float(v)}
+            for a in ("x", "y") for c in ("sudden", "gradual") for v in rng.normal(100, 20, 21)]
+    both = performance_table(pd.DataFrame(rows)).set_index(["algorithm", "condition"])
+    alone = performance_table(pd.DataFrame([r for r in rows if r["algorithm"] == "y"]))
+    alone = alone.set_index(["algorithm", "condition"])
+    pd.testing.assert_frame_equal(both.loc[alone.index], alone)
+    assert both.loc[("x", "sudden"), "ci_low"] != both.loc[("y", "sudden"), "ci_low"]
 
 
 def test_the_floor_test_is_one_sided_and_holm_corrected():
@@ -398,6 +422,40 @@ def test_the_floor_test_is_one_sided_and_holm_corrected():
     assert t.loc["a", "beats_floor"] and not t.loc["b", "beats_floor"]
     assert not t.loc["c", "beats_floor"] and t.loc["c", "p"] > 0.99
     assert (t["p_holm"] >= t["p"]).all()
+
+
+def test_who_copes_best_names_the_best_algorithm_and_leaves_near_nothing_out_of_recovery():
+    from swarmevo.analysis.benchmark import coping_table
+
+    def p(a, c, med, lo, hi):
+        return {"algorithm": a, "size": 16, "condition": c, "median_run_mean": med,
+                "ci_low": lo, "ci_high": hi}
+
+    perf = pd.DataFrame([p("x", "sudden", 500, 450, 550), p("y", "sudden", 400, 380, 460),
+                         p("z", "sudden", 10, 5, 20), p("frozen", "sudden", 900, 850, 950),
+                         p("random", "sudden", 100, 90, 110),
+                         p("x", "gradual", 300, 250, 350), p("y", "gradual", 420, 360, 500),
+                         p("z", "gradual", 20, 5, 25), p("random", "gradual", 100, 90, 110)])
+    floors = pd.DataFrame([{"algorithm": a, "size": 16, "condition": c, "p_holm": q}
+                           for a, c, q in (("x", "sudden", 0.5), ("y", "gradual", 0.01),
+                                           ("y", "sudden", 0.9), ("x", "gradual", 0.7))])
+    rec = pd.DataFrame([{"algorithm": a, "size": 16, "condition": c, "recovered": r,
+                         "median_drop_share": d}
+                        for a, c, r, d in (("x", "sudden", 0.5, 0.3), ("y", "sudden", 0.8, 0.4),
+                                           ("z", "sudden", 1.0, 0.0),  # near nothing: left out
+                                           ("x", "gradual", 0.8, 0.2), ("x", "gradual", 1.0, 0.2),
+                                           ("y", "gradual", 0.8, 0.1))])
+    t = coping_table(perf, floors, rec, ["sudden", "gradual"]).set_index("condition")
+    assert list(t.index) == ["sudden", "gradual"]
+    s, g = t.loc["sudden"], t.loc["gradual"]
+    assert (s["best"], s["second"], s["best_median"], s["frozen_median"]) == ("x", "y", 500, 900)
+    assert s["intervals_overlap"] and s["best_p_holm_vs_frozen"] == 0.5
+    assert (s["most_recovered"], s["recovered_share"]) == ("y", 0.8)
+    assert (s["smallest_drop"], s["drop_share"]) == ("x", 0.3)
+    assert (g["best"], g["second"]) == ("y", "x") and not g["intervals_overlap"]
+    assert g["best_p_holm_vs_frozen"] == 0.01 and math.isnan(g["frozen_median"])
+    assert (g["most_recovered"], g["recovered_share"]) == ("x", 0.9)  # mean of two changes
+    assert g["smallest_drop"] == "y"
 
 
 def test_gene_flow_counts_each_robots_transfers_once():

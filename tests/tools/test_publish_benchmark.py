@@ -5,7 +5,9 @@ longer matches stops the call before anything is copied."""
 from __future__ import annotations
 
 import json
+import shutil
 
+import pandas as pd
 import pytest
 
 from swarmevo.experiment.compact import check_compacted
@@ -77,3 +79,55 @@ def test_a_changed_published_part_or_another_benchmark_is_refused(tmp_path):
         publish_benchmark(src, out)
     with pytest.raises(SystemExit, match="no benchmark.json"):
         publish_benchmark(tmp_path / "pub" / "prepare", tmp_path / "x")
+
+
+def test_a_published_evaluation_keeps_its_summaries_for_the_report(mini_published, tmp_path):
+    """The report of the published (compacted) copy has the gene flow and final genome
+    sizes of the full folders, row for row; a copy published before they were kept
+    gets them from a report made from the full folders, and only where every row
+    is there."""
+    from swarmevo.analysis.benchmark import GENE_FLOW_FILE, make_benchmark_report
+    from swarmevo.analysis.recovery import FINAL_GENOME_SIZE_FILE
+    from swarmevo.experiment.compact import read_record
+    from tools.publish_benchmark import add_summaries
+
+    tmp, _ = mini_published
+    report = make_benchmark_report(tmp / "run", formats=("png",))
+    full = {t: pd.read_csv(report / t) for t in ("gene_flow.csv", "recovery.csv")}
+    assert full["gene_flow.csv"]["transfers_per_robot_10k_ticks"].gt(0).all()
+    assert full["gene_flow.csv"]["final_foreign_share"].notna().all()  # islands: replayed
+    assert full["recovery.csv"]["final_genome_size"].gt(0).all()
+    pub = tmp_path / "pub"
+    shutil.copytree(tmp / "pub", pub)
+    assert not (pub / "evaluation" / "paper-n4" / "evaluations.parquet").exists()
+    mine = make_benchmark_report(pub, formats=("png",), out_dir=tmp_path / "report")
+    for name, table in full.items():
+        pd.testing.assert_frame_equal(pd.read_csv(mine / name), table)
+    # as published before: neither file, the record without them
+    folder = pub / "evaluation" / "paper-n16"
+    files = (GENE_FLOW_FILE, FINAL_GENOME_SIZE_FILE)
+    published = {n: (folder / n).read_bytes() for n in files}
+    raw = json.loads((folder / "compacted.json").read_text())
+    for n in files:
+        (folder / n).unlink()
+        del raw["kept"][n]
+    (folder / "compacted.json").write_text(json.dumps(raw))
+    lacking = tmp_path / "lacking"
+    lacking.mkdir()
+    full["gene_flow.csv"].to_csv(lacking / "gene_flow.csv", index=False)
+    rec = full["recovery.csv"]
+    rec[~((rec["condition"] == "cyclic") & (rec["replicate"] == 1))].to_csv(
+        lacking / "recovery.csv", index=False)
+    with pytest.raises(Exception, match="one final genome size per run"):
+        add_summaries(pub, lacking)
+    assert not any((folder / n).exists() for n in files)
+    assert add_summaries(pub, report) == ["evaluation/paper-n16"]
+    assert {n: (folder / n).read_bytes() for n in files} == published
+    assert read_record(folder)["kept"] == read_record(tmp / "pub" / "evaluation" /
+                                                      "paper-n16")["kept"]
+    assert add_summaries(pub, report) == []  # nothing left to add
+    # a call cut off after writing a file but before the record: the next one finishes it
+    (folder / "compacted.json").write_text(json.dumps(raw))
+    assert add_summaries(pub, report) == ["evaluation/paper-n16"]
+    assert read_record(folder)["kept"] == read_record(tmp / "pub" / "evaluation" /
+                                                      "paper-n16")["kept"]

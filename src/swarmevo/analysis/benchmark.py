@@ -6,7 +6,8 @@ its full windows (the tuning criterion's measure), its *last window* the
 performance of its last full window. Then:
 
 - ``performance.csv``: per algorithm, condition and size the median run mean with
-  its 95% bootstrap interval (percentile, 2,000 resamples of the runs, seeded),
+  its 95% bootstrap interval (percentile, 2,000 resamples of the runs, seeded
+  by the cell's name, so a cell's interval does not move as others are added),
   the median last window;
 - ``recovery.csv`` / ``recovery_summary.csv``: the recovery metrics of
   :mod:`swarmevo.analysis.recovery` (level before, drop, time to recover, share
@@ -15,7 +16,8 @@ performance of its last full window. Then:
   transfers (adoptions, migrations, accepted offers: the ``migrations`` column of
   the evaluations) per robot and 10,000 ticks, and, where
   :mod:`swarmevo.analysis.geneflow` can replay the runs (the paper's islands),
-  the share of foreign members at the end;
+  the share of foreign members at the end (a compacted experiment: the rows it
+  kept in its own ``gene_flow.csv``, written before its parts were pruned);
 - ``ranking.csv``: each algorithm's mean rank over the condition x size cells
   (rank 1: highest median run mean in the cell), with a 95% bootstrap interval
   (the runs of every algorithm and cell resampled together, 1,000 times,
@@ -28,6 +30,11 @@ performance of its last full window. Then:
   over the algorithm's cells; an algorithm *beats the frozen floor* where the
   corrected p < 0.05; ``floors_random.csv``: the same against the random floor
   (the floor of an algorithm that starts from random genomes);
+- ``coping.csv``: per size and condition, among the algorithms (not the floors),
+  the highest median run mean with the runner-up and whether their intervals
+  overlap, the frozen floor's median and the best one's Holm p against it, and,
+  among the algorithms above the random floor's median, the one most often
+  recovered after the changes and the one with the smallest drop;
 - ``benchmark.png``: median performance per window over time, one line per
   algorithm, one panel per condition (rows) and swarm size (columns);
 - ``tuning.csv``: every tuning configuration's score and the choice.
@@ -37,6 +44,7 @@ from __future__ import annotations
 
 import json
 import math
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -119,12 +127,18 @@ def _boot_median(v: np.ndarray, rng: np.random.Generator) -> tuple[float, float]
     return float(np.percentile(meds, 2.5)), float(np.percentile(meds, 97.5))
 
 
+def cell_rng(a: str, n: int, c: str) -> np.random.Generator:
+    """The bootstrap generator of one cell: seeded by the cell's name, so its interval
+    is the same whichever other cells the report holds (a benchmark published part
+    by part)."""
+    return np.random.default_rng([0, zlib.crc32(f"{a}/{int(n)}/{c}".encode())])
+
+
 def performance_table(runs: pd.DataFrame) -> pd.DataFrame:
-    rng = np.random.default_rng(0)
     rows = []
     for (a, n, c), g in runs.groupby(["algorithm", "size", "condition"], sort=False):
         v = g["run_mean"].to_numpy(np.float64)
-        lo, hi = _boot_median(v, rng)
+        lo, hi = _boot_median(v, cell_rng(a, n, c))
         rows.append({"algorithm": a, "size": n, "condition": c, "n": len(v),
                      "median_run_mean": float(np.median(v)), "ci_low": lo, "ci_high": hi,
                      "median_last_window": float(g["last_window"].median()),
@@ -215,6 +229,66 @@ def floor_tests(runs: pd.DataFrame, floor: str = FLOOR) -> pd.DataFrame:
     return pd.DataFrame(rows, columns=cols)
 
 
+def coping_table(perf: pd.DataFrame, floors: pd.DataFrame, rec_summary: pd.DataFrame,
+                 conditions: list[str] | None = None) -> pd.DataFrame:
+    """Per size and condition (in ``conditions``' order), among the algorithms (not
+    the floors): the one with the highest median run mean, with its interval, the
+    runner-up's median and interval, whether the two intervals overlap, and its
+    Holm p against the frozen floor; then, among the algorithms whose median run
+    mean is above the random floor's (a level near nothing "recovers" at once), the
+    one whose runs recovered most often after the changes (share of runs
+    recovered, mean over the condition's changes; ties: the smaller drop) and the
+    one with the smallest median drop share (mean over the changes)."""
+    cols = ["size", "condition", "best", "best_median", "best_ci_low", "best_ci_high",
+            "second", "second_median", "second_ci_low", "second_ci_high", "intervals_overlap",
+            "frozen_median", "best_p_holm_vs_frozen", "most_recovered", "recovered_share",
+            "smallest_drop", "drop_share"]
+    algos = perf[~perf["algorithm"].isin([FLOOR, RANDOM_FLOOR])] if not perf.empty else perf
+    order = {c: k for k, c in enumerate(conditions or [])}
+    cells = sorted(algos.groupby(["size", "condition"], sort=False).groups,
+                   key=lambda k: (k[0], order.get(k[1], len(order))))
+    rows = []
+    for n, c in cells:
+        g = algos[(algos["size"] == n) & (algos["condition"] == c)]
+        g = g.sort_values("median_run_mean", ascending=False, kind="stable")
+        best = g.iloc[0]
+        second = g.iloc[1] if len(g) > 1 else None
+        frozen = perf[(perf["algorithm"] == FLOOR) & (perf["size"] == n) & (perf["condition"] == c)]
+        p = floors[(floors["algorithm"] == best["algorithm"]) & (floors["size"] == n)
+                   & (floors["condition"] == c)] if not floors.empty else floors
+        row = {"size": int(n), "condition": c, "best": best["algorithm"],
+               "best_median": float(best["median_run_mean"]), "best_ci_low": float(best["ci_low"]),
+               "best_ci_high": float(best["ci_high"]),
+               "second": second["algorithm"] if second is not None else "",
+               "second_median": float(second["median_run_mean"]) if second is not None
+               else math.nan,
+               "second_ci_low": float(second["ci_low"]) if second is not None else math.nan,
+               "second_ci_high": float(second["ci_high"]) if second is not None else math.nan,
+               "intervals_overlap": bool(second is not None
+                                         and best["ci_low"] <= second["ci_high"]),
+               "frozen_median": float(frozen["median_run_mean"].iloc[0]) if len(frozen)
+               else math.nan,
+               "best_p_holm_vs_frozen": float(p["p_holm"].iloc[0]) if len(p) else math.nan,
+               "most_recovered": "", "recovered_share": math.nan, "smallest_drop": "",
+               "drop_share": math.nan}
+        rand = perf[(perf["algorithm"] == RANDOM_FLOOR) & (perf["size"] == n)
+                    & (perf["condition"] == c)]["median_run_mean"]
+        learning = g[g["median_run_mean"] > rand.iloc[0]] if len(rand) else g
+        if not rec_summary.empty:
+            r = rec_summary[(rec_summary["size"] == n) & (rec_summary["condition"] == c)
+                            & rec_summary["algorithm"].isin(learning["algorithm"])]
+            if not r.empty:
+                m = r.groupby("algorithm", sort=False).agg(
+                    recovered=("recovered", "mean"), drop=("median_drop_share", "mean"))
+                top = m.sort_values(["recovered", "drop"], ascending=[False, True],
+                                    kind="stable").iloc[0]
+                low = m.sort_values("drop", kind="stable").iloc[0]
+                row.update(most_recovered=top.name, recovered_share=float(top["recovered"]),
+                           smallest_drop=low.name, drop_share=float(low["drop"]))
+        rows.append(row)
+    return pd.DataFrame(rows, columns=cols)
+
+
 def recovery_tables(found: dict[tuple[str, int], Results]) -> tuple[pd.DataFrame, pd.DataFrame]:
     from swarmevo.analysis.recovery import recovery_table
 
@@ -235,31 +309,65 @@ def recovery_tables(found: dict[tuple[str, int], Results]) -> tuple[pd.DataFrame
     return table, summary
 
 
-def gene_flow_table(found: dict[tuple[str, int], Results]) -> pd.DataFrame:
+#: what a compacted experiment keeps of its gene flow: its rows of ``gene_flow.csv``,
+#: written from the full folder before the parts were pruned
+GENE_FLOW_FILE = "gene_flow.csv"
+GENE_FLOW_COLUMNS = ["algorithm", "size", "condition", "transfers_per_robot_10k_ticks",
+                     "final_foreign_share"]
+
+
+def experiment_gene_flow(a: str, n: int, res: Results) -> pd.DataFrame:
+    """The gene-flow rows of one evaluation experiment (``a`` at ``n`` robots): from
+    its runs' records where the folder has them, else from its kept
+    :data:`GENE_FLOW_FILE` (a compacted folder), else NaN."""
     from swarmevo.analysis.geneflow import foreign_table, load_gene_flow
 
+    names = [t.name for t in res.treatments]
+    ev = res.evaluations
+    if (ev is None or ev.empty) and (Path(res.directory) / GENE_FLOW_FILE).is_file():
+        return read_kept_gene_flow(Path(res.directory) / GENE_FLOW_FILE, a, n, names)
+    foreign: dict[str, float] = {}
+    if a == "paper":  # the replay follows islands (docs/spec.md §3.4)
+        gf = load_gene_flow(res)
+        if gf is not None:
+            ft = foreign_table(gf.runs, names)
+            for c, g in ft.groupby("treatment"):
+                foreign[str(c)] = float(g.loc[g["tick"].idxmax(), "mean"])
     rows = []
-    for (a, n), res in found.items():
-        ev = res.evaluations
-        foreign: dict[str, float] = {}
-        if a == "paper":  # the replay follows islands (docs/spec.md §3.4)
-            gf = load_gene_flow(res)
-            if gf is not None:
-                ft = foreign_table(gf.runs, [t.name for t in res.treatments])
-                for c, g in ft.groupby("treatment"):
-                    foreign[str(c)] = float(g.loc[g["tick"].idxmax(), "mean"])
-        for t in res.treatments:
-            rate = math.nan
-            if ev is not None and not ev.empty:
-                mine = ev[ev["treatment"] == t.name]
-                runs = mine["replicate"].nunique()
-                if runs:  # a robot's ``migrations`` is its running count: its last is its total
-                    total = mine.groupby(["replicate", "robot"])["migrations"].max().sum()
-                    rate = float(total) / (runs * n * res.ticks) * 10_000
-            rows.append({"algorithm": a, "size": n, "condition": t.name,
-                         "transfers_per_robot_10k_ticks": rate,
-                         "final_foreign_share": foreign.get(t.name, math.nan)})
-    return pd.DataFrame(rows)
+    for name in names:
+        rate = math.nan
+        if ev is not None and not ev.empty:
+            mine = ev[ev["treatment"] == name]
+            runs = mine["replicate"].nunique()
+            if runs:  # a robot's ``migrations`` is its running count: its last is its total
+                total = mine.groupby(["replicate", "robot"])["migrations"].max().sum()
+                rate = float(total) / (runs * n * res.ticks) * 10_000
+        rows.append({"algorithm": a, "size": n, "condition": name,
+                     "transfers_per_robot_10k_ticks": rate,
+                     "final_foreign_share": foreign.get(name, math.nan)})
+    return pd.DataFrame(rows, columns=GENE_FLOW_COLUMNS)
+
+
+def read_kept_gene_flow(path: Path, a: str, n: int, conditions: list[str]) -> pd.DataFrame:
+    """A kept :data:`GENE_FLOW_FILE`, checked to be the rows of ``a`` at ``n`` robots,
+    one per condition; a :class:`ResultsError` if not."""
+    try:
+        t = pd.read_csv(path)
+    except (OSError, ValueError) as err:
+        raise ResultsError(f"{path}: unreadable ({type(err).__name__})") from None
+    if list(t.columns) != GENE_FLOW_COLUMNS or set(t["algorithm"].astype(str)) != {a} \
+            or set(t["size"].tolist()) != {n} or sorted(t["condition"].astype(str)) != \
+            sorted(conditions):
+        raise ResultsError(f"{path}: not the gene flow of {a} at {n} robots, one row per "
+                           f"condition ({', '.join(conditions)})")
+    order = {c: k for k, c in enumerate(conditions)}
+    t = t.assign(size=int(n)).sort_values("condition", key=lambda c: c.map(order))
+    return t.reset_index(drop=True)
+
+
+def gene_flow_table(found: dict[tuple[str, int], Results]) -> pd.DataFrame:
+    return pd.concat([experiment_gene_flow(a, n, res) for (a, n), res in found.items()],
+                     ignore_index=True)
 
 
 def median_curves(found: dict[tuple[str, int], Results]) -> pd.DataFrame:
@@ -393,6 +501,8 @@ def make_benchmark_report(folder: str | Path, formats: tuple[str, ...] = ("png",
     rec_summary.to_csv(out / "recovery_summary.csv", index=False)
     flow = gene_flow_table(found)
     flow.to_csv(out / "gene_flow.csv", index=False)
+    coping = coping_table(perf, floors, rec_summary, conditions)
+    coping.to_csv(out / "coping.csv", index=False)
     curves = median_curves(found)
     curves.to_csv(out / "curves.csv", index=False)
     files = plot_grid(curves, found, conditions, sizes, algorithms, out / "benchmark", formats)
@@ -425,6 +535,20 @@ def make_benchmark_report(folder: str | Path, formats: tuple[str, ...] = ("png",
     if not by_pop.empty:
         tops = by_pop.loc[by_pop.groupby("population")["mean_rank"].idxmin()]
         text += [f"Best per population: {', '.join(f'{p}: {a}' for p, a in zip(tops['population'], tops['algorithm'], strict=True))}.", ""]
+    text += ["## Who copes best (per size and change, the algorithms without the floors)", "",
+             "Highest median run mean, with the runner-up (95% intervals of the medians) and "
+             "the frozen floor's median and the best one's Holm p against it; among the "
+             "algorithms above the random floor's median, the one most often recovered "
+             "after the changes and the one with the smallest drop (means over the "
+             "condition's changes; a negative drop: better after the change).", "",
+             markdown_table(coping, ["size", "condition", "best", "best_median", "best_ci_low",
+                                     "best_ci_high", "second", "second_median",
+                                     "intervals_overlap", "frozen_median",
+                                     "best_p_holm_vs_frozen", "most_recovered",
+                                     "recovered_share", "smallest_drop", "drop_share"],
+                            {"best_median": ".0f", "best_ci_low": ".0f", "best_ci_high": ".0f",
+                             "second_median": ".0f", "frozen_median": ".0f",
+                             "recovered_share": ".2f", "drop_share": ".2f"})]
     text += _floor_section(floors, "frozen", "the starting genomes, unchanged", True)
     text += _floor_section(randoms, "random", "a fresh random genome each period", False)
     text += ["## Median run mean (95% bootstrap interval of the median)", "",

@@ -30,12 +30,13 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
 from scipy import stats
 
-from swarmevo.analysis.load import ChangePoint, Results
+from swarmevo.analysis.load import ChangePoint, Results, ResultsError
 
 __all__ = ["final_genome_size", "recovery_section", "recovery_summary", "recovery_table",
            "run_recovery"]
@@ -105,15 +106,38 @@ def recovery_table(res: Results, before: int = BEFORE_WINDOWS,
     return table
 
 
+#: what a compacted folder keeps of :func:`final_genome_size`: its table, written
+#: from the full folder before the evaluations were pruned
+FINAL_GENOME_SIZE_FILE = "final_genome_size.csv"
+FINAL_GENOME_SIZE_COLUMNS = ["treatment", "replicate", "final_genome_size"]
+
+
 def final_genome_size(res: Results) -> pd.DataFrame | None:
     """Per run, the mean over robots of the size of each robot's last evaluated
-    offspring, or None without evaluations."""
+    offspring; without evaluations the folder's kept :data:`FINAL_GENOME_SIZE_FILE`,
+    else None."""
     ev = res.evaluations
     if ev is None or ev.empty:
-        return None
+        kept = Path(res.directory) / FINAL_GENOME_SIZE_FILE
+        return read_kept_genome_size(kept, res) if kept.is_file() else None
     last = ev.loc[ev.groupby(["treatment", "replicate", "robot"])["tick"].idxmax()]
     return (last.groupby(["treatment", "replicate"], as_index=False)["genome_size"].mean()
             .rename(columns={"genome_size": "final_genome_size"}))
+
+
+def read_kept_genome_size(path: Path, res: Results) -> pd.DataFrame:
+    """A kept :data:`FINAL_GENOME_SIZE_FILE`, checked to hold one row per run of the
+    folder's windows; a :class:`ResultsError` if not."""
+    try:
+        t = pd.read_csv(path)
+    except (OSError, ValueError) as err:
+        raise ResultsError(f"{path}: unreadable ({type(err).__name__})") from None
+    runs = res.windows[["treatment", "replicate"]].drop_duplicates()
+    if list(t.columns) != FINAL_GENOME_SIZE_COLUMNS or len(t) != len(runs) or \
+            set(zip(t["treatment"].astype(str), t["replicate"].tolist(), strict=True)) != \
+            set(zip(runs["treatment"].astype(str), runs["replicate"].tolist(), strict=True)):
+        raise ResultsError(f"{path}: not one final genome size per run of {res.directory}")
+    return t.astype({"treatment": str, "replicate": int})
 
 
 def recovery_summary(table: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame]:

@@ -389,7 +389,11 @@ def make_plan(d: Definition, out: Path, scale: float | None = None,
         raise ConfigError(f"benchmark {d.name}: seed {d.seed} gives two stages one seed")
     out = Path(out).resolve()
     prep = load_experiment(d.preparation.experiment, scale=scale if scale != 1.0 else None)
-    update = {"seed": seeds["preparation"], "pairs": d.preparation.pairs}
+    # the preparation reads no prepared populations: its prepared_dir names its own
+    # folder, not one under the working directory, so a resume from elsewhere is
+    # the same experiment
+    update = {"seed": seeds["preparation"], "pairs": d.preparation.pairs,
+              "prepared_dir": str(out / "prepare")}
     if d.preparation.replicates is not None:
         update["replicates"] = d.preparation.replicates
     prep = revalidate(prep, update,

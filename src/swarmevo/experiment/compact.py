@@ -43,6 +43,10 @@ FORMAT = "swarmevo-compacted"
 VERSION = 2  # version 1 listed only what was kept
 #: Kept in a results folder and in its embedded ``preparation/`` (paths relative to it).
 KEEP = ("experiment.toml", "manifest.json", "windows.parquet")
+#: Kept where present: summaries a report reads, written from the runs' records
+#: before they were pruned (a benchmark's gene flow and final genome sizes,
+#: tools/publish_benchmark.py).
+KEEP_IF_PRESENT = ("gene_flow.csv", "final_genome_size.csv")
 #: Kept in ``preparation/`` besides :data:`KEEP`: the pair the experiment started from.
 KEEP_PREPARED = ("prepared/selection.json", "prepared/P.json", "prepared/H.json")
 
@@ -58,7 +62,8 @@ def _prepared(folder: Path, prefix: str) -> list[str]:
 
 def _kept(folder: Path) -> list[str]:
     # a preparation experiment's own folder (a benchmark's prepare/) keeps its pairs too
-    names = [n for n in KEEP if (folder / n).is_file()] + _prepared(folder, "")
+    names = [n for n in KEEP + KEEP_IF_PRESENT if (folder / n).is_file()] + \
+        _prepared(folder, "")
     prep = folder / "preparation"
     if prep.is_dir():
         names += [f"preparation/{n}" for n in KEEP if (prep / n).is_file()]
