@@ -9,7 +9,8 @@ run folder it came from, with the checkpoints of the unfinished experiment, may
 be gone. This copies the published records and experiments into the new folder
 ``OUT``, each experiment's ``prepared_dir`` set to the one the benchmark's plan
 gives it from here (published paths are relative, the runner's absolute) and its
-manifest digest renewed, then checks every copy as ``swarmevo run benchmark``
+digests renewed (manifest, and the compaction record, which lists them again: the
+benchmark's report reads a folder only when both agree), then checks every copy as ``swarmevo run benchmark``
 will: the experiment the plan runs in that folder (else it would be refused as
 "a different experiment"), finished, and its files matching their digests. The
 benchmark then runs only what was not published; by its seeds the same runs
@@ -30,7 +31,8 @@ import tempfile
 from pathlib import Path
 
 from swarmevo.errors import UsageError
-from swarmevo.experiment.storage import ResultsDir
+from swarmevo.experiment.compact import MARKER, check_compacted
+from swarmevo.experiment.storage import ResultsDir, atomic_write_json, file_digest
 from tools.publish_variant import _redigest
 
 RECORDS = ("benchmark.json", "tuning/choice.json")
@@ -72,6 +74,17 @@ def _copy(published: Path, into: Path, found) -> None:
             toml.write_text(text.replace(old[0], new), "utf-8")
             changed.append(toml)
     _redigest(into, changed)
+    for j in found:  # a compacted folder's record lists the same files' digests again
+        folder = into / j.folder
+        if not (folder / MARKER).is_file():
+            continue
+        raw = json.loads((folder / MARKER).read_text("utf-8"))
+        touched = {p.relative_to(folder).as_posix() for p in changed
+                   if p.is_relative_to(folder)}
+        touched |= {m.relative_to(folder).as_posix() for m in folder.rglob("manifest.json")}
+        for name in sorted(touched & set(raw.get("kept", {}))):
+            raw["kept"][name] = file_digest(folder / name)
+        atomic_write_json(folder / MARKER, raw)
 
 
 def restore_benchmark(published: Path, out: Path) -> list[str]:
@@ -106,6 +119,8 @@ def restore_benchmark(published: Path, out: Path) -> list[str]:
             claim_output(rd, j.experiment)  # the benchmark's own check: OutputDirError if not
             digests = rd.digests() or {}
             rd.verify(sorted(digests), digests)
+            if (rd.root / MARKER).is_file():
+                check_compacted(rd.root)  # as the report reads it
     except BaseException:
         shutil.rmtree(staging)  # made by this call, holds nothing else
         raise

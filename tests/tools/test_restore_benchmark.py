@@ -10,6 +10,7 @@ import shutil
 import pandas as pd
 import pytest
 
+from swarmevo.analysis.benchmark import make_benchmark_report
 from swarmevo.experiment.benchmark import run_benchmark
 from tools.restore_benchmark import main, restore_benchmark
 
@@ -34,6 +35,22 @@ def test_a_restored_benchmark_resumes_as_finished(published, tmp_path, monkeypat
     steps = [s for s in lines if "chosen for" not in s]
     assert len(steps) == 5 and all(s.endswith("(finished)") for s in steps)
     assert not (tmp / "pub" / "evaluation" / "paper-n4" / "parts").exists()  # only read
+
+
+def test_the_report_reads_a_restored_benchmark(published, tmp_path, monkeypatch):
+    # the restored prepared_dir differs from the published one, so the compaction
+    # record's digests must be renewed with the manifest's, or the report refuses it
+    tmp, _ = published
+    monkeypatch.chdir(tmp_path)
+    restore_benchmark(tmp / "pub", tmp_path / "again")
+    toml = tmp_path / "again" / "evaluation" / "paper-n4" / "experiment.toml"
+    assert toml.read_bytes() != (tmp / "pub" / "evaluation" / "paper-n4" /
+                                 "experiment.toml").read_bytes()
+    make_benchmark_report(tmp_path / "again", formats=("svg",), out_dir=tmp_path / "r1")
+    make_benchmark_report(tmp / "pub", formats=("svg",), out_dir=tmp_path / "r2")
+    for name in ("performance.csv", "floors.csv", "gene_flow.csv", "recovery.csv"):
+        if (tmp_path / "r2" / name).is_file():
+            assert (tmp_path / "r1" / name).read_bytes() == (tmp_path / "r2" / name).read_bytes()
 
 
 def test_an_unpublished_experiment_runs_again_to_the_same_records(published, tmp_path,
