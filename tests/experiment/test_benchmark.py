@@ -458,6 +458,30 @@ def test_who_copes_best_names_the_best_algorithm_and_leaves_near_nothing_out_of_
     assert g["smallest_drop"] == "y"
 
 
+def test_who_copes_best_names_no_recovery_it_cannot_read():
+    from swarmevo.analysis.benchmark import coping_table
+
+    def p(a, c, med):
+        return {"algorithm": a, "size": 64, "condition": c, "median_run_mean": med,
+                "ci_low": med - 10, "ci_high": med + 10}
+
+    rec = pd.DataFrame([{"algorithm": a, "size": 64, "condition": c, "recovered": 0.0,
+                         "median_drop_share": d}
+                        for a, c, d in (("x", "sudden", 0.6), ("y", "sudden", 0.5),
+                                        ("x", "gradual", 0.3), ("y", "gradual", 0.2))])
+    no_random = pd.DataFrame([p("x", "sudden", 500), p("y", "sudden", 400),
+                              p("x", "gradual", 500), p("y", "gradual", 400)])
+    t = coping_table(no_random, pd.DataFrame(), rec, ["sudden", "gradual"])
+    assert (t["most_recovered"] == "").all() and (t["smallest_drop"] == "").all()
+    assert t["recovered_share"].isna().all()
+    with_random = pd.concat([no_random, pd.DataFrame([p("random", "sudden", 100),
+                                                      p("random", "gradual", 100)])])
+    t = coping_table(with_random, pd.DataFrame(), rec, ["sudden", "gradual"])
+    s = t.set_index("condition").loc["sudden"]
+    assert (s["most_recovered"], s["recovered_share"]) == ("none", 0.0)  # no run recovered
+    assert s["smallest_drop"] == "y"
+
+
 def test_gene_flow_counts_each_robots_transfers_once():
     from types import SimpleNamespace
 

@@ -34,7 +34,8 @@ performance of its last full window. Then:
   the highest median run mean with the runner-up and whether their intervals
   overlap, the frozen floor's median and the best one's Holm p against it, and,
   among the algorithms above the random floor's median, the one most often
-  recovered after the changes and the one with the smallest drop;
+  recovered after the changes ("none" where no run recovered) and the one with
+  the smallest drop (both empty until the random floor is in);
 - ``benchmark.png``: median performance per window over time, one line per
   algorithm, one panel per condition (rows) and swarm size (columns);
 - ``tuning.csv``: every tuning configuration's score and the choice.
@@ -237,8 +238,9 @@ def coping_table(perf: pd.DataFrame, floors: pd.DataFrame, rec_summary: pd.DataF
     Holm p against the frozen floor; then, among the algorithms whose median run
     mean is above the random floor's (a level near nothing "recovers" at once), the
     one whose runs recovered most often after the changes (share of runs
-    recovered, mean over the condition's changes; ties: the smaller drop) and the
-    one with the smallest median drop share (mean over the changes)."""
+    recovered, mean over the condition's changes; ties: the smaller drop; "none"
+    where no run recovered) and the one with the smallest median drop share (mean
+    over the changes); both left empty where the random floor is not in."""
     cols = ["size", "condition", "best", "best_median", "best_ci_low", "best_ci_high",
             "second", "second_median", "second_ci_low", "second_ci_high", "intervals_overlap",
             "frozen_median", "best_p_holm_vs_frozen", "most_recovered", "recovered_share",
@@ -273,7 +275,8 @@ def coping_table(perf: pd.DataFrame, floors: pd.DataFrame, rec_summary: pd.DataF
                "drop_share": math.nan}
         rand = perf[(perf["algorithm"] == RANDOM_FLOOR) & (perf["size"] == n)
                     & (perf["condition"] == c)]["median_run_mean"]
-        learning = g[g["median_run_mean"] > rand.iloc[0]] if len(rand) else g
+        # without the random floor nothing is known to be above "near nothing"
+        learning = g[g["median_run_mean"] > rand.iloc[0]] if len(rand) else g.iloc[:0]
         if not rec_summary.empty:
             r = rec_summary[(rec_summary["size"] == n) & (rec_summary["condition"] == c)
                             & rec_summary["algorithm"].isin(learning["algorithm"])]
@@ -283,7 +286,8 @@ def coping_table(perf: pd.DataFrame, floors: pd.DataFrame, rec_summary: pd.DataF
                 top = m.sort_values(["recovered", "drop"], ascending=[False, True],
                                     kind="stable").iloc[0]
                 low = m.sort_values("drop", kind="stable").iloc[0]
-                row.update(most_recovered=top.name, recovered_share=float(top["recovered"]),
+                row.update(most_recovered=top.name if top["recovered"] > 0 else "none",
+                           recovered_share=float(top["recovered"]),
                            smallest_drop=low.name, drop_share=float(low["drop"]))
         rows.append(row)
     return pd.DataFrame(rows, columns=cols)
@@ -539,8 +543,9 @@ def make_benchmark_report(folder: str | Path, formats: tuple[str, ...] = ("png",
              "Highest median run mean, with the runner-up (95% intervals of the medians) and "
              "the frozen floor's median and the best one's Holm p against it; among the "
              "algorithms above the random floor's median, the one most often recovered "
-             "after the changes and the one with the smallest drop (means over the "
-             "condition's changes; a negative drop: better after the change).", "",
+             "after the changes (\"none\": no run recovered) and the one with the smallest "
+             "drop (means over the condition's changes; a negative drop: better after the "
+             "change; empty where the random floor is not in).", "",
              markdown_table(coping, ["size", "condition", "best", "best_median", "best_ci_low",
                                      "best_ci_high", "second", "second_median",
                                      "intervals_overlap", "frozen_median",
