@@ -262,3 +262,21 @@ def test_island_checkpoint_models_refuse_unknown_fields():
         with pytest.raises(GenomeFormatError, match=f"{where}: unknown field 'surplus'"):
             island_state_from_dict(broken)
     assert island_state_from_dict(json.loads(json.dumps(d))).state() == island.state()
+
+
+@pytest.mark.parametrize("fmt", ["png", "svg", "pdf"])
+def test_a_figure_saved_twice_is_the_same_bytes(tmp_path, fmt):
+    # a report made again from the same records must change no file (no date, fixed ids)
+    from matplotlib.figure import Figure
+
+    from swarmevo.io.files import save_figure
+
+    fig = Figure(figsize=(2, 2))
+    ax = fig.add_subplot()
+    ax.plot([0, 1, 2], [1, 0, 2], label="a")
+    ax.legend()
+    save_figure(fig, tmp_path / f"one.{fmt}", dpi=50)
+    save_figure(fig, tmp_path / f"two.{fmt}", dpi=50)
+    one, two = (tmp_path / f"one.{fmt}").read_bytes(), (tmp_path / f"two.{fmt}").read_bytes()
+    assert one == two and len(one) > 100
+    assert sorted(p.name for p in tmp_path.iterdir()) == [f"one.{fmt}", f"two.{fmt}"]

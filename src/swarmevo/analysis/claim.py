@@ -44,6 +44,7 @@ from swarmevo.analysis.figures import short_label as _short
 from swarmevo.analysis.load import load_results
 from swarmevo.analysis.pairs import prepared_pairs
 from swarmevo.analysis.stats import rank_sum
+from swarmevo.io.files import save_figure
 
 __all__ = ["BEST", "CLAIM_COLUMNS", "LOAD_COLUMNS", "PAPER_Z", "claim_rows", "claim_section",
            "composition_curves", "mutational_load", "plot_claim_map", "plot_composition",
@@ -110,7 +111,7 @@ def _save(fig: Figure, stem: Path, formats: tuple[str, ...]) -> list[Path]:
     paths = []
     for fmt in formats:
         path = stem.with_suffix(f".{fmt}")
-        fig.savefig(path, dpi=150, bbox_inches="tight")
+        save_figure(fig, path, dpi=150, bbox_inches="tight")
         paths.append(path)
     return paths
 

@@ -75,7 +75,8 @@ def make_evolve_report(folder: str | Path, formats: tuple[str, ...] = ("png", "s
     from scipy import stats
 
     from swarmevo.envs.folder import read_evolve_folder
-    from swarmevo.experiment.storage import atomic_write_bytes, atomic_write_text
+    from swarmevo.experiment.storage import atomic_write_text
+    from swarmevo.io.files import save_figure
 
     folder = Path(folder)
     bad = [f for f in formats if f not in ("png", "svg", "pdf")]
@@ -108,12 +109,8 @@ def make_evolve_report(folder: str | Path, formats: tuple[str, ...] = ("png", "s
                  fontsize=9)
     ax.legend(fontsize=8)
     fig.tight_layout()
-    import io
-
     for f in formats:
-        buf = io.BytesIO()
-        fig.savefig(buf, format=f)
-        atomic_write_bytes(out / f"curves.{f}", buf.getvalue())
+        save_figure(fig, out / f"curves.{f}")
     plt.close(fig)
 
     blocks = min(10, periods)

@@ -22,6 +22,7 @@ from matplotlib.ticker import FuncFormatter
 
 from swarmevo.analysis.curves import EVOLUTION_METRICS
 from swarmevo.analysis.load import Results, Treatment, format_ticks
+from swarmevo.io.files import save_figure
 
 OKABE_ITO = (
     "#E69F00",  # orange
@@ -59,7 +60,7 @@ def _save(fig: Figure, stem: Path, formats: tuple[str, ...]) -> list[Path]:
     paths = []
     for fmt in formats:
         p = stem.with_suffix("." + fmt)
-        fig.savefig(p, dpi=DPI)
+        save_figure(fig, p, dpi=DPI)
         paths.append(p)
     return paths
 

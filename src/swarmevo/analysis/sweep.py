@@ -36,6 +36,7 @@ from swarmevo.analysis.report import analyse_endpoints
 from swarmevo.errors import ConfigError
 from swarmevo.experiment.storage import ResultsDir
 from swarmevo.experiment.sweep import check_name
+from swarmevo.io.files import save_figure
 
 VERDICT_CODE = {"agrees": 3, "partly": 2, "no difference": 2, "disagrees": 1}
 # Okabe-Ito: bluish green, yellow, vermillion; grey for n/a and not tested
@@ -190,7 +191,7 @@ def plot_robustness(claims: pd.DataFrame, variants: list[str], title: str, stem:
     paths = []
     for fmt in formats:
         p = stem.with_suffix(f".{fmt}")
-        fig.savefig(p, dpi=130, bbox_inches="tight")
+        save_figure(fig, p, dpi=130, bbox_inches="tight")
         paths.append(p)
     return paths
 

@@ -19,7 +19,7 @@ from typing import Any
 from swarmevo.errors import GenomeFormatError
 
 __all__ = ["MAX_FILE_BYTES", "TMP_MARK", "atomic_write_bytes", "parse_json", "read_document",
-           "write_json"]
+           "save_figure", "write_json"]
 
 MAX_FILE_BYTES = 256 << 20  # a genome or population file (256 MiB; real ones are < 10 MB)
 
@@ -141,3 +141,25 @@ def read_document(path: str | os.PathLike, where: str) -> Any:
     except UnicodeDecodeError:
         raise _fail(where, "not UTF-8 text") from None
     return parse_json(text, where)
+
+
+#: What makes a figure file differ between two saves of the same figure: the date
+#: (SVG, PDF); SVG's element ids, drawn from a salt (fixed in :func:`save_figure`).
+_UNDATED = {"svg": {"Date": None}, "pdf": {"CreationDate": None}}
+
+
+def save_figure(fig: Any, path: str | Path, **kwargs: Any) -> None:
+    """``fig.savefig`` to ``path``, atomically and the same bytes from the same
+    figure (a report made again from the same records changes no file); the format
+    is ``path``'s suffix unless ``format`` is given."""
+    import io
+
+    import matplotlib
+
+    path = Path(path)
+    fmt = str(kwargs.pop("format", None) or path.suffix.lstrip(".")
+              or matplotlib.rcParams["savefig.format"]).lower()
+    buf = io.BytesIO()
+    with matplotlib.rc_context({"svg.hashsalt": "swarmevo"}):
+        fig.savefig(buf, format=fmt, metadata=_UNDATED.get(fmt), **kwargs)
+    atomic_write_bytes(path, buf.getvalue())

@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 
 from swarmevo.errors import UsageError
+from swarmevo.io.files import save_figure
 
 # Drawing bounds of ``swarmevo network`` (ours; docs/design.md "Genome"): evolved
 # genomes have tens of hidden neurons and hundreds of links; a drawing of these
@@ -224,7 +225,7 @@ def _save(fig: Any, out: Path, **kwargs: Any) -> None:
     """``fig.savefig`` into ``out``, folders made; an unwritable place is a usage error."""
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
-        fig.savefig(out, **kwargs)
+        save_figure(fig, out, **kwargs)
     except OSError as err:
         raise UsageError(f"--out {out}: cannot write it ({err.strerror or err})") from None
 
