@@ -31,10 +31,10 @@ import sys
 from pathlib import Path
 from tempfile import TemporaryDirectory
 
-from swarmevo.experiment.compact import MARKER, check_compacted, read_record
-from swarmevo.experiment.storage import ResultsDir, atomic_write_json, file_digest
+from swarmevo.experiment.compact import check_compacted
+from swarmevo.experiment.storage import ResultsDir
 from swarmevo.io import atomic_write_bytes
-from tools.publish_variant import publish
+from tools.publish_variant import publish, renew_kept
 
 RECORDS = ("benchmark.json", "tuning/choice.json")
 
@@ -167,14 +167,9 @@ def add_summaries(target: Path, report: Path) -> list[str]:
     done = []
     for rel, files in plan:  # every folder's rows found and checked before any is written
         folder = target / rel
-        kept = read_record(folder)["kept"]
         for name, data in files.items():
             atomic_write_bytes(folder / name, data)
-            kept[name] = file_digest(folder / name)
-        raw = json.loads((folder / MARKER).read_text("utf-8"))
-        raw["kept"] = dict(sorted(kept.items()))
-        atomic_write_json(folder / MARKER, raw)
-        check_compacted(folder)
+        renew_kept(folder, sorted(files))
         done.append(rel.as_posix())
     return done
 

@@ -22,7 +22,7 @@ import shutil
 import sys
 from pathlib import Path
 
-from swarmevo.experiment.compact import compact
+from swarmevo.experiment.compact import MARKER, check_compacted, compact, read_record
 from swarmevo.experiment.storage import ResultsDir, atomic_write_json, file_digest
 from swarmevo.io import atomic_write_bytes
 
@@ -50,6 +50,19 @@ def _redigest(folder: Path, changed: list[Path]) -> None:
             if name in files:
                 files[name] = file_digest(path)
         atomic_write_json(manifest, data)
+
+
+def renew_kept(folder: Path, names: list[str]) -> None:
+    """Record the present digests of ``names`` among a compacted folder's kept files
+    (added or rewritten after the compaction by a tool that knows why: a summary
+    from the full folder, a restored ``prepared_dir``), then check the folder."""
+    folder = Path(folder)
+    raw = json.loads((folder / MARKER).read_text("utf-8"))
+    kept = read_record(folder)["kept"]
+    kept.update({n: file_digest(folder / n) for n in names})
+    raw["kept"] = dict(sorted(kept.items()))
+    atomic_write_json(folder / MARKER, raw)
+    check_compacted(folder)
 
 
 def _check(folder: Path) -> None:

@@ -9,9 +9,9 @@ run folder it came from, with the checkpoints of the unfinished experiment, may
 be gone. This copies the published records and experiments into the new folder
 ``OUT``, each experiment's ``prepared_dir`` set to the one the benchmark's plan
 gives it from here (published paths are relative, the runner's absolute) and its
-digests renewed (manifest, and the compaction record, which lists them again: the
-benchmark's report reads a folder only when both agree), then checks every copy as ``swarmevo run benchmark``
-will: the experiment the plan runs in that folder (else it would be refused as
+digests renewed (manifest, and the compaction record, which lists them again and
+is checked: the report reads a folder only when both agree), then checks every
+copy as ``swarmevo run benchmark`` will: the experiment the plan runs in that folder (else it would be refused as
 "a different experiment"), finished, and its files matching their digests. The
 benchmark then runs only what was not published; by its seeds the same runs
 give the same records, whichever machine makes them (docs/spec.md §5.5).
@@ -19,7 +19,8 @@ give the same records, whichever machine makes them (docs/spec.md §5.5).
 The published folder is only read; ``OUT`` must not exist. The plan comes from
 the definition in ``benchmark.json`` and this build's code: a build that plans
 another benchmark from it (a changed default) is refused before anything is
-copied.
+copied. So it runs with the benchmark's code on ``PYTHONPATH`` and uses only what
+that code's package has (the helpers it needs beyond it live in tools/).
 """
 
 from __future__ import annotations
@@ -31,9 +32,9 @@ import tempfile
 from pathlib import Path
 
 from swarmevo.errors import UsageError
-from swarmevo.experiment.compact import MARKER, check_compacted
-from swarmevo.experiment.storage import ResultsDir, atomic_write_json, file_digest
-from tools.publish_variant import _redigest
+from swarmevo.experiment.compact import MARKER, read_record
+from swarmevo.experiment.storage import ResultsDir
+from tools.publish_variant import _redigest, renew_kept
 
 RECORDS = ("benchmark.json", "tuning/choice.json")
 #: the plan's values a restored benchmark must share with the published one
@@ -78,13 +79,10 @@ def _copy(published: Path, into: Path, found) -> None:
         folder = into / j.folder
         if not (folder / MARKER).is_file():
             continue
-        raw = json.loads((folder / MARKER).read_text("utf-8"))
         touched = {p.relative_to(folder).as_posix() for p in changed
                    if p.is_relative_to(folder)}
         touched |= {m.relative_to(folder).as_posix() for m in folder.rglob("manifest.json")}
-        for name in sorted(touched & set(raw.get("kept", {}))):
-            raw["kept"][name] = file_digest(folder / name)
-        atomic_write_json(folder / MARKER, raw)
+        renew_kept(folder, sorted(touched & set(read_record(folder)["kept"])))
 
 
 def restore_benchmark(published: Path, out: Path) -> list[str]:
@@ -119,8 +117,6 @@ def restore_benchmark(published: Path, out: Path) -> list[str]:
             claim_output(rd, j.experiment)  # the benchmark's own check: OutputDirError if not
             digests = rd.digests() or {}
             rd.verify(sorted(digests), digests)
-            if (rd.root / MARKER).is_file():
-                check_compacted(rd.root)  # as the report reads it
     except BaseException:
         shutil.rmtree(staging)  # made by this call, holds nothing else
         raise
