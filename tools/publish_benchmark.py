@@ -57,7 +57,7 @@ def publish_benchmark(source: Path, target: Path) -> dict[str, list[str]]:
         raise SystemExit(f"{source}: no benchmark.json (not a `swarmevo run benchmark` folder)")
     for name in RECORDS:  # a record differing from the published one: another benchmark
         mine, theirs = source / name, target / name
-        if theirs.exists() and (not mine.is_file() or mine.read_bytes() != theirs.read_bytes()):
+        if theirs.exists() and (not mine.is_file() or not same_record(name, mine, theirs)):
             raise SystemExit(f"{theirs} differs from {mine}: publish into a new folder")
     prepared = f"runs/{source.resolve().name}/prepare"
     done: dict[str, list[str]] = {"published": [], "there": [], "unfinished": []}
@@ -82,6 +82,24 @@ def publish_benchmark(source: Path, target: Path) -> dict[str, list[str]]:
             atomic_write_bytes(target / name, (source / name).read_bytes())
             done["published"].append(name)
     return done
+
+
+def same_record(name: str, mine: Path, theirs: Path) -> bool:
+    """Whether two copies of a benchmark record say the same. ``tuning/choice.json``
+    lists the configurations of the algorithms of each call of ``swarmevo run
+    benchmark --algorithms`` after those of the earlier calls, so the same choice
+    can be written in another order: its table is compared as a set. The
+    published copy is never rewritten."""
+    a, b = mine.read_bytes(), theirs.read_bytes()
+    if a == b or name != "tuning/choice.json":
+        return a == b
+    try:
+        x, y = json.loads(a), json.loads(b)
+        rows = [sorted(json.dumps(r, sort_keys=True) for r in d.pop("configurations"))
+                for d in (x, y)]
+    except (ValueError, TypeError, AttributeError, KeyError, RecursionError):
+        return False
+    return x == y and rows[0] == rows[1]
 
 
 def _experiment(rel: Path, record: dict) -> tuple[str, int] | None:

@@ -81,6 +81,34 @@ def test_a_changed_published_part_or_another_benchmark_is_refused(tmp_path):
         publish_benchmark(tmp_path / "pub" / "prepare", tmp_path / "x")
 
 
+def test_the_same_choice_in_another_order_is_the_same_record(tmp_path):
+    """A later `--algorithms` call writes the choice's table in another order: the
+    call goes on and keeps the published bytes; another choice is refused."""
+    src = _benchmark(tmp_path)
+    out = tmp_path / "pub"
+    rows = [{"algorithm": "paper", "order": 0, "score": 2.0},
+            {"algorithm": "medea", "order": 0, "score": 1.0},
+            {"algorithm": "odneat", "order": 0, "score": 3.0}]
+    choice = {"seed": 1, "chosen": {"paper": "a", "medea": "b"}, "configurations": rows}
+    (src / "tuning" / "choice.json").write_text(json.dumps(choice))
+    publish_benchmark(src, out)
+    published = (out / "tuning" / "choice.json").read_bytes()
+    moved = {"seed": 1, "chosen": {"medea": "b", "paper": "a"},
+             "configurations": [rows[0], rows[2], rows[1]]}
+    (src / "tuning" / "choice.json").write_text(json.dumps(moved))
+    assert publish_benchmark(src, out)["unfinished"] == ["tuning/paper/a=2"]
+    assert (out / "tuning" / "choice.json").read_bytes() == published
+    for other in ({**moved, "configurations": [rows[0], rows[2], {**rows[1], "score": 9}]},
+                  {**moved, "chosen": {"medea": "c", "paper": "a"}},
+                  {**moved, "configurations": rows[:2]}, {"seed": 1, "chosen": {}}):
+        (src / "tuning" / "choice.json").write_text(json.dumps(other))
+        with pytest.raises(SystemExit, match="differs"):
+            publish_benchmark(src, out)
+    (src / "tuning" / "choice.json").write_text("[not json")
+    with pytest.raises(SystemExit, match="differs"):
+        publish_benchmark(src, out)
+
+
 def test_a_published_evaluation_keeps_its_summaries_for_the_report(mini_published, tmp_path):
     """The report of the published (compacted) copy has the gene flow and final genome
     sizes of the full folders, row for row; a copy published before they were kept
