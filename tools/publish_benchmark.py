@@ -13,8 +13,8 @@ benchmark --out runs/NAME`` writes it). An evaluation experiment also keeps the
 report's summaries of the records the compaction prunes, made from the full
 folder: its rows of the gene flow (``gene_flow.csv``) and its runs' final genome
 sizes (``final_genome_size.csv``). What is already
-published must still be intact and the records identical to the source's, or
-nothing is copied: the call never replaces or deletes a published file.
+published must still be intact and the records the same as the source's
+(:func:`same_record`), or nothing is copied: the call never replaces or deletes a published file.
 
     python -m tools.publish_benchmark --summaries-from REPORT TARGET
 
